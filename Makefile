@@ -1,0 +1,39 @@
+# Developer entry points: make venv | make test | make demo | make clean
+
+PYTHON ?= python3
+VENV := .venv
+VPY := $(VENV)/bin/python
+PYTEST_ARGS ?=
+
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+
+# pip prints one harmless "Location ... is ignored" warning per configured index path;
+# drop those lines and keep pip's exit status (pipefail).
+QUIET_PIP := { grep -v 'is ignored: it is neither' || true; }
+
+.PHONY: venv test demo clean
+
+venv: $(VENV)/.stamp
+
+$(VPY):
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "$(PYTHON) is Python %d.%d; the pinned numpy/scipy need >= 3.11" % sys.version_info[:2])'
+	rm -rf $(VENV)
+	$(PYTHON) -m venv $(VENV) || { rm -rf $(VENV); echo "python3 -m venv failed: install python3-venv (apt-get install python3-venv)" >&2; exit 1; }
+
+# Reinstall when the pins or the package metadata (entry points) change.
+# The editable install puts the console scripts (mjopd, plant, ...) in $(VENV)/bin.
+$(VENV)/.stamp: requirements.txt setup.py setup.cfg package.xml | $(VPY)
+	$(VPY) -m pip install -r requirements.txt 2>&1 | $(QUIET_PIP)
+	$(VPY) -m pip install --no-deps -e . 2>&1 | $(QUIET_PIP)
+	touch $@
+
+# pytest exits 5 when it collects nothing; any non-zero exit fails the target.
+test: venv
+	$(VPY) -m pytest test -q $(PYTEST_ARGS)
+
+demo: venv
+	$(VENV)/bin/mjopd compare
+
+clean:
+	rm -rf build/ install/ log/
