@@ -1,0 +1,246 @@
+"""
+The classical closed-loop Ziegler-Nichols experiment on the simulated plant.
+
+For the tested joint, derivative gain zero and a small set-point step (the
+other joint held at its start position by fixed PD gains): a proportional
+gain is *stable* when the amplitude of the error oscillation decays and
+*unstable* when it grows or the rollout diverges. The ultimate gain Ku lies
+between the two; it exists on this plant because the sampled (zero-order
+hold) control adds phase lag that viscous friction must overcome.
+
+How Ku is found (every decision is a deterministic function of one rollout,
+so the node graph gives the same Ku as the in-process plant):
+
+1. bracket: from ``kp_guess``, double the gain until it is unstable (or
+   halve it until it is stable);
+2. bisect the bracket geometrically until ``high / low - 1 < tolerance``;
+   Ku is the geometric mean of the final bracket;
+3. run one rollout at Ku and take Tu from the times of the error's
+   successive extrema (two extrema per period).
+
+Growth is the least-squares slope of ``log(amplitude)`` against time, where
+the amplitudes are half the differences between successive extrema of the
+error; fewer than three extrema count as stable (no oscillation). Then
+``Kp = 0.8 Ku`` and ``Kd = Kp Tu / 8``.
+"""
+
+from dataclasses import dataclass, replace
+import math
+
+import numpy as np
+
+from mjopd_ros.core.gains import preset
+
+
+@dataclass(frozen=True)
+class ZNResult:
+    """
+    Result of the experiment for one joint.
+
+    Attributes
+    ----------
+    joint : int
+        Joint index (0 = joint1).
+    ku, tu : float
+        Ultimate gain (N m/rad) and period (s).
+    kp, kd : float
+        ``0.8 Ku`` and ``Kp Tu / 8``.
+    rollouts : int
+        Rollouts run.
+    trials : list
+        ``(kp, growth, unstable)`` for every gain tried.
+
+    """
+
+    joint: int
+    ku: float
+    tu: float
+    kp: float
+    kd: float
+    rollouts: int
+    trials: list
+
+
+def extrema(signal):
+    """Return the indices of the strict local extrema of a 1-D signal."""
+    d = np.diff(signal)
+    s = np.sign(d)
+    nz = np.nonzero(s)[0]
+    if nz.size < 2:
+        return np.array([], dtype=int)
+    s = s[nz]
+    change = np.nonzero(s[1:] != s[:-1])[0]
+    return nz[change + 1]
+
+
+def oscillation_growth(t, error):
+    """
+    Return ``(growth, n_extrema)``: slope of log amplitude vs time (1/s).
+
+    A positive growth means the oscillation grows. With fewer than three
+    extrema, growth is ``-inf`` (nothing oscillates).
+    """
+    idx = extrema(error)
+    if idx.size < 3:
+        return -math.inf, int(idx.size)
+    values = error[idx]
+    amplitude = 0.5 * np.abs(np.diff(values))
+    times = 0.5 * (t[idx][1:] + t[idx][:-1])
+    keep = amplitude > 0
+    if keep.sum() < 2:
+        return -math.inf, int(idx.size)
+    slope = np.polyfit(times[keep], np.log(amplitude[keep]), 1)[0]
+    return float(slope), int(idx.size)
+
+
+def oscillation_period(t, error):
+    """Return the mean period (s) from the times of successive extrema, NaN if none."""
+    idx = extrema(error)
+    if idx.size < 3:
+        return float('nan')
+    return float(2.0 * np.mean(np.diff(t[idx])))
+
+
+class UltimateGainExperiment:
+    """
+    Find Ku and Tu of one joint, one rollout at a time (ask / tell).
+
+    Parameters
+    ----------
+    task : Task
+        Base task; the experiment's rollouts use its plant and period with a
+        constant set point ``start + step`` on the tested joint, starting at
+        ``start``.
+    joint : int
+        0 for joint1, 1 for joint2.
+    step : float
+        Set-point step (rad), small enough that the torque stays unsaturated.
+    duration : float
+        Length of each rollout (s).
+    hold_gains : tuple or None
+        ``(kp, kd)`` of both joints; the other joint uses its entries
+        (default: the paper's ZN-PD preset).
+    kp_guess : float
+        First gain tried.
+    tolerance : float
+        Relative width of the final bracket.
+    max_rollouts : int
+        Safety limit.
+
+    """
+
+    def __init__(self, task, joint, *, step=0.001, duration=1.0, hold_gains=None,
+                 kp_guess=1000.0, tolerance=1e-3, max_rollouts=80):
+        if joint not in (0, 1):
+            raise ValueError(f'joint must be 0 or 1, got {joint}')
+        if not (step > 0 and math.isfinite(step)):
+            raise ValueError(f'step must be positive, got {step}')
+        if not (kp_guess > 0 and math.isfinite(kp_guess)):
+            raise ValueError(f'kp_guess must be positive, got {kp_guess}')
+        if not (0 < tolerance < 1):
+            raise ValueError(f'tolerance must be in (0, 1), got {tolerance}')
+        self.joint = joint
+        self.step = float(step)
+        start = tuple(float(v) for v in task.start)
+        setpoint = list(start)
+        setpoint[joint] += self.step
+        self.task = replace(task, start=tuple(setpoint), goal=tuple(setpoint),
+                            duration=float(duration), initial_positions=start)
+        hold_kp, hold_kd = hold_gains if hold_gains is not None else preset('zn-pd-paper')
+        self.hold_kp = tuple(float(v) for v in hold_kp)
+        self.hold_kd = tuple(float(v) for v in hold_kd)
+        self.tolerance = float(tolerance)
+        self.max_rollouts = int(max_rollouts)
+        self.low = None
+        self.high = None
+        self.next_kp = float(kp_guess)
+        self.trials = []
+        self.ku = None
+        self.tu = None
+        self.rollouts = 0
+        self._measuring = False
+
+    @property
+    def done(self):
+        """True once Tu has been measured."""
+        return self.tu is not None
+
+    def gains_for(self, kp):
+        """Return ``(kp_vector, kd_vector)`` with ``kp`` on the tested joint and Kd = 0."""
+        kps = list(self.hold_kp)
+        kds = list(self.hold_kd)
+        kps[self.joint] = float(kp)
+        kds[self.joint] = 0.0
+        return tuple(kps), tuple(kds)
+
+    def ask(self):
+        """Return ``(task, kp_vector, kd_vector)`` of the next rollout to run."""
+        if self.done:
+            raise StopIteration('the experiment is done')
+        if self.rollouts >= self.max_rollouts:
+            raise RuntimeError(f'no ultimate gain found for joint{self.joint + 1} within '
+                               f'{self.max_rollouts} rollouts')
+        kp = self.ku if self._measuring else self.next_kp
+        kps, kds = self.gains_for(kp)
+        return self.task, kps, kds
+
+    def error(self, record):
+        """Return the tested joint's error signal of ``record``."""
+        return self.task.start[self.joint] - record.q[:, self.joint]
+
+    def classify(self, record):
+        """Return ``(growth, unstable)`` of one rollout."""
+        if not record.ok:
+            return math.inf, True
+        growth, _ = oscillation_growth(record.t, self.error(record))
+        return growth, growth > 0.0
+
+    def tell(self, record):
+        """Take the rollout asked for last; return True when the experiment is done."""
+        self.rollouts += 1
+        if self._measuring:
+            self.tu = oscillation_period(record.t, self.error(record))
+            if not math.isfinite(self.tu):
+                raise RuntimeError(f'joint{self.joint + 1} does not oscillate at Ku={self.ku}')
+            return True
+        kp = self.next_kp
+        growth, unstable = self.classify(record)
+        self.trials.append((kp, growth, unstable))
+        if unstable:
+            self.high = kp if self.high is None else min(self.high, kp)
+        else:
+            self.low = kp if self.low is None else max(self.low, kp)
+        if self.high is None:
+            self.next_kp = kp * 2.0
+        elif self.low is None:
+            self.next_kp = kp / 2.0
+        elif self.high / self.low - 1.0 < self.tolerance:
+            self.ku = math.sqrt(self.low * self.high)
+            self._measuring = True
+        else:
+            self.next_kp = math.sqrt(self.low * self.high)
+        return False
+
+    def result(self):
+        """Return the :class:`ZNResult` (after the experiment is done)."""
+        if not self.done:
+            raise RuntimeError('the experiment is not done')
+        kp = 0.8 * self.ku
+        return ZNResult(joint=self.joint, ku=self.ku, tu=self.tu, kp=kp, kd=kp * self.tu / 8.0,
+                        rollouts=self.rollouts, trials=list(self.trials))
+
+
+def run(task, joint, simulate_fn, **options):
+    """
+    Run the experiment for one joint with ``simulate_fn(task, kp, kd) -> record``.
+
+    Returns
+    -------
+    ZNResult
+        Ku, Tu and the tuned gains.
+
+    """
+    experiment = UltimateGainExperiment(task, joint, **options)
+    while not experiment.done:
+        experiment.tell(simulate_fn(*experiment.ask()))
+    return experiment.result()
