@@ -71,12 +71,12 @@ class GAResult:
 
     @property
     def gains(self):
-        """Alias of ``x``: the tuned (Kp, Kd)."""
+        """Return ``x``, the tuned (Kp, Kd)."""
         return self.x
 
     @property
     def evaluations(self):
-        """Alias of ``nfev``."""
+        """Return ``nfev``."""
         return self.nfev
 
 
@@ -191,7 +191,7 @@ class GeneticSolver:
 
     @property
     def done(self):
-        """True when every generation has been evaluated."""
+        """Return True when every generation has been evaluated."""
         return self.generation >= self.generations
 
     # -- ask / tell ---------------------------------------------------------------------------

@@ -23,10 +23,9 @@ a and j are measured from the sampled velocity (``numpy.gradient``); the desired
 acceleration and jerk are exact from the polynomial.
 """
 
-import numpy as np
-
 from mjopd_ros.core.objective import cost_terms, measured_acceleration_and_jerk, TERMS
 from mjopd_ros.core.robot import JOINT_NAMES
+import numpy as np
 
 UNITS = {
     'accel_sq_error': '(rad/s^2)^2',

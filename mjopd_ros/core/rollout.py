@@ -16,10 +16,9 @@ from dataclasses import dataclass, field
 from functools import cached_property
 import math
 
-import numpy as np
-
 from mjopd_ros.core import robot as robot_model
 from mjopd_ros.core.trajectory import plan
+import numpy as np
 
 try:
     from numba import njit
@@ -215,18 +214,18 @@ class Task:
 
     @cached_property
     def trajectory(self):
-        """The sampled MJ trajectory (computed once)."""
+        """Return the sampled MJ trajectory, computed once."""
         return plan(self.start, self.goal, t0=self.t0, duration=self.duration,
                     dt=self.control_period)
 
     @cached_property
     def packed_robot(self):
-        """The packed model array for the compiled integrator."""
+        """Return the packed model array for the compiled integrator."""
         return robot_model.pack(self.robot)
 
     @property
     def x0(self):
-        """Initial state (q1, q2, qd1, qd2)."""
+        """Return the initial state (q1, q2, qd1, qd2)."""
         q = self.start if self.initial_positions is None else self.initial_positions
         return np.array([q[0], q[1], 0.0, 0.0], dtype=float)
 
@@ -272,12 +271,12 @@ class RolloutRecord:
 
     @property
     def diverged(self):
-        """True when the rollout diverged."""
+        """Return True when the rollout diverged."""
         return self.status == DIVERGED
 
     @property
     def ok(self):
-        """True when every planned sample was produced."""
+        """Return True when every planned sample was produced."""
         return self.status == COMPLETED
 
     @classmethod

@@ -102,7 +102,7 @@ class SampledTrajectory:
 
     @property
     def n_samples(self):
-        """Number of samples N+1."""
+        """Return the number of samples N+1."""
         return self.t.size
 
 

@@ -27,9 +27,8 @@ error; fewer than three extrema count as stable (no oscillation). Then
 from dataclasses import dataclass, replace
 import math
 
-import numpy as np
-
 from mjopd_ros.core.gains import preset
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -162,7 +161,7 @@ class UltimateGainExperiment:
 
     @property
     def done(self):
-        """True once Tu has been measured."""
+        """Return True once Tu has been measured."""
         return self.tu is not None
 
     def gains_for(self, kp):
