@@ -7,7 +7,6 @@ GA in-process (2 joints x 20 x 15), and prints them beside the goals
 (<= 5 ms and <= 5 s).
 """
 
-import argparse
 import statistics
 import time
 
