@@ -1,0 +1,481 @@
+"""
+Drive one worker graph (plant, pd_controller, trajectory_publisher) from an rclpy node.
+
+:class:`WorkerClient` sets gains through the controller's parameter services,
+calls ``plant/reset`` and ``trajectory_publisher/start``, waits for the
+rollout's ``executed_trajectory`` and terminal ``rollout_status``, and
+rebuilds a core :class:`~mjopd_ros.core.rollout.RolloutRecord` from them.
+Every ``*_async`` method returns an :class:`rclpy.task.Future` and never
+blocks, so one node (one executor) can drive several workers at once; the
+blocking wrappers (:meth:`WorkerClient.rollout`, ...) spin the client's
+executor until the future is done.
+"""
+
+import time
+
+from mjopd_ros.core import rollout as core_rollout
+from mjopd_ros.nodes import params
+from mjopd_ros.nodes import plant as plant_node
+from mjopd_ros.nodes import trajectory_publisher as publisher_node
+import numpy as np
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.task import Future
+from std_srvs.srv import Trigger
+
+START_RETRY_PERIOD = 0.02
+"""Seconds between retries of a start the publisher refused as busy or not ready."""
+
+_RETRYABLE = ('still running', 'is running', 'no pd_controller')
+
+_TASK_PARAMETERS = list(publisher_node.PARAMETERS)
+
+
+class RolloutError(RuntimeError):
+    """A rollout could not be run (service refused, parameters rejected, timeout)."""
+
+
+def _namespace(namespace):
+    namespace = (namespace or '').rstrip('/')
+    if namespace and not namespace.startswith('/'):
+        namespace = '/' + namespace
+    return namespace
+
+
+def _chain(future, on_done, result):
+    """Call ``on_done(future)`` when done; turn its exception into ``result``'s."""
+    def callback(done):
+        if result.done():
+            return
+        try:
+            on_done(done)
+        except Exception as error:  # noqa: B902 - surfaced through the result future
+            if not result.done():
+                result.set_exception(error)
+    future.add_done_callback(callback)
+
+
+def record_from_message(msg, trajectory, joints, status=core_rollout.COMPLETED, reason=''):
+    """
+    Rebuild a RolloutRecord from an ``executed_trajectory`` message.
+
+    Parameters
+    ----------
+    msg : trajectory_msgs.msg.JointTrajectory
+        One point per valid sample: positions, velocities, effort (saturated).
+    trajectory : SampledTrajectory
+        The planned trajectory of that rollout.
+    joints : sequence of str
+        Column order of the record (the trajectory's joint order).
+    status, reason : str
+        Record status ('completed', 'diverged' or 'failed') and why it failed.
+
+    """
+    names = list(msg.joint_names)
+    try:
+        order = [names.index(joint) for joint in joints]
+    except ValueError:
+        raise RolloutError(f'executed_trajectory joints {names} differ from {list(joints)}') \
+            from None
+    count = len(msg.points)
+    if count > trajectory.n_samples:
+        raise RolloutError(f'executed_trajectory has {count} samples, the plan '
+                           f'{trajectory.n_samples}')
+    q = np.empty((count, len(joints)))
+    qd = np.empty_like(q)
+    tau = np.empty_like(q)
+    for k, point in enumerate(msg.points):
+        q[k] = point.positions
+        qd[k] = point.velocities
+        tau[k] = point.effort
+    if order != list(range(len(joints))):
+        q, qd, tau = q[:, order], qd[:, order], tau[:, order]
+    return core_rollout.RolloutRecord.from_arrays(trajectory, q, qd, tau, status=status,
+                                                  reason=reason)
+
+
+class WorkerClient:
+    """
+    Client of one worker graph under ``namespace`` ('' for the root namespace).
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The caller's node; the client adds its clients and subscriptions to it.
+    namespace : str
+        The worker's namespace, e.g. '/w0'.
+    executor : rclpy.executors.Executor, optional
+        Used by the blocking wrappers; one is made for the node when omitted
+        (only if the node is not spun elsewhere).
+
+    """
+
+    def __init__(self, node, namespace='', *, executor=None):
+        self.node = node
+        self.namespace = _namespace(namespace)
+        self._executor = executor
+        ns = self.namespace
+        self.controller_parameters = AsyncParameterClient(node, f'{ns}/pd_controller')
+        self.publisher_parameters = AsyncParameterClient(node, f'{ns}/trajectory_publisher')
+        self.plant_parameters = AsyncParameterClient(node, f'{ns}/plant')
+        self._reset = node.create_client(Trigger, f'{ns}/plant/reset')
+        self._start = node.create_client(Trigger, f'{ns}/trajectory_publisher/start')
+        transient = plant_node.reliable(1, transient_local=True)
+        self._executed_sub = node.create_subscription(
+            plant_node.JointTrajectory, f'{ns}/executed_trajectory', self._executed_callback,
+            transient)
+        self._status_sub = node.create_subscription(
+            plant_node.DiagnosticStatus, f'{ns}/rollout_status', self._status_callback,
+            plant_node.reliable(10, transient_local=True))
+        self._executed = {}
+        self._terminal = {}
+        self._waiting = {}
+        self._task = None  # (joints, {task parameter: value}, SampledTrajectory)
+        self.last_status = None
+
+    # -- bookkeeping -------------------------------------------------------------------
+
+    def destroy(self):
+        """Destroy the clients and subscriptions this client added to the node."""
+        for client in (self._reset, self._start):
+            self.node.destroy_client(client)
+        for sub in (self._executed_sub, self._status_sub):
+            self.node.destroy_subscription(sub)
+        for parameters in (self.controller_parameters, self.publisher_parameters,
+                           self.plant_parameters):
+            for client in (parameters._get_parameter_client, parameters._set_parameter_client,
+                           parameters._list_parameter_client,
+                           parameters._describe_parameters_client,
+                           parameters._get_parameter_types_client,
+                           parameters._set_parameters_atomically_client):
+                self.node.destroy_client(client)
+
+    def _executed_callback(self, msg):
+        start_ns = params.stamp_ns(msg.header.stamp)
+        self._executed[start_ns] = msg
+        self._prune(self._executed)
+        self._check_waiting(start_ns)
+
+    def _status_callback(self, msg):
+        values = {kv.key: kv.value for kv in msg.values}
+        self.last_status = msg.message
+        if msg.message not in plant_node.TERMINAL:
+            return
+        try:
+            start_ns = int(values.get('start_ns', '-1'))
+        except ValueError:
+            return
+        self._terminal[start_ns] = (msg.message, values.get('reason', ''))
+        self._prune(self._terminal)
+        self._check_waiting(start_ns)
+
+    @staticmethod
+    def _prune(store, keep=8):
+        while len(store) > keep:
+            del store[min(store)]
+
+    def _check_waiting(self, start_ns):
+        waiter = self._waiting.get(start_ns)
+        if waiter is not None and start_ns in self._executed and start_ns in self._terminal:
+            del self._waiting[start_ns]
+            waiter(self._executed[start_ns], *self._terminal[start_ns])
+
+    # -- services ----------------------------------------------------------------------
+
+    def services_ready(self):
+        """Return True when the reset, start and parameter services all answer."""
+        return (self._reset.service_is_ready() and self._start.service_is_ready()
+                and self.controller_parameters.services_are_ready()
+                and self.publisher_parameters.services_are_ready()
+                and self.plant_parameters.services_are_ready())
+
+    def _trigger(self, client, what):
+        """Return a Future of the Trigger response; fails if the service refuses."""
+        result = Future()
+
+        def done(future):
+            response = future.result()
+            if response is None:
+                raise RolloutError(f'{what} did not answer')
+            result.set_result(response)
+        _chain(client.call_async(Trigger.Request()), done, result)
+        return result
+
+    def reset_async(self):
+        """Call ``plant/reset``; a Future of the Trigger response."""
+        return self._trigger(self._reset, f'{self.namespace}/plant/reset')
+
+    def start_async(self):
+        """Call ``trajectory_publisher/start``; a Future of the Trigger response."""
+        return self._trigger(self._start, f'{self.namespace}/trajectory_publisher/start')
+
+    @staticmethod
+    def _set(parameter_client, parameters, what):
+        """Set parameters; a Future of None that fails with the first rejection's reason."""
+        result = Future()
+
+        def done(future):
+            response = future.result()
+            if response is None:
+                raise RolloutError(f'setting {what} parameters got no answer')
+            for parameter, outcome in zip(parameters, response.results):
+                if not outcome.successful:
+                    raise RolloutError(f'{what} rejected {parameter.name}: {outcome.reason}')
+            result.set_result(None)
+        _chain(parameter_client.set_parameters(parameters), done, result)
+        return result
+
+    def set_gains_async(self, kp, kd, joints=None):
+        """
+        Set ``gains.<joint>.p/d`` on the controller as DOUBLE parameters.
+
+        Returns a Future of None (an exception naming the rejected gain).
+        """
+        joints = list(joints or (self._task[0] if self._task else params.DEFAULT_JOINTS))
+        parameters = []
+        for index, joint in enumerate(joints):
+            parameters.append(Parameter(f'gains.{joint}.p', Parameter.Type.DOUBLE,
+                                        float(kp[index])))
+            parameters.append(Parameter(f'gains.{joint}.d', Parameter.Type.DOUBLE,
+                                        float(kd[index])))
+        return self._set(self.controller_parameters, parameters, 'pd_controller')
+
+    def set_task_parameters_async(self, *, start=None, goal=None, initial_positions=None,
+                                  t0=None, duration=None, control_period=None):
+        """
+        Set the task on the trajectory publisher (and plant); a Future of None.
+
+        As in :class:`mjopd_ros.core.rollout.Task`, the plant starts at
+        ``start`` unless ``initial_positions`` is given. ``control_period`` is
+        set on both nodes.
+        """
+        publisher, plant = [], []
+        for name, value in (('start_positions', start), ('goal_positions', goal)):
+            if value is not None:
+                publisher.append(Parameter(name, Parameter.Type.DOUBLE_ARRAY,
+                                           [float(v) for v in value]))
+        for name, value in (('t0', t0), ('duration', duration),
+                            ('control_period', control_period)):
+            if value is not None:
+                publisher.append(Parameter(name, Parameter.Type.DOUBLE, float(value)))
+        initial = initial_positions if initial_positions is not None else start
+        if initial is not None:
+            plant.append(Parameter('initial_positions', Parameter.Type.DOUBLE_ARRAY,
+                                   [float(v) for v in initial]))
+        if control_period is not None:
+            plant.append(Parameter('control_period', Parameter.Type.DOUBLE,
+                                   float(control_period)))
+        self._task = None
+        futures = []
+        if publisher:
+            futures.append(self._set(self.publisher_parameters, publisher,
+                                     'trajectory_publisher'))
+        if plant:
+            futures.append(self._set(self.plant_parameters, plant, 'plant'))
+        return _all(futures)
+
+    def _task_async(self):
+        """Return a Future of (joints, values, trajectory) from the publisher parameters."""
+        result = Future()
+        if self._task is not None:
+            result.set_result(self._task)
+            return result
+        names = ['joints'] + _TASK_PARAMETERS
+
+        def done(future):
+            response = future.result()
+            if response is None or len(response.values) != len(names):
+                raise RolloutError('trajectory_publisher parameters got no answer')
+            values = {name: Parameter.from_parameter_msg(
+                _named(name, value)).value for name, value in zip(names, response.values)}
+            joints = list(values.pop('joints'))
+            trajectory = publisher_node.plan_from_values(values, len(joints))
+            self._task = (joints, values, trajectory)
+            result.set_result(self._task)
+        _chain(self.publisher_parameters.get_parameters(names), done, result)
+        return result
+
+    # -- rollouts ----------------------------------------------------------------------
+
+    def rollout_async(self, kp=None, kd=None, *, timeout=60.0, reset=True):
+        """
+        Run one rollout: (set gains), reset, start, wait for its data.
+
+        Parameters
+        ----------
+        kp, kd : sequence of float, optional
+            Gains to set first (both or neither).
+        timeout : float
+            Wall seconds for the whole rollout.
+        reset : bool
+            Call ``plant/reset`` first (the plant returns to its initial positions).
+
+        Returns
+        -------
+        rclpy.task.Future
+            Resolves to a RolloutRecord ('completed', 'diverged', or 'failed'
+            with the plant's reason) or fails with RolloutError.
+
+        """
+        result = Future()
+        node = self.node
+        timers = []
+        deadline = time.monotonic() + timeout
+
+        def cleanup(_):
+            for timer in timers:
+                timer.cancel()
+                node.destroy_timer(timer)
+            timers.clear()
+
+        result.add_done_callback(cleanup)
+
+        def on_timeout():
+            if not result.done():
+                result.set_exception(RolloutError(
+                    f'{self.namespace or "/"}: rollout timed out after {timeout} s'))
+        timers.append(node.create_timer(timeout, on_timeout))
+
+        def step_task(_=None):
+            _chain(self._task_async(), lambda f: step_gains(f.result()), result)
+
+        def step_gains(task):
+            if kp is not None:
+                _chain(self.set_gains_async(kp, kd, task[0]), lambda _: step_reset(), result)
+            else:
+                step_reset()
+
+        def step_reset():
+            if reset:
+                _chain(self.reset_async(), check_reset, result)
+            else:
+                step_start()
+
+        def check_reset(future):
+            response = future.result()
+            if not response.success:
+                raise RolloutError(f'plant/reset refused: {response.message}')
+            step_start()
+
+        def step_start():
+            _chain(self.start_async(), check_start, result)
+
+        def check_start(future):
+            response = future.result()
+            if not response.success:
+                if any(text in response.message for text in _RETRYABLE) \
+                        and time.monotonic() < deadline:
+                    retry = node.create_timer(START_RETRY_PERIOD, lambda: retry_start(retry))
+                    timers.append(retry)
+                    return
+                raise RolloutError(f'trajectory_publisher/start refused: {response.message}')
+            parsed = publisher_node.parse_start_message(response.message)
+            if parsed is None:
+                raise RolloutError(f'cannot parse the start answer {response.message!r}')
+            start_ns, samples = parsed
+            trajectory = self._task[2]
+            if samples != trajectory.n_samples:
+                raise RolloutError(f'the publisher planned {samples} samples, its parameters '
+                                   f'give {trajectory.n_samples} (changed behind the client?)')
+            self._waiting[start_ns] = lambda msg, status, reason: finish(
+                msg, status, reason, trajectory)
+            self._check_waiting(start_ns)
+
+        def retry_start(timer):
+            timer.cancel()
+            if not result.done():
+                step_start()
+
+        def finish(msg, status, reason, trajectory):
+            if result.done():
+                return
+            if status == plant_node.ABORTED:
+                status, reason = core_rollout.FAILED, f'aborted: {reason}'
+            try:
+                record = record_from_message(msg, trajectory, self._task[0], status, reason)
+            except Exception as error:  # noqa: B902 - surfaced through the future
+                result.set_exception(error)
+                return
+            result.set_result(record)
+
+        step_task()
+        return result
+
+    # -- blocking wrappers -------------------------------------------------------------
+
+    @property
+    def executor(self):
+        """Return the executor the blocking wrappers spin (made on first use)."""
+        if self._executor is None:
+            self._executor = SingleThreadedExecutor(context=self.node.context)
+            self._executor.add_node(self.node)
+        return self._executor
+
+    def wait(self, future, timeout=None):
+        """Spin until ``future`` is done; return its result (raise its exception)."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while not future.done():
+            remaining = None if deadline is None else deadline - time.monotonic()
+            if remaining is not None and remaining <= 0:
+                raise RolloutError(f'no answer within {timeout} s')
+            self.executor.spin_once(timeout_sec=0.1 if remaining is None
+                                    else min(0.1, remaining))
+        return future.result()
+
+    def wait_for_services(self, timeout=30.0):
+        """Block until every service of the worker answers; False on timeout."""
+        deadline = time.monotonic() + timeout
+        while not self.services_ready():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.05)
+        return True
+
+    def rollout(self, kp=None, kd=None, *, timeout=60.0, reset=True):
+        """Blocking :meth:`rollout_async`; return the RolloutRecord."""
+        return self.wait(self.rollout_async(kp, kd, timeout=timeout, reset=reset),
+                         timeout + 5.0)
+
+    def set_gains(self, kp, kd, timeout=10.0):
+        """Blocking :meth:`set_gains_async`."""
+        return self.wait(self.set_gains_async(kp, kd), timeout)
+
+    def set_task_parameters(self, timeout=10.0, **task):
+        """Blocking :meth:`set_task_parameters_async` (same keyword arguments)."""
+        return self.wait(self.set_task_parameters_async(**task), timeout)
+
+    def reset(self, timeout=10.0):
+        """Blocking :meth:`reset_async`; return the Trigger response."""
+        return self.wait(self.reset_async(), timeout)
+
+    def start(self, timeout=10.0):
+        """Blocking :meth:`start_async`; return the Trigger response."""
+        return self.wait(self.start_async(), timeout)
+
+
+def _named(name, value):
+    """Return an rcl_interfaces/Parameter message from a name and a ParameterValue."""
+    from rcl_interfaces.msg import Parameter as ParameterMsg
+    return ParameterMsg(name=name, value=value)
+
+
+def _all(futures):
+    """Return a Future of the list of results of ``futures`` (first exception wins)."""
+    result = Future()
+    if not futures:
+        result.set_result([])
+        return result
+    results = [None] * len(futures)
+    remaining = [len(futures)]
+
+    def make(index):
+        def done(future):
+            results[index] = future.result()
+            remaining[0] -= 1
+            if remaining[0] == 0:
+                result.set_result(results)
+        return done
+    for index, future in enumerate(futures):
+        _chain(future, make(index), result)
+    return result

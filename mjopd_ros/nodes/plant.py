@@ -1,0 +1,516 @@
+"""
+Simulated 2-DOF arm node: owns sim time, integrates the arm, records rollouts.
+
+Lock-step (default): a ``planned_trajectory`` stamped T starts a rollout of
+N+1 samples at T + k dt. The plant publishes ``joint_states`` at t_k, waits for
+the ``joint_commands`` stamped t_k, saturates and records it, integrates the
+hold interval with the compiled :func:`mjopd_ros.core.rollout.hold_interval`
+(the same function the in-process rollout uses) and publishes t_k+1. At the
+end it publishes the whole rollout once on ``executed_trajectory``. Its state
+machine is reported on ``rollout_status`` (idle, armed, running, completed,
+diverged, failed, aborted). Free-running (``lockstep: false``): a wall timer
+steps the plant at the control period with the latest command held.
+"""
+
+from dataclasses import dataclass
+import sys
+
+from builtin_interfaces.msg import Duration
+from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import KeyValue
+from mjopd_ros.core import robot as robot_model
+from mjopd_ros.core import rollout
+from mjopd_ros.nodes import params
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy
+from rclpy.qos import HistoryPolicy
+from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+IDLE = 'idle'
+ARMED = 'armed'
+RUNNING = 'running'
+COMPLETED = 'completed'
+DIVERGED = 'diverged'
+FAILED = 'failed'
+ABORTED = 'aborted'
+TERMINAL = (COMPLETED, DIVERGED, FAILED, ABORTED)
+
+_ROBOT = robot_model.RobotModel()
+PARAMETERS = {
+    'initial_positions': [0.0, 0.0],
+    'control_period': 0.001,
+    'substeps': 4,
+    'link.l1': _ROBOT.l1,
+    'link.lc1': _ROBOT.lc1,
+    'link.lc2': _ROBOT.lc2,
+    'link.m1': _ROBOT.m1,
+    'link.m2': _ROBOT.m2,
+    'link.i1': _ROBOT.i1,
+    'link.i2': _ROBOT.i2,
+    'gravity': _ROBOT.gravity,
+    'friction.viscous': list(_ROBOT.viscous),
+    'friction.coulomb': list(_ROBOT.coulomb),
+    'friction.coulomb_velocity': _ROBOT.coulomb_velocity,
+    'torque_limits': list(_ROBOT.torque_limits),
+    'clock_period': 0.01,
+}
+"""Run-time parameters and their defaults (``joints`` and ``lockstep`` are read-only)."""
+
+WATCHDOG_PERIOD = 0.2
+"""Wall seconds without a command before the plant re-sends the current state."""
+
+_POSITIVE = ('link.l1', 'link.m1', 'link.m2', 'link.i1', 'link.i2',
+             'friction.coulomb_velocity', 'control_period', 'clock_period')
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Validated plant settings."""
+
+    joints: tuple
+    initial_positions: tuple
+    control_period: float
+    dt_ns: int
+    substeps: int
+    clock_period_ns: int
+    robot: robot_model.RobotModel
+    packed: np.ndarray
+
+
+def plant_config(values):
+    """
+    Return a PlantConfig from {parameter name: value}; raise ParameterError naming a bad one.
+
+    Parameters
+    ----------
+    values : dict
+        Every name of :data:`PARAMETERS` plus ``joints``.
+
+    """
+    joints = tuple(params.to_joints(values['joints']))
+    floats = {}
+    for name, default in PARAMETERS.items():
+        if isinstance(default, float):
+            floats[name] = params.to_float(values[name], name, positive=name in _POSITIVE,
+                                           nonnegative=name not in ('gravity',))
+    initial = tuple(params.to_float_list(values['initial_positions'], 'initial_positions',
+                                         len(joints)))
+    substeps = params.to_int(values['substeps'], 'substeps', minimum=1)
+    viscous = tuple(params.to_float_list(values['friction.viscous'], 'friction.viscous', 2,
+                                         nonnegative=True))
+    coulomb = tuple(params.to_float_list(values['friction.coulomb'], 'friction.coulomb', 2,
+                                         nonnegative=True))
+    limits = tuple(params.to_float_list(values['torque_limits'], 'torque_limits', 2,
+                                        nonnegative=True))
+    dt_ns = int(round(floats['control_period'] * params.NS_PER_S))
+    if dt_ns < 1:
+        raise params.ParameterError(
+            f'control_period must be at least 1 ns, got {floats["control_period"]}')
+    clock_ns = max(1, int(round(floats['clock_period'] * params.NS_PER_S)))
+    try:
+        robot = robot_model.RobotModel(
+            l1=floats['link.l1'], lc1=floats['link.lc1'], lc2=floats['link.lc2'],
+            m1=floats['link.m1'], m2=floats['link.m2'], i1=floats['link.i1'],
+            i2=floats['link.i2'], gravity=floats['gravity'], viscous=viscous, coulomb=coulomb,
+            coulomb_velocity=floats['friction.coulomb_velocity'], torque_limits=limits)
+    except ValueError as error:
+        raise params.ParameterError(f'robot model: {error}') from None
+    return PlantConfig(joints=joints, initial_positions=initial,
+                       control_period=floats['control_period'], dt_ns=dt_ns,
+                       substeps=substeps, clock_period_ns=clock_ns, robot=robot,
+                       packed=robot_model.pack(robot))
+
+
+def reliable(depth, transient_local=False):
+    """Return a RELIABLE KEEP_LAST profile (TRANSIENT_LOCAL when asked)."""
+    durability = DurabilityPolicy.TRANSIENT_LOCAL if transient_local \
+        else DurabilityPolicy.VOLATILE
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+
+
+def trajectory_point(positions, velocities, effort, offset_ns, accelerations=None):
+    """Return a JointTrajectoryPoint with time_from_start = offset_ns exactly."""
+    point = JointTrajectoryPoint(positions=positions, velocities=velocities)
+    if effort is not None:
+        point.effort = effort
+    if accelerations is not None:
+        point.accelerations = accelerations
+    point.time_from_start = Duration(sec=offset_ns // params.NS_PER_S,
+                                     nanosec=offset_ns % params.NS_PER_S)
+    return point
+
+
+class Plant(Node):
+    """The simulated arm of one worker graph."""
+
+    NODE_NAME = 'plant'
+
+    def __init__(self):
+        super().__init__(self.NODE_NAME)
+        self._ready = False
+        self.add_on_set_parameters_callback(self.parameters_callback)
+        params.declare(self, 'joints', list(params.DEFAULT_JOINTS), read_only=True)
+        self.lockstep = params.to_bool(params.declare(self, 'lockstep', True, read_only=True),
+                                       'lockstep')
+        for name, default in PARAMETERS.items():
+            params.declare(self, name, default)
+        for prefix in ('link.', 'friction.'):
+            params.check_overrides(self, prefix, PARAMETERS)
+        self.config = plant_config(self._parameter_values())
+        self._ready = True
+
+        self._status = IDLE
+        self._reason = ''
+        self._time_ns = 0
+        self._running = False
+        self._start_ns = -1
+        self._n = 0
+        self._k = 0
+        self._recorded = 0
+        self._record_q = self._record_qd = self._record_tau = np.empty((0, 2))
+        self._next_clock_ns = 0
+        self._watch_k = -1
+        self._latest_tau = [0.0, 0.0]
+        self._free_plan = None
+        self._apply_config()
+        self._set_initial_state()
+
+        self._state = JointState()
+        self._state.name = list(self.config.joints)
+        self._state.position = [0.0, 0.0]
+        self._state.velocity = [0.0, 0.0]
+        self._state.effort = [0.0, 0.0]
+        self._position = self._state.position
+        self._velocity = self._state.velocity
+        self._effort = self._state.effort
+        self._clock_msg = Clock()
+
+        self._state_pub = self.create_publisher(JointState, 'joint_states', reliable(10))
+        self._clock_pub = self.create_publisher(Clock, 'clock', reliable(10))
+        self._executed_pub = self.create_publisher(JointTrajectory, 'executed_trajectory',
+                                                   reliable(1, transient_local=True))
+        self._status_pub = self.create_publisher(DiagnosticStatus, 'rollout_status',
+                                                 reliable(10, transient_local=True))
+        self.create_subscription(JointTrajectory, 'planned_trajectory', self.plan_callback,
+                                 reliable(1, transient_local=True))
+        self.create_subscription(JointState, 'joint_commands', self.command_callback,
+                                 reliable(10))
+        self.create_service(Trigger, '~/reset', self.reset_callback)
+        if self.lockstep:
+            self.create_timer(WATCHDOG_PERIOD, self.watchdog_callback)
+        else:
+            self.create_timer(self.config.control_period, self.free_run_callback)
+        self._publish_status()
+
+    # -- parameters --------------------------------------------------------------------
+
+    def _parameter_values(self, changes=()):
+        values = {name: self.get_parameter(name).value for name in PARAMETERS}
+        values['joints'] = self.get_parameter('joints').value
+        for parameter in changes:
+            values[parameter.name] = parameter.value
+        return values
+
+    def parameters_callback(self, parameters):
+        """Accept a change only if the resulting plant configuration is valid."""
+        from rcl_interfaces.msg import SetParametersResult
+
+        if not self._ready:
+            return SetParametersResult(successful=True)  # Validated once all are declared.
+        try:
+            plant_config(self._parameter_values(parameters))
+        except params.ParameterError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _apply_config(self):
+        """Re-read the parameters (between rollouts only) into plain attributes."""
+        self.config = plant_config(self._parameter_values())
+        config = self.config
+        self._p = config.packed
+        self._period = config.control_period
+        self._substeps = config.substeps
+        self._dt_ns = config.dt_ns
+        self._limit1 = float(config.packed[robot_model.LIM1])
+        self._limit2 = float(config.packed[robot_model.LIM2])
+        self._joint1, self._joint2 = config.joints
+
+    def _set_initial_state(self):
+        self._q1, self._q2 = self.config.initial_positions
+        self._v1 = 0.0
+        self._v2 = 0.0
+
+    # -- publishing --------------------------------------------------------------------
+
+    def _publish_state(self, tau1, tau2):
+        state = self._state
+        params.set_stamp(state.header.stamp, self._time_ns)
+        self._position[0] = self._q1
+        self._position[1] = self._q2
+        self._velocity[0] = self._v1
+        self._velocity[1] = self._v2
+        self._effort[0] = tau1
+        self._effort[1] = tau2
+        self._state_pub.publish(state)
+
+    def _publish_clock(self):
+        params.set_stamp(self._clock_msg.clock, self._time_ns)
+        self._clock_pub.publish(self._clock_msg)
+
+    def _publish_status(self):
+        level = {DIVERGED: DiagnosticStatus.WARN, FAILED: DiagnosticStatus.ERROR,
+                 ABORTED: DiagnosticStatus.WARN}.get(self._status, DiagnosticStatus.OK)
+        status = DiagnosticStatus(level=level, name=self.get_fully_qualified_name(),
+                                  message=self._status, hardware_id='')
+        status.values = [KeyValue(key='start_ns', value=str(self._start_ns)),
+                         KeyValue(key='samples', value=str(self._recorded)),
+                         KeyValue(key='reason', value=self._reason),
+                         KeyValue(key='time_ns', value=str(self._time_ns))]
+        self._status_pub.publish(status)
+
+    def _publish_executed(self):
+        count = self._recorded
+        msg = JointTrajectory()
+        params.set_stamp(msg.header.stamp, self._start_ns)
+        msg.joint_names = list(self.config.joints)
+        q = self._record_q[:count].tolist()
+        qd = self._record_qd[:count].tolist()
+        tau = self._record_tau[:count].tolist()
+        dt_ns = self._dt_ns
+        msg.points = [trajectory_point(q[k], qd[k], tau[k], k * dt_ns) for k in range(count)]
+        self._executed_pub.publish(msg)
+
+    # -- rollout state machine ---------------------------------------------------------
+
+    def _begin(self, start_ns, samples):
+        """Start recording a rollout of ``samples`` samples at ``start_ns``."""
+        self._start_ns = start_ns
+        self._n = samples - 1
+        self._k = 0
+        self._recorded = 0
+        self._record_q = np.empty((samples, 2))
+        self._record_qd = np.empty((samples, 2))
+        self._record_tau = np.empty((samples, 2))
+        self._running = True
+        self._status = RUNNING
+        self._reason = ''
+        self._publish_status()
+
+    def _finish(self, status, reason=''):
+        self._running = False
+        self._status = status
+        self._reason = reason
+        self._publish_executed()
+        self._publish_clock()
+        self._publish_status()
+        if reason:
+            self.get_logger().info(f'rollout at t={params.format_ns(self._start_ns)} s '
+                                   f'{status}: {reason}')
+
+    def _record(self, tau1, tau2):
+        k = self._recorded
+        q = self._record_q
+        qd = self._record_qd
+        tau = self._record_tau
+        q[k, 0] = self._q1
+        q[k, 1] = self._q2
+        qd[k, 0] = self._v1
+        qd[k, 1] = self._v2
+        tau[k, 0] = tau1
+        tau[k, 1] = tau2
+        self._recorded = k + 1
+
+    def _check_plan(self, msg):
+        """Return (start_ns, samples) of a plan or raise ValueError with the reason."""
+        points = msg.points
+        if len(points) < 2:
+            raise ValueError(f'planned_trajectory has {len(points)} points, need at least 2')
+        if sorted(msg.joint_names) != sorted(self.config.joints):
+            raise ValueError(f'planned_trajectory joints {list(msg.joint_names)} differ '
+                             f'from the plant joints {list(self.config.joints)}')
+        last = points[-1].time_from_start
+        last_ns = last.sec * params.NS_PER_S + last.nanosec
+        if last_ns != (len(points) - 1) * self._dt_ns:
+            raise ValueError(f'planned_trajectory samples every {last_ns / (len(points) - 1)}'
+                             f' ns, the plant control_period is {self._dt_ns} ns')
+        return params.stamp_ns(msg.header.stamp), len(points)
+
+    def plan_callback(self, msg):
+        """Start a lock-step rollout (or arm a free-running one) from a new plan."""
+        start_ns = params.stamp_ns(msg.header.stamp)
+        if start_ns <= self._time_ns:
+            self.get_logger().debug(f'ignoring stale plan t={params.format_ns(start_ns)} s')
+            return
+        if self._running:
+            self.get_logger().warning(f'ignoring plan t={params.format_ns(start_ns)} s: '
+                                      f'a rollout is running')
+            return
+        self._apply_config()
+        try:
+            start_ns, samples = self._check_plan(msg)
+        except ValueError as error:
+            self._start_ns = start_ns
+            self._recorded = 0
+            self._finish(FAILED, str(error))
+            return
+        if not self.lockstep:
+            self._free_plan = (start_ns, samples)
+            return
+        self._time_ns = start_ns
+        self._begin(start_ns, samples)
+        if rollout.is_diverged(self._q1, self._q2, self._v1, self._v2):
+            self._finish(DIVERGED, 'initial state diverged')
+            return
+        self._publish_state(0.0, 0.0)
+        self._publish_clock()
+        self._next_clock_ns = start_ns + self.config.clock_period_ns
+
+    def _fail_command(self, reason):
+        self._finish(FAILED, f'bad joint_commands at t={params.format_ns(self._time_ns)} s: '
+                             f'{reason}')
+
+    def _command_torques(self, msg):
+        """Return the command's (tau1, tau2) mapped by joint name, or a reason string."""
+        names = msg.name
+        effort = msg.effort
+        if len(names) != 2 or len(effort) != 2:
+            return f'need 2 names and 2 efforts, got {len(names)} and {len(effort)}'
+        if names[0] == self._joint1 and names[1] == self._joint2:
+            e1 = effort[0]
+            e2 = effort[1]
+        elif names[0] == self._joint2 and names[1] == self._joint1:
+            e1 = effort[1]
+            e2 = effort[0]
+        else:
+            return f'joint names {list(names)} differ from {list(self.config.joints)}'
+        if not (e1 - e1 == 0.0 and e2 - e2 == 0.0):  # False for NaN and infinities.
+            return f'non-finite effort {[e1, e2]}'
+        return e1, e2
+
+    def command_callback(self, msg):
+        """Apply the command stamped at the current sample; step the lock-step plant."""
+        if not self.lockstep:
+            torques = self._command_torques(msg)
+            if isinstance(torques, str):
+                self.get_logger().warning(f'dropped joint_commands: {torques}',
+                                          throttle_duration_sec=1.0)
+                return
+            limit1 = self._limit1
+            limit2 = self._limit2
+            self._latest_tau[0] = min(max(torques[0], -limit1), limit1)
+            self._latest_tau[1] = min(max(torques[1], -limit2), limit2)
+            return
+        if not self._running:
+            return
+        stamp = msg.header.stamp
+        t = stamp.sec * 1_000_000_000 + stamp.nanosec
+        if t != self._time_ns:
+            if t < self._time_ns:
+                self.get_logger().debug(f'ignoring stale joint_commands t={params.format_ns(t)}')
+            return
+        torques = self._command_torques(msg)
+        if isinstance(torques, str):
+            self._fail_command(torques)
+            return
+        limit1 = self._limit1
+        limit2 = self._limit2
+        tau1 = min(max(torques[0], -limit1), limit1)
+        tau2 = min(max(torques[1], -limit2), limit2)
+        self._record(tau1, tau2)
+        if self._k == self._n:
+            self._finish(COMPLETED)
+            return
+        self._q1, self._q2, self._v1, self._v2 = rollout.hold_interval(
+            self._p, self._q1, self._q2, self._v1, self._v2, tau1, tau2, self._period,
+            self._substeps)
+        self._k += 1
+        self._time_ns = t + self._dt_ns
+        if rollout.is_diverged(self._q1, self._q2, self._v1, self._v2):
+            self._finish(DIVERGED, f'state diverged at t={params.format_ns(self._time_ns)} s')
+            return
+        self._publish_state(tau1, tau2)
+        if self._time_ns >= self._next_clock_ns:
+            self._publish_clock()
+            self._next_clock_ns += self.config.clock_period_ns
+
+    def watchdog_callback(self):
+        """Re-send the current state if a running lock-step rollout made no progress."""
+        if not self._running:
+            self._watch_k = -1
+            return
+        if self._k == self._watch_k:
+            k = self._k
+            tau = self._record_tau[k - 1] if k > 0 else (0.0, 0.0)
+            self._publish_state(float(tau[0]), float(tau[1]))
+        self._watch_k = self._k
+
+    def free_run_callback(self):
+        """Step the free-running plant by one control period with the latest command."""
+        time_ns = self._time_ns
+        if self._free_plan is not None and not self._running and time_ns >= self._free_plan[0]:
+            start_ns, samples = self._free_plan
+            self._free_plan = None
+            if (time_ns - start_ns) % self._dt_ns == 0 and time_ns == start_ns:
+                self._begin(start_ns, samples)
+            else:
+                self._start_ns = start_ns
+                self._recorded = 0
+                self._finish(FAILED, f'plan start t={params.format_ns(start_ns)} s is not on '
+                                     f'the free-running plant time grid')
+        tau1, tau2 = self._latest_tau
+        if self._running:
+            self._record(tau1, tau2)
+            if self._k == self._n:
+                self._finish(COMPLETED)
+            else:
+                self._k += 1
+        self._q1, self._q2, self._v1, self._v2 = rollout.hold_interval(
+            self._p, self._q1, self._q2, self._v1, self._v2, tau1, tau2, self._period,
+            self._substeps)
+        self._time_ns = time_ns + self._dt_ns
+        if rollout.is_diverged(self._q1, self._q2, self._v1, self._v2):
+            if self._running:
+                self._finish(DIVERGED, f'state diverged at t={params.format_ns(self._time_ns)}')
+            self._set_initial_state()
+            self.get_logger().warning('free-running plant diverged; back to the initial state',
+                                      throttle_duration_sec=1.0)
+        self._publish_state(tau1, tau2)
+        self._publish_clock()
+
+    def reset_callback(self, request, response):
+        """Abort a running rollout, return to the initial positions at rest, arm."""
+        del request
+        aborted = self._running
+        if aborted:
+            self._finish(ABORTED, 'reset during the rollout')
+        self._free_plan = None
+        self._apply_config()
+        self._set_initial_state()
+        self._latest_tau[0] = 0.0
+        self._latest_tau[1] = 0.0
+        self._status = ARMED
+        self._reason = ''
+        self._publish_status()
+        self._publish_clock()
+        response.success = True
+        response.message = (f'{"aborted the running rollout, " if aborted else ""}armed at '
+                            f'q={list(self.config.initial_positions)}, '
+                            f't={params.format_ns(self._time_ns)} s')
+        return response
+
+
+def main(args=None):
+    """Run the plant node; return the exit status."""
+    return params.run_node(Plant, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
