@@ -337,7 +337,20 @@ class WorkerClient:
                     f'{self.namespace or "/"}: rollout timed out after {timeout} s'))
         timers.append(node.create_timer(timeout, on_timeout))
 
-        def step_task(_=None):
+        def step_ready():
+            # A request sent before its service is discovered is lost: wait for them.
+            if self.services_ready():
+                step_task()
+                return
+            poll = node.create_timer(START_RETRY_PERIOD, lambda: retry_ready(poll))
+            timers.append(poll)
+
+        def retry_ready(timer):
+            timer.cancel()
+            if not result.done():
+                step_ready()
+
+        def step_task():
             _chain(self._task_async(), lambda f: step_gains(f.result()), result)
 
         def step_gains(task):
@@ -399,7 +412,7 @@ class WorkerClient:
                 return
             result.set_result(record)
 
-        step_task()
+        step_ready()
         return result
 
     # -- blocking wrappers -------------------------------------------------------------

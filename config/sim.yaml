@@ -1,0 +1,49 @@
+# Defaults of one worker graph (plant, pd_controller, trajectory_publisher) as a
+# ROS 2 parameters file. The /**/ wildcards match the nodes in the root namespace
+# (one worker) and under /w0, /w1, ... (several workers), so one file serves all.
+# `mjopd sim --params-file FILE` and `ros2 launch mjopd_ros sim.launch.py
+# params_file:=FILE` take a copy with your changes.
+
+/**/trajectory_publisher:
+  ros__parameters:
+    joints: [joint1, joint2]
+    start_positions: [0.0, 0.0]                      # rad
+    goal_positions: [0.7853981633974483, 0.39269908169872414]  # pi/4, pi/8 rad
+    start_velocities: [0.0, 0.0]                     # rad/s
+    goal_velocities: [0.0, 0.0]
+    start_accelerations: [0.0, 0.0]                  # rad/s^2
+    goal_accelerations: [0.0, 0.0]
+    t0: 0.0                                          # s, polynomial time of sample 0
+    duration: 2.0                                    # s
+    control_period: 0.001                            # s
+    lockstep: true
+
+/**/pd_controller:
+  ros__parameters:
+    joints: [joint1, joint2]
+    gains:                                           # the paper's ZN-PD (Table I)
+      joint1: {p: 8550.0, d: 415.0}                  # N m/rad, N m s/rad
+      joint2: {p: 160.0, d: 15.0}
+
+/**/plant:
+  ros__parameters:
+    joints: [joint1, joint2]
+    initial_positions: [0.0, 0.0]                    # rad, at rest
+    control_period: 0.001                            # s (zero-order hold)
+    substeps: 4                                      # RK4 steps per control period
+    lockstep: true
+    clock_period: 0.01                               # sim s between clock messages
+    link:
+      l1: 0.45                                       # m
+      lc1: 0.091                                     # m
+      lc2: 0.048                                     # m
+      m1: 23.902                                     # kg
+      m2: 3.880                                      # kg
+      i1: 1.266                                      # kg m^2
+      i2: 0.093                                      # kg m^2
+    gravity: 9.81                                    # m/s^2
+    friction:
+      viscous: [2.288, 0.175]                        # N m s/rad
+      coulomb: [0.0, 0.0]                            # N m (off)
+      coulomb_velocity: 0.01                         # rad/s, tanh smoothing
+    torque_limits: [150.0, 15.0]                     # N m

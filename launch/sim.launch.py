@@ -1,0 +1,70 @@
+"""
+Launch N worker graphs: ``ros2 launch mjopd_ros sim.launch.py workers:=N``.
+
+One worker runs in the root namespace with /clock; N > 1 workers run under
+/w0 .. /w{N-1}, each with its clock remapped to /wI/clock, exactly as
+``mjopd sim`` (mjopd_ros.bringup) starts them.
+"""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.actions import OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+NODES = ('plant', 'pd_controller', 'trajectory_publisher')
+SIM_TIME_NODES = ('pd_controller', 'trajectory_publisher')
+FREE_RUNNING_NODES = ('plant', 'trajectory_publisher')
+
+
+def worker_nodes(workers, params_file, free_running):
+    """Return the launch_ros Node actions of ``workers`` worker graphs."""
+    if workers < 1:
+        raise ValueError(f'workers must be >= 1, got {workers}')
+    namespaces = [''] if workers == 1 else [f'/w{i}' for i in range(workers)]
+    actions = []
+    for ns in namespaces:
+        for name in NODES:
+            parameters = [params_file] if params_file else []
+            overrides = {}
+            if name in SIM_TIME_NODES:
+                overrides['use_sim_time'] = True
+            if free_running and name in FREE_RUNNING_NODES:
+                overrides['lockstep'] = False
+            if overrides:
+                parameters.append(overrides)
+            actions.append(Node(
+                package='mjopd_ros', executable=name, name=name, namespace=ns or None,
+                parameters=parameters,
+                remappings=[('/clock', f'{ns}/clock')] if ns else [],
+                output='screen'))
+    return actions
+
+
+def _expand(context):
+    workers = int(LaunchConfiguration('workers').perform(context))
+    params_file = LaunchConfiguration('params_file').perform(context)
+    free_running = LaunchConfiguration('free_running').perform(context).lower() in (
+        'true', '1', 'yes')
+    return worker_nodes(workers, params_file, free_running)
+
+
+def generate_launch_description():
+    """Return the launch description (workers, params_file, free_running arguments)."""
+    try:
+        default_params = os.path.join(get_package_share_directory('mjopd_ros'), 'config',
+                                      'sim.yaml')
+    except Exception:  # noqa: B902 - package not installed: no params file
+        default_params = ''
+    return LaunchDescription([
+        DeclareLaunchArgument('workers', default_value='1',
+                              description='number of worker graphs'),
+        DeclareLaunchArgument('params_file', default_value=default_params,
+                              description='ROS 2 parameters file for every node'),
+        DeclareLaunchArgument('free_running', default_value='false',
+                              description='plant on a wall timer instead of lock-step'),
+        OpaqueFunction(function=_expand),
+    ])

@@ -1,0 +1,403 @@
+"""
+Process bring-up of worker graphs (``mjopd sim``) without ``ros2 launch``.
+
+:class:`GraphBringup` starts every node of every worker as its own process
+(``python -m mjopd_ros.nodes.<node> --ros-args ...``): one worker lives in the
+root namespace with ``/clock``; N > 1 workers live under ``/w0`` .. ``/w{N-1}``,
+each with its own clock (``-r /clock:=/wI/clock``). It waits until every node
+answers its services and the worker topics are connected, reports children
+that die, and stops them all (SIGINT, then SIGTERM, then SIGKILL).
+"""
+
+import argparse
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+NODES = ('plant', 'pd_controller', 'trajectory_publisher')
+"""The node modules of one worker graph (mjopd_ros.nodes.<name>)."""
+
+SIM_TIME_NODES = ('pd_controller', 'trajectory_publisher')
+"""Nodes that follow the worker's clock (use_sim_time)."""
+
+FREE_RUNNING_NODES = ('plant', 'trajectory_publisher')
+"""Nodes that take ``lockstep: false`` for a free-running graph."""
+
+_TOPICS = {
+    # topic: (publishers, subscribers) at least, per worker
+    'joint_states': (1, 1),
+    'joint_commands': (1, 1),
+    'desired_joint_states': (1, 1),
+    'planned_trajectory': (1, 1),
+    'rollout_status': (1, 2),  # the trajectory publisher and wait_ready's own client
+}
+
+PACKAGE_ROOT = pathlib.Path(__file__).resolve().parent.parent
+"""The directory holding the mjopd_ros package (a source checkout or site-packages)."""
+
+
+def worker_namespaces(workers):
+    """Return the namespaces of ``workers`` worker graphs ('' for a single one)."""
+    if workers < 1:
+        raise ValueError(f'workers must be >= 1, got {workers}')
+    return [''] if workers == 1 else [f'/w{i}' for i in range(workers)]
+
+
+def default_params_file():
+    """Return config/sim.yaml of a source checkout or an install, or None."""
+    candidates = [PACKAGE_ROOT / 'config' / 'sim.yaml',
+                  pathlib.Path(sys.prefix) / 'share' / 'mjopd_ros' / 'config' / 'sim.yaml']
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        candidates.append(pathlib.Path(get_package_share_directory('mjopd_ros'))
+                          / 'config' / 'sim.yaml')
+    except Exception:  # noqa: B902 - no ament index (plain venv) or package not installed
+        pass
+    for candidate in candidates:
+        if candidate.is_file():
+            return str(candidate)
+    return None
+
+
+def node_command(node, namespace, *, params_file=None, free_running=False, python=None):
+    """
+    Return the argv that starts one node of a worker.
+
+    Parameters
+    ----------
+    node : str
+        One of :data:`NODES`.
+    namespace : str
+        '' (root namespace, clock on /clock) or '/wI' (clock on /wI/clock).
+    params_file : str, optional
+        A ROS 2 parameters file passed with ``--params-file``.
+    free_running : bool
+        Pass ``lockstep:=false`` to the plant and the trajectory publisher.
+    python : str, optional
+        The interpreter (``sys.executable`` by default).
+
+    """
+    argv = [python or sys.executable, '-m', f'mjopd_ros.nodes.{node}', '--ros-args']
+    if namespace:
+        argv += ['-r', f'__ns:={namespace}', '-r', f'/clock:={namespace}/clock']
+    if params_file:
+        argv += ['--params-file', str(params_file)]
+    if node in SIM_TIME_NODES:
+        argv += ['-p', 'use_sim_time:=true']
+    if free_running and node in FREE_RUNNING_NODES:
+        argv += ['-p', 'lockstep:=false']
+    return argv
+
+
+def child_environment(env=None):
+    """Return ``env`` (default os.environ) with the package's root first on PYTHONPATH."""
+    env = dict(os.environ if env is None else env)
+    paths = [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p]
+    root = str(PACKAGE_ROOT)
+    if root not in paths:
+        paths.insert(0, root)
+    env['PYTHONPATH'] = os.pathsep.join(paths)
+    env.setdefault('PYTHONUNBUFFERED', '1')
+    return env
+
+
+class BringupError(RuntimeError):
+    """The graph did not come up (a child died or it was not ready in time)."""
+
+
+class GraphBringup:
+    """
+    Start, watch and stop the node processes of ``workers`` worker graphs.
+
+    Parameters
+    ----------
+    workers : int
+        Number of worker graphs.
+    params_file : str, optional
+        Parameters file for every node (default: :func:`default_params_file`;
+        pass '' for none).
+    free_running : bool
+        Start the graphs free-running instead of lock-step.
+    env : dict, optional
+        Environment of the children (default os.environ; ROS_DOMAIN_ID and
+        the rest are inherited, and the package root is put on PYTHONPATH).
+    stdout, stderr : optional
+        Where the children's output goes (``subprocess.Popen`` arguments;
+        inherited by default).
+
+    """
+
+    def __init__(self, workers=1, params_file=None, free_running=False, env=None, *,
+                 stdout=None, stderr=None):
+        self.namespaces = worker_namespaces(int(workers))
+        self.workers = len(self.namespaces)
+        self.params_file = default_params_file() if params_file is None else params_file
+        self.free_running = bool(free_running)
+        self.env = child_environment(env)
+        self._stdout = stdout
+        self._stderr = stderr
+        self.children = {}  # fully qualified node name -> Popen
+        self._reported = set()
+
+    def __enter__(self):
+        """Start the graph (see :meth:`start`)."""
+        self.start()
+        return self
+
+    def __exit__(self, *exc):
+        """Stop the graph (see :meth:`stop`)."""
+        self.stop()
+
+    @property
+    def node_names(self):
+        """Return the fully qualified names of every node of the graph."""
+        return [f'{ns}/{node}' for ns in self.namespaces for node in NODES]
+
+    def start(self):
+        """Start every node process (returns at once; see :meth:`wait_ready`)."""
+        if self.children:
+            raise BringupError('the graph is already started')
+        for ns in self.namespaces:
+            for node in NODES:
+                argv = node_command(node, ns, params_file=self.params_file,
+                                    free_running=self.free_running)
+                self.children[f'{ns}/{node}'] = subprocess.Popen(
+                    argv, env=self.env, stdin=subprocess.DEVNULL, stdout=self._stdout,
+                    stderr=self._stderr)
+
+    def poll(self):
+        """Return [(name, status)] of children that exited since the last call."""
+        exited = []
+        for name, process in self.children.items():
+            code = process.poll()
+            if code is not None and name not in self._reported:
+                self._reported.add(name)
+                exited.append((name, code))
+        return exited
+
+    def _check_alive(self):
+        for name, process in self.children.items():
+            code = process.poll()
+            if code is not None:
+                self._reported.add(name)
+                raise BringupError(f'{name} exited with status {code}')
+
+    def wait_ready(self, timeout=60.0, cancel=None):
+        """
+        Block until every node answers and the worker topics are connected.
+
+        Parameters
+        ----------
+        timeout : float
+            Seconds to wait.
+        cancel : callable, optional
+            Polled while waiting; a true result aborts the wait (returns False).
+
+        Returns
+        -------
+        bool
+            True when ready, False when cancelled.
+
+        Raises
+        ------
+        BringupError
+            A child exited, or the graph was not ready within ``timeout``.
+
+        """
+        import rclpy
+        from rclpy.node import Node
+        from rclpy.signals import SignalHandlerOptions
+
+        from mjopd_ros.graph_client import WorkerClient
+
+        context = rclpy.Context()
+        rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+        node = Node('mjopd_bringup', context=context,
+                    enable_rosout=False, start_parameter_services=False)
+        clients = [WorkerClient(node, ns) for ns in self.namespaces]
+        executor = clients[0].executor
+        deadline = time.monotonic() + timeout
+        missing = 'services'
+        try:
+            pending = list(zip(self.namespaces, clients))
+            while pending:
+                self._check_alive()
+                if cancel is not None and cancel():
+                    return False
+                if time.monotonic() > deadline:
+                    raise BringupError(f'graph not ready after {timeout} s: waiting for '
+                                       f'{missing}')
+                executor.spin_once(timeout_sec=0.05)
+                ns, client = pending[0]
+                if not client.services_ready():
+                    missing = f'{ns or "/"} services'
+                    continue
+                if not self._answers(client, executor, deadline):
+                    missing = f'{ns or "/"} parameter services'
+                    continue
+                unconnected = self._unconnected_topics(node, ns)
+                if unconnected:
+                    missing = f'topics {unconnected}'
+                    continue
+                pending.pop(0)
+            return True
+        finally:
+            for client in clients:
+                client.destroy()
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.try_shutdown(context=context)
+
+    @staticmethod
+    def _answers(client, executor, deadline):
+        futures = [parameters.get_parameters(['use_sim_time']) for parameters in
+                   (client.plant_parameters, client.controller_parameters,
+                    client.publisher_parameters)]
+        while not all(f.done() for f in futures) and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        return all(f.done() and f.result() is not None for f in futures)
+
+    def _unconnected_topics(self, node, ns):
+        missing = []
+        for topic, (publishers, subscribers) in _TOPICS.items():
+            name = f'{ns}/{topic}'
+            if node.count_publishers(name) < publishers \
+                    or node.count_subscribers(name) < subscribers:
+                missing.append(name)
+        return missing
+
+    def ready_line(self):
+        """Return the one-line ready report."""
+        names = ', '.join(ns or '/' for ns in self.namespaces)
+        mode = ', free-running' if self.free_running else ''
+        plural = 's' if self.workers != 1 else ''
+        return (f'ready: {self.workers} worker{plural} ({names}), '
+                f'{len(self.children)} nodes{mode}')
+
+    def stop(self, timeout=5.0):
+        """
+        Stop every child: SIGINT, then SIGTERM, then SIGKILL, each after ``timeout``.
+
+        Returns
+        -------
+        dict
+            {name: exit status} of every child.
+
+        """
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            running = [p for p in self.children.values() if p.poll() is None]
+            if not running:
+                break
+            for process in running:
+                try:
+                    process.send_signal(sig)
+                except OSError:
+                    pass
+            deadline = time.monotonic() + timeout
+            for process in running:
+                try:
+                    process.wait(max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+        codes = {}
+        for name, process in self.children.items():
+            codes[name] = process.wait()
+        return codes
+
+
+class _ArgumentError(Exception):
+    pass
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line on stderr and exit status 2."""
+
+    def error(self, message):
+        """Raise instead of printing the usage (the caller prints one line)."""
+        raise _ArgumentError(f'{self.prog}: error: {message}')
+
+
+def parse_args(parser, argv):
+    """Return (namespace, None) or (None, exit status) for ``argv``."""
+    try:
+        return parser.parse_args(argv), None
+    except _ArgumentError as error:
+        print(str(error), file=sys.stderr)
+        return None, 2
+    except SystemExit as exit_request:  # --help
+        return None, exit_request.code or 0
+
+
+def _positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected a positive integer, got {text!r}') \
+            from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'expected a positive integer, got {value}')
+    return value
+
+
+def _existing_file(text):
+    if not os.path.isfile(text):
+        raise argparse.ArgumentTypeError(f'no such file: {text}')
+    return text
+
+
+def sim_parser():
+    """Return the argument parser of ``mjopd sim``."""
+    parser = OneLineParser(
+        prog='mjopd sim',
+        description='Start N worker graphs (plant, pd_controller, trajectory_publisher) as '
+                    'processes and keep them running until SIGINT/SIGTERM.')
+    parser.add_argument('--workers', type=_positive_int, default=1,
+                        help='number of worker graphs (1: root namespace; N > 1: /w0..)')
+    parser.add_argument('--params-file', type=_existing_file, default=None,
+                        help='ROS 2 parameters file for every node (default config/sim.yaml)')
+    parser.add_argument('--free-running', action='store_true',
+                        help='plant on a wall timer instead of lock-step')
+    parser.add_argument('--ready-timeout', type=float, default=60.0,
+                        help='seconds to wait for the graph (default 60)')
+    return parser
+
+
+def sim_main(argv=None):
+    """Run ``mjopd sim``; return the exit status."""
+    args, status = parse_args(sim_parser(), argv)
+    if args is None:
+        return status
+    stop = []
+
+    def request_stop(signum, frame):
+        del frame
+        stop.append(signum)
+
+    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT,
+                                                                   signal.SIGTERM)}
+    bringup = GraphBringup(args.workers, args.params_file, args.free_running)
+    try:
+        bringup.start()
+        try:
+            if not bringup.wait_ready(args.ready_timeout, cancel=lambda: bool(stop)):
+                return 0
+        except BringupError as error:
+            print(f'mjopd sim: {error}', file=sys.stderr)
+            return 1
+        print(bringup.ready_line(), flush=True)
+        while not stop:
+            for name, code in bringup.poll():
+                print(f'{name} exited with status {code}', file=sys.stderr, flush=True)
+            time.sleep(0.2)
+        return 0
+    finally:
+        bringup.stop()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+if __name__ == '__main__':
+    sys.exit(sim_main())
