@@ -376,8 +376,8 @@ def sim_main(argv=None):
         del frame
         stop.append(signum)
 
-    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT,
-                                                                   signal.SIGTERM)}
+    signals = (signal.SIGINT, signal.SIGTERM)
+    previous = {sig: signal.signal(sig, request_stop) for sig in signals}
     bringup = GraphBringup(args.workers, args.params_file, args.free_running)
     try:
         bringup.start()

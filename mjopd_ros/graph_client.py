@@ -133,6 +133,7 @@ class WorkerClient:
         self._waiting = {}
         self._task = None  # (joints, {task parameter: value}, SampledTrajectory)
         self.last_status = None
+        self.last_start_ns = None  # sim time (ns) of the latest rollout this client started
 
     # -- bookkeeping -------------------------------------------------------------------
 
@@ -387,6 +388,7 @@ class WorkerClient:
             if parsed is None:
                 raise RolloutError(f'cannot parse the start answer {response.message!r}')
             start_ns, samples = parsed
+            self.last_start_ns = start_ns
             trajectory = self._task[2]
             if samples != trajectory.n_samples:
                 raise RolloutError(f'the publisher planned {samples} samples, its parameters '

@@ -1,0 +1,151 @@
+"""
+Pytest fixtures and helpers for node-graph tests.
+
+Import the fixtures into a test module (``from graph_fixtures import graph,
+ros_node  # noqa: F401``); the module sets ``GRAPH_WORKERS`` (default 1) and
+optionally ``GRAPH_FREE_RUNNING``. One graph is started per module.
+"""
+
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
+
+from mjopd_ros.bringup import GraphBringup  # noqa: E402, I100
+from mjopd_ros.graph_client import WorkerClient  # noqa: E402
+
+NODE_MODULE_MARK = 'mjopd_ros.nodes.'
+
+
+def _cmdline(pid):
+    try:
+        with open(f'/proc/{pid}/cmdline', 'rb') as handle:
+            return handle.read().replace(b'\0', b' ').decode(errors='replace')
+    except OSError:
+        return ''
+
+
+def _parents():
+    parents = {}
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry}/stat') as handle:
+                text = handle.read()
+        except OSError:
+            continue
+        state, ppid = text[text.rindex(')') + 2:].split()[:2]
+        if state != 'Z':
+            parents[int(entry)] = int(ppid)
+    return parents
+
+
+def node_processes(root=None):
+    """Return {pid: cmdline} of running mjopd_ros node processes descended from ``root``."""
+    root = os.getpid() if root is None else root
+    parents = _parents()
+    found = {}
+    for pid in parents:
+        ancestor = parents.get(pid)
+        while ancestor is not None and ancestor not in (root, 0, 1):
+            ancestor = parents.get(ancestor)
+        if ancestor == root:
+            cmdline = _cmdline(pid)
+            if NODE_MODULE_MARK in cmdline:
+                found[pid] = cmdline
+    return found
+
+
+def wait_no_node_processes(timeout=10.0, root=None):
+    """Return the node processes still running after up to ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    left = node_processes(root)
+    while left and time.monotonic() < deadline:
+        time.sleep(0.1)
+        left = node_processes(root)
+    return left
+
+
+def node_command(module, *ros_args):
+    """Return the argv that runs one node module with ``--ros-args ros_args``."""
+    return [sys.executable, '-m', f'mjopd_ros.nodes.{module}', '--ros-args', *ros_args]
+
+
+@pytest.fixture(scope='module')
+def graph(request, tmp_path_factory):
+    """Yield a running GraphBringup (GRAPH_WORKERS workers) for the module; stop it after."""
+    workers = getattr(request.module, 'GRAPH_WORKERS', 1)
+    free_running = getattr(request.module, 'GRAPH_FREE_RUNNING', False)
+    log = tmp_path_factory.mktemp('graph') / 'nodes.log'
+    with open(log, 'w') as output:
+        bringup = GraphBringup(workers, free_running=free_running, stdout=output,
+                               stderr=subprocess.STDOUT)
+        bringup.start()
+        try:
+            bringup.wait_ready(120.0)
+            bringup.log_path = log
+            yield bringup
+        finally:
+            codes = bringup.stop()
+    bad = {name: code for name, code in codes.items() if code != 0}
+    assert not bad, f'nodes exited with non-zero status {bad}; log: {log.read_text()[-3000:]}'
+    assert not wait_no_node_processes(), 'node processes left running'
+
+
+class RosTestNode:
+    """An rclpy context, node and executor private to a test module."""
+
+    def __init__(self, name):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = Node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._clients = {}
+
+    def client(self, namespace):
+        """Return the (cached) WorkerClient of ``namespace`` on this node."""
+        if namespace not in self._clients:
+            self._clients[namespace] = WorkerClient(self.node, namespace,
+                                                    executor=self.executor)
+        return self._clients[namespace]
+
+    def spin_until(self, predicate, timeout=30.0):
+        """Spin until ``predicate()`` is true; return its last value."""
+        deadline = time.monotonic() + timeout
+        value = predicate()
+        while not value and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.05)
+            value = predicate()
+        return value
+
+    def wait(self, future, timeout=60.0):
+        """Spin until ``future`` is done; return its result."""
+        assert self.spin_until(future.done, timeout), f'no result within {timeout} s'
+        return future.result()
+
+    def close(self):
+        """Destroy everything and shut the context down."""
+        for client in self._clients.values():
+            client.destroy()
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture(scope='module')
+def ros_node(request):
+    """Yield a RosTestNode (own context, node, executor) for the module."""
+    name = f'mjopd_test_{request.module.__name__.rsplit(".", 1)[-1]}_{os.getpid()}'
+    test_node = RosTestNode(name)
+    yield test_node
+    test_node.close()
