@@ -1,6 +1,8 @@
 """
-Integration tests of the node graph: rollouts through plant, pd_controller and
-trajectory_publisher processes match the in-process core rollout to the bit.
+Integration tests of the node graph.
+
+Rollouts through plant, pd_controller and trajectory_publisher processes match
+the in-process core rollout to the bit.
 
 One two-worker graph (/w0, /w1) serves the whole module.
 """

@@ -170,7 +170,9 @@ def declare(node, name, default, *, read_only=False, description=''):
         return node.declare_parameter(name, default, descriptor).value
     except InvalidParameterValueException as error:
         reason = str(error).split('Reason: ', 1)[-1]
-        raise ParameterError(f'{name}: {reason}') from None
+        reason = reason[:-len(f': {name}')] if reason.endswith(f': {name}') else reason
+        raise ParameterError(reason if reason.startswith(name) else f'{name}: {reason}') \
+            from None
     except InvalidParameterTypeException as error:
         raise ParameterError(f'{name}: {error}') from None
 

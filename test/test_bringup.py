@@ -1,0 +1,201 @@
+"""
+End-to-end tests of ``mjopd sim`` (mjopd_ros.bringup) and of the nodes' signal handling.
+
+Each test starts its own processes with sys.executable and ends every one.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from graph_fixtures import node_command, node_processes, RosTestNode  # noqa: I100
+from graph_fixtures import wait_no_node_processes
+import numpy as np
+import pytest
+
+from rosgraph_msgs.msg import Clock  # noqa: I100
+
+from mjopd_ros import bringup  # noqa: I100
+from mjopd_ros.core import gains
+from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.graph_client import WorkerClient
+from mjopd_ros.nodes.plant import reliable
+
+pytestmark = [pytest.mark.ros]
+
+SIM = [sys.executable, '-m', 'mjopd_ros.bringup']
+
+
+def start_sim(*args):
+    """Start ``mjopd sim`` with ``args``; return (process, ready line)."""
+    process = subprocess.Popen(SIM + list(args), env=bringup.child_environment(),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = process.stdout.readline()
+    if 'ready' not in line:
+        process.kill()
+        _, err = process.communicate(10)
+        pytest.fail(f'no ready line: {line!r}; stderr: {err[-2000:]}')
+    return process, line
+
+
+def stop_sim(process, sig):
+    """Send ``sig`` and return (exit status, stderr)."""
+    process.send_signal(sig)
+    try:
+        _, err = process.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        _, err = process.communicate()
+        pytest.fail(f'mjopd sim did not exit on {sig!r}: {err[-2000:]}')
+    return process.returncode, err
+
+
+@pytest.mark.parametrize('argv, text', [
+    (['--workers', '0'], '--workers'),
+    (['--workers', 'two'], '--workers'),
+    (['--params-file', '/nonexistent/params.yaml'], '--params-file'),
+    (['--bogus'], '--bogus'),
+])
+def test_sim_bad_arguments_one_line_exit_2(argv, text, capsys):
+    assert bringup.sim_main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1, err
+    assert err.startswith('mjopd sim: error:') and text in err
+
+
+def test_sim_help_exits_0(capsys):
+    assert bringup.sim_main(['--help']) == 0
+    assert 'mjopd sim' in capsys.readouterr().out
+
+
+def test_node_commands():
+    assert bringup.worker_namespaces(1) == ['']
+    assert bringup.worker_namespaces(3) == ['/w0', '/w1', '/w2']
+    argv = bringup.node_command('pd_controller', '/w1', params_file='p.yaml',
+                                free_running=True, python='py')
+    assert argv == ['py', '-m', 'mjopd_ros.nodes.pd_controller', '--ros-args',
+                    '-r', '__ns:=/w1', '-r', '/clock:=/w1/clock', '--params-file', 'p.yaml',
+                    '-p', 'use_sim_time:=true']
+    argv = bringup.node_command('plant', '', free_running=True, python='py')
+    assert argv == ['py', '-m', 'mjopd_ros.nodes.plant', '--ros-args', '-p', 'lockstep:=false']
+    env = bringup.child_environment({'PYTHONPATH': '/x', 'ROS_DOMAIN_ID': '7'})
+    assert env['PYTHONPATH'].split(os.pathsep) == [str(bringup.PACKAGE_ROOT), '/x']
+    assert env['ROS_DOMAIN_ID'] == '7'
+
+
+@pytest.mark.slow
+def test_sim_one_worker_root_namespace_sigint():
+    process, line = start_sim('--workers', '1')
+    ros = RosTestNode(f'mjopd_test_sim1_{os.getpid()}')
+    try:
+        assert line.startswith('ready: 1 worker (/), 3 nodes')
+        clocks = []
+        ros.node.create_subscription(Clock, '/clock', clocks.append, reliable(100))
+        client = ros.client('')
+        kp, kd = gains.preset('zn-pd-paper')
+        record = ros.wait(client.rollout_async(kp, kd, timeout=60.0), 70.0)
+        reference = simulate(Task(), kp, kd)
+        assert record.ok
+        assert np.array_equal(record.q, reference.q)
+        assert np.array_equal(record.tau, reference.tau)
+        assert ros.spin_until(lambda: clocks, 10)
+    finally:
+        ros.close()
+        code, err = stop_sim(process, signal.SIGINT)
+    assert code == 0, err
+    assert 'Traceback' not in err, err
+    assert not wait_no_node_processes()
+
+
+def _child_pid(parent, *words):
+    for pid, cmdline in node_processes(parent).items():
+        if all(word in cmdline for word in words):
+            return pid
+    return None
+
+
+@pytest.mark.slow
+def test_sim_two_workers_isolated_clocks_child_exit_sigterm():
+    process, line = start_sim('--workers', '2')
+    ros = RosTestNode(f'mjopd_test_sim2_{os.getpid()}')
+    try:
+        assert line.startswith('ready: 2 workers (/w0, /w1), 6 nodes')
+        foreign = []
+        ros.node.create_subscription(Clock, '/w1/clock', foreign.append, reliable(100))
+        ros.node.create_subscription(Clock, '/clock', foreign.append, reliable(100))
+        w0, w1 = ros.client('/w0'), ros.client('/w1')
+        kp, kd = gains.preset('mj-opd-paper')
+        for _ in range(2):
+            assert ros.wait(w0.rollout_async(kp, kd, timeout=60.0), 70.0).ok
+        assert w0.last_start_ns == 4_000_000_000  # Rollouts at t = 1 s and 4 s.
+        ros.spin_until(lambda: False, 0.5)
+        assert foreign == []  # Nothing of /w0's clock reaches /w1/clock or /clock.
+        # /w1 never saw /w0's clock (now at 6 s): its first rollout starts at t = 1 s.
+        assert ros.wait(w1.rollout_async(kp, kd, timeout=60.0), 70.0).ok
+        assert w1.last_start_ns == 1_000_000_000
+
+        pid = _child_pid(process.pid, 'pd_controller', '__ns:=/w1')
+        assert pid is not None
+        os.kill(pid, signal.SIGKILL)
+        deadline = time.monotonic() + 10
+        while _child_pid(process.pid, 'pd_controller', '__ns:=/w1') and \
+                time.monotonic() < deadline:
+            time.sleep(0.1)
+        time.sleep(0.6)  # mjopd sim polls its children every 0.2 s.
+        assert process.poll() is None  # It reports the death and keeps running.
+    finally:
+        ros.close()
+        code, err = stop_sim(process, signal.SIGTERM)
+    assert code == 0, err
+    assert '/w1/pd_controller exited with status -9' in err
+    assert 'Traceback' not in err, err
+    assert not wait_no_node_processes()
+
+
+def test_graph_bringup_poll_and_stop():
+    graph = bringup.GraphBringup(1, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    graph.start()
+    try:
+        assert graph.wait_ready(60.0)
+        assert graph.poll() == []
+        graph.children['/plant'].send_signal(signal.SIGTERM)
+        graph.children['/plant'].wait(20)
+        assert graph.poll() == [('/plant', 0)]
+        assert graph.poll() == []
+    finally:
+        codes = graph.stop()
+    assert codes == {'/plant': 0, '/pd_controller': 0, '/trajectory_publisher': 0}
+    for process in graph.children.values():
+        assert 'Traceback' not in process.stderr.read().decode()
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_nodes_exit_0_on_signal(sig):
+    modules = ('plant', 'pd_controller', 'trajectory_publisher')
+    processes = {m: subprocess.Popen(node_command(m), env=bringup.child_environment(),
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                 for m in modules}
+    ros = RosTestNode(f'mjopd_test_signal_{os.getpid()}')
+    try:
+        client = WorkerClient(ros.node, '', executor=ros.executor)
+        assert client.wait_for_services(60.0)
+        client.destroy()
+    finally:
+        ros.close()
+        for process in processes.values():
+            process.send_signal(sig)
+    for module, process in processes.items():
+        try:
+            out, err = process.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            out, err = process.communicate()
+            pytest.fail(f'{module} did not exit on {sig!r}')
+        assert process.returncode == 0, (module, err)
+        assert 'Traceback' not in err, (module, err)
+
+
+def test_no_node_process_left():
+    assert not wait_no_node_processes(timeout=5.0)

@@ -1,0 +1,36 @@
+"""launch/sim.launch.py builds (needs launch_ros, which a pip-only venv lacks)."""
+
+import importlib.util
+import pathlib
+
+import pytest
+
+LAUNCH_FILE = pathlib.Path(__file__).resolve().parent.parent / 'launch' / 'sim.launch.py'
+
+
+def _load():
+    pytest.importorskip('launch', reason='launch is not installed (no full ROS 2 install)')
+    pytest.importorskip('launch_ros', reason='launch_ros is not installed (no full ROS 2 '
+                                             'install); `mjopd sim` covers the bring-up')
+    spec = importlib.util.spec_from_file_location('sim_launch', LAUNCH_FILE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_launch_file_exists():
+    assert LAUNCH_FILE.is_file()
+
+
+def test_description_builds():
+    module = _load()
+    description = module.generate_launch_description()
+    names = {getattr(entity, 'name', None) for entity in description.entities}
+    assert {'workers', 'params_file', 'free_running'} <= names
+
+
+@pytest.mark.parametrize('workers, count', [(1, 3), (3, 9)])
+def test_worker_nodes(workers, count):
+    module = _load()
+    nodes = module.worker_nodes(workers, '', False)
+    assert len(nodes) == count
