@@ -134,6 +134,7 @@ class WorkerClient:
         self._task = None  # (joints, {task parameter: value}, SampledTrajectory)
         self.last_status = None
         self.last_start_ns = None  # sim time (ns) of the latest rollout this client started
+        self.rollout_info = {}  # start_ns -> the plant's terminal status values (str)
 
     # -- bookkeeping -------------------------------------------------------------------
 
@@ -168,6 +169,8 @@ class WorkerClient:
         except ValueError:
             return
         self._terminal[start_ns] = (msg.message, values.get('reason', ''))
+        self.rollout_info[start_ns] = values
+        self._prune(self.rollout_info)
         self._prune(self._terminal)
         self._check_waiting(start_ns)
 

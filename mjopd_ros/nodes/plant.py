@@ -14,6 +14,7 @@ steps the plant at the control period with the latest command held.
 
 from dataclasses import dataclass
 import sys
+import time
 
 from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -180,6 +181,8 @@ class Plant(Node):
         self._watch_k = -1
         self._latest_tau = [0.0, 0.0]
         self._free_plan = None
+        self._wall_start_ns = time.perf_counter_ns()
+        self._wall_ns = 0
         self._apply_config()
         self._set_initial_state()
 
@@ -273,7 +276,8 @@ class Plant(Node):
         status.values = [KeyValue(key='start_ns', value=str(self._start_ns)),
                          KeyValue(key='samples', value=str(self._recorded)),
                          KeyValue(key='reason', value=self._reason),
-                         KeyValue(key='time_ns', value=str(self._time_ns))]
+                         KeyValue(key='time_ns', value=str(self._time_ns)),
+                         KeyValue(key='wall_ns', value=str(self._wall_ns))]
         self._status_pub.publish(status)
 
     def _publish_executed(self):
@@ -302,9 +306,12 @@ class Plant(Node):
         self._running = True
         self._status = RUNNING
         self._reason = ''
+        self._wall_ns = 0
         self._publish_status()
+        self._wall_start_ns = time.perf_counter_ns()
 
     def _finish(self, status, reason=''):
+        self._wall_ns = time.perf_counter_ns() - self._wall_start_ns
         self._running = False
         self._status = status
         self._reason = reason

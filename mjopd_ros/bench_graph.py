@@ -1,0 +1,237 @@
+"""
+Benchmark of the node graph (``mjopd bench graph``).
+
+In one run it measures (a) the wall time per lock-step control step of
+rollouts through a one-worker graph (median over rollouts, timed by the plant
+from its first published state to its last received command), (b) the round
+trip of a plain rclpy JointState ping-pong between two processes with the same
+QoS and executor, and their ratio, (c) the real-time factor of a rollout, and
+(d) rollouts per second with one and with two workers running concurrently.
+"""
+
+import statistics
+import subprocess
+import sys
+import time
+
+from mjopd_ros.bringup import child_environment
+from mjopd_ros.bringup import GraphBringup
+from mjopd_ros.bringup import OneLineParser
+from mjopd_ros.bringup import parse_args
+
+PING_TOPIC = 'mjopd_bench_ping'
+PONG_TOPIC = 'mjopd_bench_pong'
+
+
+def _positive_int(text):
+    import argparse
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected a positive integer, got {text!r}') \
+            from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'expected a positive integer, got {value}')
+    return value
+
+
+def bench_parser():
+    """Return the argument parser of ``mjopd bench graph``."""
+    parser = OneLineParser(prog='mjopd bench graph',
+                           description='Time lock-step rollouts through the node graph '
+                                       'against a plain rclpy ping-pong.')
+    parser.add_argument('--rollouts', type=_positive_int, default=5,
+                        help='rollouts per measurement (default 5)')
+    parser.add_argument('--pings', type=_positive_int, default=2000,
+                        help='ping-pong round trips (default 2000)')
+    parser.add_argument('--echo', action='store_true', help=argparse_suppress())
+    return parser
+
+
+def argparse_suppress():
+    """Return argparse.SUPPRESS (hides the internal --echo option)."""
+    import argparse
+    return argparse.SUPPRESS
+
+
+def _qos():
+    from mjopd_ros.nodes.plant import reliable
+    return reliable(10)
+
+
+def echo_main():
+    """Run the echo side of the ping-pong: republish every ping as a pong."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    rclpy.init()
+    node = Node('mjopd_bench_echo')
+    publisher = node.create_publisher(JointState, PONG_TOPIC, _qos())
+    node.create_subscription(JointState, PING_TOPIC, publisher.publish, _qos())
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def ping_pong(context, count):
+    """Return the median-free mean round trip (s) of ``count`` callback-driven pings."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    echo = subprocess.Popen([sys.executable, '-m', 'mjopd_ros.bench_graph', '--echo'],
+                            env=child_environment(), stdin=subprocess.DEVNULL)
+    node = Node('mjopd_bench_ping', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        msg = JointState(name=['joint1', 'joint2'], position=[0.0, 0.0],
+                         velocity=[0.0, 0.0], effort=[0.0, 0.0])
+        state = {'left': 0, 'start': 0.0, 'end': 0.0}
+        publisher = node.create_publisher(JointState, PING_TOPIC, _qos())
+
+        def pong(_):
+            state['left'] -= 1
+            if state['left'] > 0:
+                publisher.publish(msg)
+            else:
+                state['end'] = time.perf_counter()
+        node.create_subscription(JointState, PONG_TOPIC, pong, _qos())
+        deadline = time.monotonic() + 60
+        while publisher.get_subscription_count() < 1 or node.count_publishers(PONG_TOPIC) < 1:
+            if time.monotonic() > deadline or echo.poll() is not None:
+                raise RuntimeError('the echo process did not come up')
+            executor.spin_once(timeout_sec=0.05)
+        time.sleep(0.5)  # Let the subscriptions match both ways.
+        results = []
+        for batch in (min(200, count), count):  # warm-up, then the measurement
+            state['left'] = batch
+            state['end'] = 0.0
+            state['start'] = time.perf_counter()
+            publisher.publish(msg)
+            deadline = time.monotonic() + 120
+            while state['end'] == 0.0 and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.5)
+            if state['end'] == 0.0:
+                raise RuntimeError('ping-pong stalled (a message was lost)')
+            results.append((state['end'] - state['start']) / batch)
+        return results[-1]
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        echo.send_signal(2)
+        try:
+            echo.wait(10)
+        except subprocess.TimeoutExpired:
+            echo.kill()
+            echo.wait()
+
+
+def _run_rollouts(ros, clients, per_worker):
+    """Run ``per_worker`` rollouts on every client concurrently; return (wall s, infos)."""
+    left = {id(c): per_worker for c in clients}
+    infos = []
+    futures = {}
+
+    def launch(client):
+        futures[id(client)] = (client, client.rollout_async(timeout=120.0))
+
+    begin = time.perf_counter()
+    for client in clients:
+        launch(client)
+    while futures:
+        ros.executor.spin_once(timeout_sec=0.1)
+        for key, (client, future) in list(futures.items()):
+            if future.done():
+                record = future.result()
+                if not record.ok:
+                    raise RuntimeError(f'rollout {record.status}: {record.reason}')
+                infos.append(client.rollout_info[client.last_start_ns])
+                left[key] -= 1
+                del futures[key]
+                if left[key] > 0:
+                    launch(client)
+    return time.perf_counter() - begin, infos
+
+
+def bench_main(argv=None):
+    """Run ``mjopd bench graph``; return the exit status."""
+    args, status = parse_args(bench_parser(), argv)
+    if args is None:
+        return status
+    if args.echo:
+        return echo_main()
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    sys.path.insert(0, '')
+    from mjopd_ros.core.rollout import Task
+    from mjopd_ros.graph_client import WorkerClient
+
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    task = Task()
+    steps = task.trajectory.n_samples
+    sim_seconds = task.duration
+    try:
+        rtt = ping_pong(context, args.pings)
+        print(f'ping-pong round trip (JointState, 2 processes): {rtt * 1e6:.1f} us', flush=True)
+        rates = {}
+        step_times = []
+        for workers in (1, 2):
+            ros = _Ros(context, f'mjopd_bench_{workers}')
+            graph = GraphBringup(workers, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            graph.start()
+            try:
+                graph.wait_ready(120.0)
+                clients = [WorkerClient(ros.node, ns, executor=ros.executor)
+                           for ns in graph.namespaces]
+                _run_rollouts(ros, clients, 1)  # warm-up (JIT caches, discovery)
+                wall, infos = _run_rollouts(ros, clients, args.rollouts)
+                rates[workers] = len(infos) / wall
+                if workers == 1:
+                    step_times = [int(info['wall_ns']) / steps * 1e-9 for info in infos]
+                    end_to_end = wall / len(infos)
+                for client in clients:
+                    client.destroy()
+            finally:
+                ros.close()
+                graph.stop()
+        step = statistics.median(step_times)
+        print(f'graph lock-step control step (1 worker, median of {len(step_times)} '
+              f'rollouts of {steps} steps): {step * 1e6:.1f} us', flush=True)
+        print(f'ratio step / ping-pong: {step / rtt:.2f} (goal <= 1.2)')
+        print(f'real-time factor: {sim_seconds / (step * steps):.2f} (step loop), '
+              f'{sim_seconds / end_to_end:.2f} (whole rollout incl. reset, plan, record)')
+        print(f'rollouts per second: {rates[1]:.2f} with 1 worker, {rates[2]:.2f} with 2 '
+              f'workers concurrently')
+    except Exception as error:  # noqa: B902 - one line, no traceback
+        print(f'mjopd bench graph: {error}', file=sys.stderr)
+        return 1
+    finally:
+        rclpy.try_shutdown(context=context)
+    return 0
+
+
+class _Ros:
+    def __init__(self, context, name):
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        self.node = Node(name, context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+if __name__ == '__main__':
+    sys.exit(bench_main())
