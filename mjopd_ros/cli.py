@@ -346,6 +346,18 @@ def cmd_bench(args):
     return bench_main(args.rest)
 
 
+def cmd_evaluate(args):
+    """Evaluate a recorded run offline (see :mod:`mjopd_ros.evaluate`)."""
+    from mjopd_ros.evaluate import evaluate_main
+    return evaluate_main(args.rest)
+
+
+def cmd_replay(args):
+    """Replay a recorded run's streams (see :mod:`mjopd_ros.nodes.bag_replay`)."""
+    from mjopd_ros.nodes.bag_replay import replay_main
+    return replay_main(args.rest)
+
+
 def build_parser():
     """Return the ``mjopd`` argument parser."""
     parser = ArgumentParser(prog='mjopd', description=__doc__.split('\n\n')[0])
@@ -401,6 +413,18 @@ def build_parser():
     p.add_argument('what', choices=('core', 'graph'))
     p.add_argument('rest', nargs=argparse.REMAINDER)
     p.set_defaults(func=cmd_bench)
+
+    # evaluate and replay parse their own arguments (prefix_chars='+' hands every
+    # token, options included, to `rest`).
+    p = sub.add_parser('evaluate', help='report, tables and figures of a recorded run '
+                       '(mjopd evaluate --help)', add_help=False, prefix_chars='+')
+    p.add_argument('rest', nargs=argparse.REMAINDER)
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser('replay', help="publish a recorded run's streams with its sim clock "
+                       '(mjopd replay --help)', add_help=False, prefix_chars='+')
+    p.add_argument('rest', nargs=argparse.REMAINDER)
+    p.set_defaults(func=cmd_replay)
     return parser
 
 
