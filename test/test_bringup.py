@@ -197,5 +197,25 @@ def test_nodes_exit_0_on_signal(sig):
         assert 'Traceback' not in err, (module, err)
 
 
+@pytest.mark.slow
+def test_free_running_graph_completes_a_rollout():
+    graph = bringup.GraphBringup(1, free_running=True, stdout=subprocess.DEVNULL,
+                                 stderr=subprocess.DEVNULL)
+    graph.start()
+    ros = None
+    try:
+        assert graph.wait_ready(60.0)
+        ros = RosTestNode(f'mjopd_test_free_{os.getpid()}')
+        record = ros.wait(ros.client('').rollout_async(timeout=30.0), 40.0)
+        assert record.ok and record.q.shape == (2001, 2)
+        # Not lock-step, so not bit-exact: the arm still ends near the goal.
+        assert np.all(np.abs(record.q[-1] - record.q_des[-1]) < 0.05)
+    finally:
+        if ros is not None:
+            ros.close()
+        codes = graph.stop()
+    assert set(codes.values()) == {0}
+
+
 def test_no_node_process_left():
     assert not wait_no_node_processes(timeout=5.0)
