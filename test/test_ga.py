@@ -11,11 +11,10 @@ seeded generator over many draws; a crafted population is installed with
 import json
 import math
 
-import numpy as np
-import pytest
-
 from mjopd_ros.core import ga, objective, robot, rollout
 from mjopd_ros.core.gains import preset
+import numpy as np
+import pytest
 
 A = [0.4, 0.4]
 B = [0.6, 0.6]

@@ -6,9 +6,8 @@ The preset values are the ones written in DESIGN.md section 3.
 
 import math
 
-import pytest
-
 from mjopd_ros.core import gains
+import pytest
 
 
 def test_preset_names():

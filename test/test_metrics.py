@@ -8,11 +8,10 @@ out by hand.
 
 import math
 
-import numpy as np
-import pytest
-
 from mjopd_ros.core import metrics, rollout
 from mjopd_ros.core.gains import preset
+import numpy as np
+import pytest
 
 DT = 0.5
 ERROR = np.array([[0.1, 0.5], [-0.2, 0.5], [0.3, 0.5], [0.0, 0.5], [-0.4, 0.5]])

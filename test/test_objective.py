@@ -10,11 +10,10 @@ of the sampled velocity, T = sum |tau| dt and dT = sum |tau_k - tau_k-1|
 
 import math
 
-import numpy as np
-import pytest
-
 from mjopd_ros.core import objective, rollout
 from mjopd_ros.core.gains import preset
+import numpy as np
+import pytest
 
 DT = 0.5
 # Hand-made record: joint1 velocity k^2, joint2 constant velocity.

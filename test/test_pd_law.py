@@ -6,11 +6,10 @@ scalar-loop :func:`~mjopd_ros.core.pd_law.pd_torques` used by the controller
 node must agree to the last bit with the in-process rollout's torques.
 """
 
-import numpy as np
-import pytest
-
 from mjopd_ros.core import pd_law, rollout
 from mjopd_ros.core.gains import preset
+import numpy as np
+import pytest
 
 
 def test_pd_torque_scalar_value():

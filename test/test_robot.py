@@ -11,10 +11,9 @@ the vectorized :func:`mjopd_ros.core.robot.forward_dynamics`.
 
 import math
 
+from mjopd_ros.core import robot, rollout
 import numpy as np
 import pytest
-
-from mjopd_ros.core import robot, rollout
 
 
 @pytest.fixture

@@ -17,14 +17,13 @@ compiled states.
 
 import math
 
-import numpy as np
-import pytest
-from scipy.integrate import solve_ivp
-
 from mjopd_ros.core import robot, rollout
 from mjopd_ros.core.gains import preset
 from mjopd_ros.core.metrics import metrics
 from mjopd_ros.core.objective import Objective
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
 
 ZN = preset('zn-pd-paper')
 MJ = preset('mj-opd-paper')

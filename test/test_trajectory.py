@@ -9,11 +9,10 @@ of the squared-jerk integral is checked against admissible perturbations
 
 import math
 
+from mjopd_ros.core import trajectory
 import numpy as np
 from numpy.polynomial import polynomial as npoly
 import pytest
-
-from mjopd_ros.core import trajectory
 
 BOUNDARY_TOL = 1e-12
 

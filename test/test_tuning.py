@@ -11,11 +11,10 @@ it has them (DESIGN.md section 3, GA).
 import json
 import math
 
-import numpy as np
-import pytest
-
 from mjopd_ros.core import robot, rollout, tuning
 from mjopd_ros.core.gains import preset
+import numpy as np
+import pytest
 
 ZN = preset('zn-pd-paper')
 SMALL = {'population': 4, 'generations': 3}

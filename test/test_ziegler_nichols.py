@@ -12,11 +12,10 @@ experiment on the default task against independent checks of stability
 
 import math
 
-import numpy as np
-import pytest
-
 from mjopd_ros.core import rollout, ziegler_nichols as zn
 from mjopd_ros.core.gains import preset
+import numpy as np
+import pytest
 
 THRESHOLD = 1234.0
 PERIOD = 0.04  # 40 samples of 1 ms: the extrema fall on samples.
