@@ -80,6 +80,13 @@ class GAResult:
         return self.nfev
 
 
+def _is_count(value, minimum):
+    """Return True for an integer-valued number >= minimum (not bool, NaN or inf)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer)):
+        return False
+    return bool(np.isfinite(value)) and int(value) == value and value >= minimum
+
+
 def _check_probability(value, name):
     if not (0.0 <= value <= 1.0):
         raise ValueError(f'{name} must be in [0, 1], got {value}')
@@ -158,10 +165,9 @@ class GeneticSolver:
                              f'{bounds.shape}')
         if not np.all(np.isfinite(bounds)) or np.any(bounds[:, 1] <= bounds[:, 0]):
             raise ValueError(f'each bound needs finite low < high, got {bounds.tolist()}')
-        if isinstance(population, bool) or int(population) != population or population < 2:
+        if not _is_count(population, 2):
             raise ValueError(f'population must be an integer >= 2, got {population}')
-        if isinstance(generations, bool) or int(generations) != generations \
-                or generations < 1:
+        if not _is_count(generations, 1):
             raise ValueError(f'generations must be an integer >= 1, got {generations}')
         if not (np.isfinite(sigma) and sigma >= 0):
             raise ValueError(f'sigma must be finite and >= 0, got {sigma}')

@@ -6,6 +6,7 @@ Presets: the paper's Table I, ``zn-pd-paper`` (Ziegler-Nichols) and
 """
 
 import math
+import numbers
 
 PRESETS = {
     'zn-pd-paper': {'kp': (8550.0, 160.0), 'kd': (415.0, 15.0)},
@@ -42,7 +43,7 @@ def check_gain(value, name):
         Naming ``name`` and the bad value.
 
     """
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, bool) or not isinstance(value, (int, float, numbers.Real)):
         raise ValueError(f'{name} must be a number, got {type(value).__name__} {value!r}')
     value = float(value)
     if not math.isfinite(value):

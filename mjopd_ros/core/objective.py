@@ -107,7 +107,8 @@ class Evaluation:
     cost : float
         L of Eq. 14 (``inf`` when the rollout diverged or failed).
     raw, normalized : dict
-        Terms keyed by 'E', 'J', 'T', 'dT' (NaN when the rollout did not complete).
+        Terms keyed by 'E', 'J', 'T', 'dT', computed over the samples the rollout has
+        (NaN with fewer than two).
     status : str
         The rollout's status.
 

@@ -86,7 +86,7 @@ class SampledTrajectory:
     position, velocity, acceleration, jerk : numpy.ndarray
         Desired signals, exact from the polynomial.
     coefficients : numpy.ndarray
-        Shape (n_joints, 6), lowest power first.
+        Shape (n_joints, 6), lowest power first, in local time ``tau = t - t0``.
     dt : float
         Sample period.
 
@@ -173,8 +173,10 @@ def plan(start, goal, *, t0=0.0, duration=2.0, dt=0.001,
     tf = t0 + duration
     t = t0 + np.arange(n + 1) * dt
     tc = np.minimum(t, tf)
+    # Solve in local time tau = t - t0 (D at 0 and duration): the same polynomial as
+    # Eq. 9 at (t0, tf), shifted, and well conditioned whatever t0 is.
     coeffs = np.array([
-        quintic_coefficients(t0, tf, start[j], goal[j], v0[j], vf[j], a0[j], af[j])
+        quintic_coefficients(0.0, duration, start[j], goal[j], v0[j], vf[j], a0[j], af[j])
         for j in range(n_joints)])
     signals = []
     for order in range(4):
@@ -183,7 +185,7 @@ def plan(start, goal, *, t0=0.0, duration=2.0, dt=0.001,
             c = coeffs[j]
             for _ in range(order):
                 c = derivative_coefficients(c)
-            cols.append(_polyval(c, tc))
+            cols.append(_polyval(c, tc - t0))
         signals.append(np.stack(cols, axis=1))
     return SampledTrajectory(t=t, position=signals[0], velocity=signals[1],
                              acceleration=signals[2], jerk=signals[3],
@@ -210,6 +212,8 @@ def squared_jerk_integral(coeffs, t0, tf):
     c = np.asarray(coeffs, dtype=float)
     for _ in range(3):
         c = derivative_coefficients(c)
+    if c.size == 0:
+        return 0.0
     sq = np.polynomial.polynomial.polymul(c, c)
     integ = np.polynomial.polynomial.polyint(sq)
     return float(np.polynomial.polynomial.polyval(tf, integ)

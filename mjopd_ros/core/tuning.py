@@ -76,6 +76,11 @@ class TuningSettings:
             if len(values) != 2 or not all(np.isfinite(v) and v >= 0 for v in values):
                 raise ValueError(f'{name} needs 2 finite values >= 0, got {list(values)}')
         Objective(self.weights, self.normalization, {t: [1.0, 1.0] for t in 'E J T dT'.split()})
+        GeneticSolver(None, (self.kp_bounds, self.kd_bounds), population=self.population,
+                      generations=self.generations,
+                      crossover_probability=self.crossover_probability,
+                      mutation_probability=self.mutation_probability, sigma=self.sigma,
+                      elitism=self.elitism, rng=0)
 
 
 @dataclass(frozen=True)
@@ -268,12 +273,16 @@ class SequentialTuning:
                             'nit': r.nit, 'success': r.success, 'message': r.message}
                         for k, r in self.results.items()},
             'solver': None if self.solver is None or self.done else self.solver.state(),
+            'rng': self.rng.bit_generator.state,
         }
 
     def restore(self, state):
         """Continue from a :meth:`state` checkpoint made with the same settings."""
         from mjopd_ros.core.ga import GAResult
         self._pending = None
+        self.solver = None
+        self.rng = np.random.default_rng(self.settings.seed)
+        self.rng.bit_generator.state = state['rng']
         self.reference_terms = state['reference_terms']
         if self.settings.normalization == 'reference':
             self.objective = None if self.reference_terms is None else Objective(
@@ -288,7 +297,6 @@ class SequentialTuning:
         if state['solver'] is not None:
             self._new_solver()
             self.solver.restore(state['solver'])
-            self.rng = self.solver.rng
         return self
 
 
