@@ -601,6 +601,41 @@ def candidate_values(candidate_result, *, worker=''):
 
 
 # -- reading ----------------------------------------------------------------------------
+def build_record(trajectory, torque_limits, q, qd, q_des, qd_des, command, status):
+    """
+    Return the RolloutRecord of K samples rebuilt from what went over the wire.
+
+    This is DESIGN.md's one definition, shared by the bag reader and the live
+    evaluator: q, qd from ``joint_states`` at t_k, the desired point from
+    ``desired_joint_states``, desired acceleration and jerk from the core plan,
+    and tau_k = the ``joint_commands`` effort stamped t_k saturated with the
+    plant's limits (``min(max(tau, -limit), limit)``, as the plant does).
+
+    Parameters
+    ----------
+    trajectory : SampledTrajectory
+        The core plan of the task (N+1 samples, K <= N+1 used).
+    torque_limits : sequence of float
+        The plant's limits per joint.
+    q, qd, q_des, qd_des, command : array_like
+        Shape (K, 2), in joint order.
+    status : str
+        The plant's status: completed, diverged, or anything else (failed, aborted).
+
+    """
+    q = np.asarray(q, dtype=float)
+    count = q.shape[0]
+    limits = np.asarray(torque_limits, dtype=float)
+    tau = np.minimum(np.maximum(np.asarray(command, dtype=float), -limits), limits)
+    core_status = status if status in (COMPLETED, DIVERGED) else FAILED
+    return RolloutRecord(
+        t=trajectory.t[:count], q=q, qd=np.asarray(qd, dtype=float), tau=tau,
+        q_des=np.asarray(q_des, dtype=float), qd_des=np.asarray(qd_des, dtype=float),
+        qdd_des=trajectory.acceleration[:count], jerk_des=trajectory.jerk[:count],
+        dt=trajectory.dt, status=core_status, n_planned=trajectory.n_samples,
+        reason='' if core_status != FAILED else str(status))
+
+
 @dataclasses.dataclass
 class Run:
     """
@@ -950,8 +985,6 @@ class BagReader:
             m = commands[s]
             command[k] = self._ordered(entry, topic['joint_commands'], m.name, m.effort,
                                        joints)
-        limits = np.asarray(self.task.robot.torque_limits, dtype=float)
-        tau = np.minimum(np.maximum(command, -limits), limits)  # The plant's saturation.
         gap = float(np.max(np.abs(q_des - trajectory.position[:count])))
         if not gap <= 1e-9:
             raise BagError(f'{where}: desired_joint_states differ from the plan of the '
@@ -960,12 +993,10 @@ class BagReader:
         if status == COMPLETED and count != trajectory.n_samples:
             raise BagError(f'{where}: status completed with {count} of '
                            f'{trajectory.n_samples} samples')
-        core_status = status if status in (COMPLETED, DIVERGED) else FAILED
-        entry['record'] = RolloutRecord(
-            t=trajectory.t[:count], q=q, qd=qd, tau=tau, q_des=q_des, qd_des=qd_des,
-            qdd_des=trajectory.acceleration[:count], jerk_des=trajectory.jerk[:count],
-            dt=trajectory.dt, status=core_status, n_planned=trajectory.n_samples,
-            reason='' if core_status != FAILED else str(status))
+        record = build_record(trajectory, self.task.robot.torque_limits, q, qd, q_des, qd_des,
+                              command, status)
+        entry['record'] = record
+        tau = record.tau
         entry['executed'] = self._check_executed(data['executed_trajectory'].get(start),
                                                  q, qd, tau, joints)
 

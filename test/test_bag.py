@@ -266,8 +266,8 @@ def test_diverged_rollout_round_trip(tmp_path):
     path = tmp_path / 'bag'
     kp, kd = DIVERGING_GAINS
     with bag.BagRecorder(path, {'task': DIVERGING_TASK}) as recorder:
-        expected, _, _ = record_rollout(recorder, '', 'candidate/joint2/1/0', DIVERGING_TASK,
-                                     kp, kd, 5 * NS_PER_S)
+        expected, _, _ = record_rollout(recorder, '', 'candidate/joint2/1/0',
+                                        DIVERGING_TASK, kp, kd, 5 * NS_PER_S)
     assert expected.status == 'diverged' and 2 <= expected.q.shape[0] < 51
     run = bag.read_run(path)
     entry = run.rollout('candidate/joint2/1/0')
@@ -425,13 +425,13 @@ def test_evaluate_error_is_one_line_without_traceback(tmp_path):
 
 
 # -- interrupted recordings -------------------------------------------------------------
-KILLED_WRITER = textwrap.dedent('''
+KILLED_WRITER = textwrap.dedent("""
     import os, signal, sys
     sys.path.insert(0, {test_dir!r})
     from test_bag import write_run_bag
     made = write_run_bag({path!r}, close=False, chunk_size=4096)
     os.kill(os.getpid(), signal.SIGKILL)
-''')
+""")
 
 
 def test_sigkilled_recording_recovers_to_its_last_chunk(tmp_path):

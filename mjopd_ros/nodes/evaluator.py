@@ -1,0 +1,397 @@
+"""
+Evaluator node: Tables II-V metrics of every rollout, live or from a bag.
+
+Live (``bag`` parameter empty, the default) it subscribes to the worker's
+``planned_trajectory``, ``desired_joint_states``, ``joint_states``,
+``joint_commands`` and ``rollout_status`` (relative names, so it follows the
+node's namespace). A rollout is keyed by its plan's stamp T and its N+1
+samples; when every sample's state, desired point and command is in (or the
+plant's terminal ``rollout_status`` says how many samples there were), the
+record is rebuilt exactly as the bag reader does
+(:func:`mjopd_ros.bag.build_record`), measured with
+:func:`mjopd_ros.core.metrics.metrics`, published on ``~/metrics``
+(diagnostic_msgs/DiagnosticStatus, values ``<joint>.<metric>`` and
+``<joint>.cost.<term>`` in full precision) and ``~/metrics_json``
+(std_msgs/String), and logged in one line.
+
+The desired acceleration and jerk come from the core plan of the node's
+trajectory parameters (same names and defaults as ``trajectory_publisher``);
+``torque_limits`` must match the plant's. ``count`` > 0 makes the node exit
+after that many rollouts.
+
+Offline (``-p bag:=DIR``, optionally ``-p out:=OUTDIR``) it does what
+``mjopd evaluate DIR`` does and exits.
+"""
+
+import json
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import KeyValue
+from mjopd_ros import bag as bag_mod
+from mjopd_ros.core.metrics import metrics
+from mjopd_ros.core.objective import TERMS
+from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.robot import RobotModel
+from mjopd_ros.nodes import params
+from mjopd_ros.nodes.plant import reliable
+from mjopd_ros.nodes.plant import TERMINAL
+from mjopd_ros.nodes.trajectory_publisher import PARAMETERS as TRAJECTORY_PARAMETERS
+from mjopd_ros.nodes.trajectory_publisher import plan_from_values
+import numpy as np
+from rclpy.node import Node
+from rclpy.task import Future
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+
+STATUS_GRACE = 5.0
+"""Wall seconds without a new sample, after a terminal rollout_status, before a rollout
+is finished with the samples that arrived. Longer than Fast DDS's default heartbeat
+period (3 s): samples a slow reader dropped are re-sent only after the next heartbeat."""
+
+PLAN_TOLERANCE = 1e-9
+"""Largest |planned - parameter plan| position difference (rad) accepted silently."""
+
+
+class Pending:
+    """A rollout being collected: its window, what has arrived, how it ended."""
+
+    def __init__(self, start_ns, samples, dt_ns, now):
+        self.start_ns = start_ns
+        self.samples = samples
+        self.end_ns = start_ns + (samples - 1) * dt_ns
+        self.counts = {'state': 0, 'desired': 0, 'command': 0}
+        self.expected = None  # Samples reported by a terminal rollout_status.
+        self.status = None
+        self.last_activity = now
+
+
+class Evaluator(Node):
+    """Measure every rollout of one worker graph (or of a bag, offline)."""
+
+    NODE_NAME = 'evaluator'
+
+    def __init__(self):
+        super().__init__(self.NODE_NAME)
+        self.bag = params.declare(self, 'bag', '', read_only=True,
+                                  description='bag directory to evaluate offline')
+        if not isinstance(self.bag, str):
+            raise params.ParameterError(f'bag must be a string, got {self.bag!r}')
+        self.out = params.declare(self, 'out', '', read_only=True,
+                                  description='report directory (offline)')
+        if not isinstance(self.out, str):
+            raise params.ParameterError(f'out must be a string, got {self.out!r}')
+        self.count = params.to_int(params.declare(self, 'count', 0), 'count', minimum=0)
+        self.timeout = params.to_float(params.declare(self, 'timeout', 10.0), 'timeout',
+                                       positive=True)
+        self.joints = params.to_joints(
+            params.declare(self, 'joints', list(params.DEFAULT_JOINTS), read_only=True))
+        values = {name: params.declare(self, name, default)
+                  for name, default in TRAJECTORY_PARAMETERS.items()}
+        try:
+            self.trajectory = plan_from_values(values, len(self.joints))
+        except ValueError as error:
+            raise params.ParameterError(str(error)) from None
+        self.dt_ns = int(round(self.trajectory.dt * params.NS_PER_S))
+        self.limits = tuple(params.to_float_list(
+            params.declare(self, 'torque_limits', list(RobotModel().torque_limits)),
+            'torque_limits', len(self.joints), nonnegative=True))
+        self.finished = Future()  # Done after ``count`` rollouts (never when count is 0).
+        self.evaluated = 0
+        if self.bag:
+            return  # Offline: main() runs the evaluation.
+
+        self._index = {joint: i for i, joint in enumerate(self.joints)}
+        self._states = {}
+        self._desired = {}
+        self._commands = {}
+        self._pending = {}
+        self._terminal = {}  # start_ns -> (status, samples) seen before the plan
+        self._warned = set()
+        burst = reliable(params.BURST_DEPTH)
+        self.create_subscription(JointTrajectory, 'planned_trajectory', self.plan_callback,
+                                 reliable(10))
+        self.create_subscription(JointState, 'desired_joint_states', self.desired_callback,
+                                 burst)
+        self.create_subscription(JointState, 'joint_states', self.state_callback, burst)
+        self.create_subscription(JointState, 'joint_commands', self.command_callback, burst)
+        self.create_subscription(DiagnosticStatus, 'rollout_status', self.status_callback,
+                                 reliable(10))
+        self._metrics_pub = self.create_publisher(DiagnosticStatus, '~/metrics',
+                                                  reliable(100, transient_local=True))
+        self._json_pub = self.create_publisher(String, '~/metrics_json',
+                                               reliable(100, transient_local=True))
+        self.create_timer(0.5, self.timer_callback)
+
+    # -- helpers -----------------------------------------------------------------------
+    def _warn_once(self, key, text):
+        if key not in self._warned:
+            self._warned.add(key)
+            self.get_logger().warning(text)
+
+    def _ordered(self, names, values):
+        """Return the message's values in the node's joint order, or None."""
+        n = len(self.joints)
+        if len(values) != n:
+            return None
+        if not names or list(names) == self.joints:
+            return tuple(values)
+        try:
+            return tuple(values[list(names).index(joint)] for joint in self.joints)
+        except ValueError:
+            self._warn_once(('names', tuple(names)),
+                            f'dropping messages naming joints {list(names)}; this evaluator '
+                            f'has {self.joints}')
+            return None
+
+    def _store(self, buffer, kind, stamp, value):
+        if value is None or stamp in buffer:
+            return
+        buffer[stamp] = value
+        for pending in self._pending.values():
+            if pending.start_ns <= stamp <= pending.end_ns \
+                    and (stamp - pending.start_ns) % self.dt_ns == 0:
+                pending.counts[kind] += 1
+                pending.last_activity = time.monotonic()
+                self._try_finish(pending)
+                return
+
+    # -- callbacks ---------------------------------------------------------------------
+    def plan_callback(self, msg):
+        """Start collecting the rollout a plan announces."""
+        start_ns = params.stamp_ns(msg.header.stamp)
+        samples = len(msg.points)
+        if start_ns in self._pending or samples < 2:
+            return
+        last = msg.points[-1].time_from_start
+        last_ns = last.sec * params.NS_PER_S + last.nanosec
+        if last_ns != (samples - 1) * self.dt_ns:
+            self._warn_once(('period', start_ns),
+                            f'ignoring plan t={params.format_ns(start_ns)} s: it samples every '
+                            f'{last_ns / (samples - 1):.0f} ns, control_period is '
+                            f'{self.dt_ns} ns')
+            return
+        if samples > self.trajectory.n_samples:
+            self._warn_once(('size', start_ns),
+                            f'ignoring plan t={params.format_ns(start_ns)} s: {samples} '
+                            f'samples, the trajectory parameters give '
+                            f'{self.trajectory.n_samples}')
+            return
+        planned = np.array([self._ordered(msg.joint_names, p.positions) or (np.nan,) * 2
+                            for p in msg.points])
+        gap = float(np.max(np.abs(planned - self.trajectory.position[:samples])))
+        if not gap <= PLAN_TOLERANCE:
+            self._warn_once('plan', f'planned_trajectory differs from the trajectory '
+                                    f'parameters by {gap:.3g} rad: desired acceleration and '
+                                    f'jerk come from the parameters')
+        pending = Pending(start_ns, samples, self.dt_ns, time.monotonic())
+        for kind, buffer in (('state', self._states), ('desired', self._desired),
+                             ('command', self._commands)):
+            pending.counts[kind] = sum(
+                1 for k in range(samples) if start_ns + k * self.dt_ns in buffer)
+        self._pending[start_ns] = pending
+        if start_ns in self._terminal:
+            self._set_terminal(pending, *self._terminal.pop(start_ns))
+        self._try_finish(pending)
+
+    def desired_callback(self, msg):
+        """Store a desired point."""
+        self._store(self._desired, 'desired', params.stamp_ns(msg.header.stamp),
+                    self._pair(msg.name, msg.position, msg.velocity))
+
+    def state_callback(self, msg):
+        """Store a measured state."""
+        self._store(self._states, 'state', params.stamp_ns(msg.header.stamp),
+                    self._pair(msg.name, msg.position, msg.velocity))
+
+    def command_callback(self, msg):
+        """Store a commanded (unsaturated) torque."""
+        self._store(self._commands, 'command', params.stamp_ns(msg.header.stamp),
+                    self._ordered(msg.name, msg.effort))
+
+    def _pair(self, names, position, velocity):
+        p = self._ordered(names, position)
+        v = self._ordered(names, velocity)
+        return None if p is None or v is None else (p, v)
+
+    def status_callback(self, msg):
+        """Note how a rollout ended (the plant's terminal rollout_status)."""
+        if msg.message not in TERMINAL:
+            return
+        values = {kv.key: kv.value for kv in msg.values}
+        try:
+            start_ns = int(values['start_ns'])
+            samples = int(values['samples'])
+        except (KeyError, ValueError):
+            return
+        pending = self._pending.get(start_ns)
+        if pending is None:
+            self._terminal[start_ns] = (msg.message, samples)
+            return
+        self._set_terminal(pending, msg.message, samples)
+        self._try_finish(pending)
+
+    def _set_terminal(self, pending, status, samples):
+        pending.status = status
+        pending.expected = min(samples, pending.samples)
+        pending.last_activity = time.monotonic()
+
+    def timer_callback(self):
+        """Finish rollouts whose last samples will not come."""
+        now = time.monotonic()
+        for pending in list(self._pending.values()):
+            idle = now - pending.last_activity
+            if pending.expected is not None and idle > STATUS_GRACE:
+                self._finish(pending, force=True)
+            elif idle > self.timeout:
+                self._finish(pending, force=True,
+                             reason=f'no samples for {self.timeout:g} s')
+
+    # -- evaluation --------------------------------------------------------------------
+    def _try_finish(self, pending):
+        counts = pending.counts
+        target = pending.samples if pending.expected is None else pending.expected
+        if counts['state'] >= target and counts['command'] >= target \
+                and counts['desired'] >= target:
+            self._finish(pending)
+
+    def _finish(self, pending, force=False, reason=''):
+        del self._pending[pending.start_ns]
+        start = pending.start_ns
+        dt_ns = self.dt_ns
+        limit = pending.samples if pending.expected is None else pending.expected
+        count = 0
+        while count < limit:
+            t = start + count * dt_ns
+            if t not in self._states or t not in self._desired or t not in self._commands:
+                break
+            count += 1
+        status = pending.status
+        if status is None:
+            status = 'completed' if count == pending.samples else 'failed'
+        if force and count < limit:
+            reason = reason or f'{count} of {limit} samples arrived'
+            status = 'failed'
+        stamps = [start + k * dt_ns for k in range(count)]
+        q = [self._states[s][0] for s in stamps]
+        qd = [self._states[s][1] for s in stamps]
+        q_des = [self._desired[s][0] for s in stamps]
+        qd_des = [self._desired[s][1] for s in stamps]
+        command = [self._commands[s] for s in stamps]
+        values = None
+        if count >= 2:
+            record = bag_mod.build_record(self.trajectory, self.limits, q, qd, q_des, qd_des,
+                                          command, status)
+            values = metrics(record)
+        self._publish(start, count, pending.samples, status, values, reason)
+        self._prune(pending.end_ns)
+        self.evaluated += 1
+        if self.count and self.evaluated >= self.count and not self.finished.done():
+            self.finished.set_result(self.evaluated)
+
+    def _prune(self, end_ns):
+        """Drop buffered samples up to ``end_ns`` that no pending rollout needs."""
+        windows = [(p.start_ns, p.end_ns) for p in self._pending.values()]
+        for buffer in (self._states, self._desired, self._commands):
+            for stamp in [s for s in buffer if s <= end_ns]:
+                if not any(a <= stamp <= b for a, b in windows):
+                    del buffer[stamp]
+
+    def _publish(self, start_ns, count, planned, status, values, reason):
+        level = {'completed': DiagnosticStatus.OK, 'diverged': DiagnosticStatus.WARN}.get(
+            status, DiagnosticStatus.ERROR)
+        summary = (f'rollout t={params.format_ns(start_ns)} s {status}: {count} of '
+                   f'{planned} samples')
+        msg = DiagnosticStatus(level=level, name=self.get_fully_qualified_name(),
+                               message=summary, hardware_id='')
+        pairs = [('start_ns', str(start_ns)), ('samples', str(count)),
+                 ('planned', str(planned)), ('status', status), ('reason', reason)]
+        if values is not None:
+            for joint, per_joint in zip(self.joints, (values[j] for j in JOINT_NAMES)):
+                for key, value in per_joint.items():
+                    if key == 'cost_terms':
+                        pairs += [(f'{joint}.cost.{term}', repr(value[term]))
+                                  for term in TERMS]
+                    else:
+                        pairs.append((f'{joint}.{key}', repr(value)))
+        msg.values = [KeyValue(key=k, value=v) for k, v in pairs]
+        self._metrics_pub.publish(msg)
+        document = {'start_ns': start_ns, 'samples': count, 'planned': planned,
+                    'status': status, 'reason': reason, 'namespace': self.get_namespace(),
+                    'metrics': values}
+        self._json_pub.publish(String(data=json.dumps(document)))
+        if values is None:
+            self.get_logger().warning(f'{summary}: too few samples for metrics'
+                                      f'{": " + reason if reason else ""}')
+            return
+        jerk = ', '.join(f'{values[j]["jerk_max"]:.4g}' for j in JOINT_NAMES)
+        torque = ', '.join(f'{values[j]["torque_max"]:.4g}' for j in JOINT_NAMES)
+        error = ', '.join(f'{values[j]["pos_err_rms"]:.3g}' for j in JOINT_NAMES)
+        self.get_logger().info(f'{summary}; jerk max {jerk} rad/s^3, torque max {torque} '
+                               f'N m, position RMS error {error} rad')
+
+    def flush(self, timeout=2.0):
+        """Wait (up to ``timeout`` s) until subscribers acknowledged the metrics."""
+        from rclpy.duration import Duration
+
+        if self.bag:
+            return
+        for publisher in (self._metrics_pub, self._json_pub):
+            publisher.wait_for_all_acked(Duration(seconds=timeout))
+
+
+def offline(node):
+    """Run the offline evaluation of ``node.bag``; return the exit status."""
+    from mjopd_ros.evaluate import evaluate_bag
+
+    try:
+        outdir, files, result, _ = evaluate_bag(node.bag, node.out or None)
+    except bag_mod.BagError as error:
+        print(f'{Evaluator.NODE_NAME}: error: {error}', file=sys.stderr)
+        return 2
+    except OSError as error:
+        print(f'{Evaluator.NODE_NAME}: error: cannot write the report: {error}',
+              file=sys.stderr)
+        return 2
+    logger = node.get_logger()
+    for entry in result['rollouts']:
+        logger.info(f'{entry["label"]}: {entry["status"]}, {entry["samples"]} samples')
+    logger.info(f'wrote {len(files)} files to {outdir}')
+    return 0
+
+
+def main(args=None):
+    """Run the evaluator node; return the exit status."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    try:
+        rclpy.init(args=args)
+    except Exception as error:  # noqa: B902 - bad --ros-args: one line, no traceback
+        print(f'{Evaluator.NODE_NAME}: cannot start: {error}'.splitlines()[0], file=sys.stderr)
+        return 1
+    node = None
+    status = 0
+    try:
+        node = Evaluator()
+        if node.bag:
+            status = offline(node)
+        else:
+            rclpy.spin_until_future_complete(node, node.finished)
+            node.flush()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except params.ParameterError as error:
+        print(f'{Evaluator.NODE_NAME}: bad parameter {error}', file=sys.stderr)
+        status = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == '__main__':
+    sys.exit(main())
