@@ -498,3 +498,13 @@ def test_recover_errors(tmp_path):
         bag.recover(tmp_path / 'cut')
     assert not (tmp_path / '.cut.recovering').exists()
     assert os.listdir(tmp_path / 'cut') == ['cut.mcap']
+
+
+def test_recover_a_truncated_file_with_stale_metadata(tmp_path):
+    path = tmp_path / 'bag'
+    _truncated(path)
+    summary = bag.recover(path)
+    assert summary['action'] == 'rewritten' and summary['chunks'] >= 1
+    run = bag.read_run(path)
+    assert run.status is None and run.settings['layout'] == 'mjopd-bag/1'
+    assert (path / 'bag.mcap.orig').stat().st_size > 0
