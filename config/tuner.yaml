@@ -1,0 +1,51 @@
+# Parameters of the tuner node (ros2 run mjopd_ros tuner --ros-args --params-file FILE).
+# These are the defaults: the paper's GA (Section IV) on two worker graphs /w0 and /w1
+# (mjopd sim --workers 2). Not listed because a ROS parameters file cannot hold an
+# empty list: initial_kp/initial_kd (2 gains each, instead of the initial_gains
+# preset) and zn_kp/zn_kd (the ZN-PD gains of the comparison, instead of our ZN).
+
+/**/tuner:
+  ros__parameters:
+    workers: [/w0, /w1]          # worker namespaces; '' or / = the root namespace
+    backend: graph               # graph | inprocess (core simulate, the oracle)
+    mode: ga                     # ga | zn | zn+ga (ZN first, then the GA)
+    # GA (one per joint, in joint_order)
+    joint_order: [joint2, joint1]
+    population: 20
+    generations: 15
+    crossover_probability: 0.8
+    mutation_probability: 0.1
+    sigma: 0.1                   # Gaussian mutation, gene space [0, 1]
+    elitism: true
+    seed: 0
+    kp_bounds: [0.0, 10000.0]    # N m/rad
+    kd_bounds: [0.0, 1000.0]     # N m s/rad
+    # objective (Eq. 14)
+    weights:
+      alpha: 10.0
+      beta: 0.01
+      gamma: 0.1
+      delta: 1.0
+    normalization: reference     # reference | none
+    initial_gains: zn-pd-paper   # preset of the reference rollout and the joint not tuned
+    # task, set on every worker at start
+    task:
+      start_positions: [0.0, 0.0]                                  # rad
+      goal_positions: [0.7853981633974483, 0.39269908169872414]    # pi/4, pi/8 rad
+      duration: 2.0                                                # s
+      control_period: 0.001                                        # s
+      substeps: 4                                                  # RK4 steps per period
+      friction: ''               # '' = the plant's own; viscous | none | coulomb | both
+    # Ziegler-Nichols experiment (mode zn, zn+ga)
+    zn_step: 0.001               # rad, set-point step of the tested joint
+    zn_duration: 1.0             # s per rollout
+    zn_hold_gains: zn-pd-paper   # preset holding the other joint
+    # recording and outputs
+    bag: ''                      # bag directory to create; '' = no bag
+    record: best                 # best | all | none
+    resume: false                # continue the run recorded in bag (into bag-resumed-N)
+    output: ''                   # gains file for pd_controller (--params-file ready)
+    apply: false                 # set the tuned gains on every live pd_controller
+    compare: true                # comparison rollouts zn-pd, mj-opd, zn-pd-paper, mj-opd-paper
+    rollout_timeout: 30.0        # wall s per rollout before the retry on another worker
+    ready_timeout: 60.0          # wall s for the workers to answer at start
