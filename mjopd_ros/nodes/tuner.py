@@ -734,6 +734,7 @@ class Tuner(Node):
         self._t_start = time.monotonic()
         self._t_rollouts = None
         self._no_worker_since = None
+        self._last_checkpoint = None
         self._progress_pub = self.create_publisher(
             DiagnosticStatus, '~/progress', plant_node.reliable(10, transient_local=True))
         self.create_timer(TICK, self._tick)
@@ -978,8 +979,8 @@ class Tuner(Node):
             robot, substeps = await self._check_plant(worker)
             if robot != self._robot or substeps != self._substeps:
                 worker.state = 'down'
-                raise TunerError(f'{worker.name}: its plant differs from the first worker (robot '
-                                 f'({robot}, substeps {substeps}); not used')
+                raise TunerError(f'{worker.name}: its plant differs from the first worker '
+                                 f'(robot {robot}, substeps {substeps}); not used')
         worker.task = None
         initial = task.start if task.initial_positions is None else task.initial_positions
         await self._await(client.set_task_parameters_async(
@@ -1346,6 +1347,7 @@ class Tuner(Node):
             state = self.tuning.state()
             state['zn'] = self.zn
             self.recorder.checkpoint(state, self._next_stamp())
+            self._last_checkpoint = {'joint': 'zn', 'generation': 0}
 
     # -- the GA ------------------------------------------------------------------------
     async def _ga_phase(self):
@@ -1456,6 +1458,8 @@ class Tuner(Node):
             if pending['progress'] is not None:
                 self.recorder.progress(pending['progress'], self._next_stamp())
             self.recorder.checkpoint(pending['state'], self._next_stamp())
+            self._last_checkpoint = pending['progress'] or {'joint': 'reference',
+                                                            'generation': 0}
 
     def _rate_eta(self):
         elapsed = time.monotonic() - (self._t_rollouts or self._t_start)
@@ -1562,6 +1566,9 @@ class Tuner(Node):
             extra['generations_done'] = self._generations_done()
             extra['evaluations'] = self.tuning.evaluations
             extra['summary'] = self._summary()
+        if self._last_checkpoint is not None:
+            extra['last_checkpoint'] = {'joint': self._last_checkpoint['joint'],
+                                        'generation': self._last_checkpoint['generation']}
         if self.zn is not None:
             extra['zn'] = self.zn
         if self._resumed_from is not None:
@@ -1661,6 +1668,82 @@ def run_tuner(overrides=None, *, args=None, stop=None, log_level=None):
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def resume_parameters(path):
+    """
+    Return the result-changing tuner parameters recorded in the bag at ``path``.
+
+    An interrupted recording (no metadata.yaml) is rebuilt first.
+
+    Raises
+    ------
+    TunerError
+        If ``path`` is not a readable tuner bag.
+
+    """
+    path = Path(path)
+    if not path.exists():
+        raise TunerError(f'{path}: no such bag directory')
+    try:
+        with bagio.BagReader(path) as reader:
+            settings = reader.settings
+    except bagio.BagError:
+        try:
+            bagio.recover(path)
+            with bagio.BagReader(path) as reader:
+                settings = reader.settings
+        except bagio.BagError as error:
+            raise TunerError(str(error)) from None
+    values = settings.get('tuner')
+    if not isinstance(values, dict):
+        raise TunerError(f'{path}: not a tuner bag (its settings have no tuner parameters)')
+    return {name: values[name] for name in RESULT_PARAMETERS if name in values}
+
+
+def run_with_graphs(overrides=None, *, workers=2, params_file=None, stop=None, log=None,
+                    log_level=None, ready_timeout=120.0):
+    """
+    Bring up ``workers`` worker graphs, run the tuner on them, stop them; as :func:`run_tuner`.
+
+    Parameters
+    ----------
+    overrides : dict, optional
+        Tuner parameters (``workers`` and ``backend`` are set here).
+    workers : int
+        Worker graphs to start (:class:`mjopd_ros.bringup.GraphBringup`, as ``mjopd sim``).
+    params_file : str, optional
+        Parameters file of the worker nodes (default config/sim.yaml).
+    stop : StopRequest, optional
+        Polled during the bring-up and the run (the caller installs it).
+    log : file, optional
+        Where the node processes' output goes (default: inherited).
+    log_level : rclpy.logging.LoggingSeverity, optional
+        Level of the tuner's logger.
+    ready_timeout : float
+        Seconds for the graphs to come up.
+
+    Raises
+    ------
+    TunerError
+        If the graphs do not come up.
+
+    """
+    from mjopd_ros.bringup import BringupError, GraphBringup
+
+    stop = StopRequest() if stop is None else stop
+    bringup = GraphBringup(workers, params_file, stdout=log, stderr=log)
+    try:
+        bringup.start()
+        try:
+            if not bringup.wait_ready(ready_timeout, cancel=lambda: stop.reason is not None):
+                return 0, None
+        except BringupError as error:
+            raise TunerError(f'worker graphs: {error}') from None
+        overrides = dict(overrides or {}, workers=list(bringup.namespaces), backend='graph')
+        return run_tuner(overrides, stop=stop, log_level=log_level)
+    finally:
+        bringup.stop()
 
 
 def main(args=None):
