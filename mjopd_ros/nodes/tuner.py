@@ -728,6 +728,8 @@ class Tuner(Node):
         self._inprocess_clock_ns = 0
         self._best_window = {}
         self._phase = 'setup'
+        self.timings = {}
+        self._phase_start = time.monotonic()
         self._position = {}
         self._resumed_from = None
         self._resume_part = 0
@@ -742,6 +744,13 @@ class Tuner(Node):
     # -- small tools -------------------------------------------------------------------
     def _tick(self):
         """Wake the executor so that the job notices stop requests and timeouts."""
+
+    def _enter(self, phase):
+        """Start a phase; add the wall time of the previous one to ``timings``."""
+        now = time.monotonic()
+        self.timings[self._phase] = self.timings.get(self._phase, 0.0) + now - self._phase_start
+        self._phase = phase
+        self._phase_start = now
 
     def _check_stop(self):
         if self.stop.reason is not None:
@@ -808,6 +817,7 @@ class Tuner(Node):
             self._write_output()
             if config.apply:
                 await self._apply()
+            self._enter('done')
             state, reason = 'completed', 'done'
             self.exit_status = 0
         except Interrupted as stop:
@@ -881,7 +891,7 @@ class Tuner(Node):
             self._info(f'recording to {path} (record: {config.record})')
         if source is not None:
             self._resume_from(source)
-        self._phase = 'ready'
+        self._enter('ready')
 
     def _settings(self):
         return {'task': self.task, 'tuner': self.config.values,
@@ -1301,7 +1311,7 @@ class Tuner(Node):
     # -- Ziegler-Nichols ---------------------------------------------------------------
     async def _zn_phase(self):
         config = self.config
-        self._phase = 'zn'
+        self._enter('zn')
         hold = core_gains.preset(config.zn_hold_gains)
         experiments = [ziegler_nichols.UltimateGainExperiment(
             self.task, j, step=config.zn_step, duration=config.zn_duration, hold_gains=hold)
@@ -1352,7 +1362,7 @@ class Tuner(Node):
     # -- the GA ------------------------------------------------------------------------
     async def _ga_phase(self):
         tuning = self.tuning
-        self._phase = 'ga'
+        self._enter('ga')
         pending = None
         if tuning.done:
             self._info('the tuning is already done (resumed a completed run)')
@@ -1499,7 +1509,7 @@ class Tuner(Node):
     async def _compare_phase(self):
         from mjopd_ros.core.metrics import metrics
 
-        self._phase = 'compare'
+        self._enter('compare')
         record_it = self.recorder is not None
         jobs = [(label, self._submit(_Job(kp, kd, self.task,
                                           label=label if record_it else None,
@@ -1560,7 +1570,7 @@ class Tuner(Node):
         self._progress_pub.publish(msg)
 
     def _status_extra(self):
-        extra = {'phase': self._phase, 'stats': dict(self.stats),
+        extra = {'phase': self._phase, 'stats': dict(self.stats), 'timings': dict(self.timings),
                  'wall_s': time.monotonic() - self._t_start}
         if self.tuning is not None:
             extra['generations_done'] = self._generations_done()
