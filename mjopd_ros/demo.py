@@ -76,6 +76,29 @@ def tables_section(report_text):
     return report_text[start:end if end > 0 else None].strip()
 
 
+def where_time_goes(info):
+    """Return lines on the rollouts' time: step loop, per-rollout overhead, worker use."""
+    timing = info.get('timing') or {}
+    rollouts = info.get('rollouts') or 0
+    samples = timing.get('samples') or 0
+    if not rollouts or not samples:
+        return []
+    busy = timing['rollout_s']
+    loop = timing['loop_s']
+    phases = sum(info['timings'].get(f'tuner {name}', 0.0) for name in ('zn', 'ga', 'compare'))
+    lines = [f'{rollouts} rollouts, {samples} control steps: {busy:.1f} worker-seconds in '
+             f'rollouts, {busy / rollouts:.3f} s per rollout',
+             f'plant step loop {loop:.1f} s: {1e3 * loop / samples:.3f} ms per control step '
+             f'(plant -> controller -> plant over DDS)',
+             f'outside the step loop (gains, reset, start and plan, executed_trajectory): '
+             f'{(busy - loop) / rollouts * 1e3:.0f} ms per rollout']
+    if phases > 0:
+        lines.append(f'workers busy {100 * busy / (phases * info["workers"]):.0f} % of the '
+                     f'ZN, GA and comparison phases ({info["workers"]} workers, '
+                     f'{phases:.1f} s)')
+    return lines
+
+
 def demo_section(info):
     """Return the Markdown section the demo appends to report.md."""
     timings = info['timings']
@@ -86,6 +109,9 @@ def demo_section(info):
              f'({info["retries"]} retried, {info["failed"]} failed).', '',
              '| phase | wall time (s) |', '|---|---|']
     lines += [f'| {name} | {seconds:.1f} |' for name, seconds in timings.items()]
+    breakdown = where_time_goes(info)
+    if breakdown:
+        lines += ['', 'Where the time of the rollouts goes:', ''] + [f'- {b}' for b in breakdown]
     if info.get('zn'):
         lines += ['', 'Our Ziegler-Nichols experiment through the graph:', '',
                   '| joint | Ku (N m/rad) | Tu (s) | Kp (N m/rad) | Kd (N m s/rad) |',
@@ -150,7 +176,8 @@ def demo_main(argv=None):
     info = {'workers': args.workers, 'seed': args.seed, 'population': args.population,
             'generations': args.generations, 'record': args.record,
             'rollouts': node.stats['rollouts'], 'retries': node.stats['retries'],
-            'failed': node.stats['failed'], 'timings': timings, 'zn': summary.get('zn'),
+            'failed': node.stats['failed'], 'timings': timings,
+            'timing': node.stats.get('timing'), 'zn': summary.get('zn'),
             'gains': summary.get('gains'), 'history': summary.get('history'),
             'status': 'completed' if status == 0 and stop.reason is None else 'interrupted'}
     (rundir / 'demo.json').write_text(json.dumps(info, indent=1) + '\n', 'utf-8')
@@ -168,6 +195,8 @@ def demo_main(argv=None):
         print('ZN-PD gains (our ZN through the graph): ' + '; '.join(
             f'{j} Ku={r["ku"]:.6g} Tu={r["tu"]:.6g} -> Kp={r["kp"]:.6g} Kd={r["kd"]:.6g}'
             for j, r in summary['zn'].items()))
+    for line in where_time_goes(info):
+        print(line)
     print(f'{PROG}: {info["status"]} in {timings["total"]:.0f} s '
           f'({node.stats["rollouts"]} rollouts); wrote {rundir}: bag/, '
           f'{", ".join(files)}, {gains_file.name}, demo.json, nodes.log')

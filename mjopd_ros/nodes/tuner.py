@@ -1225,11 +1225,14 @@ class Tuner(Node):
             for attempt in range(RECORD_ATTEMPTS if capture is not None else 1):
                 if capture is not None:
                     capture.clear()
+                began = time.monotonic()
                 future = client.rollout_async(job.kp, job.kd, timeout=timeout)
                 record = await self._await(future, timeout + 5.0, f'{worker.name} rollout',
                                            interruptible=False)
                 start_ns = client.last_start_ns
                 samples = record.q.shape[0]
+                self._account(time.monotonic() - began, samples,
+                              client.rollout_info.get(start_ns, {}).get('wall_ns'))
                 last_ns = start_ns + (record.n_planned - 1) * self._dt_ns
                 self._seen(start_ns + max(samples - 1, 0) * self._dt_ns)
                 if capture is None or record.status == FAILED:
@@ -1252,6 +1255,17 @@ class Tuner(Node):
             if capture is not None and self.config.record != 'all':
                 capture.destroy()
                 worker.capture = None
+
+    def _account(self, seconds, samples, loop_ns):
+        """Add one rollout's wall time, samples and plant step-loop time to ``timing``."""
+        timing = self.stats.setdefault('timing', {'rollout_s': 0.0, 'loop_s': 0.0,
+                                                  'samples': 0})
+        timing['rollout_s'] += seconds
+        timing['samples'] += int(samples)
+        try:
+            timing['loop_s'] += int(loop_ns) / params.NS_PER_S
+        except (TypeError, ValueError):
+            pass
 
     async def _capture(self, worker):
         if worker.capture is not None:
