@@ -47,6 +47,8 @@ ACK_EVERY = 4
 DDS heartbeat period, 3 s with Fast DDS defaults)."""
 
 _LATCHED = ('planned_trajectory', 'executed_trajectory')
+LATCHED_DEPTH = 100
+"""History of the (transient-local) trajectory publishers."""
 _LEVELS = {'completed': DiagnosticStatus.OK, 'diverged': DiagnosticStatus.WARN}
 
 
@@ -105,7 +107,9 @@ class BagReplay(Node):
             target = f'{target_namespace(recorded, self.namespace)}/{name}'
             self.streams[topic] = (recorded, name, target)
             if target not in self._stream_pubs:
-                qos = reliable(1, transient_local=True) if name in _LATCHED \
+                # Deep histories: a sample a slow subscriber dropped can only be re-sent
+                # while the publisher still holds it (a depth-1 plan would be replaced).
+                qos = reliable(LATCHED_DEPTH, transient_local=True) if name in _LATCHED \
                     else reliable(params.BURST_DEPTH)
                 self._stream_pubs[target] = self.create_publisher(
                     message_class(msgtype), target, qos)
@@ -120,7 +124,7 @@ class BagReplay(Node):
             target = f'{target_namespace(recorded, self.namespace)}/rollout_status'
             if target not in self._status_pubs:
                 self._status_pubs[target] = self.create_publisher(
-                    DiagnosticStatus, target, reliable(10, transient_local=True))
+                    DiagnosticStatus, target, reliable(LATCHED_DEPTH, transient_local=True))
 
     def destroy_node(self):
         """Close the bag, then destroy the node."""

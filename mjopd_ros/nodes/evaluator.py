@@ -112,13 +112,13 @@ class Evaluator(Node):
         self._warned = set()
         burst = reliable(params.BURST_DEPTH)
         self.create_subscription(JointTrajectory, 'planned_trajectory', self.plan_callback,
-                                 reliable(10))
+                                 reliable(100))
         self.create_subscription(JointState, 'desired_joint_states', self.desired_callback,
                                  burst)
         self.create_subscription(JointState, 'joint_states', self.state_callback, burst)
         self.create_subscription(JointState, 'joint_commands', self.command_callback, burst)
         self.create_subscription(DiagnosticStatus, 'rollout_status', self.status_callback,
-                                 reliable(10))
+                                 reliable(100))
         self._metrics_pub = self.create_publisher(DiagnosticStatus, '~/metrics',
                                                   reliable(100, transient_local=True))
         self._json_pub = self.create_publisher(String, '~/metrics_json',
