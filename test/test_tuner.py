@@ -151,10 +151,13 @@ def test_inprocess_backend_equals_core_and_records_a_readable_bag(tmp_path):
 # -- through the graph ----------------------------------------------------------------------
 @pytest.mark.ros
 @pytest.mark.slow
-@pytest.mark.parametrize('workers', [['/w0'], ['/w0', '/w1']], ids=['1-worker', '2-workers'])
-def test_graph_equals_inprocess(graph, tmp_path, workers):  # noqa: F811
+@pytest.mark.parametrize('workers, record', [(['/w0'], 'best'), (['/w0', '/w1'], 'best'),
+                                             (['/w0', '/w1'], 'all')],
+                         ids=['1-worker', '2-workers', '2-workers-record-all'])
+def test_graph_equals_inprocess(graph, tmp_path, workers, record):  # noqa: F811
     bag = tmp_path / 'bag'
-    status, node = tuner.run_tuner(dict(SMALL, workers=workers, bag=str(bag)), log_level=QUIET)
+    status, node = tuner.run_tuner(dict(SMALL, workers=workers, bag=str(bag), record=record),
+                                   log_level=QUIET)
     assert status == 0
     expected = inprocess_summary()
     assert node.summary == expected
@@ -165,6 +168,9 @@ def test_graph_equals_inprocess(graph, tmp_path, workers):  # noqa: F811
     assert run.status['summary'] == expected
     assert {c['worker'] for c in run.candidates} == set(workers)
     labels = [f'best/{j}/{g}' for j in ('joint2', 'joint1') for g in (1, 2, 3)]
+    if record == 'all':
+        labels += ['reference'] + [f'candidate/{c["joint"]}/{c["generation"]}/{c["index"]}'
+                                   for c in run.candidates if c['joint']]
     check_recorded_rollouts(run, labels + ['zn-pd', 'mj-opd', 'zn-pd-paper', 'mj-opd-paper'])
     costs = [p['best_cost'] for p in run.progress]
     assert costs == expected['history']['joint2'] + expected['history']['joint1']

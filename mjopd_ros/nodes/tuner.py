@@ -860,6 +860,10 @@ class Tuner(Node):
         summary = self.tuning.summary() if self.tuning is not None else {}
         if self.zn is not None:
             summary['zn'] = self.zn
+            if self.config.mode == 'zn':  # The result of the run is the ZN gains.
+                kp, kd = zn_gains_of(self.zn)
+                summary['gains'] = {joint: {'p': kp[j], 'd': kd[j]}
+                                    for j, joint in enumerate(JOINT_NAMES)}
         return summary
 
     # -- setup -------------------------------------------------------------------------
@@ -1377,6 +1381,7 @@ class Tuner(Node):
     async def _ga_phase(self):
         tuning = self.tuning
         self._enter('ga')
+        self._ga_mark = (time.monotonic(), self.stats['rollouts'])
         pending = None
         if tuning.done:
             self._info('the tuning is already done (resumed a completed run)')
@@ -1486,8 +1491,10 @@ class Tuner(Node):
                                                             'generation': 0}
 
     def _rate_eta(self):
-        elapsed = time.monotonic() - (self._t_rollouts or self._t_start)
-        rate = self.stats['rollouts'] / elapsed if elapsed > 0 else 0.0
+        """Return (rollouts per second of the GA phase so far, ETA of the run in s)."""
+        began, rollouts = self._ga_mark
+        elapsed = time.monotonic() - began
+        rate = (self.stats['rollouts'] - rollouts) / elapsed if elapsed > 0 else 0.0
         tuning = self.tuning
         s = self.config.settings
         per_generation = s.population - (1 if s.elitism else 0)
