@@ -50,6 +50,7 @@ class StateRecorder:
     """Collects joint_states of one worker by stamp (the last copy of a re-sent state)."""
 
     def __init__(self, ros, namespace):
+        self.ros = ros
         self.states = {}
         self.subscription = ros.node.create_subscription(
             JointState, f'{namespace}/joint_states', self.callback, reliable(10000))
@@ -61,6 +62,10 @@ class StateRecorder:
 
     def arrays(self, start_ns, samples):
         """Return q, qd, effort arrays of the samples stamped start_ns + k dt."""
+        # The rollout can end before this (slower) subscriber has taken every sample.
+        stamps = [start_ns + k * DT_NS for k in range(samples)]
+        assert self.ros.spin_until(lambda: all(s in self.states for s in stamps), 30), \
+            f'missing {sum(s not in self.states for s in stamps)} of {samples} joint_states'
         rows = [self.states[start_ns + k * DT_NS] for k in range(samples)]
         return (np.array([r[0] for r in rows]), np.array([r[1] for r in rows]),
                 np.array([r[2] for r in rows]))

@@ -14,6 +14,7 @@ import sys
 
 from mjopd_ros.core import gains as core_gains
 from mjopd_ros.nodes import params
+from mjopd_ros.nodes.inline import InlineServer
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy
 from rclpy.qos import QoSProfile
@@ -64,10 +65,13 @@ class PdController(Node):
                               reliability=ReliabilityPolicy.RELIABLE)
         burst = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=params.BURST_DEPTH,
                            reliability=ReliabilityPolicy.RELIABLE)
-        self._publisher = self.create_publisher(JointState, 'joint_commands', reliable)
-        self.create_subscription(JointState, 'desired_joint_states', self.desired_callback,
-                                 burst)
-        self.create_subscription(JointState, 'joint_states', self.state_callback, reliable)
+        # Deep writer history: a slow reliable reader must not lose a rollout's commands.
+        self._publisher = self.create_publisher(JointState, 'joint_commands', burst)
+        desired_sub = self.create_subscription(JointState, 'desired_joint_states',
+                                               self.desired_callback, burst)
+        state_sub = self.create_subscription(JointState, 'joint_states', self.state_callback,
+                                             reliable)
+        self._inline = InlineServer(self, [state_sub, desired_sub])
 
     def _declare_gain(self, name, default):
         value = params.declare(self, name, float(default))
@@ -126,6 +130,7 @@ class PdController(Node):
         if pending is not None and pending[0] == stamp:
             self._pending = None
             self._answer(stamp, pending[1], pending[2])
+        self._inline.serve()
 
     def state_callback(self, msg):
         """Answer a state with the PD torque, or keep it pending until its desired point."""
@@ -138,6 +143,7 @@ class PdController(Node):
             self._answer(stamp, self._q, self._qd)
         else:
             self._pending = (stamp, tuple(self._q), tuple(self._qd))
+        self._inline.serve()
 
     def _answer(self, stamp, q, qd):
         q_des, qd_des = self._desired[stamp]

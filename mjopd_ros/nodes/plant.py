@@ -22,6 +22,7 @@ from diagnostic_msgs.msg import KeyValue
 from mjopd_ros.core import robot as robot_model
 from mjopd_ros.core import rollout
 from mjopd_ros.nodes import params
+from mjopd_ros.nodes.inline import InlineServer
 import numpy as np
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
@@ -196,16 +197,21 @@ class Plant(Node):
         self._effort = self._state.effort
         self._clock_msg = Clock()
 
-        self._state_pub = self.create_publisher(JointState, 'joint_states', reliable(10))
-        self._clock_pub = self.create_publisher(Clock, 'clock', reliable(10))
+        # Deep writer histories: a slow reliable reader (a recorder, ros2 topic echo) must
+        # not lose samples of a rollout that runs faster than it can take them.
+        self._state_pub = self.create_publisher(JointState, 'joint_states',
+                                                reliable(params.BURST_DEPTH))
+        self._clock_pub = self.create_publisher(Clock, 'clock', reliable(1000))
         self._executed_pub = self.create_publisher(JointTrajectory, 'executed_trajectory',
                                                    reliable(1, transient_local=True))
         self._status_pub = self.create_publisher(DiagnosticStatus, 'rollout_status',
                                                  reliable(10, transient_local=True))
         self.create_subscription(JointTrajectory, 'planned_trajectory', self.plan_callback,
                                  reliable(1, transient_local=True))
-        self.create_subscription(JointState, 'joint_commands', self.command_callback,
-                                 reliable(10))
+        command_sub = self.create_subscription(JointState, 'joint_commands',
+                                               self.command_callback, reliable(10))
+        self._inline = InlineServer(self, [command_sub])
+        self._inline.enabled = self.lockstep
         self.create_service(Trigger, '~/reset', self.reset_callback)
         if self.lockstep:
             self.create_timer(WATCHDOG_PERIOD, self.watchdog_callback)
@@ -379,6 +385,7 @@ class Plant(Node):
         self._publish_state(0.0, 0.0)
         self._publish_clock()
         self._next_clock_ns = start_ns + self.config.clock_period_ns
+        self._inline.serve()
 
     def _fail_command(self, reason):
         self._finish(FAILED, f'bad joint_commands at t={params.format_ns(self._time_ns)} s: '
@@ -447,6 +454,7 @@ class Plant(Node):
         if self._time_ns >= self._next_clock_ns:
             self._publish_clock()
             self._next_clock_ns += self.config.clock_period_ns
+        self._inline.serve()
 
     def watchdog_callback(self):
         """Re-send the current state if a running lock-step rollout made no progress."""
