@@ -32,8 +32,10 @@ $(VENV)/.stamp: requirements.txt setup.py setup.cfg package.xml | $(VPY)
 test: venv
 	$(VPY) -m pytest test -q $(PYTEST_ARGS)
 
+# The main job: worker graphs, ZN and the GA through the graph, bag, report (runs/<timestamp>/).
+# DDS stays on this machine unless ROS_AUTOMATIC_DISCOVERY_RANGE says otherwise.
 demo: venv
-	$(VENV)/bin/mjopd compare
+	ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} $(VENV)/bin/mjopd demo
 
 clean:
 	rm -rf build/ install/ log/
