@@ -682,7 +682,9 @@ class Run:
 
 
 def _describe_reader_error(path, storage_file, error):
-    message = str(error).rstrip('.')
+    message = (str(error).splitlines() or [''])[0].rstrip('.') or (
+        'a record length is corrupt' if isinstance(error, MemoryError)
+        else type(error).__name__)
     if 'end magic' in message or 'Truncated' in message or 'footer' in message:
         return (f'{path}: {storage_file} is truncated ({message}); an interrupted '
                 f'recording? Rebuild it with: mjopd evaluate --recover {path}')
@@ -716,6 +718,10 @@ class BagReader:
         self._open()
         try:
             self._check()
+        except (TypeError, KeyError, AttributeError) as error:  # metadata.yaml of wrong shape
+            self.close()
+            raise BagError(f'{self.path}: bad bag metadata: {type(error).__name__}: '
+                           f'{error}'.splitlines()[0]) from None
         except BaseException:
             self.close()
             raise
@@ -737,12 +743,16 @@ class BagReader:
             reader = Reader(path)
             reader.open()
         except ReaderError as error:
-            message = str(error).rstrip('.')
+            message = (str(error).splitlines() or [''])[0].rstrip('.')  # YAML errors: 8 lines
             files = _storage_files(path)
             if files and ('magic' in message or 'Truncated' in message
                           or 'MCAP' in message or 'record' in message):
                 raise BagError(_describe_reader_error(path, files[0], error)) from None
             raise BagError(f'{path}: bad bag metadata: {message}') from None
+        except (MemoryError, OverflowError) as error:  # A corrupt length field.
+            files = _storage_files(path)
+            raise BagError(_describe_reader_error(path, files[0] if files else '?',
+                                                  error)) from None
         except (OSError, ValueError, KeyError, TypeError, struct.error) as error:
             raise BagError(f'{path}: cannot open the bag: {error}'.splitlines()[0]) from None
         self._reader = reader
@@ -760,7 +770,7 @@ class BagReader:
                 data_counts[key] = data_counts.get(key, 0) + c.msgcount
         if storages:
             data_file = Path(storages[0].path).name
-            for key in sorted(set(meta_counts) | set(data_counts)):
+            for key in sorted(set(meta_counts) | set(data_counts), key=str):
                 meta = meta_counts.get(key)
                 data = data_counts.get(key)
                 if meta != data:
@@ -823,7 +833,7 @@ class BagReader:
         try:
             for connection, timestamp, data in reader.messages(connections, start, stop):
                 yield connection.topic, connection.msgtype, timestamp, data
-        except (ReaderError, struct.error, ValueError) as error:
+        except (ReaderError, struct.error, ValueError, MemoryError, OverflowError) as error:
             files = _storage_files(self.path)
             raise BagError(_describe_reader_error(self.path, files[0] if files else '?',
                                                   error)) from None
