@@ -53,7 +53,6 @@ class PdController(Node):
         self._n = len(self.joints)
         self._desired = {}
         self._pending = None
-        self._last_answered = -1
         self._command = JointState()
         self._command.name = list(self.joints)
         self._command.effort = [0.0] * self._n
@@ -125,7 +124,10 @@ class PdController(Node):
         if not self._read(msg, 'desired point', True):
             return
         stamp = params.stamp_ns(msg.header.stamp)
-        self._desired[stamp] = (tuple(self._q), tuple(self._qd))
+        desired = self._desired
+        desired[stamp] = (tuple(self._q), tuple(self._qd))
+        if len(desired) > params.BURST_DEPTH:  # Bounded: forget the oldest rollout's points.
+            del desired[next(iter(desired))]
         pending = self._pending
         if pending is not None and pending[0] == stamp:
             self._pending = None
@@ -137,8 +139,9 @@ class PdController(Node):
         if not self._read(msg, 'joint state', True):
             return
         stamp = params.stamp_ns(msg.header.stamp)
-        if stamp < self._last_answered:
-            return
+        # No pruning or high-water mark by stamp: one stray future-stamped state must not
+        # discard the desired points the plant still needs (the plant ignores off-time
+        # commands).
         if stamp in self._desired:
             self._answer(stamp, self._q, self._qd)
         else:
@@ -155,13 +158,6 @@ class PdController(Node):
         command = self._command
         params.set_stamp(command.header.stamp, stamp)
         self._publisher.publish(command)
-        self._last_answered = stamp
-        desired = self._desired
-        while desired:
-            oldest = next(iter(desired))
-            if oldest >= stamp:
-                break
-            del desired[oldest]
 
 
 def main(args=None):

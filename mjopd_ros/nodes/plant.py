@@ -388,6 +388,8 @@ class Plant(Node):
         self._inline.serve()
 
     def _fail_command(self, reason):
+        self.get_logger().warning(f'rejected joint_commands: {reason}; the rollout fails',
+                                  throttle_duration_sec=1.0)
         self._finish(FAILED, f'bad joint_commands at t={params.format_ns(self._time_ns)} s: '
                              f'{reason}')
 
@@ -429,6 +431,10 @@ class Plant(Node):
         if t != self._time_ns:
             if t < self._time_ns:
                 self.get_logger().debug(f'ignoring stale joint_commands t={params.format_ns(t)}')
+            else:
+                self.get_logger().warning(
+                    f'ignoring future joint_commands t={params.format_ns(t)} s (the plant is '
+                    f'at t={params.format_ns(self._time_ns)} s)', throttle_duration_sec=1.0)
             return
         torques = self._command_torques(msg)
         if isinstance(torques, str):
