@@ -514,7 +514,7 @@ def build_parser():
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser('sim', help='bring up worker graphs (mjopd sim --help)',
-                       add_help=False)
+                       add_help=False, prefix_chars='+')
     p.add_argument('rest', nargs=argparse.REMAINDER)
     p.set_defaults(func=cmd_sim)
 
@@ -523,7 +523,8 @@ def build_parser():
     p.add_argument('rest', nargs=argparse.REMAINDER)
     p.set_defaults(func=cmd_demo)
 
-    p = sub.add_parser('bench', help='benchmarks: core (in-process) or graph')
+    p = sub.add_parser('bench', help='benchmarks: core (in-process) or graph '
+                       '(mjopd bench core|graph --help)', add_help=False, prefix_chars='+')
     p.add_argument('what', choices=('core', 'graph'))
     p.add_argument('rest', nargs=argparse.REMAINDER)
     p.set_defaults(func=cmd_bench)
