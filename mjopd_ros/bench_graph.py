@@ -14,6 +14,7 @@ import subprocess
 import sys
 import time
 
+from mjopd_ros.bringup import _positive_int
 from mjopd_ros.bringup import child_environment
 from mjopd_ros.bringup import GraphBringup
 from mjopd_ros.bringup import OneLineParser
@@ -21,18 +22,6 @@ from mjopd_ros.bringup import parse_args
 
 PING_TOPIC = 'mjopd_bench_ping'
 PONG_TOPIC = 'mjopd_bench_pong'
-
-
-def _positive_int(text):
-    import argparse
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected a positive integer, got {text!r}') \
-            from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'expected a positive integer, got {value}')
-    return value
 
 
 def bench_parser():
