@@ -17,7 +17,7 @@ QUIET_PIP := { grep -v 'is ignored: it is neither' || true; }
 venv: $(VENV)/.stamp
 
 $(VPY):
-	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "$(PYTHON) is Python %d.%d; the pinned numpy/scipy need >= 3.11" % sys.version_info[:2])'
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 10) else "$(PYTHON) is Python %d.%d; ROS 2 Jazzy wheels need 3.10 to 3.13" % sys.version_info[:2])'
 	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV) || { rm -rf $(VENV); echo "python3 -m venv failed: install python3-venv (apt-get install python3-venv)" >&2; exit 1; }
 
