@@ -319,7 +319,8 @@ def test_rosbags_and_rclpy_serialize_alike():
     assert deserialize_message(ours, JointState) == msg
     theirs = bag.deserialize(bag.JOINT_STATE, serialize_message(msg))
     assert bytes(bag.serialize(bag.JOINT_STATE, theirs)) == ours
-    assert bag.serialize(bag.JOINT_STATE, msg)[:len(ours)][:20] == ours[:20]
+    # Bytes 17-19 are the alignment padding after the empty frame_id: uninitialized in rclpy.
+    assert bag.serialize(bag.JOINT_STATE, msg)[:17] == ours[:17]
 
 
 # -- errors -----------------------------------------------------------------------------
