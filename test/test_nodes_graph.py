@@ -197,19 +197,24 @@ def test_back_to_back_and_reset_mid_rollout(ros_node, recorders):  # noqa: F811
         starts.append(client.last_start_ns)
     assert starts == sorted(starts) and len(set(starts)) == 3
 
-    # Abort a rollout half-way with plant/reset: a partial, failed record.
+    # Abort a rollout half-way with plant/reset: a partial, failed record. A 10 s task
+    # (10001 steps) so the reset lands mid-way however fast the lock-step loop runs.
     kp, kd = GAIN_CASES['zn-pd-paper']
-    future = client.rollout_async(kp, kd, timeout=60.0)
-    assert ros_node.spin_until(
-        lambda: client.last_start_ns not in (None, starts[-1])
-        and client.last_start_ns + 800 * DT_NS in recorder.states, 60)
-    reset = ros_node.wait(client.reset_async(), 10.0)
-    assert reset.success and 'aborted' in reset.message
-    aborted = ros_node.wait(future, 30.0)
+    ros_node.wait(client.set_task_parameters_async(duration=10.0), 10.0)
+    try:
+        future = client.rollout_async(kp, kd, timeout=60.0)
+        assert ros_node.spin_until(
+            lambda: client.last_start_ns not in (None, starts[-1])
+            and client.last_start_ns + 800 * DT_NS in recorder.states, 60)
+        reset = ros_node.wait(client.reset_async(), 10.0)
+        assert reset.success and 'aborted' in reset.message
+        aborted = ros_node.wait(future, 30.0)
+    finally:
+        ros_node.wait(client.set_task_parameters_async(duration=2.0), 10.0)
     assert aborted.status == 'failed' and 'aborted' in aborted.reason
     partial = aborted.q.shape[0]
-    assert 800 <= partial < 2001
-    reference = simulate(Task(), kp, kd)
+    assert 800 <= partial < 10001
+    reference = simulate(Task(duration=10.0), kp, kd)
     assert max_diff(aborted.q, reference.q[:partial]) <= TOLERANCE
     assert max_diff(aborted.tau, reference.tau[:partial]) <= TOLERANCE
 
@@ -223,12 +228,17 @@ def test_back_to_back_and_reset_mid_rollout(ros_node, recorders):  # noqa: F811
 
 def test_start_refused_while_running(ros_node):  # noqa: F811
     client = ros_node.client('/w1')
-    future = client.rollout_async(*GAIN_CASES['zn-pd-paper'], timeout=60.0)
-    previous = client.last_start_ns
-    assert ros_node.spin_until(lambda: client.last_start_ns not in (None, previous), 30)
-    answer = ros_node.wait(client.start_async(), 10.0)
-    assert not answer.success and 'running' in answer.message
-    assert ros_node.wait(future, 60.0).ok
+    # A 10 s task so the second start surely comes while the first rollout runs.
+    ros_node.wait(client.set_task_parameters_async(duration=10.0), 10.0)
+    try:
+        future = client.rollout_async(*GAIN_CASES['zn-pd-paper'], timeout=60.0)
+        previous = client.last_start_ns
+        assert ros_node.spin_until(lambda: client.last_start_ns not in (None, previous), 30)
+        answer = ros_node.wait(client.start_async(), 10.0)
+        assert not answer.success and 'running' in answer.message
+        assert ros_node.wait(future, 60.0).ok
+    finally:
+        ros_node.wait(client.set_task_parameters_async(duration=2.0), 10.0)
 
 
 def test_task_parameters_change_the_plan(ros_node):  # noqa: F811
