@@ -64,8 +64,7 @@ class PdController(Node):
                               reliability=ReliabilityPolicy.RELIABLE)
         burst = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=params.BURST_DEPTH,
                            reliability=ReliabilityPolicy.RELIABLE)
-        # Deep writer history: a slow reliable reader must not lose a rollout's commands.
-        self._publisher = self.create_publisher(JointState, 'joint_commands', burst)
+        self._publisher = self.create_publisher(JointState, 'joint_commands', reliable)
         desired_sub = self.create_subscription(JointState, 'desired_joint_states',
                                                self.desired_callback, burst)
         state_sub = self.create_subscription(JointState, 'joint_states', self.state_callback,
