@@ -34,8 +34,10 @@ test: venv
 
 # The main job: worker graphs, ZN and the GA through the graph, bag, report (runs/<timestamp>/).
 # DDS stays on this machine unless ROS_AUTOMATIC_DISCOVERY_RANGE says otherwise.
+# DEMO_ARGS passes options to mjopd demo (mjopd demo --help), e.g. DEMO_ARGS='--workers 1'.
+DEMO_ARGS ?=
 demo: venv
-	ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} $(VENV)/bin/mjopd demo
+	ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} $(VENV)/bin/mjopd demo $(DEMO_ARGS)
 
 clean:
 	rm -rf build/ install/ log/

@@ -48,4 +48,4 @@
     apply: false                 # set the tuned gains on every live pd_controller
     compare: true                # comparison rollouts zn-pd, mj-opd, zn-pd-paper, mj-opd-paper
     rollout_timeout: 30.0        # wall s per rollout before the retry on another worker
-    ready_timeout: 60.0          # wall s for the workers to answer at start
+    ready_timeout: 60.0          # wall s for workers to answer (at start; again if all are gone)

@@ -139,18 +139,70 @@ def test_sim_two_workers_isolated_clocks_child_exit_sigterm():
         pid = _child_pid(process.pid, 'pd_controller', '__ns:=/w1')
         assert pid is not None
         os.kill(pid, signal.SIGKILL)
-        deadline = time.monotonic() + 10
-        while _child_pid(process.pid, 'pd_controller', '__ns:=/w1') and \
-                time.monotonic() < deadline:
+        # mjopd sim reports the death, restarts the node 1 s later and keeps running.
+        deadline = time.monotonic() + 30
+        new_pid = None
+        while new_pid in (None, pid) and time.monotonic() < deadline:
             time.sleep(0.1)
-        time.sleep(0.6)  # mjopd sim polls its children every 0.2 s.
-        assert process.poll() is None  # It reports the death and keeps running.
+            new_pid = _child_pid(process.pid, 'pd_controller', '__ns:=/w1')
+        assert new_pid not in (None, pid)
+        assert process.poll() is None
+        # The restarted controller serves /w1 exactly (its gains come from the rollout).
+        record = ros.wait(w1.rollout_async(kp, kd, timeout=60.0), 70.0)
+        reference = simulate(Task(), kp, kd)
+        assert np.array_equal(record.q, reference.q)
+        assert np.array_equal(record.tau, reference.tau)
     finally:
         ros.close()
         code, err = stop_sim(process, signal.SIGTERM)
     assert code == 0, err
-    assert '/w1/pd_controller exited with status -9' in err
+    assert '/w1/pd_controller exited with status -9 (SIGKILL); restarting it in 1 s' in err
+    assert f'/w1/pd_controller restarted (pid {new_pid}, restart 1)' in err
     assert 'Traceback' not in err, err
+    assert not wait_no_node_processes()
+
+
+@pytest.mark.slow
+def test_sim_no_respawn_reports_and_keeps_running():
+    process, line = start_sim('--workers', '1', '--no-respawn')
+    try:
+        pid = _child_pid(process.pid, 'mjopd_ros.nodes.plant')
+        os.kill(pid, signal.SIGKILL)
+        time.sleep(2.0)
+        assert process.poll() is None
+        assert _child_pid(process.pid, 'mjopd_ros.nodes.plant') is None
+    finally:
+        code, err = stop_sim(process, signal.SIGINT)
+    assert code == 0, err
+    assert '/plant exited with status -9 (SIGKILL)\n' in err
+    assert 'restart' not in err, err
+    assert not wait_no_node_processes()
+
+
+def test_crash_loop_is_not_restarted_forever(tmp_path):
+    reports = []
+    graph = bringup.GraphBringup(1, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                 respawn=True, respawn_delay=0.0, report=reports.append)
+    graph.start()
+    try:
+        assert graph.wait_ready(60.0)
+        # From now on the plant cannot start: each restart exits 1 at once.
+        bad = tmp_path / 'bad.yaml'
+        bad.write_text('/**/plant:\n  ros__parameters:\n    substeps: 0\n')
+        graph.params_file = str(bad)
+        graph.children['/plant'].kill()
+        deadline = time.monotonic() + 60
+        while not any('not restarting it' in r for r in reports) and \
+                time.monotonic() < deadline:
+            graph.supervise()
+            time.sleep(0.05)
+    finally:
+        codes = graph.stop()
+    assert reports[0] == '/plant exited with status -9 (SIGKILL); restarting it in 0 s'
+    assert reports[-1] == ('/plant exited with status 1; not restarting it: it exited 3 times '
+                           'in a row within 10 s of its restart')
+    assert graph.restarts == {'/plant': 3}
+    assert codes['/plant'] == 1 and codes['/pd_controller'] == 0
     assert not wait_no_node_processes()
 
 

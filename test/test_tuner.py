@@ -20,42 +20,19 @@ import time
 from graph_fixtures import graph  # noqa: F401
 import numpy as np
 import pytest
-
-from rclpy.logging import LoggingSeverity  # noqa: I100
+from tuner_fixtures import inprocess_summary, QUIET, SMALL, wait_for_line
 
 from mjopd_ros.bag import read_run  # noqa: I100
 from mjopd_ros.bringup import child_environment
 from mjopd_ros.core import gains
 from mjopd_ros.core import ziegler_nichols
 from mjopd_ros.core.rollout import simulate, Task
-from mjopd_ros.core.tuning import tune_inprocess, TuningSettings
+from mjopd_ros.core.tuning import TuningSettings
 from mjopd_ros.gains_file import read_gains
 from mjopd_ros.nodes import params
 from mjopd_ros.nodes import tuner
 
 GRAPH_WORKERS = 2
-
-SMALL = {'population': 4, 'generations': 3, 'task.duration': 0.5}
-"""Small settings: 1 reference + 2 x (4 + 2 x 3) = 21 rollouts of 501 samples."""
-
-QUIET = LoggingSeverity.WARN
-
-
-def inprocess_summary(population=4, generations=3, duration=0.5):
-    """Return the summary of the core in-process tuning with the same settings."""
-    settings = TuningSettings(population=population, generations=generations)
-    return tune_inprocess(Task(duration=duration), settings).summary()
-
-
-def wait_for_line(path, text, process, timeout=120.0):
-    """Wait until the file at ``path`` holds ``text``; fail if ``process`` exits first."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if path.exists() and text in path.read_text(errors='replace'):
-            return
-        assert process.poll() is None, f'exited early: {path.read_text()[-2000:]}'
-        time.sleep(0.05)
-    raise AssertionError(f'{text!r} not seen within {timeout} s: {path.read_text()[-2000:]}')
 
 
 def check_recorded_rollouts(run, labels):

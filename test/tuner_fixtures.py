@@ -1,0 +1,43 @@
+"""
+Helpers shared by the tests that run the tuner: small settings, the in-process oracle.
+
+``from tuner_fixtures import SMALL, inprocess_summary`` in a test module.
+"""
+
+import sys
+import time
+
+from rclpy.logging import LoggingSeverity
+
+from mjopd_ros.core.rollout import Task  # noqa: I100
+from mjopd_ros.core.tuning import tune_inprocess, TuningSettings
+
+SMALL = {'population': 4, 'generations': 3, 'task.duration': 0.5}
+"""Small settings: 1 reference + 2 x (4 + 2 x 3) = 21 rollouts of 501 samples."""
+
+QUIET = LoggingSeverity.WARN
+
+
+def inprocess_summary(population=4, generations=3, duration=0.5):
+    """Return the summary of the core in-process tuning with the same settings."""
+    settings = TuningSettings(population=population, generations=generations)
+    return tune_inprocess(Task(duration=duration), settings).summary()
+
+
+def wait_for_line(path, text, process, timeout=120.0):
+    """Wait until the file at ``path`` holds ``text``; fail if ``process`` exits first."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists() and text in path.read_text(errors='replace'):
+            return
+        assert process.poll() is None, f'exited early: {path.read_text()[-2000:]}'
+        time.sleep(0.05)
+    raise AssertionError(f'{text!r} not seen within {timeout} s: {path.read_text()[-2000:]}')
+
+
+def tuner_command(values):
+    """Return the argv of a tuner node process with the parameters ``values``."""
+    argv = [sys.executable, '-m', 'mjopd_ros.nodes.tuner', '--ros-args']
+    for name, value in values.items():
+        argv += ['-p', f'{name}:={value}']
+    return argv
