@@ -436,6 +436,9 @@ def cmd_bench(args):
     if args.what == 'graph':
         from mjopd_ros.bench_graph import bench_main
         return bench_main(args.rest)
+    if args.what == 'soak':
+        from mjopd_ros.bench_soak import soak_main
+        return soak_main(args.rest)
     from mjopd_ros.bench_core import bench_main
     return bench_main(args.rest)
 
@@ -523,9 +526,10 @@ def build_parser():
     p.add_argument('rest', nargs=argparse.REMAINDER)
     p.set_defaults(func=cmd_demo)
 
-    p = sub.add_parser('bench', help='benchmarks: core (in-process) or graph '
-                       '(mjopd bench core|graph --help)', add_help=False, prefix_chars='+')
-    p.add_argument('what', choices=('core', 'graph'))
+    p = sub.add_parser('bench', help='benchmarks: core (in-process), graph or soak (many '
+                       'rollouts on one graph) (mjopd bench core|graph|soak --help)',
+                       add_help=False, prefix_chars='+')
+    p.add_argument('what', choices=('core', 'graph', 'soak'))
     p.add_argument('rest', nargs=argparse.REMAINDER)
     p.set_defaults(func=cmd_bench)
 
