@@ -356,7 +356,8 @@ def sim_parser():
                     'processes and keep them running until SIGINT/SIGTERM.')
     parser.add_argument('--workers', type=_positive_int, default=1,
                         help='number of worker graphs (1: root namespace; N > 1: /w0..)')
-    parser.add_argument('--params-file', type=_existing_file, default=None,
+    from mjopd_ros.params_file import worker_params_file  # checked before any process starts
+    parser.add_argument('--params-file', type=worker_params_file, default=None,
                         help='ROS 2 parameters file for every node (default config/sim.yaml)')
     parser.add_argument('--free-running', action='store_true',
                         help='plant on a wall timer instead of lock-step')

@@ -23,6 +23,7 @@ from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
 from mjopd_ros.core.rollout import simulate, Task
 from mjopd_ros.core.tuning import tune_inprocess, TuningSettings
 from mjopd_ros.gains_file import GainsFileError, read_gains, write_gains
+from mjopd_ros.params_file import worker_params_file
 from mjopd_ros.report import column, markdown
 
 FRICTION_MODES = ('viscous', 'none', 'coulomb', 'both')
@@ -486,7 +487,7 @@ def build_parser():
                         'worker graphs it brings up), default inprocess')
     p.add_argument('--workers', type=positive_int, default=2, metavar='N',
                    help='worker graphs of --backend graph, default 2')
-    p.add_argument('--params-file', metavar='FILE',
+    p.add_argument('--params-file', metavar='FILE', type=worker_params_file,
                    help='parameters file of the worker nodes (default config/sim.yaml)')
     p.add_argument('--mode', choices=('ga', 'zn', 'zn+ga'), default='ga',
                    help='what the tuner node runs (zn+ga: Ziegler-Nichols first), default ga')

@@ -33,13 +33,14 @@ PROG = 'mjopd demo'
 def demo_parser():
     """Return the argument parser of ``mjopd demo``."""
     from mjopd_ros.cli import ArgumentParser, population_int, positive_float, positive_int
+    from mjopd_ros.params_file import worker_params_file
 
     parser = ArgumentParser(prog=PROG, description=__doc__.split('\n\n')[0].strip())
     parser.add_argument('--out', default='runs', metavar='DIR',
                         help='where the run directory <timestamp>/ is made, default runs')
     parser.add_argument('--workers', type=positive_int, default=2, metavar='N',
                         help='worker graphs, default 2')
-    parser.add_argument('--params-file', metavar='FILE',
+    parser.add_argument('--params-file', metavar='FILE', type=worker_params_file,
                         help='parameters file of the worker nodes (default config/sim.yaml)')
     parser.add_argument('--seed', type=int, default=0, help='GA seed, default 0')
     parser.add_argument('--population', type=population_int, default=20, metavar='M',

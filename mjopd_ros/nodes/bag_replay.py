@@ -93,6 +93,7 @@ class BagReplay(Node):
                                               'wait_subscribers', minimum=0)
         self.wait_timeout = params.to_float(params.declare(self, 'wait_timeout', 10.0),
                                             'wait_timeout', positive=True)
+        params.check_overrides(self)
         self.reader = bag_mod.BagReader(self.path)  # BagError for a bad bag.
         self.run_data = self.reader.read(labels=())
         self._stream_pubs = {}
@@ -215,10 +216,7 @@ def _run(node_args=None, overrides=None, prog=BagReplay.NODE_NAME):
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    try:
-        rclpy.init(args=node_args)
-    except Exception as error:  # noqa: B902 - bad --ros-args: one line, no traceback
-        print(f'{prog}: cannot start: {error}'.splitlines()[0], file=sys.stderr)
+    if not params.init_rclpy(prog, node_args):
         return 1
     node = None
     try:
@@ -226,8 +224,8 @@ def _run(node_args=None, overrides=None, prog=BagReplay.NODE_NAME):
         node.replay()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except params.ParameterError as error:
-        print(f'{prog}: bad parameter {error}', file=sys.stderr)
+    except params.bad_parameter_errors() as error:
+        print(f'{prog}: bad parameter {params.describe_bad_parameter(error)}', file=sys.stderr)
         return 1
     except bag_mod.BagError as error:
         print(f'{prog}: error: {error}', file=sys.stderr)

@@ -98,6 +98,7 @@ class Evaluator(Node):
         self.limits = tuple(params.to_float_list(
             params.declare(self, 'torque_limits', list(RobotModel().torque_limits)),
             'torque_limits', len(self.joints), nonnegative=True))
+        params.check_overrides(self)
         self.finished = Future()  # Done after ``count`` rollouts (never when count is 0).
         self.evaluated = 0
         if self.bag:
@@ -367,10 +368,7 @@ def main(args=None):
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    try:
-        rclpy.init(args=args)
-    except Exception as error:  # noqa: B902 - bad --ros-args: one line, no traceback
-        print(f'{Evaluator.NODE_NAME}: cannot start: {error}'.splitlines()[0], file=sys.stderr)
+    if not params.init_rclpy(Evaluator.NODE_NAME, args):
         return 1
     node = None
     status = 0
@@ -383,8 +381,9 @@ def main(args=None):
             node.flush()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except params.ParameterError as error:
-        print(f'{Evaluator.NODE_NAME}: bad parameter {error}', file=sys.stderr)
+    except params.bad_parameter_errors() as error:
+        print(f'{Evaluator.NODE_NAME}: bad parameter {params.describe_bad_parameter(error)}',
+              file=sys.stderr)
         status = 1
     finally:
         if node is not None:

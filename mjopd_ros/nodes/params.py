@@ -4,8 +4,9 @@ Parameter declaration and validation shared by the graph's nodes.
 The ``to_*`` validators are pure functions (no rclpy.init needed): each returns
 the converted value or raises :class:`ParameterError` whose message names the
 parameter. :func:`check_gain_parameters` is the pd_controller's set-parameters
-check. :func:`run_node` is the common ``main`` (ros2/demos style) that turns
-a bad parameter into one line on stderr and exit status 1.
+check; :func:`check_overrides` refuses an override the node does not declare.
+:func:`run_node` is the common ``main`` (ros2/demos style) that turns a bad
+parameters file or parameter into one line on stderr and exit status 1.
 """
 
 import math
@@ -177,17 +178,96 @@ def declare(node, name, default, *, read_only=False, description=''):
         raise ParameterError(f'{name}: {error}') from None
 
 
-def check_overrides(node, prefix, allowed):
-    """
-    Raise ParameterError for an override ``prefix...`` (params file, -p) not in ``allowed``.
+ROS_BUILTIN_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+"""Parameters rclpy declares on every node."""
 
-    Catches a typo like ``gains.joint3.p`` or a joint not in ``joints``,
-    which rclpy would otherwise ignore silently.
+QOS_OVERRIDES_PREFIX = 'qos_overrides.'
+"""rclpy's QoS override parameters, declared only by entities that opt in."""
+
+
+def check_overrides(node):
+    """
+    Raise ParameterError for an override (params file, ``-p``) that ``node`` does not declare.
+
+    Call it once every parameter is declared. Catches a typo like
+    ``link.m3`` or ``gains.joint3.p`` (or a joint not in ``joints``), which
+    rclpy would otherwise ignore silently. rclpy's own parameters
+    (:data:`ROS_BUILTIN_PARAMETERS`) and ``qos_overrides.*`` are always allowed.
     """
     overrides = getattr(node, '_parameter_overrides', {}) or {}
     for name in sorted(overrides):
-        if name.startswith(prefix) and name not in allowed:
-            raise ParameterError(f'{name}: unknown parameter (known: {sorted(allowed)})')
+        if name.startswith(QOS_OVERRIDES_PREFIX) or node.has_parameter(name):
+            continue
+        known = sorted(n for n in node.get_parameters_by_prefix('')
+                       if n not in ROS_BUILTIN_PARAMETERS)
+        raise ParameterError(f'{name}: unknown parameter (known: {", ".join(known)})')
+
+
+def bad_parameter_errors():
+    """Return the exception types of a bad parameter: ParameterError and rclpy's own."""
+    from rclpy.exceptions import InvalidParameterTypeException
+    from rclpy.exceptions import InvalidParameterValueException
+
+    return ParameterError, InvalidParameterTypeException, InvalidParameterValueException
+
+
+def describe_bad_parameter(error):
+    """
+    Return one of :func:`bad_parameter_errors` as one line starting with the parameter name.
+
+    rclpy's exceptions (e.g. ``use_sim_time:=5``, raised while the node is
+    built) end with the name: it is moved to the front.
+    """
+    text = ' '.join(str(error).splitlines())
+    if isinstance(error, ParameterError) or ': ' not in text:
+        return text
+    message, name = text.rsplit(': ', 1)
+    return f'{name}: {message}'
+
+
+def params_file_problem(args):
+    """
+    Return one line on the first ``--params-file`` in ``args`` that ROS cannot read, or None.
+
+    ``args`` are the node's command-line arguments (``sys.argv`` if None).
+    The files are checked with :func:`mjopd_ros.params_file.check_params_file`
+    for the layout and values rcl can read (a mapping of node names to
+    ``ros__parameters``, no mixed lists, no missing values), so a bad file
+    gives one line naming the key instead of rcl's parse error.
+    """
+    from mjopd_ros import params_file
+
+    for path in params_file.ros_args_params_files(sys.argv if args is None else args):
+        try:
+            params_file.check_params_file(path, nodes=())
+        except params_file.ParamsFileError as error:
+            return str(error)
+    return None
+
+
+def init_rclpy(prog, args, **kwargs):
+    """
+    Check the ``--params-file`` arguments, then ``rclpy.init(args=args, **kwargs)``.
+
+    Returns
+    -------
+    bool
+        False (after one line ``prog: cannot start: ...`` on stderr) if a
+        parameters file or the ROS arguments are bad.
+
+    """
+    import rclpy
+
+    problem = params_file_problem(args)
+    if problem is not None:
+        print(f'{prog}: cannot start: {problem}', file=sys.stderr)
+        return False
+    try:
+        rclpy.init(args=args, **kwargs)
+    except Exception as error:  # noqa: B902 - bad --ros-args: one line, no traceback
+        print(f'{prog}: cannot start: {error}'.splitlines()[0], file=sys.stderr)
+        return False
+    return True
 
 
 def stamp_ns(stamp):
@@ -211,17 +291,14 @@ def run_node(node_class, args=None, *, executor=None):
     Init rclpy, build and spin one node, shut down; return the exit status.
 
     SIGINT and SIGTERM (rclpy's handlers) end the spin cleanly: status 0. A
-    :class:`ParameterError` while building the node prints one line naming
+    bad parameters file (:func:`init_rclpy`) or a bad parameter while building
+    the node (:func:`bad_parameter_errors`) prints one line naming the key or
     the parameter on stderr: status 1.
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    try:
-        rclpy.init(args=args)
-    except Exception as error:  # noqa: B902 - bad --ros-args: one line, no traceback
-        print(f'{node_class.NODE_NAME}: cannot start: {error}'.splitlines()[0],
-              file=sys.stderr)
+    if not init_rclpy(node_class.NODE_NAME, args):
         return 1
     node = None
     try:
@@ -229,8 +306,9 @@ def run_node(node_class, args=None, *, executor=None):
         rclpy.spin(node, executor=executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ParameterError as error:
-        print(f'{node_class.NODE_NAME}: bad parameter {error}', file=sys.stderr)
+    except bad_parameter_errors() as error:
+        print(f'{node_class.NODE_NAME}: bad parameter {describe_bad_parameter(error)}',
+              file=sys.stderr)
         return 1
     finally:
         if node is not None:

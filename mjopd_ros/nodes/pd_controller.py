@@ -40,13 +40,13 @@ class PdController(Node):
         self.joints = params.to_joints(
             params.declare(self, 'joints', list(params.DEFAULT_JOINTS), read_only=True))
         self._gain_names = params.gain_parameter_names(self.joints)
-        params.check_overrides(self, 'gains.', self._gain_names)
         kp0, kd0 = core_gains.preset(DEFAULT_PRESET)
         for index, joint in enumerate(self.joints):
             default_p = kp0[index] if index < len(kp0) else 0.0
             default_d = kd0[index] if index < len(kd0) else 0.0
             self.kp[index] = self._declare_gain(f'gains.{joint}.p', default_p)
             self.kd[index] = self._declare_gain(f'gains.{joint}.d', default_d)
+        params.check_overrides(self)
         self._ready = True
 
         self._index = {joint: i for i, joint in enumerate(self.joints)}

@@ -164,8 +164,7 @@ class Plant(Node):
                                        'lockstep')
         for name, default in PARAMETERS.items():
             params.declare(self, name, default)
-        for prefix in ('link.', 'friction.'):
-            params.check_overrides(self, prefix, PARAMETERS)
+        params.check_overrides(self)
         self.config = plant_config(self._parameter_values())
         self._ready = True
 

@@ -17,6 +17,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from mjopd_ros.core.trajectory import plan
+from mjopd_ros.core.trajectory import sample_count
 from mjopd_ros.nodes import params
 from mjopd_ros.nodes.plant import reliable
 from mjopd_ros.nodes.plant import RUNNING
@@ -52,9 +53,18 @@ START_MESSAGE = re.compile(r'started rollout at t=(\d+)\.(\d{9}) s, (\d+) sample
 _VECTORS = [name for name, default in PARAMETERS.items() if isinstance(default, list)]
 
 
-def plan_from_values(values, n_joints):
+def plan_from_values(values, n_joints, max_samples=None):
     """
     Plan the trajectory described by {parameter name: value}.
+
+    Parameters
+    ----------
+    values : dict
+        A value for every name of :data:`PARAMETERS`.
+    n_joints : int
+        The number of joints.
+    max_samples : int, optional
+        The most samples the plan may have, checked before any is made.
 
     Returns
     -------
@@ -71,6 +81,12 @@ def plan_from_values(values, n_joints):
     t0 = params.to_float(values['t0'], 't0')
     duration = params.to_float(values['duration'], 'duration', positive=True)
     period = params.to_float(values['control_period'], 'control_period', positive=True)
+    if max_samples is not None:
+        samples = sample_count(duration, period) + 1
+        if samples > max_samples:
+            raise params.ParameterError(
+                f'duration/control_period gives {samples} samples, more than the '
+                f'{max_samples} a rollout may have')
     return plan(vectors['start_positions'], vectors['goal_positions'], t0=t0,
                 duration=duration, dt=period,
                 start_velocities=vectors['start_velocities'],
@@ -102,8 +118,12 @@ class TrajectoryPublisher(Node):
                                        'lockstep')
         for name, default in PARAMETERS.items():
             params.declare(self, name, default)
-        trajectory = plan_from_values(self._parameter_values(), len(self.joints))
-        self._check_size(trajectory)
+        params.check_overrides(self)
+        try:
+            plan_from_values(self._parameter_values(), len(self.joints),
+                             max_samples=params.BURST_DEPTH)
+        except ValueError as error:  # The core's reason names the parameter.
+            raise params.ParameterError(str(error)) from None
         self._ready = True
 
         self._outstanding = None  # (start_ns, wall time of the start) until it ends
@@ -132,13 +152,6 @@ class TrajectoryPublisher(Node):
 
     def _parameter_values(self):
         return {name: self.get_parameter(name).value for name in PARAMETERS}
-
-    @staticmethod
-    def _check_size(trajectory):
-        if trajectory.n_samples > params.BURST_DEPTH:
-            raise params.ParameterError(
-                f'duration/control_period gives {trajectory.n_samples} samples, more than the '
-                f'{params.BURST_DEPTH} a rollout may have')
 
     def parameters_callback(self, parameters):
         """Reject badly typed values; whether they make a valid plan is checked at start."""
@@ -192,8 +205,8 @@ class TrajectoryPublisher(Node):
             response.message = f'rejected: {busy}'
             return response
         try:
-            trajectory = plan_from_values(self._parameter_values(), len(self.joints))
-            self._check_size(trajectory)
+            trajectory = plan_from_values(self._parameter_values(), len(self.joints),
+                                          max_samples=params.BURST_DEPTH)
         except ValueError as error:
             response.message = f'rejected: invalid plan: {error}'
             return response

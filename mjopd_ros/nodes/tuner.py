@@ -709,8 +709,7 @@ class Tuner(Node):
         super().__init__(self.NODE_NAME, **kwargs)
         values = {name: params.declare(self, name, default)
                   for name, default in PARAMETERS.items()}
-        for prefix in ('weights.', 'task.'):
-            params.check_overrides(self, prefix, PARAMETERS)
+        params.check_overrides(self)
         self.config = tuner_config(values)
         self.stop = stop if stop is not None else StopRequest()
         self.exit_status = None
@@ -1665,11 +1664,8 @@ def run_tuner(overrides=None, *, args=None, stop=None, log_level=None):
     from rclpy.signals import SignalHandlerOptions
 
     context = rclpy.Context()
-    try:
-        rclpy.init(args=[] if args is None else args, context=context,
-                   signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as error:  # noqa: B902 - bad --ros-args: one line, no traceback
-        print(f'{Tuner.NODE_NAME}: cannot start: {error}'.splitlines()[0], file=sys.stderr)
+    if not params.init_rclpy(Tuner.NODE_NAME, [] if args is None else args, context=context,
+                             signal_handler_options=SignalHandlerOptions.NO):
         return 1, None
     node = None
     executor = None
@@ -1690,8 +1686,9 @@ def run_tuner(overrides=None, *, args=None, stop=None, log_level=None):
         if job.done():
             job.result()  # A bug in the job surfaces here.
         return (0 if node.exit_status is None else node.exit_status), node
-    except params.ParameterError as error:
-        print(f'{Tuner.NODE_NAME}: bad parameter {error}', file=sys.stderr)
+    except params.bad_parameter_errors() as error:
+        print(f'{Tuner.NODE_NAME}: bad parameter {params.describe_bad_parameter(error)}',
+              file=sys.stderr)
         return 1, node
     finally:
         if executor is not None:
