@@ -6,7 +6,10 @@ Process bring-up of worker graphs (``mjopd sim``) without ``ros2 launch``.
 root namespace with ``/clock``; N > 1 workers live under ``/w0`` .. ``/w{N-1}``,
 each with its own clock (``-r /clock:=/wI/clock``). It waits until every node
 answers its services and the worker topics are connected, reports children
-that die, and stops them all (SIGINT, then SIGTERM, then SIGKILL).
+that die, restarts them when asked to (``respawn``, as ``mjopd sim`` does),
+and stops them all (SIGINT, then SIGTERM, then SIGKILL). Every child gets
+``MJOPD_PARENT_PID`` so that it dies with its starter even when that is killed
+(:mod:`mjopd_ros.nodes.lifetime`).
 """
 
 import argparse
@@ -15,7 +18,10 @@ import pathlib
 import signal
 import subprocess
 import sys
+import threading
 import time
+
+from mjopd_ros.nodes.lifetime import PARENT_PID_VARIABLE
 
 NODES = ('plant', 'pd_controller', 'trajectory_publisher')
 """The node modules of one worker graph (mjopd_ros.nodes.<name>)."""
@@ -108,6 +114,16 @@ class BringupError(RuntimeError):
     """The graph did not come up (a child died or it was not ready in time)."""
 
 
+def describe_status(code):
+    """Return an exit status as text: ``1``, or ``-9 (SIGKILL)`` for a signal."""
+    if code is not None and code < 0:
+        try:
+            return f'{code} ({signal.Signals(-code).name})'
+        except ValueError:
+            pass
+    return f'{code}'
+
+
 class GraphBringup:
     """
     Start, watch and stop the node processes of ``workers`` worker graphs.
@@ -127,11 +143,27 @@ class GraphBringup:
     stdout, stderr : optional
         Where the children's output goes (``subprocess.Popen`` arguments;
         inherited by default).
+    respawn : bool
+        Let :meth:`supervise` restart a child that exits, ``respawn_delay``
+        seconds later (like ``respawn=True`` of a launch file's Node). A
+        restarted child that exits within :data:`CRASH_LOOP_SECONDS` of its
+        restart :data:`CRASH_LOOP_LIMIT` times in a row is not restarted again.
+    respawn_delay : float
+        Seconds between a child's exit and its restart.
+    report : callable, optional
+        Called with one line for every exit and restart :meth:`supervise`
+        sees (default: print to stderr).
 
     """
 
+    CRASH_LOOP_SECONDS = 10.0
+    """A restarted child that exits this soon after its restart counts towards a crash loop."""
+
+    CRASH_LOOP_LIMIT = 3
+    """Exits in a row, each soon after the start, after which a child stays down."""
+
     def __init__(self, workers=1, params_file=None, free_running=False, env=None, *,
-                 stdout=None, stderr=None):
+                 stdout=None, stderr=None, respawn=False, respawn_delay=1.0, report=None):
         self.namespaces = worker_namespaces(int(workers))
         self.workers = len(self.namespaces)
         self.params_file = default_params_file() if params_file is None else params_file
@@ -141,6 +173,16 @@ class GraphBringup:
         self._stderr = stderr
         self.children = {}  # fully qualified node name -> Popen
         self._reported = set()
+        self.respawn = bool(respawn)
+        self.respawn_delay = float(respawn_delay)
+        self.restarts = {}  # fully qualified node name -> times restarted
+        self._report = report or (lambda line: print(line, file=sys.stderr, flush=True))
+        self._started_at = {}  # name -> monotonic time of the latest start
+        self._quick_exits = {}  # name -> exits in a row soon after the start
+        self._due = {}  # name -> monotonic time of the scheduled restart
+        self._lock = threading.RLock()
+        self._stopping = False
+        self._supervisor = None
 
     def __enter__(self):
         """Start the graph (see :meth:`start`)."""
@@ -162,21 +204,111 @@ class GraphBringup:
             raise BringupError('the graph is already started')
         for ns in self.namespaces:
             for node in NODES:
-                argv = node_command(node, ns, params_file=self.params_file,
-                                    free_running=self.free_running)
-                self.children[f'{ns}/{node}'] = subprocess.Popen(
-                    argv, env=self.env, stdin=subprocess.DEVNULL, stdout=self._stdout,
-                    stderr=self._stderr)
+                self._spawn(ns, node)
+
+    def _spawn(self, ns, node):
+        argv = node_command(node, ns, params_file=self.params_file,
+                            free_running=self.free_running)
+        env = dict(self.env)
+        env[PARENT_PID_VARIABLE] = str(os.getpid())
+        name = f'{ns}/{node}'
+        self.children[name] = subprocess.Popen(
+            argv, env=env, stdin=subprocess.DEVNULL, stdout=self._stdout, stderr=self._stderr)
+        self._started_at[name] = time.monotonic()
+        self._reported.discard(name)
+        return self.children[name]
 
     def poll(self):
         """Return [(name, status)] of children that exited since the last call."""
         exited = []
-        for name, process in self.children.items():
-            code = process.poll()
-            if code is not None and name not in self._reported:
-                self._reported.add(name)
-                exited.append((name, code))
+        with self._lock:
+            for name, process in self.children.items():
+                code = process.poll()
+                if code is not None and name not in self._reported:
+                    self._reported.add(name)
+                    exited.append((name, code))
         return exited
+
+    def restart(self, name):
+        """
+        Start the node ``name`` (e.g. '/w0/plant') again after it exited.
+
+        Returns
+        -------
+        subprocess.Popen
+            The new process.
+
+        Raises
+        ------
+        BringupError
+            If ``name`` is not a node of the graph, or it is still running.
+
+        """
+        with self._lock:
+            process = self.children.get(name)
+            if process is None:
+                raise BringupError(f'{name} is not a node of this graph '
+                                   f'(nodes: {", ".join(self.children)})')
+            if process.poll() is None:
+                raise BringupError(f'{name} is still running (pid {process.pid})')
+            ns, node = name.rsplit('/', 1)
+            self.restarts[name] = self.restarts.get(name, 0) + 1
+            return self._spawn(ns, node)
+
+    def supervise(self):
+        """
+        Report children that exited and, with ``respawn``, restart them when due.
+
+        Call it periodically (``mjopd sim`` does, every 0.2 s), or let
+        :meth:`start_supervisor` do it in a thread.
+
+        Returns
+        -------
+        list of str
+            The lines reported by this call.
+
+        """
+        lines = []
+        with self._lock:
+            if self._stopping:
+                return lines
+            now = time.monotonic()
+            for name, code in self.poll():
+                line = f'{name} exited with status {describe_status(code)}'
+                quick = name in self.restarts and \
+                    now - self._started_at.get(name, now) < self.CRASH_LOOP_SECONDS
+                self._quick_exits[name] = self._quick_exits.get(name, 0) + 1 if quick else 0
+                if not self.respawn:
+                    pass
+                elif self._quick_exits[name] >= self.CRASH_LOOP_LIMIT:
+                    line += (f'; not restarting it: it exited {self._quick_exits[name]} times '
+                             f'in a row within {self.CRASH_LOOP_SECONDS:g} s of its restart')
+                else:
+                    self._due[name] = now + self.respawn_delay
+                    line += f'; restarting it in {self.respawn_delay:g} s'
+                lines.append(line)
+            for name, due in sorted(self._due.items()):
+                if due <= now:
+                    del self._due[name]
+                    process = self.restart(name)
+                    lines.append(f'{name} restarted (pid {process.pid}, restart '
+                                 f'{self.restarts[name]})')
+        for line in lines:
+            self._report(line)
+        return lines
+
+    def start_supervisor(self, interval=0.2):
+        """Call :meth:`supervise` every ``interval`` seconds in a thread until :meth:`stop`."""
+        if self._supervisor is not None:
+            return
+
+        def loop():
+            while not self._stopping:
+                self.supervise()
+                time.sleep(interval)
+
+        self._supervisor = threading.Thread(target=loop, name='mjopd-supervisor', daemon=True)
+        self._supervisor.start()
 
     def _check_alive(self):
         for name, process in self.children.items():
@@ -188,6 +320,8 @@ class GraphBringup:
     def wait_ready(self, timeout=60.0, cancel=None):
         """
         Block until every node answers and the worker topics are connected.
+
+        It looks in the children's domain (``ROS_DOMAIN_ID`` of ``env``).
 
         Parameters
         ----------
@@ -214,7 +348,9 @@ class GraphBringup:
         from mjopd_ros.graph_client import WorkerClient
 
         context = rclpy.Context()
-        rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+        domain = self.env.get('ROS_DOMAIN_ID', '').strip()
+        rclpy.init(context=context, domain_id=int(domain) if domain.isdigit() else None,
+                   signal_handler_options=SignalHandlerOptions.NO)
         node = Node('mjopd_bringup', context=context,
                     enable_rosout=False, start_parameter_services=False)
         clients = [WorkerClient(node, ns) for ns in self.namespaces]
@@ -287,6 +423,11 @@ class GraphBringup:
             {name: exit status} of every child.
 
         """
+        with self._lock:
+            self._stopping = True
+            self._due.clear()
+        if self._supervisor is not None and self._supervisor is not threading.current_thread():
+            self._supervisor.join()
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
             running = [p for p in self.children.values() if p.poll() is None]
             if not running:
@@ -342,6 +483,17 @@ def _positive_int(text):
     return value
 
 
+def _nonnegative_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected a number of seconds, got {text!r}') \
+            from None
+    if not value >= 0 or value == float('inf'):
+        raise argparse.ArgumentTypeError(f'expected a finite number >= 0, got {text}')
+    return value
+
+
 def _existing_file(text):
     if not os.path.isfile(text):
         raise argparse.ArgumentTypeError(f'no such file: {text}')
@@ -353,7 +505,8 @@ def sim_parser():
     parser = OneLineParser(
         prog='mjopd sim',
         description='Start N worker graphs (plant, pd_controller, trajectory_publisher) as '
-                    'processes and keep them running until SIGINT/SIGTERM.')
+                    'processes and keep them running until SIGINT/SIGTERM; a node that '
+                    'exits is reported and restarted.')
     parser.add_argument('--workers', type=_positive_int, default=1,
                         help='number of worker graphs (1: root namespace; N > 1: /w0..)')
     from mjopd_ros.params_file import worker_params_file  # checked before any process starts
@@ -363,6 +516,10 @@ def sim_parser():
                         help='plant on a wall timer instead of lock-step')
     parser.add_argument('--ready-timeout', type=float, default=60.0,
                         help='seconds to wait for the graph (default 60)')
+    parser.add_argument('--no-respawn', dest='respawn', action='store_false',
+                        help='do not restart a node that exits (default: restart it)')
+    parser.add_argument('--respawn-delay', type=_nonnegative_float, default=1.0, metavar='S',
+                        help="seconds between a node's exit and its restart (default 1)")
     return parser
 
 
@@ -379,7 +536,8 @@ def sim_main(argv=None):
 
     signals = (signal.SIGINT, signal.SIGTERM)
     previous = {sig: signal.signal(sig, request_stop) for sig in signals}
-    bringup = GraphBringup(args.workers, args.params_file, args.free_running)
+    bringup = GraphBringup(args.workers, args.params_file, args.free_running,
+                           respawn=args.respawn, respawn_delay=args.respawn_delay)
     try:
         bringup.start()
         try:
@@ -390,8 +548,7 @@ def sim_main(argv=None):
             return 1
         print(bringup.ready_line(), flush=True)
         while not stop:
-            for name, code in bringup.poll():
-                print(f'{name} exited with status {code}', file=sys.stderr, flush=True)
+            bringup.supervise()
             time.sleep(0.2)
         return 0
     finally:

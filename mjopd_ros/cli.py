@@ -327,7 +327,7 @@ def cmd_tune_node(args):
         print(f'mjopd tune: interrupted by {stop.reason}'
               + (f'; bag {node.bag_path} closed' if node is not None and node.bag_path else ''),
               file=sys.stderr)
-        return 130
+        return stop.exit_status
     if status != 0 or node is None or node.summary is None:
         return status or 1
     summary = node.summary

@@ -159,7 +159,7 @@ def demo_main(argv=None):
     tuned_s = time.monotonic() - begin
     if node is None:
         print(f'{PROG}: stopped before the graphs were up', file=sys.stderr)
-        return 130 if stop.reason else (status or 1)
+        return stop.exit_status if stop.reason else (status or 1)
     if status != 0 and not bag.exists():
         return status
     t_eval = time.monotonic()
@@ -189,7 +189,9 @@ def demo_main(argv=None):
     print(tables_section(text))
     print()
     if summary.get('gains'):
-        print('MJ-OPD gains (our GA through the graph): ' + '; '.join(
+        what = 'our GA through the graph' if info['status'] == 'completed' else \
+            'the best so far: the run was interrupted'
+        print(f'MJ-OPD gains ({what}): ' + '; '.join(
             f'{j} Kp={summary["gains"][j]["p"]:.6g} Kd={summary["gains"][j]["d"]:.6g}'
             for j in JOINT_NAMES))
     if summary.get('zn'):
@@ -202,7 +204,7 @@ def demo_main(argv=None):
           f'({node.stats["rollouts"]} rollouts); wrote {rundir}: bag/, '
           f'{", ".join(files)}, {gains_file.name}, demo.json, nodes.log')
     if stop.reason is not None:
-        return 130
+        return stop.exit_status
     return status
 
 

@@ -29,6 +29,14 @@ START_RETRY_PERIOD = 0.02
 
 _RETRYABLE = ('still running', 'is running', 'no pd_controller')
 
+REQUEST_RETRY_PERIOD = 2.0
+"""Seconds after which a rollout re-sends a service request that got no answer.
+
+A node that was restarted (``mjopd sim`` respawns a killed one) is discovered
+again only after a while; until then a request may go to the dead server's
+endpoints and be lost. Every request of a rollout is idempotent or answered
+"busy" when repeated, so it is sent again until one answer arrives."""
+
 _TASK_PARAMETERS = list(publisher_node.PARAMETERS)
 
 
@@ -54,6 +62,38 @@ def _chain(future, on_done, result):
             if not result.done():
                 result.set_exception(error)
     future.add_done_callback(callback)
+
+
+def _retrying(node, make, period, timers):
+    """
+    Return a Future of the first answer to ``make()``, called again every ``period`` s.
+
+    ``make`` returns a Future (one service request). The repeat timer is
+    appended to ``timers`` (the caller destroys them) and cancelled once a
+    request is answered; later answers are ignored.
+    """
+    result = Future()
+
+    def attempt():
+        if result.done():
+            return
+        future = make()
+
+        def done(finished):
+            if result.done():
+                return
+            error = finished.exception()
+            if error is not None:
+                result.set_exception(error)
+            else:
+                result.set_result(finished.result())
+        future.add_done_callback(done)
+
+    timer = node.create_timer(period, attempt)
+    timers.append(timer)
+    result.add_done_callback(lambda _: timer.cancel())
+    attempt()
+    return result
 
 
 def record_from_message(msg, trajectory, joints, status=core_rollout.COMPLETED, reason=''):
@@ -354,18 +394,22 @@ class WorkerClient:
             if not result.done():
                 step_ready()
 
+        def request(make):
+            return _retrying(node, make, REQUEST_RETRY_PERIOD, timers)
+
         def step_task():
-            _chain(self._task_async(), lambda f: step_gains(f.result()), result)
+            _chain(request(self._task_async), lambda f: step_gains(f.result()), result)
 
         def step_gains(task):
             if kp is not None:
-                _chain(self.set_gains_async(kp, kd, task[0]), lambda _: step_reset(), result)
+                _chain(request(lambda: self.set_gains_async(kp, kd, task[0])),
+                       lambda _: step_reset(), result)
             else:
                 step_reset()
 
         def step_reset():
             if reset:
-                _chain(self.reset_async(), check_reset, result)
+                _chain(request(self.reset_async), check_reset, result)
             else:
                 step_start()
 
@@ -376,7 +420,7 @@ class WorkerClient:
             step_start()
 
         def step_start():
-            _chain(self.start_async(), check_start, result)
+            _chain(request(self.start_async), check_start, result)
 
         def check_start(future):
             response = future.result()

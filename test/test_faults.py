@@ -344,7 +344,7 @@ MAKE = shutil.which('make')
 
 @pytest.mark.skipif(MAKE is None or not (REPO / 'Makefile').is_file()
                     or not (REPO / '.venv' / 'bin' / 'mjopd').is_file(),
-                    reason='needs make and the checkout\'s .venv (make test builds it)')
+                    reason="needs make and the checkout's .venv (make test builds it)")
 @pytest.mark.parametrize('sig, to_group', [(signal.SIGINT, True), (signal.SIGTERM, False)],
                          ids=['ctrl-c-to-the-group', 'SIGTERM-to-make'])
 def test_signal_to_make_demo_reaps_every_child_and_closes_the_bag(tmp_path, sig, to_group):

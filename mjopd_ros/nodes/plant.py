@@ -365,6 +365,12 @@ class Plant(Node):
             self.get_logger().warning(f'ignoring plan t={params.format_ns(start_ns)} s: '
                                       f'a rollout is running')
             return
+        if self.lockstep and self._status == IDLE:
+            # Latched (transient local) from before this plant started, e.g. by a plant
+            # that was killed and restarted: not meant for this one.
+            self.get_logger().info(f'ignoring plan t={params.format_ns(start_ns)} s: the '
+                                   f'plant was not reset since it started')
+            return
         self._apply_config()
         try:
             start_ns, samples = self._check_plan(msg)

@@ -19,6 +19,8 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from mjopd_ros.core.trajectory import plan
 from mjopd_ros.core.trajectory import sample_count
 from mjopd_ros.nodes import params
+from mjopd_ros.nodes.plant import ARMED
+from mjopd_ros.nodes.plant import IDLE
 from mjopd_ros.nodes.plant import reliable
 from mjopd_ros.nodes.plant import RUNNING
 from mjopd_ros.nodes.plant import TERMINAL
@@ -183,6 +185,10 @@ class TrajectoryPublisher(Node):
             if start_ns == outstanding and msg.message == RUNNING:
                 self._seen_running = True
             if (start_ns == outstanding and msg.message in TERMINAL) or start_ns > outstanding:
+                self._outstanding = None
+            elif msg.message in (ARMED, IDLE) and self._seen_running:
+                # The plant ran it, and now is armed or idle: it was reset, or it died and
+                # was restarted, in the middle of that rollout. Nothing runs any more.
                 self._outstanding = None
 
     def _busy_reason(self):

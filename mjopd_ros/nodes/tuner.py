@@ -24,7 +24,10 @@ builds its core Task from the plant's own parameters, so graph and core agree.
 Failures: a rollout that times out or fails (a diverged rollout is a normal,
 worst-cost result) is retried once on another worker, then counted as failed
 with the worst cost and a warning; a worker whose rollout timed out is put on
-probation until its three nodes answer again.
+probation until its three nodes answer again (a node that ``mjopd sim``
+restarted, say). When no worker is left for ``ready_timeout`` seconds, the run
+stops with one error saying how far it got, the bag is closed as ``failed``
+with that line, and ``resume`` later goes on from its last checkpoint.
 
 Recording (parameter ``bag``, layout of :mod:`mjopd_ros.bag`): the settings,
 every candidate, a progress entry and a checkpoint (``SequentialTuning.state()``
@@ -203,12 +206,19 @@ class StopRequest:
 
     def __init__(self):
         self.reason = None
+        self.signum = None
         self.count = 0
+
+    @property
+    def exit_status(self):
+        """Return the shell's status for the signal received: 130 (SIGINT), 143 (SIGTERM)."""
+        return 128 + int(self.signum) if self.signum is not None else 0
 
     def __call__(self, signum, frame):
         """Record the signal (the signal-handler signature)."""
         del frame
         self.count += 1
+        self.signum = signum
         self.reason = signal.Signals(signum).name
         if self.count > 1:
             raise KeyboardInterrupt
@@ -255,7 +265,8 @@ class TunerConfig:
     bag, output : str
         Bag directory and gains file ('' for none).
     rollout_timeout, ready_timeout : float
-        Wall seconds per rollout and for the workers at start.
+        Wall seconds per rollout; and for the workers at start, and for one
+        to answer again when none is left during the run.
     resume, apply, compare : bool
         Continue from the bag; set the gains on the live controllers; run the
         comparison rollouts.
@@ -755,10 +766,11 @@ class Tuner(Node):
         if self.stop.reason is not None:
             raise Interrupted(f'stopped by {self.stop.reason}')
         if self._no_worker_since is not None and \
-                time.monotonic() - self._no_worker_since > max(60.0,
-                                                               3 * self.config.rollout_timeout):
-            raise TunerError('no worker graph has answered for '
-                             f'{time.monotonic() - self._no_worker_since:.0f} s')
+                time.monotonic() - self._no_worker_since > self.config.ready_timeout:
+            names = ', '.join(w.name for w in self.workers)
+            raise TunerError(f'all worker graphs are gone: none of {names} has answered for '
+                             f'{time.monotonic() - self._no_worker_since:.0f} s '
+                             f'(ready_timeout {self.config.ready_timeout:g} s)')
 
     async def _await(self, future, timeout=None, what='', interruptible=True):
         """Return the result of ``future`` once done; Interrupted on a stop request."""
@@ -825,6 +837,7 @@ class Tuner(Node):
             self.exit_status = 0
         except (TunerError, RolloutError, bagio.BagError, OSError) as error:
             state, reason = 'failed', str(error).splitlines()[0] if str(error) else repr(error)
+            reason = f'{reason}; stopped at {self._where()}'
             self.get_logger().error(reason)
             self.exit_status = 1
         except Exception as error:  # noqa: B902 - a bug: record it, then let it surface
@@ -1488,6 +1501,11 @@ class Tuner(Node):
             self.recorder.checkpoint(pending['state'], self._next_stamp())
             self._last_checkpoint = pending['progress'] or {'joint': 'reference',
                                                             'generation': 0}
+            progress = pending['progress']
+            after = 'the reference rollout' if progress is None else \
+                f'{progress["joint"]} generation {progress["generation"]}/' \
+                f'{self.config.settings.generations}'
+            self._info(f'checkpoint saved after {after} (a resume restarts here)')
 
     def _rate_eta(self):
         """Return (rollouts per second of the GA phase so far, ETA of the run in s)."""
