@@ -381,3 +381,32 @@ def test_signal_to_make_demo_reaps_every_child_and_closes_the_bag(tmp_path, sig,
     assert run.status['state'] == 'interrupted'
     assert run.status['reason'] == f'stopped by {sig.name}'
     assert (bags[0].parent / 'report.md').is_file()
+
+
+def test_tune_with_its_own_graphs_restarts_a_killed_node(tmp_path):
+    bag = tmp_path / 'bag'
+    argv = [sys.executable, '-m', 'mjopd_ros.cli', 'tune', '--backend', 'graph', '--workers',
+            '2', '--population', '4', '--generations', '3', '--duration', '0.5',
+            '--rollout-timeout', str(ROLLOUT_TIMEOUT), '--bag', str(bag)]
+    log = tmp_path / 'tune.log'
+    with open(log, 'w') as output:
+        process = subprocess.Popen(argv, env=child_environment(), stdout=output,
+                                   stderr=subprocess.STDOUT)
+        try:
+            wait_for_line(log, 'joint2 generation 1/3', process)
+            pid = next(pid for pid, cmdline in node_processes(process.pid).items()
+                       if 'mjopd_ros.nodes.plant ' in cmdline and '__ns:=/w0' in cmdline)
+            os.kill(pid, signal.SIGKILL)
+            wait_for_line(log, '/w0/plant restarted (pid ', process)
+            assert process.wait(180) == 0, log.read_text()[-3000:]
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+    text = log.read_text()
+    assert '/w0/plant exited with status -9 (SIGKILL); restarting it in 1 s' in text, text
+    assert 'Traceback' not in text, text
+    run = read_run(bag)
+    assert run.status['state'] == 'completed'
+    assert run.status['summary'] == inprocess_summary()
+    assert run.status['stats']['failed'] == 0

@@ -1752,6 +1752,9 @@ def run_with_graphs(overrides=None, *, workers=2, params_file=None, stop=None, l
     """
     Bring up ``workers`` worker graphs, run the tuner on them, stop them; as :func:`run_tuner`.
 
+    A node that dies during the run is reported on stderr and restarted (as
+    ``mjopd sim`` does); the tuner retries its rollout on another worker.
+
     Parameters
     ----------
     overrides : dict, optional
@@ -1778,7 +1781,7 @@ def run_with_graphs(overrides=None, *, workers=2, params_file=None, stop=None, l
     from mjopd_ros.bringup import BringupError, GraphBringup
 
     stop = StopRequest() if stop is None else stop
-    bringup = GraphBringup(workers, params_file, stdout=log, stderr=log)
+    bringup = GraphBringup(workers, params_file, stdout=log, stderr=log, respawn=True)
     try:
         bringup.start()
         try:
@@ -1786,6 +1789,7 @@ def run_with_graphs(overrides=None, *, workers=2, params_file=None, stop=None, l
                 return 0, None
         except BringupError as error:
             raise TunerError(f'worker graphs: {error}') from None
+        bringup.start_supervisor()  # Restarts a node that dies, as mjopd sim does.
         overrides = dict(overrides or {}, workers=list(bringup.namespaces), backend='graph')
         return run_tuner(overrides, stop=stop, log_level=log_level)
     finally:
