@@ -20,6 +20,7 @@ import time
 
 from mjopd_ros.bringup import _positive_int
 from mjopd_ros.bringup import GraphBringup
+from mjopd_ros.bringup import node_processes
 from mjopd_ros.bringup import OneLineParser
 from mjopd_ros.bringup import parse_args
 from mjopd_ros.core.gains import preset
@@ -40,7 +41,6 @@ MAX_RSS_GROWTH_PCT = 10.0
 WORKER_TOPICS = ('joint_states', 'joint_commands', 'desired_joint_states',
                  'planned_trajectory', 'executed_trajectory', 'rollout_status', 'clock')
 
-NODE_MODULE_MARK = 'mjopd_ros.nodes.'
 
 TRACE_EVERY = 50
 """The node RSS is also sampled after every TRACE_EVERY-th rollout (``rss_trace``)."""
@@ -83,38 +83,6 @@ def process_figures(pid):
     except Exception:  # noqa: B902 - psutil.NoSuchProcess and friends: keep /proc's figure
         pass
     return {'rss_kib': rss_kib, 'threads': threads, 'fds': fds}
-
-
-def node_processes(root=None):
-    """Return {pid: cmdline} of running mjopd_ros node processes descended from ``root``."""
-    root = os.getpid() if root is None else root
-    parents = {}
-    for entry in os.listdir('/proc'):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f'/proc/{entry}/stat') as handle:
-                text = handle.read()
-        except OSError:
-            continue
-        state, ppid = text[text.rindex(')') + 2:].split()[:2]
-        if state != 'Z':
-            parents[int(entry)] = int(ppid)
-    found = {}
-    for pid in parents:
-        ancestor = parents.get(pid)
-        while ancestor is not None and ancestor not in (root, 0, 1):
-            ancestor = parents.get(ancestor)
-        if ancestor != root:
-            continue
-        try:
-            with open(f'/proc/{pid}/cmdline', 'rb') as handle:
-                cmdline = handle.read().replace(b'\0', b' ').decode(errors='replace')
-        except OSError:
-            continue
-        if NODE_MODULE_MARK in cmdline:
-            found[pid] = cmdline
-    return found
 
 
 # -- graph figures ---------------------------------------------------------------------------

@@ -45,6 +45,47 @@ PACKAGE_ROOT = pathlib.Path(__file__).resolve().parent.parent
 """The directory holding the mjopd_ros package (a source checkout or site-packages)."""
 
 
+NODE_MODULE_MARK = 'mjopd_ros.nodes.'
+"""Part of the command line of every node process (``python -m mjopd_ros.nodes.<node>``)."""
+
+
+def node_processes(root=None):
+    """
+    Return {pid: command line} of the running node processes descended from ``root``.
+
+    ``root`` defaults to this process. Zombies do not count. Reads /proc (Linux).
+    """
+    root = os.getpid() if root is None else root
+    parents = {}
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry}/stat') as handle:
+                text = handle.read()
+        except OSError:  # The process ended while we looked.
+            continue
+        # "pid (comm) state ppid ...": comm may itself hold spaces and parentheses.
+        state, ppid = text[text.rindex(')') + 2:].split()[:2]
+        if state != 'Z':
+            parents[int(entry)] = int(ppid)
+    found = {}
+    for pid in parents:
+        ancestor = parents.get(pid)
+        while ancestor is not None and ancestor not in (root, 0, 1):
+            ancestor = parents.get(ancestor)
+        if ancestor != root:
+            continue
+        try:
+            with open(f'/proc/{pid}/cmdline', 'rb') as handle:
+                cmdline = handle.read().replace(b'\0', b' ').decode(errors='replace')
+        except OSError:
+            continue
+        if NODE_MODULE_MARK in cmdline:
+            found[pid] = cmdline
+    return found
+
+
 def worker_namespaces(workers):
     """Return the namespaces of ``workers`` worker graphs ('' for a single one)."""
     if workers < 1:

@@ -20,49 +20,8 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
 from mjopd_ros.bringup import GraphBringup  # noqa: E402, I100
+from mjopd_ros.bringup import node_processes  # noqa: E402, F401
 from mjopd_ros.graph_client import WorkerClient  # noqa: E402
-
-NODE_MODULE_MARK = 'mjopd_ros.nodes.'
-
-
-def _cmdline(pid):
-    try:
-        with open(f'/proc/{pid}/cmdline', 'rb') as handle:
-            return handle.read().replace(b'\0', b' ').decode(errors='replace')
-    except OSError:
-        return ''
-
-
-def _parents():
-    parents = {}
-    for entry in os.listdir('/proc'):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f'/proc/{entry}/stat') as handle:
-                text = handle.read()
-        except OSError:
-            continue
-        state, ppid = text[text.rindex(')') + 2:].split()[:2]
-        if state != 'Z':
-            parents[int(entry)] = int(ppid)
-    return parents
-
-
-def node_processes(root=None):
-    """Return {pid: cmdline} of running mjopd_ros node processes descended from ``root``."""
-    root = os.getpid() if root is None else root
-    parents = _parents()
-    found = {}
-    for pid in parents:
-        ancestor = parents.get(pid)
-        while ancestor is not None and ancestor not in (root, 0, 1):
-            ancestor = parents.get(ancestor)
-        if ancestor == root:
-            cmdline = _cmdline(pid)
-            if NODE_MODULE_MARK in cmdline:
-                found[pid] = cmdline
-    return found
 
 
 def wait_no_node_processes(timeout=10.0, root=None):

@@ -30,7 +30,8 @@ import time
 from graph_fixtures import node_processes, RosTestNode, wait_no_node_processes
 import numpy as np
 import pytest
-from tuner_fixtures import inprocess_summary, QUIET, SMALL, tuner_command, wait_for_line
+from tuner_fixtures import inprocess_summary, logged_process, QUIET, SMALL, tuner_command
+from tuner_fixtures import wait_for_line
 
 from sensor_msgs.msg import JointState  # noqa: I100
 
@@ -157,17 +158,10 @@ def test_sigkill_of_a_worker_node_mid_rollout_gives_the_undisturbed_result(
     bag = tmp_path / 'bag'
     log = tmp_path / 'tuner.log'
     values = dict(SMALL, bag=str(bag), rollout_timeout=ROLLOUT_TIMEOUT)
-    with open(log, 'w') as output:
-        process = subprocess.Popen(tuner_command(values), env=child_environment(),
-                                   stdout=output, stderr=subprocess.STDOUT)
-        try:
-            wait_for_line(log, 'joint2 generation 1/3', process)
-            killed_at, pid = kill_during_rollout(ros, sim, '/w0', node, process)
-            assert process.wait(180) == 0, log.read_text()[-3000:]
-        finally:
-            if process.poll() is None:
-                process.kill()
-                process.wait()
+    with logged_process(tuner_command(values), log) as process:
+        wait_for_line(log, 'joint2 generation 1/3', process)
+        killed_at, pid = kill_during_rollout(ros, sim, '/w0', node, process)
+        assert process.wait(180) == 0, log.read_text()[-3000:]
     text = log.read_text()
     assert 'Traceback' not in text, text
     # The tuner noticed within its rollout timeout and retried on /w1.
@@ -200,20 +194,12 @@ def test_sigkill_of_a_worker_node_mid_rollout_gives_the_undisturbed_result(
 def test_tuner_sigkill_mid_generation_recovers_and_resumes(sim, tmp_path):
     bag = tmp_path / 'bag'
     log = tmp_path / 'tuner.log'
-    with open(log, 'w') as output:
-        process = subprocess.Popen(tuner_command(dict(SMALL, bag=str(bag))),
-                                   env=child_environment(), stdout=output,
-                                   stderr=subprocess.STDOUT)
-        try:
-            wait_for_line(log, 'checkpoint saved after joint2 generation 2/3', process)
-            time.sleep(0.3)  # Into generation 3 of joint2.
-            process.kill()
-            assert process.wait(30) == -signal.SIGKILL
-            saved = log.read_text().count('checkpoint saved after')
-        finally:
-            if process.poll() is None:
-                process.kill()
-                process.wait()
+    with logged_process(tuner_command(dict(SMALL, bag=str(bag))), log) as process:
+        wait_for_line(log, 'checkpoint saved after joint2 generation 2/3', process)
+        time.sleep(0.3)  # Into generation 3 of joint2.
+        process.kill()
+        assert process.wait(30) == -signal.SIGKILL
+        saved = log.read_text().count('checkpoint saved after')
     with pytest.raises(BagError, match='no metadata.yaml .* an interrupted recording'):
         read_run(bag)
     done = recover(bag)
@@ -238,18 +224,10 @@ def test_tuner_sigkill_mid_generation_recovers_and_resumes(sim, tmp_path):
 def test_sigterm_to_the_tuner_closes_the_bag(sim, tmp_path):
     bag = tmp_path / 'bag'
     log = tmp_path / 'tuner.log'
-    with open(log, 'w') as output:
-        process = subprocess.Popen(tuner_command(dict(SMALL, bag=str(bag))),
-                                   env=child_environment(), stdout=output,
-                                   stderr=subprocess.STDOUT)
-        try:
-            wait_for_line(log, 'joint2 generation 1/3', process)
-            process.send_signal(signal.SIGTERM)
-            assert process.wait(30) == 0
-        finally:
-            if process.poll() is None:
-                process.kill()
-                process.wait()
+    with logged_process(tuner_command(dict(SMALL, bag=str(bag))), log) as process:
+        wait_for_line(log, 'joint2 generation 1/3', process)
+        process.send_signal(signal.SIGTERM)
+        assert process.wait(30) == 0
     text = log.read_text()
     assert 'Traceback' not in text, text
     run = read_run(bag)
@@ -267,18 +245,11 @@ def test_all_workers_gone_stops_with_one_error_then_resume_completes(tmp_path):
     try:
         graph.start()
         assert graph.wait_ready(120.0)
-        with open(log, 'w') as output:
-            process = subprocess.Popen(tuner_command(values), env=child_environment(),
-                                       stdout=output, stderr=subprocess.STDOUT)
-            try:
-                wait_for_line(log, 'joint2 generation 1/3', process)
-                for child in graph.children.values():
-                    child.kill()
-                assert process.wait(120) == 1
-            finally:
-                if process.poll() is None:
-                    process.kill()
-                    process.wait()
+        with logged_process(tuner_command(values), log) as process:
+            wait_for_line(log, 'joint2 generation 1/3', process)
+            for child in graph.children.values():
+                child.kill()
+            assert process.wait(120) == 1
     finally:
         graph.stop()
         nodes_log.close()
@@ -316,19 +287,12 @@ def test_signal_to_tune_with_its_own_graphs_reaps_every_child(tmp_path, sig):
             '1', '--population', '4', '--generations', '3', '--duration', '0.5', '--bag',
             str(bag)]
     log = tmp_path / 'tune.log'
-    with open(log, 'w') as output:
-        process = subprocess.Popen(argv, env=child_environment(), stdout=output,
-                                   stderr=subprocess.STDOUT)
-        try:
-            wait_for_line(log, 'joint2 generation 1/3', process)
-            children = node_processes(process.pid)
-            assert len(children) == 3, children
-            process.send_signal(sig)
-            process.wait(60)
-        finally:
-            if process.poll() is None:
-                process.kill()
-                process.wait()
+    with logged_process(argv, log) as process:
+        wait_for_line(log, 'joint2 generation 1/3', process)
+        children = node_processes(process.pid)
+        assert len(children) == 3, children
+        process.send_signal(sig)
+        process.wait(60)
     text = log.read_text()
     assert process.returncode == 128 + sig, text[-3000:]  # The shell's convention.
     assert f'mjopd tune: interrupted by {sig.name}; bag {bag} closed' in text, text
@@ -352,22 +316,15 @@ def test_signal_to_make_demo_reaps_every_child_and_closes_the_bag(tmp_path, sig,
     # -o: never rebuild the venv here, even if a file it depends on is newer.
     argv = [MAKE, '-s', '-C', str(REPO), '-o', '.venv/.stamp', 'demo', f'DEMO_ARGS={demo_args}']
     log = tmp_path / 'demo.log'
-    with open(log, 'w') as output:
-        process = subprocess.Popen(argv, env=child_environment(), stdout=output,
-                                   stderr=subprocess.STDOUT, start_new_session=True)
-        try:
-            wait_for_line(log, 'Ziegler-Nichols: Kd = 0', process)  # The tuner is running.
-            children = node_processes(process.pid)
-            assert len(children) == 3, children
-            if to_group:  # What a terminal does on Ctrl-C.
-                os.killpg(process.pid, sig)
-            else:
-                process.send_signal(sig)
-            process.wait(120)
-        finally:
-            if process.poll() is None:
-                os.killpg(process.pid, signal.SIGKILL)
-                process.wait()
+    with logged_process(argv, log, new_session=True) as process:
+        wait_for_line(log, 'Ziegler-Nichols: Kd = 0', process)  # The tuner is running.
+        children = node_processes(process.pid)
+        assert len(children) == 3, children
+        if to_group:  # What a terminal does on Ctrl-C.
+            os.killpg(process.pid, sig)
+        else:
+            process.send_signal(sig)
+        process.wait(120)
     text = log.read_text()
     # make reports the interrupted recipe, then exits 2 or dies by the same signal.
     assert process.returncode in (2, -sig), text[-3000:]
@@ -389,20 +346,13 @@ def test_tune_with_its_own_graphs_restarts_a_killed_node(tmp_path):
             '2', '--population', '4', '--generations', '3', '--duration', '0.5',
             '--rollout-timeout', str(ROLLOUT_TIMEOUT), '--bag', str(bag)]
     log = tmp_path / 'tune.log'
-    with open(log, 'w') as output:
-        process = subprocess.Popen(argv, env=child_environment(), stdout=output,
-                                   stderr=subprocess.STDOUT)
-        try:
-            wait_for_line(log, 'joint2 generation 1/3', process)
-            pid = next(pid for pid, cmdline in node_processes(process.pid).items()
-                       if 'mjopd_ros.nodes.plant ' in cmdline and '__ns:=/w0' in cmdline)
-            os.kill(pid, signal.SIGKILL)
-            wait_for_line(log, '/w0/plant restarted (pid ', process)
-            assert process.wait(180) == 0, log.read_text()[-3000:]
-        finally:
-            if process.poll() is None:
-                process.kill()
-                process.wait()
+    with logged_process(argv, log) as process:
+        wait_for_line(log, 'joint2 generation 1/3', process)
+        pid = next(pid for pid, cmdline in node_processes(process.pid).items()
+                   if 'mjopd_ros.nodes.plant ' in cmdline and '__ns:=/w0' in cmdline)
+        os.kill(pid, signal.SIGKILL)
+        wait_for_line(log, '/w0/plant restarted (pid ', process)
+        assert process.wait(180) == 0, log.read_text()[-3000:]
     text = log.read_text()
     assert '/w0/plant exited with status -9 (SIGKILL); restarting it in 1 s' in text, text
     assert 'Traceback' not in text, text

@@ -20,7 +20,8 @@ import time
 from graph_fixtures import graph  # noqa: F401
 import numpy as np
 import pytest
-from tuner_fixtures import inprocess_summary, QUIET, SMALL, wait_for_line
+from tuner_fixtures import inprocess_summary, logged_process, QUIET, SMALL, tuner_command
+from tuner_fixtures import wait_for_line
 
 from mjopd_ros.bag import read_run  # noqa: I100
 from mjopd_ros.bringup import child_environment
@@ -173,20 +174,11 @@ def test_zn_through_the_graph_equals_inprocess(graph):  # noqa: F811
 def test_sigint_then_resume_gives_the_uninterrupted_result(graph, tmp_path):  # noqa: F811
     bag = tmp_path / 'bag'
     log = tmp_path / 'tuner.log'
-    argv = [sys.executable, '-m', 'mjopd_ros.nodes.tuner', '--ros-args']
-    for name, value in dict(SMALL, bag=str(bag)).items():
-        argv += ['-p', f'{name}:={value}']
-    with open(log, 'w') as output:
-        process = subprocess.Popen(argv, env=child_environment(), stdout=output,
-                                   stderr=subprocess.STDOUT)
-        try:
-            wait_for_line(log, 'joint2 generation 2/3', process)
-            process.send_signal(signal.SIGINT)
-            assert process.wait(30) == 0
-        finally:
-            if process.poll() is None:
-                process.kill()
-                process.wait()
+    argv = tuner_command(dict(SMALL, bag=str(bag)))
+    with logged_process(argv, log) as process:
+        wait_for_line(log, 'joint2 generation 2/3', process)
+        process.send_signal(signal.SIGINT)
+        assert process.wait(30) == 0
     text = log.read_text()
     assert 'Traceback' not in text, text
     run = read_run(bag)
@@ -232,23 +224,16 @@ def test_cli_tune_graph_json_equals_inprocess():
 def test_timeout_is_retried_on_another_worker(graph, tmp_path):  # noqa: F811
     bag = tmp_path / 'bag'
     log = tmp_path / 'tuner.log'
-    argv = [sys.executable, '-m', 'mjopd_ros.nodes.tuner', '--ros-args']
-    for name, value in dict(SMALL, bag=str(bag), rollout_timeout=2.0, compare=False).items():
-        argv += ['-p', f'{name}:={value}']
+    argv = tuner_command(dict(SMALL, bag=str(bag), rollout_timeout=2.0, compare=False))
     controller = graph.children['/w1/pd_controller']
-    with open(log, 'w') as output:
-        process = subprocess.Popen(argv, env=child_environment(), stdout=output,
-                                   stderr=subprocess.STDOUT)
-        try:
+    try:
+        with logged_process(argv, log) as process:
             # Stop /w1's controller in the middle of the run: its rollout times out.
             wait_for_line(log, 'joint2 generation 1/3', process)
             controller.send_signal(signal.SIGSTOP)
             assert process.wait(120) == 0
-        finally:
-            controller.send_signal(signal.SIGCONT)
-            if process.poll() is None:
-                process.kill()
-                process.wait()
+    finally:
+        controller.send_signal(signal.SIGCONT)
     text = log.read_text()
     assert 'retrying on another worker' in text, text
     run = read_run(bag)

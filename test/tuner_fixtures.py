@@ -4,12 +4,17 @@ Helpers shared by the tests that run the tuner: small settings, the in-process o
 ``from tuner_fixtures import SMALL, inprocess_summary`` in a test module.
 """
 
+import contextlib
+import os
+import signal
+import subprocess
 import sys
 import time
 
 from rclpy.logging import LoggingSeverity
 
-from mjopd_ros.core.rollout import Task  # noqa: I100
+from mjopd_ros.bringup import child_environment  # noqa: I100
+from mjopd_ros.core.rollout import Task
 from mjopd_ros.core.tuning import tune_inprocess, TuningSettings
 
 SMALL = {'population': 4, 'generations': 3, 'task.duration': 0.5}
@@ -41,3 +46,25 @@ def tuner_command(values):
     for name, value in values.items():
         argv += ['-p', f'{name}:={value}']
     return argv
+
+
+@contextlib.contextmanager
+def logged_process(argv, log, *, new_session=False):
+    """
+    Start ``argv`` with its stdout and stderr in the file ``log``; yield the Popen.
+
+    On the way out a process still running is killed (its whole process group
+    with ``new_session``) and reaped.
+    """
+    with open(log, 'w') as output:
+        process = subprocess.Popen(argv, env=child_environment(), stdout=output,
+                                   stderr=subprocess.STDOUT, start_new_session=new_session)
+        try:
+            yield process
+        finally:
+            if process.poll() is None:
+                if new_session:
+                    os.killpg(process.pid, signal.SIGKILL)
+                else:
+                    process.kill()
+                process.wait()
