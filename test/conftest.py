@@ -5,18 +5,28 @@ Fixtures for particular tests live in their own modules (e.g. test/graph_fixture
 """
 
 import os
-import random
 import signal
 import time
 
+from domains import reserve_domain, try_reserve
 import pytest
 
 # Set before any test module can import rclpy: each test session gets its own DDS domain
-# (MJOPD_TEST_DOMAIN_ID pins it) and discovery never leaves this host.
-TEST_DOMAIN_ID = os.environ.get('MJOPD_TEST_DOMAIN_ID') or str(
-    random.SystemRandom().randint(1, 101))
+# (MJOPD_TEST_DOMAIN_ID pins it), reserved against the other sessions on this machine
+# (test/domains.py), and discovery never leaves this host.
+if os.environ.get('MJOPD_TEST_DOMAIN_ID'):
+    TEST_DOMAIN_ID = os.environ['MJOPD_TEST_DOMAIN_ID']
+    try_reserve(int(TEST_DOMAIN_ID))
+else:
+    TEST_DOMAIN_ID = str(reserve_domain())
 os.environ['ROS_DOMAIN_ID'] = TEST_DOMAIN_ID
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+
+
+def pytest_report_header(config):
+    """Say which ROS domain the session uses (a failure can then be matched to it)."""
+    del config
+    return f'ROS_DOMAIN_ID={TEST_DOMAIN_ID} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST'
 
 
 @pytest.fixture(scope='session', autouse=True)

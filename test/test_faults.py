@@ -328,7 +328,9 @@ def test_signal_to_make_demo_reaps_every_child_and_closes_the_bag(tmp_path, sig,
     text = log.read_text()
     # make reports the interrupted recipe, then exits 2 or dies by the same signal.
     assert process.returncode in (2, -sig), text[-3000:]
-    assert 'make: *** [Makefile:' in text and f'demo] Error {128 + sig}' in text, text
+    # make[N] under another make (make test).
+    pattern = rf'make(\[\d+\])?: \*\*\* \[Makefile:\d+: demo\] Error {128 + sig}'
+    assert re.search(pattern, text), text
     assert 'Traceback' not in text, text
     assert 'mjopd demo: interrupted in' in text, text
     wait_until(lambda: not any(alive(pid) for pid in children), 10, 'the end of the nodes')

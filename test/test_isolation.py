@@ -13,13 +13,13 @@ and neither side ever sees the other.
 
 import os
 import pathlib
-import random
 import shutil
 import subprocess
 import sys
 import textwrap
 import time
 
+from domains import reserve_domain
 from graph_fixtures import wait_no_node_processes
 import pytest
 
@@ -104,9 +104,10 @@ def spin_views(views, predicate=None, timeout=30.0, check=None):
 
 def free_domain(exclude):
     """Return a domain in 1..101, not in ``exclude``, in which no node shows up for 2 s."""
-    candidates = [d for d in range(1, 102) if d not in exclude]
-    random.SystemRandom().shuffle(candidates)
-    for domain in candidates[:10]:
+    tried = []
+    for _ in range(10):
+        domain = reserve_domain(exclude=set(exclude) | set(tried))  # No other session's.
+        tried.append(domain)
         probe = DomainView(domain, f'mjopd_isolation_probe_{os.getpid()}')
         try:
             spin_views([probe], timeout=2.0)
@@ -115,7 +116,7 @@ def free_domain(exclude):
             probe.close()
         if not others:
             return domain
-    pytest.fail(f'no free ROS domain among {candidates[:10]}')
+    pytest.fail(f'no free ROS domain among {tried}')
 
 
 def expected_nodes(bringup, view):
@@ -305,7 +306,8 @@ def test_second_pytest_session_in_another_domain(domains, tmp_path):
     view_c = DomainView(domain_c, 'mjopd_isolation_c')
     session = tmp_path / 'child_session'
     session.mkdir()
-    shutil.copy(pathlib.Path(__file__).with_name('conftest.py'), session / 'conftest.py')
+    for helper in ('conftest.py', 'domains.py'):
+        shutil.copy(pathlib.Path(__file__).with_name(helper), session / helper)
     (session / 'test_child.py').write_text(textwrap.dedent(CHILD_TEST))
     env = dict(os.environ, MJOPD_TEST_DOMAIN_ID=str(domain_c),
                CHILD_WATCH_SECONDS=str(WATCH_SECONDS + 3.0),
