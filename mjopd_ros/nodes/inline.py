@@ -58,9 +58,11 @@ class InlineServer:
         context = self._context
         with context.handle:
             handles = [sub.handle for sub in subs]
-            for handle in handles:
-                handle.__enter__()
+            entered = []  # Only the handles entered are exited, whatever is raised.
             try:
+                for handle in handles:
+                    handle.__enter__()
+                    entered.append(handle)
                 wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, context.handle)
                 while context.ok():
                     wait_set.clear_entities()
@@ -78,5 +80,5 @@ class InlineServer:
                     if time.monotonic() > deadline:
                         return
             finally:
-                for handle in reversed(handles):
+                for handle in reversed(entered):
                     handle.__exit__(None, None, None)

@@ -290,28 +290,52 @@ def run_node(node_class, args=None, *, executor=None):
     """
     Init rclpy, build and spin one node, shut down; return the exit status.
 
-    SIGINT and SIGTERM (rclpy's handlers) end the spin cleanly: status 0. A
+    SIGINT and SIGTERM end the spin cleanly: status 0. They are handled in
+    Python by :mod:`mjopd_ros.nodes.shutdown` (rclpy gets
+    ``SignalHandlerOptions.NO``: its native handler thread races the
+    teardown), and the handlers stay installed until the process exits; a
+    teardown stuck in the middleware ends the process with the same status
+    after :data:`mjopd_ros.nodes.shutdown.TEARDOWN_TIMEOUT` seconds. A
     bad parameters file (:func:`init_rclpy`) or a bad parameter while building
     the node (:func:`bad_parameter_errors`) prints one line naming the key or
     the parameter on stderr: status 1.
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
-    if not init_rclpy(node_class.NODE_NAME, args):
+    from mjopd_ros.nodes import shutdown
+
+    stop = shutdown.StopRequest()
+    # Outside the main thread Python cannot take the signals: rclpy's handlers then.
+    options = SignalHandlerOptions.NO if stop.install() else None
+    if not init_rclpy(node_class.NODE_NAME, args, signal_handler_options=options):
         return 1
     node = None
+    status = 1  # Until the node is built and has spun.
     try:
         node = node_class()
-        rclpy.spin(node, executor=executor)
+        shutdown.spin(node, stop, executor)
+        status = 0
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        status = 0
     except bad_parameter_errors() as error:
         print(f'{node_class.NODE_NAME}: bad parameter {describe_bad_parameter(error)}',
               file=sys.stderr)
-        return 1
+    except Exception:  # noqa: B902 - whatever a forced stop cut short
+        if not stop.forced:
+            raise
+        status = 0  # A second signal interrupted a callback: its error is part of the stop.
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+        # Bounded: the middleware can hang in the teardown (see shutdown.ExitDeadline).
+        deadline = shutdown.ExitDeadline(
+            shutdown.TEARDOWN_TIMEOUT, status,
+            f'{node_class.NODE_NAME}: teardown still blocked after '
+            f'{shutdown.TEARDOWN_TIMEOUT:g} s (in the middleware), exiting with status {status}')
+        try:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+        finally:
+            deadline.cancel()
+    return status
