@@ -428,12 +428,19 @@ class GraphBringup:
             node.destroy_node()
             rclpy.try_shutdown(context=context)
 
-    @staticmethod
-    def _answers(client, executor, deadline):
+    ANSWER_TIMEOUT = 2.0
+    """Seconds one round of parameter requests may take before it is sent again.
+
+    A request can go to a node of the same name that just died (its endpoints
+    stay discovered for a while) and never be answered."""
+
+    @classmethod
+    def _answers(cls, client, executor, deadline):
         futures = [parameters.get_parameters(['use_sim_time']) for parameters in
                    (client.plant_parameters, client.controller_parameters,
                     client.publisher_parameters)]
-        while not all(f.done() for f in futures) and time.monotonic() < deadline:
+        give_up = min(deadline, time.monotonic() + cls.ANSWER_TIMEOUT)
+        while not all(f.done() for f in futures) and time.monotonic() < give_up:
             executor.spin_once(timeout_sec=0.05)
         return all(f.done() and f.result() is not None for f in futures)
 
