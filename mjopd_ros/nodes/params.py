@@ -305,10 +305,12 @@ def run_node(node_class, args=None, *, executor=None):
     from rclpy.signals import SignalHandlerOptions
 
     from mjopd_ros.nodes import shutdown
+    from mjopd_ros.nodes.lifetime import die_with_parent
 
     stop = shutdown.StopRequest()
     # Outside the main thread Python cannot take the signals: rclpy's handlers then.
     options = SignalHandlerOptions.NO if stop.install() else None
+    die_with_parent()
     if not init_rclpy(node_class.NODE_NAME, args, signal_handler_options=options):
         return 1
     node = None
