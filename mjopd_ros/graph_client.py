@@ -35,7 +35,12 @@ REQUEST_RETRY_PERIOD = 2.0
 A node that was restarted (``mjopd sim`` respawns a killed one) is discovered
 again only after a while; until then a request may go to the dead server's
 endpoints and be lost. Every request of a rollout is idempotent or answered
-"busy" when repeated, so it is sent again until one answer arrives."""
+"busy" when repeated, so it is sent again until one answer arrives; except a
+repeated ``plant/reset``, which would abort the rollout the first one let start:
+it waits :data:`RESET_RETRY_PERIOD` instead."""
+
+RESET_RETRY_PERIOD = 5.0
+"""Seconds before ``plant/reset`` is sent again (see :data:`REQUEST_RETRY_PERIOD`)."""
 
 _TASK_PARAMETERS = list(publisher_node.PARAMETERS)
 
@@ -394,8 +399,8 @@ class WorkerClient:
             if not result.done():
                 step_ready()
 
-        def request(make):
-            return _retrying(node, make, REQUEST_RETRY_PERIOD, timers)
+        def request(make, period=REQUEST_RETRY_PERIOD):
+            return _retrying(node, make, period, timers)
 
         def step_task():
             _chain(request(self._task_async), lambda f: step_gains(f.result()), result)
@@ -409,7 +414,7 @@ class WorkerClient:
 
         def step_reset():
             if reset:
-                _chain(request(self.reset_async), check_reset, result)
+                _chain(request(self.reset_async, RESET_RETRY_PERIOD), check_reset, result)
             else:
                 step_start()
 
