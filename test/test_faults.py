@@ -27,6 +27,7 @@ import subprocess
 import sys
 import time
 
+from domains import reserve_domain
 from graph_fixtures import node_processes, RosTestNode, wait_no_node_processes
 import numpy as np
 import pytest
@@ -348,7 +349,10 @@ def test_tune_with_its_own_graphs_restarts_a_killed_node(tmp_path):
             '2', '--population', '4', '--generations', '3', '--duration', '0.5',
             '--rollout-timeout', str(ROLLOUT_TIMEOUT), '--bag', str(bag)]
     log = tmp_path / 'tune.log'
-    with logged_process(argv, log) as process:
+    # Its graphs are /w0 and /w1, like the module's sim: a domain of their own, or the two
+    # graphs would answer each other's requests.
+    domain = reserve_domain(exclude={int(os.environ['ROS_DOMAIN_ID'])})
+    with logged_process(argv, log, env={'ROS_DOMAIN_ID': str(domain)}) as process:
         wait_for_line(log, 'joint2 generation 1/3', process)
         pid = next(pid for pid, cmdline in node_processes(process.pid).items()
                    if 'mjopd_ros.nodes.plant ' in cmdline and '__ns:=/w0' in cmdline)

@@ -49,15 +49,18 @@ def tuner_command(values):
 
 
 @contextlib.contextmanager
-def logged_process(argv, log, *, new_session=False):
+def logged_process(argv, log, *, new_session=False, env=None):
     """
     Start ``argv`` with its stdout and stderr in the file ``log``; yield the Popen.
+
+    ``env`` holds variables to set on top of :func:`child_environment`.
 
     On the way out a process still running is killed (its whole process group
     with ``new_session``) and reaped.
     """
     with open(log, 'w') as output:
-        process = subprocess.Popen(argv, env=child_environment(), stdout=output,
+        process = subprocess.Popen(argv, env=dict(child_environment(), **(env or {})),
+                                   stdout=output,
                                    stderr=subprocess.STDOUT, start_new_session=new_session)
         try:
             yield process
