@@ -542,12 +542,6 @@ def _nonnegative_float(text):
     return value
 
 
-def _existing_file(text):
-    if not os.path.isfile(text):
-        raise argparse.ArgumentTypeError(f'no such file: {text}')
-    return text
-
-
 def sim_parser():
     """Return the argument parser of ``mjopd sim``."""
     parser = OneLineParser(
