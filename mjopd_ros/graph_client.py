@@ -14,6 +14,7 @@ executor until the future is done.
 import time
 
 from mjopd_ros.core import rollout as core_rollout
+from mjopd_ros.core.record import reorder_joints
 from mjopd_ros.nodes import params
 from mjopd_ros.nodes import plant as plant_node
 from mjopd_ros.nodes import trajectory_publisher as publisher_node
@@ -117,12 +118,10 @@ def record_from_message(msg, trajectory, joints, status=core_rollout.COMPLETED, 
         Record status ('completed', 'diverged' or 'failed') and why it failed.
 
     """
-    names = list(msg.joint_names)
     try:
-        order = [names.index(joint) for joint in joints]
-    except ValueError:
-        raise RolloutError(f'executed_trajectory joints {names} differ from {list(joints)}') \
-            from None
+        order = reorder_joints(msg.joint_names, list(range(len(joints))), joints)
+    except ValueError as error:
+        raise RolloutError(f'executed_trajectory {error}') from None
     count = len(msg.points)
     if count > trajectory.n_samples:
         raise RolloutError(f'executed_trajectory has {count} samples, the plan '

@@ -8,7 +8,7 @@ node's namespace). A rollout is keyed by its plan's stamp T and its N+1
 samples; when every sample's state, desired point and command is in (or the
 plant's terminal ``rollout_status`` says how many samples there were), the
 record is rebuilt exactly as the bag reader does
-(:func:`mjopd_ros.bag.build_record`), measured with
+(:func:`mjopd_ros.core.record.build_record`), measured with
 :func:`mjopd_ros.core.metrics.metrics`, published on ``~/metrics``
 (diagnostic_msgs/DiagnosticStatus, values ``<joint>.<metric>`` and
 ``<joint>.cost.<term>`` in full precision) and ``~/metrics_json``
@@ -29,9 +29,10 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from diagnostic_msgs.msg import KeyValue
-from mjopd_ros import bag as bag_mod
+from mjopd_ros import bag
 from mjopd_ros.core.metrics import metrics
 from mjopd_ros.core.objective import TERMS
+from mjopd_ros.core.record import build_record, reorder_joints
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.nodes import params
@@ -137,10 +138,10 @@ class Evaluator(Node):
         n = len(self.joints)
         if len(values) != n:
             return None
-        if not names or list(names) == self.joints:
+        if not names:
             return tuple(values)
         try:
-            return tuple(values[list(names).index(joint)] for joint in self.joints)
+            return tuple(reorder_joints(names, values, self.joints))
         except ValueError:
             self._warn_once(('names', tuple(names)),
                             f'dropping messages naming joints {list(names)}; this evaluator '
@@ -283,8 +284,8 @@ class Evaluator(Node):
         command = [self._commands[s] for s in stamps]
         values = None
         if count >= 2:
-            record = bag_mod.build_record(self.trajectory, self.limits, q, qd, q_des, qd_des,
-                                          command, status)
+            record = build_record(self.trajectory, self.limits, q, qd, q_des, qd_des, command,
+                                  status)
             values = metrics(record)
         self._publish(start, count, pending.samples, status, values, reason)
         self._prune(pending.end_ns)
@@ -349,7 +350,7 @@ def offline(node):
 
     try:
         outdir, files, result, _ = evaluate_bag(node.bag, node.out or None)
-    except bag_mod.BagError as error:
+    except bag.BagError as error:
         print(f'{Evaluator.NODE_NAME}: error: {error}', file=sys.stderr)
         return 2
     except OSError as error:

@@ -1,0 +1,68 @@
+"""The settings of a bag (``/mjopd/settings``): the run's settings and its core task as JSON."""
+
+import dataclasses
+
+from mjopd_ros import __version__
+from mjopd_ros.bag.codec import json_ready
+from mjopd_ros.bag.layout import LAYOUT, NS_PER_S
+from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
+from mjopd_ros.core.rollout import Task
+
+
+def task_settings(task, joints=JOINT_NAMES):
+    """Return the JSON-ready ``task`` settings of a core :class:`Task`."""
+    robot = json_ready(task.robot)
+    return {'start': list(task.start), 'goal': list(task.goal), 't0': task.t0,
+            'duration': task.duration, 'control_period': task.control_period,
+            'substeps': task.substeps,
+            'initial_positions': None if task.initial_positions is None
+            else list(task.initial_positions),
+            'joints': list(joints), 'robot': robot}
+
+
+def task_from_settings(settings):
+    """
+    Return the core :class:`Task` of a bag's settings dict.
+
+    Raises
+    ------
+    ValueError
+        For a missing or bad task setting.
+
+    """
+    entry = settings.get('task')
+    if not isinstance(entry, dict):
+        raise ValueError('no task settings')
+    robot_fields = {f.name for f in dataclasses.fields(RobotModel)}
+    robot = entry.get('robot') or {}
+    unknown = sorted(set(robot) - robot_fields)
+    if unknown:
+        raise ValueError(f'unknown robot parameter {unknown[0]!r}')
+    robot = RobotModel(**{k: tuple(v) if isinstance(v, list) else v for k, v in robot.items()})
+    kwargs = {}
+    for key in ('t0', 'duration', 'control_period'):
+        if key in entry:
+            kwargs[key] = float(entry[key])
+    for key in ('start', 'goal'):
+        if key in entry:
+            kwargs[key] = tuple(float(v) for v in entry[key])
+    if 'substeps' in entry:
+        kwargs['substeps'] = entry['substeps']
+    if entry.get('initial_positions') is not None:
+        kwargs['initial_positions'] = tuple(float(v) for v in entry['initial_positions'])
+    return Task(robot=robot, **kwargs)
+
+
+def run_settings(settings):
+    """Return the settings JSON object a bag stores: Task/dataclasses converted, layout set."""
+    out = {}
+    for key, value in dict(settings).items():
+        out[key] = task_settings(value) if isinstance(value, Task) else json_ready(value)
+    out['layout'] = LAYOUT
+    out.setdefault('version', __version__)
+    return out
+
+
+def dt_ns_of(task):
+    """Return the control period of ``task`` in integer nanoseconds."""
+    return int(round(task.control_period * NS_PER_S))

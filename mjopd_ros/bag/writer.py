@@ -1,0 +1,280 @@
+"""Writing a bag: :class:`BagRecorder` (MCAP chunks flushed as they close) and its records."""
+
+import json
+from pathlib import Path
+import struct
+import threading
+
+from mjopd_ros.bag.codec import _status, _string, json_ready, msgtype_name, serialize
+from mjopd_ros.bag.codec import typestore
+from mjopd_ros.bag.layout import BAG_VERSION, BagError, CANDIDATE_KEYS, CANDIDATES_TOPIC
+from mjopd_ros.bag.layout import CHECKPOINT_TOPIC, DEFAULT_CHUNK_SIZE, END_STATES, LAYOUT
+from mjopd_ros.bag.layout import namespace_name, PROGRESS_KEYS, PROGRESS_TOPIC
+from mjopd_ros.bag.layout import ROLLOUTS_TOPIC, SETTINGS_TOPIC, STATUS, STATUS_TOPIC, STRING
+from mjopd_ros.bag.settings import run_settings
+from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.rollout import COMPLETED, DIVERGED, FAILED
+from rosbags.rosbag2 import storage_mcap
+from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+
+_LEVELS = {COMPLETED: 0, DIVERGED: 1, FAILED: 2, 'aborted': 1}
+
+
+class _ChunkedMcapWriter(storage_mcap.McapWriter):
+    """rosbags' MCAP writer with a settable chunk size and a flush after every chunk."""
+
+    chunk_size = DEFAULT_CHUNK_SIZE
+
+    def write(self, connection, timestamp, data):
+        """Append one message to the pending chunk; close the chunk when it is full."""
+        self.message_start_time = min(timestamp, self.message_start_time)
+        self.message_end_time = max(timestamp, self.message_end_time)
+        self.channel_stats[connection.id] += 1
+        chunk = self.chunk
+        chunk.message_start_time = min(timestamp, chunk.message_start_time)
+        chunk.message_end_time = max(timestamp, chunk.message_end_time)
+        chunk.msgs[connection.id].append((timestamp, chunk.bio.tell()))
+        header = struct.pack('<HIQQ', connection.id, 0, timestamp, timestamp)
+        chunk.bio.write(b'\x05' + struct.pack('<Q', len(header) + len(data)) + header)
+        chunk.bio.write(data)
+        if chunk.bio.tell() > self.chunk_size:
+            self.close_chunk()
+
+    def close_chunk(self):
+        """Write the pending chunk and its message indexes, then flush the file."""
+        super().close_chunk()
+        self.bio.flush()
+
+    def flush(self):
+        """Close the pending chunk if it holds messages (so it survives a kill)."""
+        if self.chunk.msgs:
+            self.close_chunk()
+
+
+class _Writer(Writer):
+    STORAGE_PLUGINS = {StoragePlugin.MCAP: _ChunkedMcapWriter}
+
+
+class BagRecorder:
+    """
+    Write one MJ-OPD run as a rosbag2 bag (MCAP, version 9).
+
+    Parameters
+    ----------
+    path : str or Path
+        The bag directory to create (it must not exist).
+    settings : dict
+        The run's settings; a :class:`~mjopd_ros.core.rollout.Task` value is
+        converted with :func:`task_settings`. Written first on ``/mjopd/settings``.
+    chunk_size : int
+        Bytes per MCAP chunk. Every closed chunk is flushed, and
+        :meth:`checkpoint` closes the current one, so a killed recorder leaves
+        a file :func:`recover` can read up to the last closed chunk.
+    start_ns : int
+        Timestamp of the settings message.
+
+    """
+
+    def __init__(self, path, settings, *, chunk_size=DEFAULT_CHUNK_SIZE, start_ns=0):
+        self.path = Path(path)
+        if int(chunk_size) < 1:
+            raise BagError(f'{self.path}: chunk_size must be >= 1, got {chunk_size}')
+        self.settings = run_settings(settings)
+        self._lock = threading.Lock()
+        self._connections = {}
+        self._closed = False
+        self._writer = _Writer(self.path, version=BAG_VERSION,
+                               storage_plugin=StoragePlugin.MCAP)
+        self._writer.set_custom_data('mjopd_layout', LAYOUT)
+        try:
+            self._writer.open()
+        except (WriterError, OSError) as error:
+            raise BagError(f'{self.path}: cannot create the bag: {error}') from None
+        self._writer.storage.chunk_size = int(chunk_size)
+        self.write_raw(SETTINGS_TOPIC, STRING,
+                       _string(json.dumps(self.settings, allow_nan=True)), start_ns)
+
+    # -- generic ---------------------------------------------------------------------
+    def _connection(self, topic, msgtype):
+        connection = self._connections.get(topic)
+        if connection is None:
+            if msgtype not in typestore().types:
+                raise BagError(f'{self.path}: unknown message type {msgtype!r} for {topic}')
+            connection = self._writer.add_connection(topic, msgtype, typestore=typestore())
+            self._connections[topic] = connection
+        elif connection.msgtype != msgtype:
+            raise BagError(f'{self.path}: topic {topic} holds {connection.msgtype}, '
+                           f'not {msgtype}')
+        return connection
+
+    def write_raw(self, topic, msgtype, data, stamp_ns):
+        """
+        Store serialized CDR ``data`` (e.g. from a raw rclpy subscription) unchanged.
+
+        Parameters
+        ----------
+        topic : str
+            Absolute topic name.
+        msgtype : str
+            ``pkg/msg/Type`` (``pkg/Type`` accepted).
+        data : bytes
+            The serialized message.
+        stamp_ns : int
+            Timestamp (sim ns, the message's header stamp for streams).
+
+        """
+        msgtype = msgtype_name(msgtype)
+        with self._lock:
+            if self._closed:
+                raise BagError(f'{self.path}: the bag is closed')
+            self._writer.write(self._connection(topic, msgtype), int(stamp_ns), bytes(data))
+
+    def write(self, topic, msgtype, msg, stamp_ns):
+        """Serialize ``msg`` (rosbags message, dict or rclpy message) and store it."""
+        self.write_raw(topic, msgtype, serialize(msgtype, msg), stamp_ns)
+
+    def flush(self):
+        """Close the current chunk now, so everything written so far survives a kill."""
+        with self._lock:
+            if not self._closed:
+                self._writer.storage.flush()
+
+    # -- run records -----------------------------------------------------------------
+    def candidate(self, result, stamp_ns):
+        """
+        Record one evaluated candidate on ``/mjopd/candidates``.
+
+        Parameters
+        ----------
+        result : dict
+            Keys of :data:`CANDIDATE_KEYS` (see :func:`candidate_values`);
+            further keys are stored after them.
+        stamp_ns : int
+            Timestamp.
+
+        """
+        keys = [k for k in CANDIDATE_KEYS if k in result]
+        keys += [k for k in result if k not in CANDIDATE_KEYS]
+        joint = result.get('joint') or 'reference'
+        message = f'{joint} generation {result.get("generation", 0)} #{result.get("index", 0)}'
+        level = 1 if result.get('diverged') else 0
+        self.write_raw(CANDIDATES_TOPIC, STATUS,
+                       _status('candidate', message, [(k, result[k]) for k in keys], level),
+                       stamp_ns)
+
+    def progress(self, values, stamp_ns):
+        """Record one completed generation (keys of :data:`PROGRESS_KEYS`)."""
+        keys = [k for k in PROGRESS_KEYS if k in values]
+        keys += [k for k in values if k not in PROGRESS_KEYS]
+        message = f'{values.get("joint", "")} generation {values.get("generation", 0)}'
+        self.write_raw(PROGRESS_TOPIC, STATUS,
+                       _status('progress', message, [(k, values[k]) for k in keys]), stamp_ns)
+
+    def checkpoint(self, state, stamp_ns):
+        """Record the tuning state (JSON) and close the chunk so that it survives a kill."""
+        self.write_raw(CHECKPOINT_TOPIC, STRING, _string(json.dumps(json_ready(state))),
+                       stamp_ns)
+        self.flush()
+
+    def rollout(self, label, namespace, start_ns, end_ns, samples, status, kp, kd):
+        """
+        Record that a rollout ended (its streams are written with :meth:`write_raw`).
+
+        Parameters
+        ----------
+        label : str
+            'zn-pd', 'mj-opd', f'best/{joint}/{generation}', ...
+        namespace : str
+            Worker namespace ('' for the root).
+        start_ns, end_ns : int
+            Stamps of its first and last sample (timestamp of this record: end_ns).
+        samples : int
+            Samples recorded (commands answered).
+        status : str
+            completed, diverged, failed or aborted.
+        kp, kd : sequence of float
+            Gains of (joint1, joint2).
+
+        """
+        values = [('label', label), ('namespace', namespace_name(namespace)),
+                  ('start_ns', int(start_ns)), ('end_ns', int(end_ns)),
+                  ('samples', int(samples)), ('status', status),
+                  ('kp_joint1', float(kp[0])), ('kp_joint2', float(kp[1])),
+                  ('kd_joint1', float(kd[0])), ('kd_joint2', float(kd[1]))]
+        self.write_raw(ROLLOUTS_TOPIC, STATUS,
+                       _status('rollout', label, values, _LEVELS.get(status, 2)), end_ns)
+
+    def close(self, state='completed', reason='', extra=None):
+        """
+        Write ``/mjopd/status`` (the last message) and close the bag (writes metadata.yaml).
+
+        Parameters
+        ----------
+        state : str
+            completed, interrupted or failed.
+        reason : str
+            Why it ended that way.
+        extra : dict or None
+            More status fields (generations_done per joint, evaluations, ...).
+
+        """
+        if self._closed:
+            return
+        if state not in END_STATES:
+            raise BagError(f'{self.path}: state must be one of {list(END_STATES)}, '
+                           f'got {state!r}')
+        payload = {'state': state, 'reason': reason}
+        payload.update(json_ready(extra or {}))
+        stamp = max(self._writer.max_timestamp, 0)
+        self.write_raw(STATUS_TOPIC, STRING, _string(json.dumps(payload)), stamp)
+        with self._lock:
+            self._closed = True
+            try:
+                self._writer.close()
+            except (WriterError, OSError) as error:
+                raise BagError(f'{self.path}: cannot close the bag: {error}') from None
+
+    def __enter__(self):
+        """Return the recorder."""
+        return self
+
+    def __exit__(self, exc_type, exc, traceback):
+        """Close as completed, interrupted (KeyboardInterrupt) or failed (an exception)."""
+        if exc_type is None:
+            self.close('completed')
+        elif issubclass(exc_type, KeyboardInterrupt):
+            self.close('interrupted', 'interrupted')
+        else:
+            self.close('failed', f'{exc_type.__name__}: {exc}'.splitlines()[0])
+        return False
+
+
+def candidate_values(candidate_result, *, worker=''):
+    """
+    Return the :meth:`BagRecorder.candidate` dict of a core CandidateResult.
+
+    Parameters
+    ----------
+    candidate_result : mjopd_ros.core.tuning.CandidateResult
+        A candidate and its evaluation.
+    worker : str
+        The worker namespace that ran it.
+
+    """
+    c = candidate_result.candidate
+    e = candidate_result.evaluation
+    j = JOINT_NAMES.index(c.joint) if c.joint in JOINT_NAMES else None
+    values = {'joint': c.joint or '', 'generation': c.generation, 'index': c.index}
+    if j is not None:
+        values['kp'] = float(c.kp[j])
+        values['kd'] = float(c.kd[j])
+    values.update({'kp_joint1': float(c.kp[0]), 'kp_joint2': float(c.kp[1]),
+                   'kd_joint1': float(c.kd[0]), 'kd_joint2': float(c.kd[1]),
+                   'cost': float(e.cost), 'status': e.status,
+                   'diverged': e.status == DIVERGED})
+    for term in ('E', 'J', 'T', 'dT'):
+        values[f'raw_{term}'] = float(e.raw[term])
+    for term in ('E', 'J', 'T', 'dT'):
+        values[f'norm_{term}'] = float(e.normalized[term])
+    values['worker'] = namespace_name(worker)
+    return values
