@@ -17,7 +17,7 @@ from mjopd_ros.core.tuning import tune_inprocess
 
 def bench_main(argv=None):
     """Run the benchmark; return the exit status."""
-    from mjopd_ros.cli import ArgumentParser, positive_int
+    from mjopd_ros.cli.args import ArgumentParser, positive_int
     parser = ArgumentParser(prog='mjopd bench core', description=__doc__.split('\n\n')[0])
     parser.add_argument('--rollouts', type=positive_int, default=200,
                         help='rollouts to time, default 200')

@@ -14,11 +14,11 @@ import subprocess
 import sys
 import time
 
-from mjopd_ros.bringup import _positive_int
 from mjopd_ros.bringup import child_environment
 from mjopd_ros.bringup import GraphBringup
-from mjopd_ros.bringup import OneLineParser
-from mjopd_ros.bringup import parse_args
+from mjopd_ros.cli.args import ArgumentParser
+from mjopd_ros.cli.args import parse_args
+from mjopd_ros.cli.args import positive_count
 
 PING_TOPIC = 'mjopd_bench_ping'
 PONG_TOPIC = 'mjopd_bench_pong'
@@ -26,12 +26,12 @@ PONG_TOPIC = 'mjopd_bench_pong'
 
 def bench_parser():
     """Return the argument parser of ``mjopd bench graph``."""
-    parser = OneLineParser(prog='mjopd bench graph',
-                           description='Time lock-step rollouts through the node graph '
-                                       'against a plain rclpy ping-pong.')
-    parser.add_argument('--rollouts', type=_positive_int, default=5,
+    parser = ArgumentParser(prog='mjopd bench graph',
+                            description='Time lock-step rollouts through the node graph '
+                                        'against a plain rclpy ping-pong.')
+    parser.add_argument('--rollouts', type=positive_count, default=5,
                         help='rollouts per measurement (default 5)')
-    parser.add_argument('--pings', type=_positive_int, default=2000,
+    parser.add_argument('--pings', type=positive_count, default=2000,
                         help='ping-pong round trips (default 2000)')
     parser.add_argument('--echo', action='store_true', help=argparse_suppress())
     return parser

@@ -18,11 +18,11 @@ import subprocess
 import sys
 import time
 
-from mjopd_ros.bringup import _positive_int
 from mjopd_ros.bringup import GraphBringup
 from mjopd_ros.bringup import node_processes
-from mjopd_ros.bringup import OneLineParser
-from mjopd_ros.bringup import parse_args
+from mjopd_ros.cli.args import ArgumentParser
+from mjopd_ros.cli.args import parse_args
+from mjopd_ros.cli.args import positive_count
 from mjopd_ros.core.gains import preset
 
 GAIN_SETS = {
@@ -415,15 +415,15 @@ def format_figures(result):
 
 def soak_parser():
     """Return the argument parser of ``mjopd bench soak``."""
-    parser = OneLineParser(prog='mjopd bench soak',
-                           description='Run many rollouts on one worker graph and report '
-                                       'memory, graph entities, processes and whether '
-                                       'records repeat bit for bit.')
-    parser.add_argument('--rollouts', type=_positive_int, default=300,
+    parser = ArgumentParser(prog='mjopd bench soak',
+                            description='Run many rollouts on one worker graph and report '
+                                        'memory, graph entities, processes and whether '
+                                        'records repeat bit for bit.')
+    parser.add_argument('--rollouts', type=positive_count, default=300,
                         help='rollouts (default 300)')
     parser.add_argument('--duration', type=_positive_float, default=None, metavar='S',
                         help="task duration in seconds (default the graph's, 2 s)")
-    parser.add_argument('--baseline', type=_positive_int, default=20, metavar='N',
+    parser.add_argument('--baseline', type=positive_count, default=20, metavar='N',
                         help='take the baseline figures after rollout N (default 20)')
     parser.add_argument('--max-growth', type=_positive_float, default=MAX_RSS_GROWTH_PCT,
                         metavar='PCT', help='allowed RSS growth per node in %% (default 10)')

@@ -9,10 +9,10 @@ answers its services and the worker topics are connected, reports children
 that die, restarts them when asked to (``respawn``, as ``mjopd sim`` does),
 and stops them all (SIGINT, then SIGTERM, then SIGKILL). Every child gets
 ``MJOPD_PARENT_PID`` so that it dies with its starter even when that is killed
-(:mod:`mjopd_ros.nodes.lifetime`).
+(:mod:`mjopd_ros.nodes.lifetime`). The ``mjopd sim`` command line is
+:mod:`mjopd_ros.cli.sim`.
 """
 
-import argparse
 import os
 import pathlib
 import signal
@@ -495,109 +495,3 @@ class GraphBringup:
         for name, process in self.children.items():
             codes[name] = process.wait()
         return codes
-
-
-class _ArgumentError(Exception):
-    pass
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line on stderr and exit status 2."""
-
-    def error(self, message):
-        """Raise instead of printing the usage (the caller prints one line)."""
-        raise _ArgumentError(f'{self.prog}: error: {message}')
-
-
-def parse_args(parser, argv):
-    """Return (namespace, None) or (None, exit status) for ``argv``."""
-    try:
-        return parser.parse_args(argv), None
-    except _ArgumentError as error:
-        print(str(error), file=sys.stderr)
-        return None, 2
-    except SystemExit as exit_request:  # --help
-        return None, exit_request.code or 0
-
-
-def _positive_int(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected a positive integer, got {text!r}') \
-            from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'expected a positive integer, got {value}')
-    return value
-
-
-def _nonnegative_float(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected a number of seconds, got {text!r}') \
-            from None
-    if not value >= 0 or value == float('inf'):
-        raise argparse.ArgumentTypeError(f'expected a finite number >= 0, got {text}')
-    return value
-
-
-def sim_parser():
-    """Return the argument parser of ``mjopd sim``."""
-    parser = OneLineParser(
-        prog='mjopd sim',
-        description='Start N worker graphs (plant, pd_controller, trajectory_publisher) as '
-                    'processes and keep them running until SIGINT/SIGTERM; a node that '
-                    'exits is reported and restarted.')
-    parser.add_argument('--workers', type=_positive_int, default=1,
-                        help='number of worker graphs (1: root namespace; N > 1: /w0..)')
-    from mjopd_ros.params_file import worker_params_file  # checked before any process starts
-    parser.add_argument('--params-file', type=worker_params_file, default=None,
-                        help='ROS 2 parameters file for every node (default config/sim.yaml)')
-    parser.add_argument('--free-running', action='store_true',
-                        help='plant on a wall timer instead of lock-step')
-    parser.add_argument('--ready-timeout', type=float, default=60.0,
-                        help='seconds to wait for the graph (default 60)')
-    parser.add_argument('--no-respawn', dest='respawn', action='store_false',
-                        help='do not restart a node that exits (default: restart it)')
-    parser.add_argument('--respawn-delay', type=_nonnegative_float, default=1.0, metavar='S',
-                        help="seconds between a node's exit and its restart (default 1)")
-    return parser
-
-
-def sim_main(argv=None):
-    """Run ``mjopd sim``; return the exit status."""
-    args, status = parse_args(sim_parser(), argv)
-    if args is None:
-        return status
-    stop = []
-
-    def request_stop(signum, frame):
-        del frame
-        stop.append(signum)
-
-    signals = (signal.SIGINT, signal.SIGTERM)
-    previous = {sig: signal.signal(sig, request_stop) for sig in signals}
-    bringup = GraphBringup(args.workers, args.params_file, args.free_running,
-                           respawn=args.respawn, respawn_delay=args.respawn_delay)
-    try:
-        bringup.start()
-        try:
-            if not bringup.wait_ready(args.ready_timeout, cancel=lambda: bool(stop)):
-                return 0
-        except BringupError as error:
-            print(f'mjopd sim: {error}', file=sys.stderr)
-            return 1
-        print(bringup.ready_line(), flush=True)
-        while not stop:
-            bringup.supervise()
-            time.sleep(0.2)
-        return 0
-    finally:
-        bringup.stop()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
-
-if __name__ == '__main__':
-    sys.exit(sim_main())

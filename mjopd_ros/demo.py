@@ -32,7 +32,7 @@ PROG = 'mjopd demo'
 
 def demo_parser():
     """Return the argument parser of ``mjopd demo``."""
-    from mjopd_ros.cli import ArgumentParser, population_int, positive_float, positive_int
+    from mjopd_ros.cli.args import ArgumentParser, population_int, positive_float, positive_int
     from mjopd_ros.params_file import worker_params_file
 
     parser = ArgumentParser(prog=PROG, description=__doc__.split('\n\n')[0].strip())

@@ -295,7 +295,7 @@ def run(args):
 
 def evaluate_main(argv=None):
     """Run ``mjopd evaluate`` on ``argv`` (without the subcommand); return the exit status."""
-    from mjopd_ros.cli import ArgumentParser
+    from mjopd_ros.cli.args import ArgumentParser
 
     parser = ArgumentParser(prog=PROG, description=__doc__.split('\n\n')[0].strip())
     add_arguments(parser)

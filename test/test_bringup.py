@@ -18,6 +18,7 @@ import pytest
 from rosgraph_msgs.msg import Clock  # noqa: I100
 
 from mjopd_ros import bringup  # noqa: I100
+from mjopd_ros.cli import sim
 from mjopd_ros.core import gains
 from mjopd_ros.core.rollout import simulate, Task
 from mjopd_ros.graph_client import WorkerClient
@@ -25,7 +26,7 @@ from mjopd_ros.nodes.plant import reliable
 
 pytestmark = [pytest.mark.ros]
 
-SIM = [sys.executable, '-m', 'mjopd_ros.bringup']
+SIM = [sys.executable, '-m', 'mjopd_ros.cli', 'sim']
 
 
 def start_sim(*args):
@@ -59,14 +60,14 @@ def stop_sim(process, sig):
     (['--bogus'], '--bogus'),
 ])
 def test_sim_bad_arguments_one_line_exit_2(argv, text, capsys):
-    assert bringup.sim_main(argv) == 2
+    assert sim.sim_main(argv) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1, err
     assert err.startswith('mjopd sim: error:') and text in err
 
 
 def test_sim_help_exits_0(capsys):
-    assert bringup.sim_main(['--help']) == 0
+    assert sim.sim_main(['--help']) == 0
     assert 'mjopd sim' in capsys.readouterr().out
 
 

@@ -26,6 +26,7 @@ from mjopd_ros import bringup  # noqa: I100
 from mjopd_ros import cli
 from mjopd_ros import demo
 from mjopd_ros import params_file
+from mjopd_ros.cli import sim
 from mjopd_ros.params_file import check_params_file, ParamsFileError
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -334,7 +335,7 @@ def test_cli_parsers_check_before_any_start(tmp_path, monkeypatch, capsys):
     for text in ('- a list\n', 'scalar\n', '', BAD_PLANT,
                  '/**/trajectory_publisher:\n  ros__parameters:\n    duration: two\n'):
         path = write(tmp_path, text)
-        assert bringup.sim_main(['--params-file', path]) == 2
+        assert sim.sim_main(['--params-file', path]) == 2
         err = capsys.readouterr().err
         assert err.startswith(f'mjopd sim: error: argument --params-file: {path}: ')
         assert len(err.splitlines()) == 1
@@ -348,7 +349,7 @@ def test_cli_parsers_check_before_any_start(tmp_path, monkeypatch, capsys):
             assert f'error: argument --params-file: {path}: ' in err
             assert len(err.splitlines()) == 1
     assert not (tmp_path / 'runs').exists()
-    assert bringup.sim_main(['--params-file', str(tmp_path / 'none.yaml')]) == 2
+    assert sim.sim_main(['--params-file', str(tmp_path / 'none.yaml')]) == 2
     assert 'argument --params-file: no such file' in capsys.readouterr().err
 
 

@@ -56,7 +56,7 @@ class Sim:
         self.log_path = log_path
         self._log = open(log_path, 'w')
         self.process = subprocess.Popen(
-            [sys.executable, '-m', 'mjopd_ros.bringup', '--workers', '2',
+            [sys.executable, '-m', 'mjopd_ros.cli', 'sim', '--workers', '2',
              '--respawn-delay', '0.5'],
             env=child_environment(), stdout=subprocess.PIPE, stderr=self._log, text=True)
         self.ready_line = self.process.stdout.readline()

@@ -17,6 +17,9 @@ import numpy as np
 
 JOINT_NAMES = ('joint1', 'joint2')
 
+#: The friction models of :meth:`RobotModel.with_friction`, the default first.
+FRICTION_MODES = ('viscous', 'none', 'coulomb', 'both')
+
 # Indices of the packed parameter array (see pack()).
 L1, LC1, LC2, M1, M2, I1, I2, G, FV1, FV2, FC1, FC2, VC, LIM1, LIM2 = range(15)
 

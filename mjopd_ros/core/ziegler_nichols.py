@@ -243,3 +243,9 @@ def run(task, joint, simulate_fn, **options):
     while not experiment.done:
         experiment.tell(simulate_fn(*experiment.ask()))
     return experiment.result()
+
+
+def zn_json(results):
+    """Return ``{joint: {ku, tu, kp, kd, rollouts}}`` of ZNResults (as ``mjopd zn --json``)."""
+    return {name: {'ku': r.ku, 'tu': r.tu, 'kp': r.kp, 'kd': r.kd, 'rollouts': r.rollouts}
+            for name, r in results.items()}

@@ -245,7 +245,7 @@ def add_arguments(parser):
     import argparse
     import math
 
-    from mjopd_ros.cli import positive_float
+    from mjopd_ros.cli.args import positive_float
 
     def rate(text):
         try:
@@ -272,7 +272,7 @@ def add_arguments(parser):
 
 def replay_main(argv=None):
     """Run ``mjopd replay`` on ``argv`` (without the subcommand); return the exit status."""
-    from mjopd_ros.cli import ArgumentParser
+    from mjopd_ros.cli.args import ArgumentParser
 
     parser = ArgumentParser(prog=PROG, description=__doc__.split('\n\n')[0].strip())
     add_arguments(parser)

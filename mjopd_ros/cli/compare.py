@@ -1,0 +1,71 @@
+"""``mjopd compare``: Tables I-V, ZN-PD against MJ-OPD on the default task."""
+
+from mjopd_ros.cli.args import positive_float, UsageError
+from mjopd_ros.cli.options import add_ga_arguments, add_task_arguments, preset_name
+from mjopd_ros.cli.options import settings_from_args, task_from_args
+from mjopd_ros.cli.zn import run_zn
+from mjopd_ros.core import gains as gains_mod
+from mjopd_ros.core.metrics import metrics
+from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.rollout import simulate
+from mjopd_ros.core.tuning import tune_inprocess
+from mjopd_ros.gains_file import GainsFileError, read_gains
+from mjopd_ros.report import column, markdown
+
+HELP = 'Tables I-V: ZN-PD against MJ-OPD'
+
+
+def add_arguments(parser):
+    """Add the ``mjopd compare`` arguments."""
+    p = parser
+    p.add_argument('--gains-file', metavar='FILE',
+                   help='MJ-OPD gains from a parameter file or tune JSON instead of a GA run')
+    p.add_argument('--step', type=positive_float, default=0.001, metavar='RAD',
+                   help='ZN set-point step, default 0.001 rad')
+    p.add_argument('--hold-gains', type=preset_name, default='zn-pd-paper', metavar='PRESET',
+                   help='gains holding the other joint during ZN, default zn-pd-paper')
+    add_ga_arguments(p)
+    add_task_arguments(p)
+
+
+def comparison_columns(task, zn_results, mj_gains):
+    """Return report columns: ZN-PD (paper), ZN-PD (ours), MJ-OPD (ours), MJ-OPD (paper)."""
+    zn_kp = tuple(zn_results[j].kp for j in JOINT_NAMES)
+    zn_kd = tuple(zn_results[j].kd for j in JOINT_NAMES)
+    controllers = [
+        ('ZN-PD (paper gains)', *gains_mod.preset('zn-pd-paper')),
+        ('ZN-PD (our ZN)', zn_kp, zn_kd),
+        ('MJ-OPD (our GA)', *mj_gains),
+        ('MJ-OPD (paper gains)', *gains_mod.preset('mj-opd-paper')),
+    ]
+    columns = []
+    for label, kp, kd in controllers:
+        record = simulate(task, kp, kd)
+        columns.append(column(label, kp, kd, metrics(record)))
+    return columns
+
+
+def main(args):
+    """Print Tables I-V for ZN-PD and MJ-OPD on the default task."""
+    task = task_from_args(args)
+    if args.gains_file:
+        try:
+            mj_gains = read_gains(args.gains_file)
+        except GainsFileError as exc:
+            raise UsageError(f'argument --gains-file: {exc}') from None
+        source = f'gains from {args.gains_file}'
+    else:
+        tuning = tune_inprocess(task, settings_from_args(args))
+        summary = tuning.summary()
+        mj_gains = (tuple(summary['gains'][j]['p'] for j in JOINT_NAMES),
+                    tuple(summary['gains'][j]['d'] for j in JOINT_NAMES))
+        source = (f'in-process GA: seed {args.seed}, population {args.population}, '
+                  f'{args.generations} generations, normalization {args.normalization}, '
+                  f'{summary["evaluations"]} evaluations')
+    zn_results = run_zn(task, args)
+    print('# MJ-OPD against ZN-PD on the default task\n')
+    print(f'MJ-OPD (our GA): {source}.')
+    print('ZN-PD (our ZN): ' + '; '.join(
+        f'{j} Ku={r.ku:.6g} N m/rad, Tu={r.tu:.6g} s' for j, r in zn_results.items()) + '.\n')
+    print(markdown(comparison_columns(task, zn_results, mj_gains)))
+    return 0

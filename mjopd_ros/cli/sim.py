@@ -1,0 +1,86 @@
+"""
+``mjopd sim``: bring up worker graphs and keep them running.
+
+The process supervisor is :class:`mjopd_ros.bringup.GraphBringup`; this module
+is its command line.
+"""
+
+import argparse
+import signal
+import sys
+import time
+
+from mjopd_ros.bringup import BringupError, GraphBringup
+from mjopd_ros.cli.args import ArgumentParser, nonnegative_float, parse_args, PASS_THROUGH
+from mjopd_ros.cli.args import positive_count
+from mjopd_ros.params_file import worker_params_file
+
+HELP = 'bring up worker graphs (mjopd sim --help)'
+PARSER_OPTIONS = PASS_THROUGH
+
+
+def add_arguments(parser):
+    """Add the pass-through arguments (``sim_main`` parses them)."""
+    parser.add_argument('rest', nargs=argparse.REMAINDER)
+
+
+def main(args):
+    """Bring up worker graphs."""
+    return sim_main(args.rest)
+
+
+def sim_parser():
+    """Return the argument parser of ``mjopd sim``."""
+    parser = ArgumentParser(
+        prog='mjopd sim',
+        description='Start N worker graphs (plant, pd_controller, trajectory_publisher) as '
+                    'processes and keep them running until SIGINT/SIGTERM; a node that '
+                    'exits is reported and restarted.')
+    parser.add_argument('--workers', type=positive_count, default=1,
+                        help='number of worker graphs (1: root namespace; N > 1: /w0..)')
+    # worker_params_file checks the file before any process starts.
+    parser.add_argument('--params-file', type=worker_params_file, default=None,
+                        help='ROS 2 parameters file for every node (default config/sim.yaml)')
+    parser.add_argument('--free-running', action='store_true',
+                        help='plant on a wall timer instead of lock-step')
+    parser.add_argument('--ready-timeout', type=float, default=60.0,
+                        help='seconds to wait for the graph (default 60)')
+    parser.add_argument('--no-respawn', dest='respawn', action='store_false',
+                        help='do not restart a node that exits (default: restart it)')
+    parser.add_argument('--respawn-delay', type=nonnegative_float, default=1.0, metavar='S',
+                        help="seconds between a node's exit and its restart (default 1)")
+    return parser
+
+
+def sim_main(argv=None):
+    """Run ``mjopd sim``; return the exit status."""
+    args, status = parse_args(sim_parser(), argv)
+    if args is None:
+        return status
+    stop = []
+
+    def request_stop(signum, frame):
+        del frame
+        stop.append(signum)
+
+    signals = (signal.SIGINT, signal.SIGTERM)
+    previous = {sig: signal.signal(sig, request_stop) for sig in signals}
+    bringup = GraphBringup(args.workers, args.params_file, args.free_running,
+                           respawn=args.respawn, respawn_delay=args.respawn_delay)
+    try:
+        bringup.start()
+        try:
+            if not bringup.wait_ready(args.ready_timeout, cancel=lambda: bool(stop)):
+                return 0
+        except BringupError as error:
+            print(f'mjopd sim: {error}', file=sys.stderr)
+            return 1
+        print(bringup.ready_line(), flush=True)
+        while not stop:
+            bringup.supervise()
+            time.sleep(0.2)
+        return 0
+    finally:
+        bringup.stop()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

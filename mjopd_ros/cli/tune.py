@@ -1,0 +1,178 @@
+"""
+``mjopd tune``: the paper's GA, joint2 then joint1.
+
+In-process (the core) by default; through the tuner node with ``--backend
+graph``, ``--bag`` or ``--resume``.
+"""
+
+import json
+import os
+import sys
+
+from mjopd_ros.cli.args import positive_float, positive_int, UsageError
+from mjopd_ros.cli.options import add_ga_arguments, add_task_arguments, settings_from_args
+from mjopd_ros.cli.options import task_from_args
+from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.tuning import tune_inprocess
+from mjopd_ros.gains_file import write_gains
+from mjopd_ros.params_file import worker_params_file
+
+HELP = "the paper's GA, joint2 then joint1"
+
+
+def add_arguments(parser):
+    """Add the ``mjopd tune`` arguments."""
+    p = parser
+    p.add_argument('--backend', choices=('inprocess', 'graph'), default='inprocess',
+                   help='where rollouts run: inprocess (core) or graph (the tuner node on '
+                        'worker graphs it brings up), default inprocess')
+    p.add_argument('--workers', type=positive_int, default=2, metavar='N',
+                   help='worker graphs of --backend graph, default 2')
+    p.add_argument('--params-file', metavar='FILE', type=worker_params_file,
+                   help='parameters file of the worker nodes (default config/sim.yaml)')
+    p.add_argument('--mode', choices=('ga', 'zn', 'zn+ga'), default='ga',
+                   help='what the tuner node runs (zn+ga: Ziegler-Nichols first), default ga')
+    p.add_argument('--bag', metavar='DIR', help='record the run into a new bag DIR')
+    p.add_argument('--record', choices=('best', 'all', 'none'), default='best',
+                   help="rollout streams to record: each generation's best (default), all, "
+                        'none')
+    p.add_argument('--resume', metavar='DIR',
+                   help='continue the run recorded in the bag DIR (into DIR-resumed-N)')
+    p.add_argument('--rollout-timeout', type=positive_float, metavar='S',
+                   help='wall seconds per graph rollout before the retry, default 30')
+    p.add_argument('--json', action='store_true', help='print JSON')
+    p.add_argument('--quiet', action='store_true', help='no progress lines')
+    p.add_argument('--output', metavar='FILE', help='write the gains as a parameter file')
+    add_ga_arguments(p)
+    add_task_arguments(p)
+
+
+def progress_line(tuning, results):
+    """Return one progress line for a finished batch."""
+    first = results[0].candidate
+    if first.kind == 'reference':
+        return 'reference rollout with the initial gains done'
+    solver_result = tuning.results.get(first.joint)
+    solver = tuning.solver if solver_result is None else None
+    history = solver_result.history if solver_result is not None else solver.history
+    best = history[-1]
+    return (f'{first.joint} generation {first.generation}: best cost {best:.6g}, '
+            f'evaluations {tuning.evaluations}')
+
+
+def print_gains(summary):
+    """Print the tuned gains of a tuning ``summary``, one joint a line, and the evaluations."""
+    for name in JOINT_NAMES:
+        g = summary['gains'][name]
+        print(f'{name}: Kp={g["p"]:.6g}, Kd={g["d"]:.6g}')
+    print(f'evaluations: {summary["evaluations"]}')
+
+
+def tuner_parameters(args):
+    """Return the tuner node parameters of the ``tune`` flags."""
+    return {'population': args.population, 'generations': args.generations,
+            'seed': args.seed, 'normalization': args.normalization,
+            'initial_gains': args.initial_gains, 'task.start_positions': list(args.start),
+            'task.goal_positions': list(args.goal), 'task.duration': args.duration,
+            'task.control_period': args.control_period, 'task.substeps': args.substeps,
+            'task.friction': args.friction, 'mode': args.mode}
+
+
+def main_node(args):
+    """Run ``tune`` through the tuner node: ``--backend graph``, ``--bag`` or ``--resume``."""
+    from mjopd_ros.nodes import tuner
+
+    if args.resume:
+        if args.bag:
+            raise UsageError('argument --bag: not allowed with --resume (the resumed run '
+                             'goes to DIR-resumed-N)')
+        try:
+            parameters = tuner.resume_parameters(args.resume)
+        except tuner.TunerError as exc:
+            raise UsageError(f'argument --resume: {exc}') from None
+        parameters.update(bag=args.resume, resume=True)
+    else:
+        task_from_args(args)  # Usage errors first.
+        parameters = tuner_parameters(args)
+        parameters['bag'] = args.bag or ''
+    parameters.update(record=args.record, output=args.output or '',
+                      compare=bool(args.bag or args.resume))
+    if args.rollout_timeout is not None:
+        parameters['rollout_timeout'] = args.rollout_timeout
+    log_level = None
+    if args.quiet or args.json:
+        from rclpy.logging import LoggingSeverity
+        log_level = LoggingSeverity.WARN
+    stop = tuner.StopRequest()
+    previous = stop.install()
+    saved_stdout = None
+    if args.json:  # DDS prints its warnings on stdout: keep stdout for the JSON.
+        sys.stdout.flush()
+        saved_stdout = os.dup(1)
+        os.dup2(2, 1)
+    try:
+        if args.backend == 'graph':
+            import subprocess
+            status, node = tuner.run_with_graphs(parameters, workers=args.workers,
+                                                 params_file=args.params_file, stop=stop,
+                                                 log=subprocess.DEVNULL, log_level=log_level)
+        else:
+            status, node = tuner.run_tuner(dict(parameters, backend='inprocess'), stop=stop,
+                                           log_level=log_level)
+    except tuner.TunerError as exc:
+        print(f'mjopd tune: error: {exc}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        tuner.StopRequest.restore(previous)
+        if saved_stdout is not None:
+            sys.stdout.flush()
+            os.dup2(saved_stdout, 1)
+            os.close(saved_stdout)
+    if stop.reason is not None:
+        print(f'mjopd tune: interrupted by {stop.reason}'
+              + (f'; bag {node.bag_path} closed' if node is not None and node.bag_path else ''),
+              file=sys.stderr)
+        return stop.exit_status
+    if status != 0 or node is None or node.summary is None:
+        return status or 1
+    summary = node.summary
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print_gains(summary)
+        if node.bag_path:
+            print(f'bag: {node.bag_path}')
+    return 0
+
+
+def main(args):
+    """Run the GA with the chosen backend."""
+    if args.backend == 'graph' or args.bag or args.resume:
+        return main_node(args)
+    if args.mode != 'ga':
+        raise UsageError('argument --mode: the in-process tune without --bag runs the GA only '
+                         '(use --bag DIR, or mjopd zn)')
+    task = task_from_args(args)
+    settings = settings_from_args(args)
+
+    def report(tuning, results):
+        if not args.json and not args.quiet:
+            print(progress_line(tuning, results), flush=True)
+
+    tuning = tune_inprocess(task, settings, callback=report)
+    summary = tuning.summary()
+    if args.output:
+        kp = [summary['gains'][j]['p'] for j in JOINT_NAMES]
+        kd = [summary['gains'][j]['d'] for j in JOINT_NAMES]
+        try:
+            write_gains(args.output, kp, kd)
+        except OSError as exc:
+            raise UsageError(f'argument --output: cannot write {args.output} '
+                             f'({exc.strerror})') from None
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print_gains(summary)
+    return 0
