@@ -2,6 +2,6 @@
 
 import sys
 
-from mjopd_ros.cli.main import main
+from mjopd_ros.cli.command import main
 
 sys.exit(main())
