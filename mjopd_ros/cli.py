@@ -273,15 +273,18 @@ def tuner_parameters(args):
 
 def cmd_tune_node(args):
     """Run ``tune`` through the tuner node: ``--backend graph``, ``--bag`` or ``--resume``."""
-    from mjopd_ros.nodes import tuner
+    from mjopd_ros.tuner.errors import TunerError
+    from mjopd_ros.tuner.resume import resume_parameters
+    from mjopd_ros.tuner.run import run_tuner, run_with_graphs
+    from mjopd_ros.tuner.stop import RunStop
 
     if args.resume:
         if args.bag:
             raise UsageError('argument --bag: not allowed with --resume (the resumed run '
                              'goes to DIR-resumed-N)')
         try:
-            parameters = tuner.resume_parameters(args.resume)
-        except tuner.TunerError as exc:
+            parameters = resume_parameters(args.resume)
+        except TunerError as exc:
             raise UsageError(f'argument --resume: {exc}') from None
         parameters.update(bag=args.resume, resume=True)
     else:
@@ -296,7 +299,7 @@ def cmd_tune_node(args):
     if args.quiet or args.json:
         from rclpy.logging import LoggingSeverity
         log_level = LoggingSeverity.WARN
-    stop = tuner.StopRequest()
+    stop = RunStop()
     previous = stop.install()
     saved_stdout = None
     if args.json:  # DDS prints its warnings on stdout: keep stdout for the JSON.
@@ -306,19 +309,19 @@ def cmd_tune_node(args):
     try:
         if args.backend == 'graph':
             import subprocess
-            status, node = tuner.run_with_graphs(parameters, workers=args.workers,
-                                                 params_file=args.params_file, stop=stop,
-                                                 log=subprocess.DEVNULL, log_level=log_level)
+            status, node = run_with_graphs(parameters, workers=args.workers,
+                                           params_file=args.params_file, stop=stop,
+                                           log=subprocess.DEVNULL, log_level=log_level)
         else:
-            status, node = tuner.run_tuner(dict(parameters, backend='inprocess'), stop=stop,
-                                           log_level=log_level)
-    except tuner.TunerError as exc:
+            status, node = run_tuner(dict(parameters, backend='inprocess'), stop=stop,
+                                     log_level=log_level)
+    except TunerError as exc:
         print(f'mjopd tune: error: {exc}', file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         return 130
     finally:
-        tuner.StopRequest.restore(previous)
+        RunStop.restore(previous)
         if saved_stdout is not None:
             sys.stdout.flush()
             os.dup2(saved_stdout, 1)

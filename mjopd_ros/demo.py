@@ -127,7 +127,9 @@ def demo_main(argv=None):
     """Run ``mjopd demo``; return the exit status."""
     from mjopd_ros.bag import BagError
     from mjopd_ros.evaluate import evaluate_bag
-    from mjopd_ros.nodes import tuner
+    from mjopd_ros.tuner.errors import TunerError
+    from mjopd_ros.tuner.run import run_with_graphs
+    from mjopd_ros.tuner.stop import RunStop
 
     args = demo_parser().parse_args(sys.argv[1:] if argv is None else list(argv))
     begin = time.monotonic()
@@ -141,21 +143,20 @@ def demo_main(argv=None):
     print(f'{PROG}: {rundir}: {args.workers} worker graphs; Ziegler-Nichols, then the GA '
           f'(M={args.population}, N={args.generations}, seed {args.seed}) through the graph, '
           f'the comparison rollouts, the bag and the report', flush=True)
-    stop = tuner.StopRequest()
+    stop = RunStop()
     previous = stop.install()
     try:
         with open(rundir / 'nodes.log', 'w', encoding='utf-8') as log:
-            status, node = tuner.run_with_graphs(parameters, workers=args.workers,
-                                                 params_file=args.params_file, stop=stop,
-                                                 log=log)
-    except tuner.TunerError as error:
+            status, node = run_with_graphs(parameters, workers=args.workers,
+                                           params_file=args.params_file, stop=stop, log=log)
+    except TunerError as error:
         print(f'{PROG}: error: {error}', file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f'{PROG}: interrupted', file=sys.stderr)
         return 130
     finally:
-        tuner.StopRequest.restore(previous)
+        RunStop.restore(previous)
     tuned_s = time.monotonic() - begin
     if node is None:
         print(f'{PROG}: stopped before the graphs were up', file=sys.stderr)

@@ -17,7 +17,7 @@ an undeclared name is refused (as the node refuses it) and the values go
 through the node's own validators (:func:`mjopd_ros.nodes.plant.plant_config`,
 :func:`mjopd_ros.nodes.trajectory_publisher.plan_from_values`,
 :func:`mjopd_ros.nodes.params.check_gain_value`,
-:func:`mjopd_ros.nodes.tuner.tuner_config`). Entries that match none of the
+:func:`mjopd_ros.config.tuner.tuner_config`). Entries that match none of the
 nodes are ignored, as ROS ignores them. Scalars are typed as rcl types them
 (``1e3`` is a double, ``~`` and ``1_000`` are strings, ``yes`` is true), so
 the values checked are the values the node would get. Every error is one
@@ -373,7 +373,7 @@ def _trajectory_publisher_spec():
 
 
 def _tuner_spec():
-    from mjopd_ros.nodes import tuner
+    from mjopd_ros.config import tuner
 
     return _NodeSpec(dict(tuner.PARAMETERS), tuner.tuner_config)
 

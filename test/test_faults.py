@@ -40,8 +40,8 @@ from mjopd_ros.bag import BagError, read_run, recover  # noqa: I100
 from mjopd_ros.bringup import child_environment, GraphBringup
 from mjopd_ros.core import gains
 from mjopd_ros.core.rollout import simulate, Task
-from mjopd_ros.nodes import tuner
 from mjopd_ros.nodes.plant import reliable
+from mjopd_ros.tuner.run import run_tuner
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -214,7 +214,7 @@ def test_tuner_sigkill_mid_generation_recovers_and_resumes(sim, tmp_path):
     costs = [p['best_cost'] for p in run.progress]
     assert costs == (expected['history']['joint2'] + expected['history']['joint1'])[:saved - 1]
 
-    status, node = tuner.run_tuner(dict(SMALL, bag=str(bag), resume=True), log_level=QUIET)
+    status, node = run_tuner(dict(SMALL, bag=str(bag), resume=True), log_level=QUIET)
     assert status == 0
     assert node.summary == expected
     resumed = read_run(tmp_path / 'bag-resumed-1')
@@ -270,8 +270,8 @@ def test_all_workers_gone_stops_with_one_error_then_resume_completes(tmp_path):
     try:
         graph.start()
         assert graph.wait_ready(120.0)
-        status, node = tuner.run_tuner(dict(SMALL, bag=str(bag), resume=True, workers=['/']),
-                                       log_level=QUIET)
+        status, node = run_tuner(dict(SMALL, bag=str(bag), resume=True, workers=['/']),
+                                 log_level=QUIET)
     finally:
         codes = graph.stop()
     assert set(codes.values()) == {0}, codes

@@ -25,13 +25,15 @@ from tuner_fixtures import wait_for_line
 
 from mjopd_ros.bag import read_run  # noqa: I100
 from mjopd_ros.bringup import child_environment
+from mjopd_ros.config.tuner import PARAMETERS, tuner_config
 from mjopd_ros.core import gains
 from mjopd_ros.core import ziegler_nichols
 from mjopd_ros.core.rollout import simulate, Task
 from mjopd_ros.core.tuning import TuningSettings
 from mjopd_ros.gains_file import read_gains
 from mjopd_ros.nodes import params
-from mjopd_ros.nodes import tuner
+from mjopd_ros.tuner.phases import zn_json
+from mjopd_ros.tuner.run import run_tuner
 
 GRAPH_WORKERS = 2
 
@@ -81,14 +83,14 @@ def check_recorded_rollouts(run, labels):
     ('resume', True, 'resume: true needs the bag'),
 ])
 def test_bad_parameter_is_named(name, value, match):
-    values = dict(tuner.PARAMETERS)
+    values = dict(PARAMETERS)
     values[name] = value
     with pytest.raises(params.ParameterError, match=match):
-        tuner.tuner_config(values)
+        tuner_config(values)
 
 
 def test_defaults_are_the_paper_settings():
-    config = tuner.tuner_config(tuner.PARAMETERS)
+    config = tuner_config(PARAMETERS)
     assert config.settings == TuningSettings()
     assert config.workers == ('/w0', '/w1')
     assert Task(start=config.start, goal=config.goal) == Task()
@@ -108,9 +110,9 @@ def test_bad_parameter_exits_1_with_one_line():
 @pytest.mark.ros
 def test_inprocess_backend_equals_core_and_records_a_readable_bag(tmp_path):
     bag = tmp_path / 'bag'
-    status, node = tuner.run_tuner(dict(SMALL, backend='inprocess', bag=str(bag),
-                                        output=str(tmp_path / 'gains.yaml')),
-                                   log_level=QUIET)
+    status, node = run_tuner(dict(SMALL, backend='inprocess', bag=str(bag),
+                                  output=str(tmp_path / 'gains.yaml')),
+                             log_level=QUIET)
     assert status == 0
     expected = inprocess_summary()
     assert node.summary == expected
@@ -134,8 +136,8 @@ def test_inprocess_backend_equals_core_and_records_a_readable_bag(tmp_path):
                          ids=['1-worker', '2-workers', '2-workers-record-all'])
 def test_graph_equals_inprocess(graph, tmp_path, workers, record):  # noqa: F811
     bag = tmp_path / 'bag'
-    status, node = tuner.run_tuner(dict(SMALL, workers=workers, bag=str(bag), record=record),
-                                   log_level=QUIET)
+    status, node = run_tuner(dict(SMALL, workers=workers, bag=str(bag), record=record),
+                             log_level=QUIET)
     assert status == 0
     expected = inprocess_summary()
     assert node.summary == expected
@@ -158,14 +160,14 @@ def test_graph_equals_inprocess(graph, tmp_path, workers, record):  # noqa: F811
 @pytest.mark.slow
 def test_zn_through_the_graph_equals_inprocess(graph):  # noqa: F811
     duration = 0.3
-    status, node = tuner.run_tuner({'mode': 'zn', 'zn_duration': duration, 'compare': False},
-                                   log_level=QUIET)
+    status, node = run_tuner({'mode': 'zn', 'zn_duration': duration, 'compare': False},
+                             log_level=QUIET)
     assert status == 0
     hold = gains.preset('zn-pd-paper')
     expected = {name: ziegler_nichols.run(Task(), j, simulate, step=0.001, duration=duration,
                                           hold_gains=hold)
                 for j, name in enumerate(('joint1', 'joint2'))}
-    assert node.zn == tuner.zn_json(expected)
+    assert node.zn == zn_json(expected)
     assert node.stats['failed'] == 0
 
 
@@ -186,7 +188,7 @@ def test_sigint_then_resume_gives_the_uninterrupted_result(graph, tmp_path):  # 
     assert run.status['summary']['history'] == {}  # joint2 was not finished
     assert run.checkpoints
 
-    status, node = tuner.run_tuner(dict(SMALL, bag=str(bag), resume=True), log_level=QUIET)
+    status, node = run_tuner(dict(SMALL, bag=str(bag), resume=True), log_level=QUIET)
     assert status == 0
     expected = inprocess_summary()
     assert node.summary == expected

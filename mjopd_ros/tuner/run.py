@@ -1,0 +1,125 @@
+"""
+Running the tuner node in this process: :func:`run_tuner`, :func:`run_with_graphs`.
+
+``mjopd tune`` and ``mjopd demo`` call these; ``ros2 run mjopd_ros tuner`` is
+:func:`mjopd_ros.nodes.tuner.main`.
+"""
+
+import sys
+
+from mjopd_ros.config.tuner import override_values
+from mjopd_ros.nodes import params
+from mjopd_ros.tuner.errors import TunerError
+from mjopd_ros.tuner.node import Tuner
+from mjopd_ros.tuner.stop import RunStop
+from rclpy.parameter import Parameter
+
+
+def parameter_overrides(values):
+    """Return rclpy Parameters for ``{name: value}`` (empty lists are left to the defaults)."""
+    return [Parameter(name, value=value) for name, value in override_values(values)]
+
+
+def run_tuner(overrides=None, *, args=None, stop=None, log_level=None):
+    """
+    Run the tuner node to the end in this process; return ``(exit status, node or None)``.
+
+    Parameters
+    ----------
+    overrides : dict, optional
+        ``{parameter: value}`` (on top of ``--ros-args`` in ``args``).
+    args : list of str, optional
+        Command-line arguments for ``rclpy.init`` (``--ros-args ...``).
+    stop : RunStop, optional
+        Polled for a stop request; the caller installs it as the signal handler.
+    log_level : rclpy.logging.LoggingSeverity, optional
+        Level of the node's logger.
+
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    context = rclpy.Context()
+    if not params.init_rclpy(Tuner.NODE_NAME, [] if args is None else args, context=context,
+                             signal_handler_options=SignalHandlerOptions.NO):
+        return 1, None
+    node = None
+    executor = None
+    try:
+        node = Tuner(stop=stop, context=context,
+                     parameter_overrides=parameter_overrides(overrides or {}),
+                     use_global_arguments=args is not None)
+        if log_level is not None:
+            node.get_logger().set_level(log_level)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        job = executor.create_task(node.run)
+        try:
+            executor.spin_until_future_complete(job)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            node._close('interrupted', 'interrupted (forced)')
+            node.exit_status = 0
+        if job.done():
+            job.result()  # A bug in the job surfaces here.
+        return (0 if node.exit_status is None else node.exit_status), node
+    except params.bad_parameter_errors() as error:
+        print(f'{Tuner.NODE_NAME}: bad parameter {params.describe_bad_parameter(error)}',
+              file=sys.stderr)
+        return 1, node
+    finally:
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def run_with_graphs(overrides=None, *, workers=2, params_file=None, stop=None, log=None,
+                    log_level=None, ready_timeout=120.0):
+    """
+    Bring up ``workers`` worker graphs, run the tuner on them, stop them; as :func:`run_tuner`.
+
+    A node that dies during the run is reported on stderr and restarted (as
+    ``mjopd sim`` does); the tuner retries its rollout on another worker.
+
+    Parameters
+    ----------
+    overrides : dict, optional
+        Tuner parameters (``workers`` and ``backend`` are set here).
+    workers : int
+        Worker graphs to start (:class:`mjopd_ros.bringup.GraphBringup`, as ``mjopd sim``).
+    params_file : str, optional
+        Parameters file of the worker nodes (default config/sim.yaml).
+    stop : RunStop, optional
+        Polled during the bring-up and the run (the caller installs it).
+    log : file, optional
+        Where the node processes' output goes (default: inherited).
+    log_level : rclpy.logging.LoggingSeverity, optional
+        Level of the tuner's logger.
+    ready_timeout : float
+        Seconds for the graphs to come up.
+
+    Raises
+    ------
+    TunerError
+        If the graphs do not come up.
+
+    """
+    from mjopd_ros.bringup import BringupError, GraphBringup
+
+    stop = RunStop() if stop is None else stop
+    bringup = GraphBringup(workers, params_file, stdout=log, stderr=log, respawn=True)
+    try:
+        bringup.start()
+        try:
+            if not bringup.wait_ready(ready_timeout, cancel=lambda: stop.reason is not None):
+                return 0, None
+        except BringupError as error:
+            raise TunerError(f'worker graphs: {error}') from None
+        bringup.start_supervisor()  # Restarts a node that dies, as mjopd sim does.
+        overrides = dict(overrides or {}, workers=list(bringup.namespaces), backend='graph')
+        return run_tuner(overrides, stop=stop, log_level=log_level)
+    finally:
+        bringup.stop()

@@ -1,0 +1,153 @@
+"""
+Rollout streams: raw capture of a worker's topics, and their synthesis for the in-process backend.
+
+:class:`StreamCapture` needs a node (raw subscriptions); :func:`synthesized_streams`
+and :func:`header_stamp_ns` only build and read serialized messages (no DDS).
+"""
+
+from functools import partial
+import struct
+
+from builtin_interfaces.msg import Duration
+from mjopd_ros import bag
+from mjopd_ros.config.tuner import CLOCK_PERIOD_NS
+from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.nodes import params
+from mjopd_ros.nodes import plant as plant_node
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+STREAM_CLASSES = {'joint_states': JointState, 'desired_joint_states': JointState,
+                  'joint_commands': JointState, 'planned_trajectory': JointTrajectory,
+                  'executed_trajectory': JointTrajectory, 'clock': Clock}
+"""The message class of each stream of :data:`mjopd_ros.bag.STREAMS`."""
+
+
+def header_stamp_ns(data):
+    """Return the header stamp (ns) of a serialized JointState, JointTrajectory or Clock."""
+    sec, nanosec = struct.unpack_from('<iI' if data[1] else '>iI', data, 4)
+    return sec * params.NS_PER_S + nanosec
+
+
+def synthesized_streams(namespace, start_ns, record, trajectory, joints=JOINT_NAMES):
+    """
+    Yield ``(topic, msgtype, data, stamp_ns)`` of the streams a graph would have sent.
+
+    For the in-process backend: ``joint_states`` (effort = the torque applied over
+    the interval that ended at the stamp), ``desired_joint_states``,
+    ``joint_commands`` (the saturated torque), ``planned_trajectory``,
+    ``executed_trajectory`` and ``clock``, stamped ``start_ns + k dt``.
+    """
+    dt_ns = int(round(trajectory.dt * params.NS_PER_S))
+    joints = list(joints)
+    count = record.q.shape[0]
+    topic = {name: bag.stream_topic(namespace, name) for name in bag.STREAMS}
+
+    def stamped(msg, ns):
+        params.set_stamp(msg.header.stamp, ns)
+        return msg
+
+    def point(k, **fields):
+        p = JointTrajectoryPoint(**fields)
+        offset = k * dt_ns
+        p.time_from_start = Duration(sec=offset // params.NS_PER_S,
+                                     nanosec=offset % params.NS_PER_S)
+        return p
+
+    position = trajectory.position.tolist()
+    velocity = trajectory.velocity.tolist()
+    acceleration = trajectory.acceleration.tolist()
+    plan = stamped(JointTrajectory(joint_names=joints), start_ns)
+    plan.points = [point(k, positions=position[k], velocities=velocity[k],
+                         accelerations=acceleration[k]) for k in range(len(position))]
+    yield topic['planned_trajectory'], bag.TRAJECTORY, serialize_message(plan), start_ns
+    for k in range(len(position)):
+        msg = stamped(JointState(name=joints, position=position[k], velocity=velocity[k]),
+                      start_ns + k * dt_ns)
+        yield (topic['desired_joint_states'], bag.JOINT_STATE, serialize_message(msg),
+               start_ns + k * dt_ns)
+    q, qd, tau = record.q.tolist(), record.qd.tolist(), record.tau.tolist()
+    for k in range(count):
+        stamp = start_ns + k * dt_ns
+        applied = tau[k - 1] if k > 0 else [0.0, 0.0]
+        msg = stamped(JointState(name=joints, position=q[k], velocity=qd[k], effort=applied),
+                      stamp)
+        yield topic['joint_states'], bag.JOINT_STATE, serialize_message(msg), stamp
+        msg = stamped(JointState(name=joints, effort=tau[k]), stamp)
+        yield topic['joint_commands'], bag.JOINT_STATE, serialize_message(msg), stamp
+    end_ns = start_ns + max(count - 1, 0) * dt_ns
+    for stamp in list(range(start_ns, end_ns, CLOCK_PERIOD_NS)) + [end_ns]:
+        msg = Clock()
+        params.set_stamp(msg.clock, stamp)
+        yield topic['clock'], bag.CLOCK, serialize_message(msg), stamp
+    executed = stamped(JointTrajectory(joint_names=joints), start_ns)
+    executed.points = [point(k, positions=q[k], velocities=qd[k], effort=tau[k])
+                       for k in range(count)]
+    yield topic['executed_trajectory'], bag.TRAJECTORY, serialize_message(executed), start_ns
+
+
+class StreamCapture:
+    """
+    Raw subscriptions to one worker's rollout streams, buffered with their header stamps.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node that owns the subscriptions.
+    namespace : str
+        The worker's namespace.
+
+    """
+
+    def __init__(self, node, namespace):
+        self.node = node
+        self.namespace = bag.namespace_name(namespace)
+        self.messages = {name: [] for name in bag.STREAMS}
+        self.stamps = {name: set() for name in bag.STREAMS}
+        self.subscriptions = []
+        for name in bag.STREAMS:
+            depth = 1000 if name == 'clock' else params.BURST_DEPTH
+            self.subscriptions.append(node.create_subscription(
+                STREAM_CLASSES[name], bag.stream_topic(namespace, name),
+                partial(self._store, name), plant_node.reliable(depth), raw=True))
+
+    def _store(self, name, data):
+        stamp = header_stamp_ns(data)
+        self.messages[name].append((stamp, data))
+        self.stamps[name].add(stamp)
+
+    def matched(self):
+        """Return True when every subscription has matched its publisher."""
+        return all(sub.get_publisher_count() >= 1 for sub in self.subscriptions)
+
+    def clear(self):
+        """Drop everything buffered."""
+        for name in self.messages:
+            self.messages[name] = []
+            self.stamps[name] = set()
+
+    def complete(self, start_ns, samples, dt_ns):
+        """Return True when the streams hold every sample of the rollout at ``start_ns``."""
+        expected = set(range(start_ns, start_ns + samples * dt_ns, dt_ns))
+        return (all(expected <= self.stamps[name]
+                    for name in ('joint_states', 'desired_joint_states', 'joint_commands'))
+                and start_ns in self.stamps['planned_trajectory']
+                and start_ns in self.stamps['executed_trajectory'])
+
+    def window(self, start_ns, last_ns):
+        """Yield ``(topic, msgtype, data, stamp)`` of the messages stamped in [start, last]."""
+        for name, messages in self.messages.items():
+            topic = bag.stream_topic(self.namespace, name)
+            msgtype = bag.STREAMS[name]
+            for stamp, data in messages:
+                if start_ns <= stamp <= last_ns:
+                    yield topic, msgtype, data, stamp
+
+    def destroy(self):
+        """Destroy the subscriptions."""
+        for sub in self.subscriptions:
+            self.node.destroy_subscription(sub)
+        self.subscriptions = []

@@ -1,0 +1,157 @@
+"""
+Worker graphs for the tuner: wait for them, check and configure them, probe those on probation.
+
+A mixin of :class:`mjopd_ros.tuner.node.Tuner` (it uses the node's ``_await``,
+``_sleep``, ``_dispatch``, logger and executor).
+"""
+
+import time
+
+from mjopd_ros.config.tuner import PROBE_PERIOD, SERVICE_TIMEOUT, WORKER_GRACE
+from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
+from mjopd_ros.graph_client import RolloutError, WorkerClient
+from mjopd_ros.nodes import params
+from mjopd_ros.nodes import plant as plant_node
+from mjopd_ros.tuner import pool
+from mjopd_ros.tuner.errors import TunerError
+import numpy as np
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rclpy.parameter import Parameter
+
+
+class Yield:
+    """An awaitable that hands control back to the executor once."""
+
+    def __await__(self):
+        yield
+
+
+class WorkerGraphs:
+    """The worker side of the tuner node (a mixin of :class:`~mjopd_ros.tuner.node.Tuner`)."""
+
+    async def _setup_workers(self):
+        config = self.config
+        self.workers = [pool.Worker(ns, WorkerClient(self, ns)) for ns in config.workers]
+        names = ', '.join(w.name for w in self.workers)
+        begin = time.monotonic()
+        first_ready = None
+        while True:
+            self._check_stop()
+            ready = [w for w in self.workers if w.client.services_ready()]
+            now = time.monotonic()
+            if len(ready) == len(self.workers):
+                break
+            if ready and first_ready is None:
+                first_ready = now
+            if first_ready is not None and now - first_ready > WORKER_GRACE:
+                break
+            if now - begin > config.ready_timeout:
+                if not ready:
+                    raise TunerError(f'no worker graph answers under {names} within '
+                                     f'{config.ready_timeout:g} s (start them with mjopd sim '
+                                     f'--workers N, or set the parameter workers)')
+                break
+            await Yield()
+        robot = substeps = None
+        for worker in ready:
+            try:
+                robot, substeps = await self._check_plant(worker)
+                break
+            except RolloutError as error:
+                self._warn(f'{worker.name}: {error}; on probation')
+                worker.state = 'probation'
+        if robot is None:
+            raise TunerError(f'no worker plant answers its parameter services ({names})')
+        self._robot = robot
+        self._substeps = substeps
+        for worker in self.workers:
+            if worker.state == 'new' and worker in ready:
+                worker.state = 'free'
+            elif worker.state != 'free':
+                if worker not in ready:
+                    self._warn(f'{worker.name}: no graph answers yet; on probation (it joins '
+                               f'when it answers)')
+                worker.state = 'probation'
+                self.executor.create_task(self._probe, worker)
+        self._info(f'workers: {", ".join(w.name for w in self.workers if w.state == "free")}'
+                   f' ready, plant substeps {substeps}, friction viscous '
+                   f'{list(robot.viscous)} coulomb {list(robot.coulomb)}')
+        return robot, substeps
+
+    async def _check_plant(self, worker):
+        """Set substeps (and friction) on the plant; return its (robot, substeps)."""
+        client = worker.client
+        config = self.config
+        updates = [Parameter('substeps', Parameter.Type.INTEGER, int(config.substeps))]
+        if config.friction:
+            robot = RobotModel().with_friction(config.friction)
+            updates += [Parameter('friction.viscous', Parameter.Type.DOUBLE_ARRAY,
+                                  [float(v) for v in robot.viscous]),
+                        Parameter('friction.coulomb', Parameter.Type.DOUBLE_ARRAY,
+                                  [float(v) for v in robot.coulomb])]
+        await self._await(WorkerClient._set(client.plant_parameters, updates, 'plant'),
+                          SERVICE_TIMEOUT, f'{worker.name}/plant parameters')
+        names = ['joints'] + list(plant_node.PARAMETERS)
+        response = await self._await(client.plant_parameters.get_parameters(names),
+                                     SERVICE_TIMEOUT, f'{worker.name}/plant parameters')
+        if response is None or len(response.values) != len(names):
+            raise RolloutError(f'{worker.name}/plant parameters got no answer')
+        values = {name: Parameter.from_parameter_msg(ParameterMsg(name=name, value=value)).value
+                  for name, value in zip(names, response.values)}
+        try:
+            plant = plant_node.plant_config(values)
+        except params.ParameterError as error:
+            raise RolloutError(f'{worker.name}/plant: {error}') from None
+        if list(plant.joints) != list(JOINT_NAMES):
+            raise TunerError(f'{worker.name}/plant joints {list(plant.joints)} differ from '
+                             f'{list(JOINT_NAMES)}')
+        worker.checked = True
+        return plant.robot, plant.substeps
+
+    async def _configure(self, worker, task):
+        """Set ``task`` on the worker's publisher and plant; check the plan equals the core's."""
+        client = worker.client
+        if not worker.checked:
+            robot, substeps = await self._check_plant(worker)
+            if robot != self._robot or substeps != self._substeps:
+                worker.state = 'down'
+                raise TunerError(f'{worker.name}: its plant differs from the first worker '
+                                 f'(robot {robot}, substeps {substeps}); not used')
+        worker.task = None
+        initial = task.start if task.initial_positions is None else task.initial_positions
+        await self._await(client.set_task_parameters_async(
+            start=task.start, goal=task.goal, initial_positions=initial, t0=task.t0,
+            duration=task.duration, control_period=task.control_period),
+            SERVICE_TIMEOUT, f'{worker.name} task parameters', interruptible=False)
+        joints, _, trajectory = await self._await(
+            client._task_async(), SERVICE_TIMEOUT, f'{worker.name}/trajectory_publisher',
+            interruptible=False)
+        reference = task.trajectory
+        if list(joints) != list(JOINT_NAMES) or trajectory.n_samples != reference.n_samples \
+                or not np.array_equal(trajectory.position, reference.position) \
+                or not np.array_equal(trajectory.velocity, reference.velocity):
+            worker.state = 'down'
+            raise TunerError(f'{worker.name}: its planned trajectory differs from the task '
+                             f'(check its boundary velocities and accelerations); not used')
+        worker.task = task
+
+    async def _probe(self, worker):
+        """Put a worker back to work once its three nodes answer again."""
+        client = worker.client
+        while worker.state == 'probation':
+            await self._sleep(PROBE_PERIOD, interruptible=False)
+            if self.stop.reason is not None or self.exit_status is not None:
+                return
+            if not client.services_ready():
+                continue
+            futures = [parameters.get_parameters(['use_sim_time']) for parameters in
+                       (client.plant_parameters, client.controller_parameters,
+                        client.publisher_parameters)]
+            deadline = time.monotonic() + 2.0
+            while not all(f.done() for f in futures) and time.monotonic() < deadline:
+                await Yield()
+            if all(f.done() and f.result() is not None for f in futures):
+                pool.reinstate(worker)
+                self._info(f'{worker.name}: answers again; back to work')
+                self._dispatch()
+                return
