@@ -1,5 +1,7 @@
 """
 Progress and ETA of a tuning run without ROS: mjopd_ros.tuner.progress.
+
+The ETA counts the rollouts a real in-process tuning still asks for.
 """
 
 import math
@@ -76,12 +78,10 @@ def tuning_at(joint_index, generation, *, reference=True, done=False, evaluation
 
 
 def test_generations_done_and_where():
-    assert progress.tuning_generations_done(tuning_at(0, 2), SMALL) == {'joint2': 2,
-                                                                         'joint1': 0}
-    assert progress.tuning_generations_done(tuning_at(1, None), SMALL) == {'joint2': 3,
-                                                                           'joint1': 0}
-    assert progress.tuning_generations_done(tuning_at(2, 3, done=True), SMALL) == {
-        'joint2': 3, 'joint1': 3}
+    done = progress.tuning_generations_done
+    assert done(tuning_at(0, 2), SMALL) == {'joint2': 2, 'joint1': 0}
+    assert done(tuning_at(1, None), SMALL) == {'joint2': 3, 'joint1': 0}
+    assert done(tuning_at(2, 3, done=True), SMALL) == {'joint2': 3, 'joint1': 3}
     assert progress.where('setup', None, SMALL) == 'phase setup'
     assert progress.where('ga', tuning_at(1, 1, evaluations=15), SMALL) == (
         'phase ga; generations done: joint2 3/3, joint1 1/3; 15 evaluations')

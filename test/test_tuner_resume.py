@@ -76,7 +76,7 @@ def write_tuner_bag(path, batches=None, close=True):
 
 @pytest.fixture(scope='module')
 def tuner_bag(tmp_path_factory):
-    """A bag of the reference rollout and joint2 generations 1 and 2, then its checkpoints."""
+    """Return a bag of the reference rollout and joint2 generations 1 and 2, and its states."""
     path = tmp_path_factory.mktemp('resume') / 'bag'
     states = write_tuner_bag(path, batches=3)
     return path, states
@@ -195,8 +195,8 @@ def test_records_up_to_the_checkpoint_are_copied_under_a_part_namespace(tuner_ba
         assert (entry['record'].q == before['record'].q).all()
     assert [(c['joint'], c['generation']) for c in new.candidates] == (
         [('', 0)] + [('joint2', 1)] * 4 + [('joint2', 2)] * 3)
-    assert [(p['joint'], p['generation']) for p in new.progress] == [('joint2', 1),
-                                                                      ('joint2', 2)]
+    assert [(p['joint'], p['generation']) for p in new.progress] == [
+        ('joint2', 1), ('joint2', 2)]
     assert len(new.checkpoints) == len(old.checkpoints) == 7  # Checkpoints are all kept.
     streams = [t for t in new.topics if bag.split_stream_topic(t)]
     assert streams and all(t.startswith('/part1/inprocess/') for t in streams)
