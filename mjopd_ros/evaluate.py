@@ -5,10 +5,16 @@ Reads the bag (:func:`mjopd_ros.bag.read_run`), measures every recorded
 rollout with :func:`mjopd_ros.core.metrics.metrics` and writes into OUTDIR
 (default: ``report/`` beside the bag directory, i.e. ``DIR/../report``):
 
-- ``report.md``: run status, the tuned gains, Tables I-V with units and the
-  paper's numbers beside ours, the rollouts, the figures and the settings;
+- ``report.md``: a summary first (the tuned gains and whether they hit the
+  search box, the final cost against the reference cost, the change of every
+  metric against ZN-PD beside the paper's and whether it goes the paper's way),
+  then Tables I-V with units, the paper's numbers and the ratios MJ-OPD /
+  ZN-PD, the Eq. 14 cost of each rollout, the figures, the rollouts (each
+  once) and the settings;
 - ``tables.csv`` and ``tables.json``: the same tables in full precision;
-- ``fig4_cost.png`` ... ``fig9_torque.png``: Figures 4-9.
+- ``fig4_cost.png`` ... ``fig9_torque.png``: Figures 4-9, and
+  ``cost_landscape.png``: the cost over (Kp, Kd) per joint from the GA's
+  candidates, with the search box.
 
 The comparison columns are the rollouts labelled ``zn-pd-paper``, ``zn-pd``,
 ``mj-opd`` and ``mj-opd-paper`` that the bag holds. ``--json`` prints
@@ -22,20 +28,17 @@ from pathlib import Path
 import sys
 
 from mjopd_ros.core.robot import JOINT_NAMES
-from mjopd_ros.report import column, csv_text, markdown, PAPER, rows
+from mjopd_ros.report import column, csv_text, LABELS, markdown, PAPER, rows
+from mjopd_ros.run_report import (costs_markdown, landscape_data, reference_costs,
+                                  rollouts_lines, settings_lines, summary_markdown)
 
 PROG = 'mjopd evaluate'
 
-COMPARISON = (
-    ('zn-pd-paper', 'ZN-PD (paper gains)'),
-    ('zn-pd', 'ZN-PD'),
-    ('mj-opd', 'MJ-OPD'),
-    ('mj-opd-paper', 'MJ-OPD (paper gains)'),
-)
+COMPARISON = tuple(LABELS.items())
 """Labels of the comparison rollouts and their column names, in column order."""
 
-FIGURE_LABELS = ('zn-pd', 'mj-opd')
-"""Rollouts drawn in Figures 5-9 (the paper's ZN-PD and MJ-OPD)."""
+FIGURE_LABELS = tuple(LABELS)
+"""Rollouts drawn in Figures 5-9 (those that completed: a diverged one is left out)."""
 
 REPORT_FILES = ('report.md', 'tables.csv', 'tables.json')
 
@@ -80,10 +83,10 @@ def comparison_columns(run, measured_rollouts=None):
         if values is not None:
             latest[entry['label']] = (entry, values)
     columns = []
-    for label, name in COMPARISON:
+    for label, _ in COMPARISON:
         if label in latest:
             entry, values = latest[label]
-            columns.append(column(name, entry['kp'], entry['kd'], values))
+            columns.append(column(label, entry['kp'], entry['kd'], values))
     return columns
 
 
@@ -99,20 +102,6 @@ def summary(run, measured_rollouts=None):
     return finite_or_none({'rollouts': out, 'candidates': len(run.candidates)})
 
 
-def tuned_gains(run):
-    """Return ``({joint: (kp, kd)}, source)`` of the run's tuned gains (empty if unknown)."""
-    entry = run.rollout('mj-opd')
-    if entry is not None:
-        return ({name: (entry['kp'][j], entry['kd'][j]) for j, name in enumerate(JOINT_NAMES)},
-                'the mj-opd rollout')
-    for state in reversed(run.checkpoints):
-        tuned = state.get('tuned') if isinstance(state, dict) else None
-        if tuned:
-            return ({name: tuple(tuned[name]) for name in JOINT_NAMES if name in tuned},
-                    'the last checkpoint')
-    return {}, None
-
-
 def _status_text(run):
     if run.status is None:
         return 'interrupted (no /mjopd/status: the recorder did not close the bag)'
@@ -125,14 +114,9 @@ def _status_text(run):
     return text
 
 
-def _fmt(value):
-    if value is None or not isinstance(value, (int, float)):
-        return '-'
-    return f'{value:.6g}'
-
-
 def report_markdown(run, columns, measured_rollouts, figures):
     """Return the text of ``report.md``."""
+    del measured_rollouts
     lines = ['# MJ-OPD run report', '',
              f'- bag: `{run.path}`',
              f'- run status: {_status_text(run)}',
@@ -140,49 +124,38 @@ def report_markdown(run, columns, measured_rollouts, figures):
              f'{len(run.progress)}; checkpoints: {len(run.checkpoints)}',
              f'- layout {run.settings.get("layout")}, written by mjopd '
              f'{run.settings.get("version", "?")}', '']
-    gains, source = tuned_gains(run)
-    lines += ['## Tuned gains', '']
-    if gains:
-        lines += [f'MJ-OPD gains from {source}.', '',
-                  '| joint | Kp (N m/rad) | Kd (N m s/rad) |', '|---|---|---|']
-        lines += [f'| {joint} | {kp!r} | {kd!r} |' for joint, (kp, kd) in gains.items()]
-    else:
-        lines.append('No tuned gains recorded (no mj-opd rollout, no checkpoint).')
-    lines += ['', '## Tables I-V', '']
+    lines += summary_markdown(run, columns)
+    lines += ['## Tables I-V', '']
     if columns:
         lines += ['Ours from the recorded rollouts (rebuilt from `joint_states`, '
-                  '`desired_joint_states` and the saturated `joint_commands`), '
-                  "the paper's beside.", '', markdown(columns)]
+                  "`desired_joint_states` and the saturated `joint_commands`), the paper's "
+                  'beside; "as paper": whether ours changes the same way (lower, the same '
+                  "within 1 %, higher) as the paper's MJ-OPD against its ZN-PD.", '',
+                  markdown(columns)]
+        lines += costs_markdown(run, columns)
     else:
         lines += ['No comparison rollout (zn-pd, mj-opd, ...) was recorded with its '
                   'streams.', '']
+    from mjopd_ros.figures import CAPTIONS
     lines += ['## Figures', '']
-    captions = ['Fig. 4: best cost per generation', 'Fig. 5: position', 'Fig. 6: velocity',
-                'Fig. 7: acceleration', 'Fig. 8: jerk', 'Fig. 9: torque']
-    lines += [f'![{caption}]({name})' for caption, name in zip(captions, figures)]
-    lines += ['', '## Rollouts', '',
-              '| label | namespace | start (s) | samples | status | Kp | Kd | '
-              'executed_trajectory |', '|---|---|---|---|---|---|---|---|']
-    for entry, values in measured_rollouts:
-        del values
-        lines.append(f'| {entry["label"]} | {entry["namespace"] or "/"} | '
-                     f'{entry["start_ns"] / 1e9:.9f} | {entry["samples"]} | '
-                     f'{entry["status"]} | {", ".join(_fmt(v) for v in entry["kp"])} | '
-                     f'{", ".join(_fmt(v) for v in entry["kd"])} | {entry["executed"]} |')
-    lines += ['', '## Settings', '', '```json',
-              json.dumps(run.settings, indent=2, sort_keys=True), '```', '']
+    lines += [f'![{CAPTIONS.get(name, name)}]({name})' for name in figures]
+    lines += [''] + rollouts_lines(run) + settings_lines(run.settings)
     return '\n'.join(lines)
 
 
 def tables_json(columns):
     """Return the JSON document of ``tables.json``."""
-    table_rows = [{'table': t, 'quantity': q, 'unit': u, 'joint': j,
-                   'values': dict(zip([c['label'] for c in columns], values)),
-                   'paper': {'ZN-PD': pz, 'MJ-OPD': pm}}
-                  for t, q, u, j, values, pz, pm in rows(columns)]
-    return finite_or_none({'columns': [{'label': c['label'], 'kp': list(c['kp']),
-                                        'kd': list(c['kd']), 'metrics': c['metrics']}
-                                       for c in columns],
+    table_rows = [{'table': r['table'], 'quantity': r['quantity'], 'unit': r['unit'],
+                   'joint': r['joint'],
+                   'values': dict(zip([c['label'] for c in columns], r['values'])),
+                   'paper': {'ZN-PD': r['paper'][0], 'MJ-OPD': r['paper'][1]},
+                   'paper_ratio': r['paper_ratio'],
+                   'ratios': {role: {'ratio': v[0], 'as_paper': v[1]}
+                              for role, v in r['ratios'].items()}}
+                  for r in rows(columns)]
+    return finite_or_none({'columns': [{'label': c['label'], 'role': c['role'],
+                                        'kp': list(c['kp']), 'kd': list(c['kd']),
+                                        'metrics': c['metrics']} for c in columns],
                            'rows': table_rows,
                            'paper': {k: {j: list(v) for j, v in per.items()}
                                      for k, per in PAPER.items()}})
@@ -190,7 +163,7 @@ def tables_json(columns):
 
 def write_report(run, outdir):
     """
-    Write report.md, tables.csv, tables.json and Figures 4-9 into ``outdir``.
+    Write report.md, tables.csv, tables.json and the figures into ``outdir``.
 
     Returns
     -------
@@ -208,10 +181,12 @@ def write_report(run, outdir):
     for label, name in COMPARISON:
         entry = run.rollout(label)
         if label in FIGURE_LABELS and entry is not None and entry['record'] is not None \
-                and entry['record'].q.shape[0] >= 2:
+                and entry['record'].q.shape[0] >= 2 and entry['status'] == 'completed':
             records[name] = entry['record']
     series = figures.cost_series(run.progress, run.candidates)
-    names = figures.write_figures(outdir, records, series)
+    names = figures.write_figures(outdir, records, series,
+                                  reference=reference_costs(run, columns),
+                                  landscape=landscape_data(run, columns))
     (outdir / 'report.md').write_text(report_markdown(run, columns, measured_rollouts, names),
                                       'utf-8')
     (outdir / 'tables.csv').write_text(csv_text(columns) if columns else '', 'utf-8')

@@ -1,18 +1,31 @@
 """
-Figures 4-9 of the paper as PNG files (matplotlib, Agg, no pyplot state).
+Figures 4-9 of the paper and a cost landscape as PNG files (matplotlib, Agg, no pyplot).
 
-Figure 4 is the best cost per GA generation of each joint; Figures 5-9 show
-position, velocity, acceleration, jerk and torque of both joints (one subplot
-each), desired against actual, ZN-PD against MJ-OPD. Measured acceleration and
-jerk come from the sampled velocity exactly as the objective computes them
+Figure 4 is the best cost per GA generation, one subplot per joint, with the
+reference cost (the initial gains) as a line. Figures 5-9 show position,
+velocity, acceleration, jerk and torque of both joints: on the left desired
+against actual of every comparison rollout, as the paper draws them; in the
+middle the tracking error actual - desired (torque, which has no desired
+curve: its first 0.2 s), where the controllers' curves no longer lie on top of
+each other. A curve whose peak is far beyond the others' (the paper's MJ-OPD
+gains chatter on this plant) gets a third column on its own scale.
+Measured acceleration and jerk come from the sampled velocity exactly as the
+objective computes them
 (:func:`mjopd_ros.core.objective.measured_acceleration_and_jerk`); the desired
-ones are exact from the polynomial. Torque has no desired curve.
+ones are exact from the polynomial.
+
+``cost_landscape.png`` shows, per joint, the cost L of Eq. 14 over (Kp, Kd):
+filled contours of log10 L interpolated (Delaunay triangulation,
+``tricontourf``) from the GA's own evaluated candidates, no extra rollouts;
+the candidates scattered on it, the search box drawn, and the gains of the
+comparison rollouts marked.
 """
 
 import math
 
 from mjopd_ros.core.objective import measured_acceleration_and_jerk
 from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.report import LABELS
 import numpy as np
 
 SIGNALS = (
@@ -25,14 +38,23 @@ SIGNALS = (
 """(figure number, quantity, title, unit) of Figures 5-9."""
 
 COST_FIGURE = 'fig4_cost.png'
+LANDSCAPE_FIGURE = 'cost_landscape.png'
 DPI = 100
+ZOOM_S = 0.2
+"""Seconds of the torque zoom (no desired torque to subtract)."""
+OFF_SCALE = 20.0
+"""A curve whose peak exceeds this many times the largest other peak is clipped."""
 
-# The paper draws the classical controller dashed; keep one style per controller.
+# The paper draws the classical controller dashed red; one style per controller.
 STYLES = {
     'desired': {'color': 'black', 'linewidth': 1.0, 'linestyle': '-'},
-    'ZN-PD': {'color': 'tab:red', 'linewidth': 1.2, 'linestyle': '--'},
-    'MJ-OPD': {'color': 'tab:blue', 'linewidth': 1.2, 'linestyle': '-'},
+    LABELS['zn-pd-paper']: {'color': 'tab:red', 'linewidth': 1.3, 'linestyle': '--'},
+    LABELS['zn-pd']: {'color': 'tab:orange', 'linewidth': 1.2, 'linestyle': '-.'},
+    LABELS['mj-opd']: {'color': 'tab:blue', 'linewidth': 1.3, 'linestyle': '-'},
+    LABELS['mj-opd-paper']: {'color': 'tab:green', 'linewidth': 0.8, 'linestyle': ':'},
 }
+MARKERS = {LABELS['zn-pd-paper']: 's', LABELS['zn-pd']: 'D', LABELS['mj-opd']: '*',
+           LABELS['mj-opd-paper']: '^'}
 
 
 def figure_name(number, quantity):
@@ -41,8 +63,16 @@ def figure_name(number, quantity):
 
 
 def figure_names():
-    """Return the file names of Figures 4-9 in order."""
-    return [COST_FIGURE] + [figure_name(n, q) for n, q, _, _ in SIGNALS]
+    """Return the file names of Figures 4-9 and the cost landscape, in order."""
+    return [COST_FIGURE] + [figure_name(n, q) for n, q, _, _ in SIGNALS] + [LANDSCAPE_FIGURE]
+
+
+CAPTIONS = dict(zip(figure_names(), (
+    ['Fig. 4: best cost per generation, reference cost dotted']
+    + [f'Fig. {n}: {t.lower()} and its tracking error' if q != 'torque'
+       else f'Fig. {n}: torque, and its first {ZOOM_S:g} s' for n, q, t, _ in SIGNALS]
+    + ['Cost landscape: L over (Kp, Kd) from the GA candidates, search box dashed'])))
+"""Caption of every figure file (report.md uses them)."""
 
 
 def signals(record):
@@ -100,48 +130,96 @@ def cost_series(progress, candidates):
     return series
 
 
-def _new_figure(rows=1):
+def _figure(rows, cols, height=2.6):
     from matplotlib.figure import Figure
 
-    figure = Figure(figsize=(8.0, 3.0 + 2.5 * rows), layout='constrained')
-    return figure, figure.subplots(rows, 1, squeeze=False)[:, 0]
+    figure = Figure(figsize=(5.2 * cols if cols > 1 else 8.0, 1.2 + height * rows),
+                    layout='constrained')
+    return figure, figure.subplots(rows, cols, squeeze=False)
 
 
-def cost_figure(path, series):
-    """Write Figure 4 (best cost per generation per joint) to ``path``."""
-    figure, (axes,) = _new_figure(1)
-    positive = True
-    for joint in JOINT_NAMES:
-        if joint not in series:
-            continue
-        generations, best, mean = series[joint]
-        line, = axes.plot(generations, best, marker='o', label=f'{joint} best')
-        finite = [(g, m) for g, m in zip(generations, mean) if math.isfinite(m)]
-        if finite:
-            axes.plot(*zip(*finite), linestyle='--', color=line.get_color(),
-                      label=f'{joint} mean')
-        values = [v for v in best + [m for _, m in finite] if math.isfinite(v)]
-        positive = positive and all(v > 0 for v in values)
-    if series:
-        if positive:
-            axes.set_yscale('log')
-        axes.legend()
-    else:
-        axes.text(0.5, 0.5, 'no GA progress recorded', ha='center', va='center',
-                  transform=axes.transAxes)
+def _message(axes, text):
+    axes.text(0.5, 0.5, text, ha='center', va='center', transform=axes.transAxes)
+
+
+def cost_figure(path, series, reference=None):
+    """
+    Write Figure 4 to ``path``: best and mean cost per generation, one subplot per joint.
+
+    Parameters
+    ----------
+    path : str or Path
+        The PNG file.
+    series : dict
+        :func:`cost_series`.
+    reference : dict, optional
+        ``{joint: cost of the initial gains}``, drawn as a dotted line.
+
+    """
     from matplotlib.ticker import MaxNLocator
 
-    axes.xaxis.set_major_locator(MaxNLocator(integer=True))
-    axes.set_xlabel('generation')
-    axes.set_ylabel('cost L (Eq. 14)')
-    axes.set_title('Fig. 4: best cost per generation')
-    axes.grid(True, alpha=0.3)
+    reference = reference or {}
+    joints = [j for j in JOINT_NAMES if j in series]
+    figure, axes = _figure(max(1, len(joints)), 1, 2.4)
+    for ax, joint in zip(axes[:, 0], joints):
+        generations, best, mean = series[joint]
+        ax.plot(generations, best, marker='o', color='tab:blue', label='best so far')
+        finite = [(g, m) for g, m in zip(generations, mean) if math.isfinite(m)]
+        if finite:
+            ax.plot(*zip(*finite), linestyle='--', color='tab:gray', label='generation mean')
+        values = [v for v in best + [m for _, m in finite] if math.isfinite(v)]
+        ref = reference.get(joint)
+        if ref is not None and math.isfinite(ref):
+            ax.axhline(ref, color='tab:red', linestyle=':', linewidth=1.5,
+                       label=f'reference (initial gains) {ref:.4g}')
+            values.append(ref)
+        if values and all(v > 0 for v in values):
+            ax.set_yscale('log')
+        last = best[-1] if best else math.nan
+        ax.set_title(f'{joint}: final best cost {last:.4g}', fontsize=10)
+        ax.set_ylabel('cost L (Eq. 14)')
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.grid(True, which='both', alpha=0.3)
+        ax.legend(fontsize=8)
+    if not joints:
+        _message(axes[0, 0], 'no GA progress recorded')
+    axes[-1, 0].set_xlabel('generation')
+    figure.suptitle('Fig. 4: best cost per generation (GA order: joint2, then joint1)')
     figure.savefig(path, dpi=DPI)
+
+
+def _off_scale(curves):
+    """Return the labels of curves whose peak is :data:`OFF_SCALE` times the others' peaks."""
+    peaks = {label: float(np.nanmax(np.abs(y))) if y.size else 0.0 for label, y in curves}
+    out = []
+    for label, peak in peaks.items():
+        others = [p for other, p in peaks.items() if other != label]
+        if others and max(others) > 0 and peak > OFF_SCALE * max(others):
+            out.append(label)
+    return out
+
+
+def _panel(ax, curves, ylabel, clipped):
+    """Draw ``curves`` on ``ax``, the ``clipped`` ones only in the legend; scale to the rest."""
+    kept = [y for label, _, y in curves if label not in clipped and y.size]
+    for label, t, y in curves:
+        style = STYLES.get(label, {'linewidth': 1.0})
+        ax.plot(*(([], []) if label in clipped else (t, y)), label=label, **style)
+    if clipped and kept:
+        low = min(float(np.nanmin(y)) for y in kept)
+        high = max(float(np.nanmax(y)) for y in kept)
+        pad = 0.1 * (high - low) or 1.0
+        ax.set_ylim(low - pad, high + pad)
+    ax.set_ylabel(ylabel, fontsize=9)
+    ax.grid(True, alpha=0.3)
 
 
 def signal_figure(path, number, quantity, title, unit, records):
     """
-    Write one of Figures 5-9: desired against actual of each controller, both joints.
+    Write one of Figures 5-9: the signal and its tracking error, both joints.
+
+    A controller whose curve is far beyond the others' (:data:`OFF_SCALE`)
+    gets a third column of its own scale.
 
     Parameters
     ----------
@@ -157,45 +235,174 @@ def signal_figure(path, number, quantity, title, unit, records):
         ``{controller label: RolloutRecord}`` (desired curves from the first).
 
     """
-    figure, axes = _new_figure(2)
-    desired_drawn = False
-    for label, record in records.items():
-        actual, desired = signals(record)[quantity]
-        for j, ax in enumerate(axes):
-            if desired is not None and not desired_drawn:
-                ax.plot(record.t, desired[:, j], label='desired', **STYLES['desired'])
-            ax.plot(record.t[:actual.shape[0]], actual[:, j], label=label,
-                    **STYLES.get(label, {'linewidth': 1.0}))
-        desired_drawn = desired_drawn or desired is not None
-    for j, ax in enumerate(axes):
-        ax.set_ylabel(f'{JOINT_NAMES[j]} {quantity} ({unit})')
-        ax.grid(True, alpha=0.3)
-        if records:
-            ax.legend(loc='best')
-    if not records:
-        axes[0].text(0.5, 0.5, 'no comparison rollouts recorded', ha='center', va='center',
-                     transform=axes[0].transAxes)
-    axes[-1].set_xlabel('time (s)')
-    axes[0].set_title(f'Fig. {number}: {title} of joints 1 and 2')
+    panels = []
+    clipped = set()
+    for j in range(len(JOINT_NAMES)):
+        curves, right = [], []
+        for label, record in records.items():
+            actual, desired = signals(record)[quantity]
+            t = record.t[:actual.shape[0]]
+            if desired is not None and not curves:
+                curves.append(('desired', record.t, desired[:, j]))
+            curves.append((label, t, actual[:, j]))
+            if desired is not None:
+                right.append((label, t, actual[:, j] - desired[:actual.shape[0], j]))
+            else:
+                n = int(np.searchsorted(t, t[0] + ZOOM_S, side='right'))
+                right.append((label, t[:n], actual[:n, j]))
+        panels.append((curves, right))
+        for group in (curves, right):
+            clipped |= set(_off_scale([(label, y) for label, _, y in group]))
+    figure, axes = _figure(2, 3 if clipped else 2)
+    for j, (joint, (curves, right)) in enumerate(zip(JOINT_NAMES, panels)):
+        _panel(axes[j, 0], curves, f'{joint} {quantity} ({unit})', clipped)
+        if quantity != 'torque':
+            _panel(axes[j, 1], right, f'{joint} error actual - desired ({unit})', clipped)
+            axes[j, 1].axhline(0.0, color='black', linewidth=0.6)
+        else:
+            _panel(axes[j, 1], right, f'{joint} {quantity}, first {ZOOM_S:g} s ({unit})',
+                   clipped)
+        if clipped:
+            own = [c for c in curves if c[0] in clipped or c[0] == 'desired']
+            _panel(axes[j, 2], own, f'{joint} {quantity} ({unit}), own scale', set())
+            axes[j, 2].set_title(', '.join(sorted(clipped)) + ": off the others' scale",
+                                 fontsize=8)
+    if records:
+        handles, names = axes[0, 0].get_legend_handles_labels()
+        figure.legend(handles, names, loc='outside lower center', ncol=len(names),
+                      fontsize=8, frameon=False)
+    else:
+        _message(axes[0, 0], 'no comparison rollouts recorded')
+    for ax in axes[-1]:
+        ax.set_xlabel('time (s)')
+    where = 'middle' if clipped else 'right'
+    figure.suptitle(f'Fig. {number}: {title} of joints 1 and 2'
+                    + (f' ({where}: actual - desired)' if quantity != 'torque'
+                       else f' ({where}: the first {ZOOM_S:g} s)'))
     figure.savefig(path, dpi=DPI)
 
 
-def write_figures(outdir, records, series):
+def _candidate_points(candidates, joint):
+    points = []
+    for c in candidates:
+        if c.get('joint') != joint:
+            continue
+        kp = c.get('kp', c.get(f'kp_{joint}'))
+        kd = c.get('kd', c.get(f'kd_{joint}'))
+        cost = c.get('cost')
+        if isinstance(kp, (int, float)) and isinstance(kd, (int, float)) \
+                and isinstance(cost, (int, float)):
+            points.append((float(kp), float(kd), float(cost), int(c.get('generation', 0))))
+    return points
+
+
+def landscape_figure(path, candidates, box, marks):
     """
-    Write Figures 4-9 into ``outdir``; return their file names in order.
+    Write ``cost_landscape.png``: log10 cost over (Kp, Kd) per joint, candidates, box.
+
+    Parameters
+    ----------
+    path : str or Path
+        The PNG file.
+    candidates : list of dict
+        ``/mjopd/candidates`` entries (``joint, kp, kd, cost, generation``).
+    box : dict
+        ``{'kp': (lo, hi), 'kd': (lo, hi)}``, the search box (may be empty).
+    marks : dict
+        ``{label: {joint: (kp, kd)}}``: gains to mark (the comparison rollouts).
+
+    Returns
+    -------
+    dict
+        ``{joint: number of candidates drawn}``.
+
+    """
+    from matplotlib.patches import Rectangle
+    from matplotlib.tri import Triangulation
+
+    figure, axes = _figure(1, len(JOINT_NAMES), 5.2)
+    drawn = {}
+    for ax, joint in zip(axes[0], JOINT_NAMES):
+        points = _candidate_points(candidates, joint)
+        finite = [p for p in points if math.isfinite(p[2]) and p[2] > 0 and p[2] < 1e300]
+        drawn[joint] = len(points)
+        if len(finite) >= 3:
+            kp, kd, cost, _ = (np.array(v) for v in zip(*finite))
+            scale = (max(box.get('kp', (0, 1))[1], np.ptp(kp), 1e-12),
+                     max(box.get('kd', (0, 1))[1], np.ptp(kd), 1e-12))
+            try:  # Triangulate in box-scaled coordinates, draw in gains.
+                tri = Triangulation(kp, kd, Triangulation(kp / scale[0],
+                                                          kd / scale[1]).triangles)
+                filled = ax.tricontourf(tri, np.log10(cost), levels=14, cmap='viridis')
+                figure.colorbar(filled, ax=ax, label='log10 cost L')
+            except (ValueError, RuntimeError):
+                pass  # Collinear candidates: scatter only.
+            ax.scatter(kp, kd, s=10, color='white', edgecolors='black', linewidths=0.5,
+                       label=f'{len(finite)} evaluated candidates')
+        else:
+            _message(ax, 'fewer than 3 candidates recorded')
+        bad = [p for p in points if p not in finite]
+        if bad:
+            ax.scatter([p[0] for p in bad], [p[1] for p in bad], marker='x', color='red',
+                       s=16, label=f'{len(bad)} diverged or failed')
+        if 'kp' in box and 'kd' in box:
+            (p0, p1), (d0, d1) = box['kp'], box['kd']
+            ax.add_patch(Rectangle((p0, d0), p1 - p0, d1 - d0, fill=False, linestyle='--',
+                                   edgecolor='black', linewidth=1.2, label='search box'))
+            ax.set_xlim(p0 - 0.04 * (p1 - p0), p1 + 0.04 * (p1 - p0))
+            ax.set_ylim(d0 - 0.04 * (d1 - d0), d1 + 0.04 * (d1 - d0))
+        for label, gains in marks.items():
+            if joint not in gains:
+                continue
+            x, y = gains[joint]
+            inside = not ('kp' in box and 'kd' in box) or (
+                box['kp'][0] <= x <= box['kp'][1] and box['kd'][0] <= y <= box['kd'][1])
+            style = STYLES.get(label, {})
+            text = label.replace('ours: ', '') + ('' if inside else
+                                                  f' (outside: Kp {x:.4g}, Kd {y:.4g})')
+            if inside:
+                ax.plot(x, y, linestyle='none', marker=MARKERS.get(label, 'o'),
+                        markersize=16 if label == LABELS['mj-opd'] else 10,
+                        markerfacecolor=style.get('color', 'white'), markeredgecolor='black',
+                        clip_on=False, label=text)
+            else:
+                ax.plot([], [], linestyle='none', marker=MARKERS.get(label, 'o'),
+                        markerfacecolor=style.get('color', 'white'), markeredgecolor='black',
+                        label=text)
+        ax.set_xlabel(f'{joint} Kp (N m/rad)')
+        ax.set_ylabel(f'{joint} Kd (N m s/rad)')
+        ax.set_title(f'{joint}: cost L of Eq. 14 over (Kp, Kd)', fontsize=10)
+        ax.legend(fontsize=7, loc='upper center', bbox_to_anchor=(0.5, -0.12), ncol=2,
+                  frameon=False)
+    figure.suptitle("Cost landscape from the GA's own candidates (interpolated, "
+                    'no extra rollouts)')
+    figure.savefig(path, dpi=DPI)
+    return drawn
+
+
+def write_figures(outdir, records, series, reference=None, landscape=None):
+    """
+    Write Figures 4-9 and the cost landscape into ``outdir``; return their file names.
 
     Parameters
     ----------
     outdir : Path
         An existing directory.
     records : dict
-        ``{controller label: RolloutRecord}`` for Figures 5-9 (e.g. ZN-PD, MJ-OPD).
+        ``{controller label: RolloutRecord}`` for Figures 5-9 (completed rollouts).
     series : dict
         :func:`cost_series` for Figure 4.
+    reference : dict, optional
+        ``{joint: reference cost}`` for Figure 4.
+    landscape : dict, optional
+        ``{'candidates', 'box', 'marks'}``, the arguments of :func:`landscape_figure`.
 
     """
     names = figure_names()
-    cost_figure(outdir / names[0], series)
+    cost_figure(outdir / names[0], series, reference)
     for name, (number, quantity, title, unit) in zip(names[1:], SIGNALS):
         signal_figure(outdir / name, number, quantity, title, unit, records)
+    landscape = landscape or {}
+    landscape_figure(outdir / LANDSCAPE_FIGURE, landscape.get('candidates', []),
+                     landscape.get('box', {}), landscape.get('marks', {}))
     return names

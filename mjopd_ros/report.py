@@ -1,12 +1,19 @@
 """
 Tables I-V of the paper as Markdown (and CSV/JSON rows), ours beside the paper's.
 
-A *column* is one controller: a label, its gains and the metrics of its
-rollout on the default task (:func:`mjopd_ros.core.metrics.metrics`).
+A *column* is one controller: a role (which gains), its gains and the metrics
+of its rollout on the task (:func:`mjopd_ros.core.metrics.metrics`). The
+roles are the rollout labels of a run: ``zn-pd-paper`` (the paper's ZN-PD
+gains), ``zn-pd`` (our Ziegler-Nichols gains), ``mj-opd`` (our tuned gains)
+and ``mj-opd-paper`` (the paper's MJ-OPD gains). Every table puts, beside our
+values and the paper's, the ratio MJ-OPD / ZN-PD of the paper and ours
+(tuned / each ZN-PD baseline) and whether ours changes in the paper's
+direction: lower, the same (within :data:`SAME_WITHIN`) or higher.
 """
 
 import csv
 import io
+import math
 
 from mjopd_ros.core.metrics import UNITS
 from mjopd_ros.core.robot import JOINT_NAMES
@@ -22,6 +29,31 @@ PAPER = {
     'torque_max': {'joint1': (29.37, 29.38), 'joint2': (0.83, 0.82)},
     'torque_total': {'joint1': (1022.86, 1023.11), 'joint2': (16.98, 16.95)},
 }
+
+LABELS = {
+    'zn-pd-paper': 'ours: paper ZN-PD gains',
+    'zn-pd': 'ours: our ZN gains',
+    'mj-opd': 'ours: MJ-OPD (tuned)',
+    'mj-opd-paper': 'ours: paper MJ-OPD gains',
+}
+"""Column name of each role (rollout label); one scheme in every table and figure."""
+
+PAPER_LABELS = ('paper: ZN-PD', 'paper: MJ-OPD')
+PAPER_RATIO = 'paper: MJ-OPD / ZN-PD'
+TUNED = 'mj-opd'
+BASELINES = {'zn-pd-paper': 'ours: tuned / paper ZN-PD gains',
+             'zn-pd': 'ours: tuned / our ZN gains'}
+"""ZN-PD baselines of our ratio columns (role: column name), the first the primary."""
+
+_LEGACY = {'ZN-PD (paper gains)': 'zn-pd-paper', 'ZN-PD (our ZN)': 'zn-pd',
+           'ZN-PD': 'zn-pd', 'MJ-OPD (our GA)': 'mj-opd', 'MJ-OPD': 'mj-opd',
+           'MJ-OPD (paper gains)': 'mj-opd-paper'}
+
+SAME_WITHIN = 0.01
+"""A ratio within 1 +- this counts as 'same' (the paper's torques differ by 0.03 %)."""
+
+METRIC_TABLES = ('Table II', 'Table III', 'Table IV', 'Table V')
+"""The tables whose rows are metrics the paper compares (lower is better)."""
 
 TABLES = (
     ('Table I: gains of the joint controllers', (
@@ -40,22 +72,44 @@ TABLES = (
                          ('vel_err_max', 'Velocity max', UNITS['vel_err_max']))),
 )
 
+WHY_VALUES_DIFFER = (
+    "Absolute values are not comparable with the paper's, only ratios and directions: "
+    'the paper gives the duration of the task (t0 = 0, tf = 2 s) but not its start and '
+    'goal positions, the control period, the integration method and step, friction or '
+    'actuator limits; it does not say whether "Total" and "Squared error" are sums or '
+    'means over the samples, prints rad/s^3 for the total jerk (a time integral of jerk '
+    'is rad/s^2) and N m for the total torque, and does not say how alpha, beta and '
+    'gamma normalize Eq. 14 beyond "roughly the same order of magnitude".')
+"""The one sentence on why our absolute values differ from the paper's."""
 
-def column(label, kp, kd, metrics):
+
+def role_of(label):
+    """Return the role of a column label (a role itself or an older column name), or None."""
+    if label in LABELS:
+        return label
+    return _LEGACY.get(label)
+
+
+def column(label, kp, kd, metrics, role=None):
     """
     Return a report column.
 
     Parameters
     ----------
     label : str
-        Controller name shown in the header.
+        A role (``zn-pd-paper``, ``zn-pd``, ``mj-opd``, ``mj-opd-paper``) or a
+        column name; a known one is shown as its :data:`LABELS` name.
     kp, kd : sequence of float
         Gains of (joint1, joint2).
     metrics : dict
         ``{joint: {metric: value}}`` from :func:`mjopd_ros.core.metrics.metrics`.
+    role : str, optional
+        The role, when ``label`` does not name it.
 
     """
-    return {'label': label, 'kp': tuple(kp), 'kd': tuple(kd), 'metrics': metrics}
+    role = role_of(label) if role is None else role
+    return {'label': LABELS.get(role, label), 'role': role, 'kp': tuple(kp),
+            'kd': tuple(kd), 'metrics': metrics}
 
 
 def value(col, key, joint):
@@ -65,50 +119,215 @@ def value(col, key, joint):
     return col['metrics'][joint][key]
 
 
-def _fmt(x):
+def ratio(numerator, denominator):
+    """Return ``numerator / denominator``, or None if either is missing or not finite."""
+    if numerator is None or denominator is None:
+        return None
+    if not (math.isfinite(numerator) and math.isfinite(denominator)) or denominator == 0:
+        return None
+    return numerator / denominator
+
+
+def trend(r):
+    """Return 'lower', 'same' or 'higher' for a ratio (None for None)."""
+    if r is None:
+        return None
+    if abs(r - 1.0) <= SAME_WITHIN:
+        return 'same'
+    return 'lower' if r < 1.0 else 'higher'
+
+
+def as_paper(ours, paper):
+    """
+    Return the 'direction as the paper' mark of our ratio against the paper's.
+
+    ``yes (both lower)``, ``no (ours higher, paper lower)`` etc., or ``-`` when
+    either ratio is unknown.
+    """
+    a, b = trend(ours), trend(paper)
+    if a is None or b is None:
+        return '-'
+    if a == b:
+        return f'yes (both {a})'
+    return f'no (ours {a}, paper {b})'
+
+
+def percent(r):
+    """Return a ratio as a signed change in %, e.g. '-48 %' or '+0.3 %' ('-' for None)."""
+    if r is None:
+        return '-'
+    change = 100.0 * (r - 1.0)
+    if abs(change) < 10 or 99 < abs(change) < 100:
+        return f'{change:+.1f} %'
+    return f'{change:+.0f} %'
+
+
+def fmt_number(x, digits=4, scientific=False):
+    """Return ``x`` with ``digits`` significant digits, fixed or scientific notation."""
     if x is None:
         return '-'
-    if abs(x) >= 1000 or x == 0:
-        return f'{x:.2f}'
-    return f'{x:.4g}'
+    if not math.isfinite(x):
+        return str(x)
+    if scientific:
+        return f'{x:.{digits - 1}e}'
+    if x == 0:
+        return '0'
+    decimals = max(0, digits - 1 - math.floor(math.log10(abs(x))))
+    return f'{x:.{decimals}f}'
+
+
+def fmt_column(values, digits=4):
+    """
+    Return the values of one table column formatted alike.
+
+    Fixed notation with ``digits`` significant digits when every value lies in
+    [1e-4, 1e5), else scientific notation for the whole column.
+    """
+    present = [abs(v) for v in values if v is not None and math.isfinite(v) and v != 0]
+    scientific = any(v < 1e-4 or v >= 1e5 for v in present)
+    return [fmt_number(v, digits, scientific) for v in values]
+
+
+def _by_role(columns):
+    return {c['role']: c for c in columns if c.get('role')}
 
 
 def rows(columns):
-    """Yield ``(table, quantity, unit, joint, [values...], paper_zn, paper_mj)`` rows."""
+    """
+    Yield one dict per table row: the values of every column, the paper's, the ratios.
+
+    Keys: ``table, key, quantity, unit, joint, values`` (one per column),
+    ``paper`` ((ZN-PD, MJ-OPD) or (None, None)), ``paper_ratio`` and ``ratios``
+    ({baseline role: (tuned / baseline, as-paper mark)} for the baselines present).
+    """
+    by_role = _by_role(columns)
+    tuned = by_role.get(TUNED)
     for title, quantities in TABLES:
         for key, name, unit in quantities:
             for joint in JOINT_NAMES:
                 paper = PAPER.get(key, {}).get(joint, (None, None))
-                yield (title, name, unit, joint, [value(c, key, joint) for c in columns],
-                       paper[0], paper[1])
+                paper_ratio = ratio(paper[1], paper[0])
+                ratios = {}
+                for role in BASELINES:
+                    if tuned is not None and role in by_role:
+                        r = ratio(value(tuned, key, joint), value(by_role[role], key, joint))
+                        ratios[role] = (r, as_paper(r, paper_ratio))
+                yield {'table': title, 'key': key, 'quantity': name, 'unit': unit,
+                       'joint': joint, 'values': [value(c, key, joint) for c in columns],
+                       'paper': paper, 'paper_ratio': paper_ratio, 'ratios': ratios}
+
+
+def _table(title, table_rows, columns):
+    with_paper = any(r['paper'][0] is not None for r in table_rows)
+    baselines = [role for role in BASELINES if role in table_rows[0]['ratios']]
+    header = ['quantity', 'unit', 'joint'] + [c['label'] for c in columns]
+    cells = [[r['quantity'], r['unit'], r['joint']] for r in table_rows]
+    data = [[r['values'][i] for r in table_rows] for i in range(len(columns))]
+    if with_paper:
+        header += list(PAPER_LABELS) + [PAPER_RATIO]
+        data += [[r['paper'][0] for r in table_rows], [r['paper'][1] for r in table_rows]]
+    for i, column_values in enumerate(data):
+        for cell, text in zip(cells, fmt_column(column_values)):
+            cell.append(text)
+    if with_paper:
+        for cell, text in zip(cells, fmt_column([r['paper_ratio'] for r in table_rows], 3)):
+            cell.append(text)
+    for role in baselines:
+        header.append(BASELINES[role])
+        texts = fmt_column([r['ratios'][role][0] for r in table_rows], 3)
+        for cell, text, r in zip(cells, texts, table_rows):
+            cell.append(text)
+        if with_paper:
+            header.append('as paper')
+            for cell, r in zip(cells, table_rows):
+                cell.append(r['ratios'][role][1])
+    out = [f'### {title}', '', '| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
+    out += ['| ' + ' | '.join(cell) + ' |' for cell in cells]
+    return out
 
 
 def markdown(columns):
-    """Return Tables I-V (and tracking errors) as Markdown, the paper's numbers beside."""
+    """Return Tables I-V (and tracking errors) as Markdown, the paper's numbers and ratios."""
     out = []
-    current = None
-    header = [c['label'] for c in columns] + ['paper ZN-PD', 'paper MJ-OPD']
-    for title, name, unit, joint, values, pz, pm in rows(columns):
-        if title != current:
-            if current is not None:
-                out.append('')
-            out.append(f'### {title}')
+    all_rows = list(rows(columns))
+    for title, _ in TABLES:
+        table_rows = [r for r in all_rows if r['table'] == title]
+        if out:
             out.append('')
-            out.append('| quantity | unit | joint | ' + ' | '.join(header) + ' |')
-            out.append('|' + '---|' * (3 + len(header)))
-            current = title
-        cells = [_fmt(v) for v in values] + [_fmt(pz), _fmt(pm)]
-        out.append(f'| {name} | {unit} | {joint} | ' + ' | '.join(cells) + ' |')
+        out += _table(title, table_rows, columns)
     return '\n'.join(out) + '\n'
 
 
+def changes(columns, baseline=None):
+    """
+    Return the change of every metric of Tables II-V, tuned against a ZN-PD baseline.
+
+    Parameters
+    ----------
+    columns : list
+        Report columns; the tuned one has role ``mj-opd``.
+    baseline : str, optional
+        The baseline role; default the first of :data:`BASELINES` present.
+
+    Returns
+    -------
+    tuple
+        (baseline role or None, list of row dicts of :func:`rows` with ``ratio``
+        and ``mark`` of that baseline), empty without a tuned or baseline column.
+
+    """
+    by_role = _by_role(columns)
+    if baseline is None:
+        baseline = next((role for role in BASELINES if role in by_role), None)
+    if TUNED not in by_role or baseline not in by_role:
+        return None, []
+    out = []
+    for row in rows(columns):
+        if row['table'].split(':')[0] in METRIC_TABLES:
+            r, mark = row['ratios'][baseline]
+            out.append(dict(row, ratio=r, mark=mark))
+    return baseline, out
+
+
+def verdict(changed):
+    """Return 'n of m' style counts ``(same direction, comparable rows)`` of :func:`changes`."""
+    comparable = [row for row in changed if row['mark'] != '-']
+    return sum(row['mark'].startswith('yes') for row in comparable), len(comparable)
+
+
+def changes_markdown(columns):
+    """Return the summary's '% change of every metric' table (empty list if not possible)."""
+    baseline, changed = changes(columns)
+    if not changed:
+        return []
+    same, total = verdict(changed)
+    lines = [f"MJ-OPD (tuned) against {LABELS[baseline]}, the paper's MJ-OPD against its "
+             f'ZN-PD: the change of every metric of Tables II-V (lower is better). '
+             f'**Direction as the paper in {same} of {total} rows.**', '',
+             '| metric | unit | joint | ours: change | paper: change | direction as paper |',
+             '|---|---|---|---|---|---|']
+    for row in changed:
+        name = row['table'].split(':')[0] + ' ' + row['quantity'].lower()
+        lines.append(f'| {name} | {row["unit"]} | {row["joint"]} | {percent(row["ratio"])} | '
+                     f'{percent(row["paper_ratio"])} | {row["mark"]} |')
+    return lines
+
+
 def csv_text(columns):
-    """Return the same rows as CSV text (full precision)."""
+    """Return the same rows as CSV text (full precision), with the paper's and the ratios."""
     buffer = io.StringIO()
     writer = csv.writer(buffer)
-    writer.writerow(['table', 'quantity', 'unit', 'joint']
-                    + [c['label'] for c in columns] + ['paper ZN-PD', 'paper MJ-OPD'])
-    for title, name, unit, joint, values, pz, pm in rows(columns):
-        writer.writerow([title, name, unit, joint] + [repr(v) for v in values]
-                        + ['' if pz is None else pz, '' if pm is None else pm])
+    baselines = [role for role in BASELINES if role in _by_role(columns)
+                 and TUNED in _by_role(columns)]
+    writer.writerow(['table', 'quantity', 'unit', 'joint'] + [c['label'] for c in columns]
+                    + list(PAPER_LABELS) + [PAPER_RATIO]
+                    + [h for role in baselines for h in (BASELINES[role], 'as paper')])
+    for row in rows(columns):
+        pz, pm = row['paper']
+        writer.writerow([row['table'], row['quantity'], row['unit'], row['joint']]
+                        + [repr(v) for v in row['values']]
+                        + ['' if v is None else repr(v) for v in (pz, pm, row['paper_ratio'])]
+                        + [x for role in baselines for x in (
+                            '' if row['ratios'][role][0] is None
+                            else repr(row['ratios'][role][0]), row['ratios'][role][1])])
     return buffer.getvalue()

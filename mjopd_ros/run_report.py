@@ -1,0 +1,331 @@
+"""
+The run-level sections of ``report.md``: summary, costs, rollouts, settings.
+
+From a bag's run (:class:`mjopd_ros.bag.RunData` as :func:`mjopd_ros.bag.read_run`
+returns it) and the report columns (:func:`mjopd_ros.report.column`): the tuned
+gains and whether they hit the search box (within :data:`BOUND_TOLERANCE` of
+its width from an edge, using the run's ``kp_bounds`` and ``kd_bounds``), the
+final cost against the reference cost, the Eq. 14 cost of every comparison
+rollout, each recorded rollout once, the settings without repeated keys.
+"""
+
+import json
+import math
+import textwrap
+
+from mjopd_ros.core.objective import TERMS
+from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.report import (changes_markdown, fmt_column, fmt_number, percent,
+                              WHY_VALUES_DIFFER)
+
+BOUND_TOLERANCE = 0.01
+"""A gain within this fraction of its interval's width from an edge hits the bound."""
+
+COST_UNITS = {'E': 'rad s', 'J': 'rad/s^2', 'T': 'N m s', 'dT': 'N m'}
+
+
+def tuned_gains(run):
+    """Return ``({joint: (kp, kd)}, source)`` of the run's tuned gains (empty if unknown)."""
+    entry = run.rollout('mj-opd')
+    if entry is not None:
+        return ({name: (entry['kp'][j], entry['kd'][j]) for j, name in enumerate(JOINT_NAMES)},
+                'the mj-opd rollout')
+    for state in reversed(run.checkpoints):
+        tuned = state.get('tuned') if isinstance(state, dict) else None
+        if tuned:
+            return ({name: tuple(tuned[name]) for name in JOINT_NAMES if name in tuned},
+                    'the last checkpoint')
+    return {}, None
+
+
+def tuning_settings(run):
+    """Return the run's GA settings dict (``tuning``, else ``tuner``; {} if neither)."""
+    for key in ('tuning', 'tuner'):
+        value = run.settings.get(key)
+        if isinstance(value, dict):
+            return value
+    return {}
+
+
+def search_box(run):
+    """Return ``{'kp': (lo, hi), 'kd': (lo, hi)}`` of the run's settings (missing: absent)."""
+    settings = tuning_settings(run)
+    box = {}
+    for key in ('kp', 'kd'):
+        bounds = settings.get(f'{key}_bounds')
+        if isinstance(bounds, (list, tuple)) and len(bounds) == 2 \
+                and all(isinstance(b, (int, float)) for b in bounds) and bounds[1] > bounds[0]:
+            box[key] = (float(bounds[0]), float(bounds[1]))
+    return box
+
+
+def bound_hits(kp, kd, box):
+    """Return texts like 'Kp at the upper bound 10000' for gains within 1 % of an edge."""
+    hits = []
+    for name, gain, key in (('Kp', kp, 'kp'), ('Kd', kd, 'kd')):
+        if key not in box:
+            continue
+        lo, hi = box[key]
+        margin = BOUND_TOLERANCE * (hi - lo)
+        if gain >= hi - margin:
+            hits.append(f'{name} at the upper bound {hi:g}')
+        elif gain <= lo + margin:
+            hits.append(f'{name} at the lower bound {lo:g}')
+    return hits
+
+
+def objective_of(run):
+    """Return ``(weights {term: w}, reference terms {term: [j1, j2]} or None)`` of the run."""
+    settings = tuning_settings(run)
+    w = settings.get('weights') or {}
+    names = {'E': 'alpha', 'J': 'beta', 'T': 'gamma', 'dT': 'delta'}
+    defaults = {'E': 10.0, 'J': 0.01, 'T': 0.1, 'dT': 1.0}
+    weights = {t: float(w.get(names[t], settings.get(f'weights.{names[t]}', defaults[t])))
+               for t in TERMS}
+    reference = None
+    if settings.get('normalization', 'reference') == 'reference':
+        for state in reversed(run.checkpoints):
+            if isinstance(state, dict) and isinstance(state.get('reference_terms'), dict):
+                reference = state['reference_terms']
+                break
+    return weights, reference
+
+
+def rollout_cost(values, joint, objective):
+    """Return the Eq. 14 cost L of one joint of a measured rollout (None if unknown)."""
+    weights, reference = objective
+    j = JOINT_NAMES.index(joint)
+    raw = values[joint]['cost_terms']
+    try:
+        return sum(weights[t] * raw[t] / (reference[t][j] if reference else 1.0)
+                   for t in TERMS)
+    except (KeyError, IndexError, TypeError, ZeroDivisionError):
+        return None
+
+
+def final_costs(run):
+    """Return ``{joint: best cost of the last generation}`` from progress or the checkpoint."""
+    out = {}
+    for entry in run.progress:
+        if entry.get('joint') in JOINT_NAMES:
+            out[entry['joint']] = float(entry.get('best_cost', math.nan))
+    for state in reversed(run.checkpoints[-1:]):
+        for joint, result in (state.get('results') or {}).items():
+            if joint in JOINT_NAMES and 'fun' in result:
+                out.setdefault(joint, float(result['fun']))
+    return out
+
+
+def reference_costs(run, columns):
+    """Return ``{joint: cost of the initial gains}`` (the GA's starting point, Eq. 14)."""
+    weights, reference = objective_of(run)
+    if reference is not None:  # Normalized by itself: every term is 1.
+        return {joint: sum(weights.values()) for joint in JOINT_NAMES}
+    settings = tuning_settings(run)
+    initial = (tuple(settings.get('initial_kp') or ()), tuple(settings.get('initial_kd') or ()))
+    for c in columns:
+        if (tuple(c['kp']), tuple(c['kd'])) == initial:
+            return {joint: rollout_cost(c['metrics'], joint, (weights, None))
+                    for joint in JOINT_NAMES}
+    return {}
+
+
+def _fmt(value):
+    if value is None or not isinstance(value, (int, float)):
+        return '-'
+    return f'{value:.6g}'
+
+
+def _gains_lines(run):
+    gains, source = tuned_gains(run)
+    if not gains:
+        return ['No tuned gains recorded (no mj-opd rollout, no checkpoint).', '']
+    box = search_box(run)
+    where = ''
+    if box:
+        where = ' Search box: ' + ', '.join(
+            f'{n} in [{box[k][0]:g}, {box[k][1]:g}]' for n, k in (('Kp', 'kp'), ('Kd', 'kd'))
+            if k in box) + '; a bound is hit within 1 % of the width from an edge.'
+    lines = [f'MJ-OPD gains from {source}.{where}', '',
+             '| joint | Kp (N m/rad) | Kd (N m s/rad) | bound hit |', '|---|---|---|---|']
+    hit_any = []
+    for joint, (kp, kd) in gains.items():
+        hits = bound_hits(kp, kd, box)
+        hit_any += [f'{joint} {h}' for h in hits]
+        lines.append(f'| {joint} | {_fmt(kp)} | {_fmt(kd)} | {", ".join(hits) or "no"} |')
+    if hit_any:
+        lines += ['', f'**The GA stopped at the edge of its search box** ({"; ".join(hit_any)}):'
+                  " the optimum of Eq. 14 may lie outside it. The box is the paper's "
+                  '(0 < Kp < 1e4, 0 < Kd < 1e3); widen the tuner parameters `kp_bounds` / '
+                  '`kd_bounds` to look further (cost_landscape.png shows the cost over it).']
+    return lines + ['']
+
+
+def _cost_lines(run, columns):
+    final = final_costs(run)
+    ref = reference_costs(run, columns)
+    if not final:
+        return []
+    settings = tuning_settings(run)
+    preset = (run.settings.get('tuner') or {}).get('initial_gains')
+    start = f' ({preset})' if isinstance(preset, str) and preset else ''
+    lines = [f'Cost L of Eq. 14 (normalization {settings.get("normalization", "?")}), '
+             f'best of the last generation against the reference: the initial gains{start}, '
+             'where the GA starts.', '',
+             '| joint | reference cost | final best cost | change |', '|---|---|---|---|']
+    for joint in JOINT_NAMES:
+        if joint in final:
+            r = ref.get(joint)
+            change = percent(final[joint] / r) if r else '-'
+            lines.append(f'| {joint} | {fmt_number(r)} | {fmt_number(final[joint])} | '
+                         f'{change} |')
+    return lines + ['']
+
+
+def _notes(run, columns):
+    by_role = {c['role']: c for c in columns}
+    notes = []
+    box = search_box(run)
+    zn, tuned = by_role.get('zn-pd'), by_role.get('mj-opd')
+    if zn is not None and box:
+        outside = [f'{joint} {name} {fmt_number(zn[key][j])}'
+                   for j, joint in enumerate(JOINT_NAMES)
+                   for name, key in (('Kp', 'kp'), ('Kd', 'kd'))
+                   if key in box and not box[key][0] <= zn[key][j] <= box[key][1]]
+        if outside:
+            text = f'Our ZN gains lie outside the search box ({", ".join(outside)}).'
+            better = [] if tuned is None else [
+                j for j in JOINT_NAMES
+                if zn['metrics'][j]['pos_err_rms'] < tuned['metrics'][j]['pos_err_rms']]
+            if better:
+                text += (f' They track the position better than the tuned gains on '
+                         f'{" and ".join(better)} (position RMS '
+                         + ', '.join(f'{fmt_number(zn["metrics"][j]["pos_err_rms"], 3)} '
+                                     f'against {fmt_number(tuned["metrics"][j]["pos_err_rms"], 3)}'
+                                     for j in better)
+                         + ' rad): Eq. 14 also weighs jerk, torque and torque change, and '
+                         'the box keeps the GA away from such gains.')
+            notes.append(text)
+    paper_mj = by_role.get('mj-opd-paper')
+    limits = (run.settings.get('task') or {}).get('robot', {}).get('torque_limits')
+    if paper_mj is not None and isinstance(limits, list) and len(limits) == len(JOINT_NAMES):
+        pinned = [f'{joint} ({fmt_number(limits[j])} N m)' for j, joint in enumerate(JOINT_NAMES)
+                  if paper_mj['metrics'][joint]['torque_max'] >= 0.999 * limits[j]]
+        if pinned:
+            notes.append("The paper's MJ-OPD gains drive the torque to its limit on "
+                         f'{", ".join(pinned)} on this plant (jerk max '
+                         + ', '.join(fmt_number(paper_mj['metrics'][j]['jerk_max'])
+                                     for j in JOINT_NAMES)
+                         + ' rad/s^3): the loop chatters (docs/design.md says why).')
+    return [f'- {n}' for n in notes] + ([''] if notes else [])
+
+
+def summary_markdown(run, columns):
+    """Return the lines of the report's Summary section."""
+    lines = ['## Summary', ''] + _gains_lines(run) + _cost_lines(run, columns)
+    lines += changes_markdown(columns)
+    if columns:
+        lines += ['', WHY_VALUES_DIFFER, '']
+    return lines + _notes(run, columns)
+
+
+def costs_markdown(run, columns):
+    """Return the lines of the 'Eq. 14 cost' table: L and its raw terms per rollout."""
+    if not columns:
+        return []
+    objective = objective_of(run)
+    norm = "each term divided by the reference rollout's" if objective[1] else 'raw terms'
+    lines = ['### Cost of each rollout (Eq. 14)', '',
+             f"L = alpha E' + beta J' + gamma T' + delta dT' ({norm}; weights "
+             + ', '.join(f'{t} {w:g}' for t, w in objective[0].items())
+             + '). J and T equal the totals of Tables III and V.', '',
+             '| quantity | unit | joint | ' + ' | '.join(c['label'] for c in columns) + ' |',
+             '|' + '---|' * (3 + len(columns))]
+    for name, unit, get in [('L', 'normalized' if objective[1] else 'mixed',
+                             lambda c, j: rollout_cost(c['metrics'], j, objective))] + [
+            (t, COST_UNITS[t], lambda c, j, t=t: c['metrics'][j]['cost_terms'][t])
+            for t in TERMS]:
+        for joint in JOINT_NAMES:
+            cells = fmt_column([get(c, joint) for c in columns])
+            lines.append(f'| {name} | {unit} | {joint} | ' + ' | '.join(cells) + ' |')
+    return lines + ['']
+
+
+def unique_rollouts(run):
+    """Return ``[(labels, entry)]``: rollouts recorded on the same window listed once."""
+    groups = {}
+    for entry in run.rollouts:
+        key = (entry['namespace'], entry['start_ns'], entry['end_ns'])
+        groups.setdefault(key, ([], entry))[0].append(entry['label'])
+    return list(groups.values())
+
+
+def rollouts_lines(run):
+    """Return the lines of the Rollouts section: each recorded rollout once."""
+    unique = unique_rollouts(run)
+    reference = sum(1 for c in run.candidates if c.get('joint') not in JOINT_NAMES)
+    ga = tuning_settings(run)
+    m, n = ga.get('population'), ga.get('generations')
+    per_joint = (f' = {m} + {n - 1} x {m - 1} = {m + (n - 1) * (m - 1)}'
+                 if isinstance(m, int) and isinstance(n, int) else '')
+    lines = ['## Rollouts', '',
+             f'{len(unique)} recorded rollouts ({len(run.rollouts)} labels). A generation '
+             'whose best is the elite kept from the generation before (not re-evaluated) '
+             'labels the same recorded rollout again; such labels share a row. '
+             f'Candidates: {len(run.candidates)} recorded = '
+             f'{len(run.candidates) - reference} GA evaluations + {reference} reference '
+             'rollout(s) of the initial gains (normalization reference); the elite of '
+             'each generation keeps its cost, so a joint costs M + (N - 1)(M - 1)'
+             f'{per_joint} evaluations.', '',
+             '| labels | namespace | start (s) | samples | status | Kp | Kd | '
+             'executed_trajectory |', '|---|---|---|---|---|---|---|---|']
+    for labels, entry in unique:
+        lines.append(f'| {", ".join(labels)} | {entry["namespace"] or "/"} | '
+                     f'{entry["start_ns"] / 1e9:.3f} | {entry["samples"]} | '
+                     f'{entry["status"]} | {", ".join(_fmt(v) for v in entry["kp"])} | '
+                     f'{", ".join(_fmt(v) for v in entry["kd"])} | {entry["executed"]} |')
+    return lines + ['']
+
+
+def _flat(prefix, value, out):
+    if isinstance(value, dict) and value:
+        for k, v in value.items():
+            _flat(f'{prefix}.{k}' if prefix else str(k), v, out)
+    else:
+        out[prefix] = value
+    return out
+
+
+def settings_lines(settings):
+    """
+    Return the settings compactly: one wrapped ``key=value`` paragraph per section.
+
+    Tuner parameters that repeat the GA settings (``tuning``) or the task are left out.
+    """
+    flat = {k: _flat('', v, {}) if isinstance(v, dict) else v for k, v in settings.items()}
+    tuning, task = flat.get('tuning') or {}, flat.get('task') or {}
+    task_names = {'start_positions': 'start', 'goal_positions': 'goal'}
+    if isinstance(flat.get('tuner'), dict) and isinstance(tuning, dict):
+        flat['tuner'] = {
+            k: v for k, v in flat['tuner'].items()
+            if not (tuning.get(k, object()) == v or (k.startswith('task.') and task.get(
+                task_names.get(k[5:], k[5:]), object()) == v))}
+    lines = ['## Settings', '', 'From `/mjopd/settings` (tuner parameters that repeat the GA '
+             'settings or the task are left out).', '', '```']
+    sections = {k: v for k, v in flat.items() if isinstance(v, dict)}
+    sections['run'] = {k: v for k, v in flat.items() if not isinstance(v, dict)}
+    for section, values in sections.items():
+        text = ' '.join(f'{k}={json.dumps(v, separators=(",", ":"))}'
+                        for k, v in values.items())
+        lines += textwrap.wrap(f'{section}: {text}', 99, subsequent_indent='  ',
+                               break_on_hyphens=False, break_long_words=False)
+    return lines + ['```', '']
+
+
+def landscape_data(run, columns):
+    """Return what :func:`mjopd_ros.figures.landscape_figure` draws for each joint."""
+    marks = {}
+    for c in columns:
+        marks[c['label']] = {j: (c['kp'][i], c['kd'][i]) for i, j in enumerate(JOINT_NAMES)}
+    return {'candidates': [c for c in run.candidates if c.get('joint') in JOINT_NAMES],
+            'box': search_box(run), 'marks': marks}
