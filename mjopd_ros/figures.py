@@ -144,7 +144,7 @@ def _message(axes, text):
 
 def cost_figure(path, series, reference=None):
     """
-    Write Figure 4 to ``path``: best and mean cost per generation, one subplot per joint.
+    Write Figure 4 to ``path`` and return it: best and mean cost per generation per joint.
 
     Parameters
     ----------
@@ -186,6 +186,7 @@ def cost_figure(path, series, reference=None):
     axes[-1, 0].set_xlabel('generation')
     figure.suptitle('Fig. 4: best cost per generation (GA order: joint2, then joint1)')
     figure.savefig(path, dpi=DPI)
+    return figure
 
 
 def _off_scale(curves):
@@ -216,7 +217,7 @@ def _panel(ax, curves, ylabel, clipped):
 
 def signal_figure(path, number, quantity, title, unit, records):
     """
-    Write one of Figures 5-9: the signal and its tracking error, both joints.
+    Write one of Figures 5-9 and return it: the signal and its tracking error per joint.
 
     A controller whose curve is far beyond the others' (:data:`OFF_SCALE`)
     gets a third column of its own scale.
@@ -280,6 +281,7 @@ def signal_figure(path, number, quantity, title, unit, records):
                     + (f' ({where}: actual - desired)' if quantity != 'torque'
                        else f' ({where}: the first {ZOOM_S:g} s)'))
     figure.savefig(path, dpi=DPI)
+    return figure
 
 
 def _candidate_points(candidates, joint):
@@ -313,19 +315,17 @@ def landscape_figure(path, candidates, box, marks):
 
     Returns
     -------
-    dict
-        ``{joint: number of candidates drawn}``.
+    matplotlib.figure.Figure
+        The figure written (one axes per joint, then the colour bars).
 
     """
     from matplotlib.patches import Rectangle
     from matplotlib.tri import Triangulation
 
     figure, axes = _figure(1, len(JOINT_NAMES), 5.2)
-    drawn = {}
     for ax, joint in zip(axes[0], JOINT_NAMES):
         points = _candidate_points(candidates, joint)
         finite = [p for p in points if math.isfinite(p[2]) and p[2] > 0 and p[2] < 1e300]
-        drawn[joint] = len(points)
         if len(finite) >= 3:
             kp, kd, cost, _ = (np.array(v) for v in zip(*finite))
             scale = (max(box.get('kp', (0, 1))[1], np.ptp(kp), 1e-12),
@@ -377,7 +377,7 @@ def landscape_figure(path, candidates, box, marks):
     figure.suptitle("Cost landscape from the GA's own candidates (interpolated, "
                     'no extra rollouts)')
     figure.savefig(path, dpi=DPI)
-    return drawn
+    return figure
 
 
 def write_figures(outdir, records, series, reference=None, landscape=None):

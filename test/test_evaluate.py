@@ -1,9 +1,10 @@
 """
 Offline evaluation: ``mjopd evaluate`` and the evaluator node's offline mode.
 
-report.md (Tables I-V with units and the paper's numbers, tuned gains,
-settings, figures linked), tables.csv, tables.json and Figures 4-9 as PNG;
-``--json`` metrics equal to the in-process metrics exactly.
+report.md (a summary, Tables I-V with units, the paper's numbers and the
+ratios, tuned gains, settings, figures linked), tables.csv, tables.json,
+Figures 4-9 and the cost landscape as PNG; ``--json`` metrics equal to the
+in-process metrics exactly.
 """
 
 import csv
@@ -25,7 +26,7 @@ from test_bag import MJ, small_tuning, write_run_bag, ZN
 
 PNG = b'\x89PNG\r\n\x1a\n'
 FIGURES = ['fig4_cost.png', 'fig5_position.png', 'fig6_velocity.png',
-           'fig7_acceleration.png', 'fig8_jerk.png', 'fig9_torque.png']
+           'fig7_acceleration.png', 'fig8_jerk.png', 'fig9_torque.png', 'cost_landscape.png']
 
 
 @pytest.fixture(scope='module')
@@ -86,33 +87,39 @@ def test_report_has_tables_units_gains_settings_and_figures(evaluated):
         assert f'### {title}' in text
     for unit in ('(rad/s^2)^2', 'rad/s^3', '(rad/s^3)^2', 'N m s', 'N m/rad'):
         assert f'| {unit} |' in text
-    assert '| quantity | unit | joint | ZN-PD | MJ-OPD | paper ZN-PD | paper MJ-OPD |' in text
-    assert '| Maximum | rad/s^3 | joint1 |' in text and '| 22.19 | 17.51 |' in text
-    assert '| joint1 | 5611.43 | 969.85 |' in text  # Tuned gains (the mj-opd rollout).
+    assert ('| quantity | unit | joint | ours: our ZN gains | ours: MJ-OPD (tuned) | '
+            'paper: ZN-PD | paper: MJ-OPD | paper: MJ-OPD / ZN-PD | '
+            'ours: tuned / our ZN gains | as paper |') in text
+    assert '| Maximum | rad/s^3 | joint1 |' in text and '| 22.19 | 17.51 | 0.789 |' in text
+    # Tuned gains (the mj-opd rollout), no bound hit.
+    assert '| joint1 | 5611.43 | 969.85 | no |' in text
+    assert text.index('## Summary') < text.index('## Tables I-V')
     assert '- run status: completed, 15 evaluations' in text
-    assert '"layout": "mjopd-bag/1"' in text  # The settings.
+    assert 'layout="mjopd-bag/1"' in text  # The settings.
     for name in FIGURES:
         assert f']({name})' in text
-    assert '| zn-pd | /w0 | 1.000000000 | 2001 | completed |' in text
+    assert '| zn-pd | /w0 | 1.000 | 2001 | completed |' in text
 
 
 def test_tables_csv_and_json_hold_full_precision(evaluated):
     _, outdir, document, _ = evaluated
     rows = list(csv.reader(io.StringIO((outdir / 'tables.csv').read_text())))
-    assert rows[0] == ['table', 'quantity', 'unit', 'joint', 'ZN-PD', 'MJ-OPD',
-                       'paper ZN-PD', 'paper MJ-OPD']
+    assert rows[0] == ['table', 'quantity', 'unit', 'joint', 'ours: our ZN gains',
+                       'ours: MJ-OPD (tuned)', 'paper: ZN-PD', 'paper: MJ-OPD',
+                       'paper: MJ-OPD / ZN-PD', 'ours: tuned / our ZN gains', 'as paper']
     zn = document['rollouts'][0]['metrics']
     jerk = [r for r in rows if r[1] == 'Maximum' and r[2] == 'rad/s^3' and r[3] == 'joint2']
     assert float(jerk[0][4]) == zn['joint2']['jerk_max']
     assert float(jerk[0][6]) == PAPER['jerk_max']['joint2'][0]
     tables = json.loads((outdir / 'tables.json').read_text())
-    assert [c['label'] for c in tables['columns']] == ['ZN-PD', 'MJ-OPD']
+    assert [c['label'] for c in tables['columns']] == ['ours: our ZN gains',
+                                                       'ours: MJ-OPD (tuned)']
     assert tables['columns'][1]['metrics'] == document['rollouts'][1]['metrics']
     assert tables['paper']['torque_total']['joint1'] == [1022.86, 1023.11]
     row = next(r for r in tables['rows'] if r['quantity'] == 'Total' and r['unit'] == 'N m s'
                and r['joint'] == 'joint1')
-    assert row['values']['MJ-OPD'] == document['rollouts'][1]['metrics']['joint1'][
-        'torque_total']
+    assert row['values']['ours: MJ-OPD (tuned)'] == document['rollouts'][1]['metrics'][
+        'joint1']['torque_total']
 
 
 def test_out_option_and_text_output(evaluated, tmp_path, capsys):
@@ -120,7 +127,7 @@ def test_out_option_and_text_output(evaluated, tmp_path, capsys):
     out = tmp_path / 'elsewhere'
     assert cli.main(['evaluate', str(path), '--out', str(out)]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert lines[0].startswith(f'wrote 9 files to {out}: report.md, tables.csv')
+    assert lines[0].startswith(f'wrote 10 files to {out}: report.md, tables.csv')
     assert lines[1].startswith('zn-pd: completed, 2001 samples, jerk max ')
     assert (out / 'fig9_torque.png').read_bytes()[:8] == PNG
 
@@ -177,7 +184,7 @@ def test_evaluator_node_offline_mode(evaluated, tmp_path):
                              '-p', f'bag:={path}', '-p', f'out:={out}'],
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
-    assert f'wrote 9 files to {out}' in result.stderr
+    assert f'wrote 10 files to {out}' in result.stderr
     assert sorted(p.name for p in out.iterdir()) == sorted(
         ['report.md', 'tables.csv', 'tables.json'] + FIGURES)
     tables = json.loads((out / 'tables.json').read_text())
