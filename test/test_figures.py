@@ -45,13 +45,13 @@ def candidates():
 
 
 def test_every_figure_is_written_and_not_empty(tmp_path, records):
-    series = {'joint2': ([1, 2], [3.0, 2.0], [5.0, 4.0]), 'joint1': ([1, 2], [9.0, 8.0],
-                                                                        [12.0, 10.0])}
+    series = {'joint2': ([1, 2], [3.0, 2.0], [5.0, 4.0]),
+              'joint1': ([1, 2], [9.0, 8.0], [12.0, 10.0])}
     landscape = {'candidates': candidates(), 'box': {'kp': (0.0, 1e4), 'kd': (0.0, 1e3)},
                  'marks': {LABELS['mj-opd']: {'joint1': (9000.0, 900.0),
                                               'joint2': (5000.0, 40.0)}}}
-    names = figures.write_figures(tmp_path, records, series, {'joint1': 11.11,
-                                                             'joint2': 11.11}, landscape)
+    reference = {'joint1': 11.11, 'joint2': 11.11}
+    names = figures.write_figures(tmp_path, records, series, reference, landscape)
     assert names == figures.figure_names() and names[-1] == 'cost_landscape.png'
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(names)
     for name in names:

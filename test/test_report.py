@@ -194,8 +194,8 @@ def test_costs_final_against_reference():
                    progress=[{'joint': 'joint1', 'generation': 1, 'best_cost': 5.0}])
     assert run_report.final_costs(run) == {'joint1': 5.0, 'joint2': 1.5}
     assert run_report.reference_costs(run, []) == {j: pytest.approx(11.11) for j in JOINT_NAMES}
-    values = {'joint1': {'cost_terms': {t: 2.0 for t in ('E', 'J', 'T', 'dT')}},
-              'joint2': {'cost_terms': {t: 2.0 for t in ('E', 'J', 'T', 'dT')}}}
+    values = {'joint1': {'cost_terms': dict.fromkeys(('E', 'J', 'T', 'dT'), 2.0)},
+              'joint2': {'cost_terms': dict.fromkeys(('E', 'J', 'T', 'dT'), 2.0)}}
     objective = run_report.objective_of(run)
     assert run_report.rollout_cost(values, 'joint1', objective) == pytest.approx(11.11)
     assert run_report.rollout_cost(values, 'joint2', objective) == pytest.approx(11.11 / 2)
