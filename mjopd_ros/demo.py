@@ -107,7 +107,11 @@ def demo_section(info):
              f'`mjopd demo`: {info["workers"]} worker graphs, seed {info["seed"]}, population '
              f'{info["population"]}, {info["generations"]} generations, record '
              f'{info["record"]}; {info["rollouts"]} rollouts through the graph '
-             f'({info["retries"]} retried, {info["failed"]} failed).', '',
+             f'({info["retries"]} retried, {info["failed"]} failed).'
+             + (' A retried rollout timed out or was aborted and ran again on another '
+                'worker; `nodes.log` may then show "aborted: reset during the rollout" '
+                'from a plant that was reset while the first attempt still ran.'
+                if info['retries'] else ''), '',
              '| phase | wall time (s) |', '|---|---|']
     lines += [f'| {name} | {seconds:.1f} |' for name, seconds in timings.items()]
     breakdown = where_time_goes(info)
