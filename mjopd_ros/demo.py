@@ -10,7 +10,8 @@ a bag; stops the graphs; evaluates the bag (:func:`mjopd_ros.evaluate.evaluate_b
 and prints Tables I-V. It leaves ``runs/<timestamp>/`` with
 
 - ``bag/``: the rosbag2 bag of the run (``mjopd evaluate``, ``mjopd replay`` take it);
-- ``report.md``, ``tables.csv``, ``tables.json``, ``fig4_cost.png`` ... ``fig9_torque.png``;
+- ``report.md``, ``tables.csv``, ``tables.json``, ``fig4_cost.png`` ... ``fig9_torque.png``,
+  ``cost_landscape.png``;
 - ``mj_opd_gains.yaml``: the tuned gains, a ``--params-file`` for ``pd_controller``;
 - ``nodes.log``: the output of the worker nodes;
 - ``demo.json``: the ZN results, the gains and the wall time of every phase.

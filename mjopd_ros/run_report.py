@@ -77,10 +77,11 @@ def bound_hits(kp, kd, box):
 def objective_of(run):
     """Return ``(weights {term: w}, reference terms {term: [j1, j2]} or None)`` of the run."""
     settings = tuning_settings(run)
-    w = settings.get('weights') or {}
+    w = settings.get('weights')
+    w = w if isinstance(w, dict) else {}
     names = {'E': 'alpha', 'J': 'beta', 'T': 'gamma', 'dT': 'delta'}
     defaults = {'E': 10.0, 'J': 0.01, 'T': 0.1, 'dT': 1.0}
-    weights = {t: float(w.get(names[t], settings.get(f'weights.{names[t]}', defaults[t])))
+    weights = {t: _number(w.get(names[t], settings.get(f'weights.{names[t]}')), defaults[t])
                for t in TERMS}
     reference = None
     if settings.get('normalization', 'reference') == 'reference':
@@ -108,12 +109,20 @@ def final_costs(run):
     out = {}
     for entry in run.progress:
         if entry.get('joint') in JOINT_NAMES:
-            out[entry['joint']] = float(entry.get('best_cost', math.nan))
-    for state in reversed(run.checkpoints[-1:]):
-        for joint, result in (state.get('results') or {}).items():
-            if joint in JOINT_NAMES and 'fun' in result:
-                out.setdefault(joint, float(result['fun']))
+            out[entry['joint']] = _number(entry.get('best_cost'), math.nan)
+    for state in run.checkpoints[-1:]:
+        results = state.get('results') if isinstance(state, dict) else None
+        for joint, result in (results.items() if isinstance(results, dict) else ()):
+            if joint in JOINT_NAMES and isinstance(result, dict) and 'fun' in result:
+                out.setdefault(joint, _number(result['fun'], math.nan))
     return out
+
+
+def _number(value, default):
+    """Return ``value`` as a float if it is a number (not a bool), else ``default``."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    return default
 
 
 def reference_costs(run, columns):
@@ -122,7 +131,8 @@ def reference_costs(run, columns):
     if reference is not None:  # Normalized by itself: every term is 1.
         return {joint: sum(weights.values()) for joint in JOINT_NAMES}
     settings = tuning_settings(run)
-    initial = (tuple(settings.get('initial_kp') or ()), tuple(settings.get('initial_kd') or ()))
+    initial = tuple(tuple(v) if isinstance(v, list) else None
+                    for v in (settings.get('initial_kp'), settings.get('initial_kd')))
     for c in columns:
         if (tuple(c['kp']), tuple(c['kd'])) == initial:
             return {joint: rollout_cost(c['metrics'], joint, (weights, None))
@@ -207,8 +217,11 @@ def _notes(run, columns):
                          'the box keeps the GA away from such gains.')
             notes.append(text)
     paper_mj = by_role.get('mj-opd-paper')
-    limits = (run.settings.get('task') or {}).get('robot', {}).get('torque_limits')
-    if paper_mj is not None and isinstance(limits, list) and len(limits) == len(JOINT_NAMES):
+    task = run.settings.get('task')
+    robot = task.get('robot') if isinstance(task, dict) else None
+    limits = robot.get('torque_limits') if isinstance(robot, dict) else None
+    if paper_mj is not None and isinstance(limits, list) and len(limits) == len(JOINT_NAMES) \
+            and all(_number(x, None) is not None for x in limits):
         pinned = [f'{joint} ({fmt_number(limits[j])} N m)' for j, joint in enumerate(JOINT_NAMES)
                   if paper_mj['metrics'][joint]['torque_max'] >= 0.999 * limits[j]]
         if pinned:
