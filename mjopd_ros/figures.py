@@ -42,16 +42,18 @@ LANDSCAPE_FIGURE = 'cost_landscape.png'
 DPI = 100
 ZOOM_S = 0.2
 """Seconds of the torque zoom (no desired torque to subtract)."""
-OFF_SCALE = 20.0
+OFF_SCALE = 5.0
 """A curve whose peak exceeds this many times the largest other peak is clipped."""
 
 # The paper draws the classical controller dashed red; one style per controller.
 STYLES = {
-    'desired': {'color': 'black', 'linewidth': 1.0, 'linestyle': '-'},
-    LABELS['zn-pd-paper']: {'color': 'tab:red', 'linewidth': 1.3, 'linestyle': '--'},
-    LABELS['zn-pd']: {'color': 'tab:orange', 'linewidth': 1.2, 'linestyle': '-.'},
-    LABELS['mj-opd']: {'color': 'tab:blue', 'linewidth': 1.3, 'linestyle': '-'},
-    LABELS['mj-opd-paper']: {'color': 'tab:green', 'linewidth': 0.8, 'linestyle': ':'},
+    'desired': {'color': 'black', 'linewidth': 1.0, 'linestyle': '-', 'zorder': 1.5},
+    LABELS['zn-pd-paper']: {'color': 'tab:red', 'linewidth': 1.3, 'linestyle': '--',
+                            'zorder': 2},
+    LABELS['zn-pd']: {'color': 'tab:orange', 'linewidth': 1.2, 'linestyle': '-.', 'zorder': 2},
+    LABELS['mj-opd']: {'color': 'tab:blue', 'linewidth': 1.3, 'linestyle': '-', 'zorder': 3},
+    LABELS['mj-opd-paper']: {'color': 'tab:green', 'linewidth': 0.8, 'linestyle': ':',
+                             'zorder': 1},
 }
 MARKERS = {LABELS['zn-pd-paper']: 's', LABELS['zn-pd']: 'D', LABELS['mj-opd']: '*',
            LABELS['mj-opd-paper']: '^'}
