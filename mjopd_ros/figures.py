@@ -374,8 +374,9 @@ def landscape_figure(path, candidates, box, marks):
         ax.set_xlabel(f'{joint} Kp (N m/rad)')
         ax.set_ylabel(f'{joint} Kd (N m s/rad)')
         ax.set_title(f'{joint}: cost L of Eq. 14 over (Kp, Kd)', fontsize=10)
-        ax.legend(fontsize=7, loc='upper center', bbox_to_anchor=(0.5, -0.12), ncol=2,
-                  frameon=False)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7, loc='upper center', bbox_to_anchor=(0.5, -0.12), ncol=2,
+                      frameon=False)
     figure.suptitle("Cost landscape from the GA's own candidates (interpolated, "
                     'no extra rollouts)')
     figure.savefig(path, dpi=DPI)

@@ -229,7 +229,7 @@ def _notes(run, columns):
                          f'{", ".join(pinned)} on this plant (jerk max '
                          + ', '.join(fmt_number(paper_mj['metrics'][j]['jerk_max'])
                                      for j in JOINT_NAMES)
-                         + ' rad/s^3): the loop chatters (docs/design.md says why).')
+                         + ' rad/s^3): the loop chatters (see docs/design.md of the package).')
     return [f'- {n}' for n in notes] + ([''] if notes else [])
 
 
