@@ -43,7 +43,9 @@ DPI = 100
 ZOOM_S = 0.2
 """Seconds of the torque zoom (no desired torque to subtract)."""
 OFF_SCALE = 5.0
-"""A curve whose peak exceeds this many times the largest other peak is clipped."""
+"""A chattering curve whose peak exceeds this many times every other peak is set apart."""
+CHATTER = 20.0
+"""A curve chatters when its total variation exceeds this many times its range."""
 
 # The paper draws the classical controller dashed red; one style per controller.
 STYLES = {
@@ -192,12 +194,22 @@ def cost_figure(path, series, reference=None):
 
 
 def _off_scale(curves):
-    """Return the labels of curves whose peak is :data:`OFF_SCALE` times the others' peaks."""
+    """
+    Return the labels of curves that chatter far beyond the others' scale.
+
+    Off scale: the peak exceeds :data:`OFF_SCALE` times every other curve's, and
+    the curve oscillates (its total variation exceeds :data:`CHATTER` times its
+    range). A smooth curve that is merely larger (a weaker controller's error)
+    stays on the common axis.
+    """
     peaks = {label: float(np.nanmax(np.abs(y))) if y.size else 0.0 for label, y in curves}
     out = []
-    for label, peak in peaks.items():
+    for label, y in curves:
         others = [p for other, p in peaks.items() if other != label]
-        if others and max(others) > 0 and peak > OFF_SCALE * max(others):
+        if not others or max(others) <= 0 or peaks[label] <= OFF_SCALE * max(others):
+            continue
+        span = float(np.nanmax(y) - np.nanmin(y))
+        if span > 0 and float(np.nansum(np.abs(np.diff(y)))) > CHATTER * span:
             out.append(label)
     return out
 
