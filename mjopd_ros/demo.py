@@ -10,7 +10,8 @@ a bag; stops the graphs; evaluates the bag (:func:`mjopd_ros.evaluate.evaluate_b
 and prints Tables I-V. It leaves ``runs/<timestamp>/`` with
 
 - ``bag/``: the rosbag2 bag of the run (``mjopd evaluate``, ``mjopd replay`` take it);
-- ``report.md``, ``tables.csv``, ``tables.json``, ``fig4_cost.png`` ... ``fig9_torque.png``;
+- ``report.md``, ``tables.csv``, ``tables.json``, ``fig4_cost.png`` ... ``fig9_torque.png``,
+  ``cost_landscape.png``;
 - ``mj_opd_gains.yaml``: the tuned gains, a ``--params-file`` for ``pd_controller``;
 - ``nodes.log``: the output of the worker nodes;
 - ``demo.json``: the ZN results, the gains and the wall time of every phase.
@@ -107,7 +108,11 @@ def demo_section(info):
              f'`mjopd demo`: {info["workers"]} worker graphs, seed {info["seed"]}, population '
              f'{info["population"]}, {info["generations"]} generations, record '
              f'{info["record"]}; {info["rollouts"]} rollouts through the graph '
-             f'({info["retries"]} retried, {info["failed"]} failed).', '',
+             f'({info["retries"]} retried, {info["failed"]} failed).'
+             + (' A retried rollout timed out or was aborted and ran again on another '
+                'worker; `nodes.log` may then show "aborted: reset during the rollout" '
+                'from a plant that was reset while the first attempt still ran.'
+                if info['retries'] else ''), '',
              '| phase | wall time (s) |', '|---|---|']
     lines += [f'| {name} | {seconds:.1f} |' for name, seconds in timings.items()]
     breakdown = where_time_goes(info)
