@@ -15,6 +15,7 @@ initial gains; a candidate's cost uses that joint's terms only.
 
 from dataclasses import dataclass, field
 
+from mjopd_ros.core.bounds import bound_hits, fixed_bounds, HIT_TOLERANCE, SearchBounds
 from mjopd_ros.core.ga import GeneticSolver
 from mjopd_ros.core.gains import preset
 from mjopd_ros.core.objective import Objective, Weights
@@ -41,7 +42,10 @@ class TuningSettings:
     seed : int
         Seed of the numpy Generator shared by the GAs in sequence.
     kp_bounds, kd_bounds : tuple of float
-        Search box of each joint's (Kp, Kd).
+        Search box of each joint's (Kp, Kd), used when ``bounds`` is None.
+    bounds : SearchBounds or None
+        Per-joint search intervals (:mod:`mjopd_ros.core.bounds`); they
+        replace ``kp_bounds`` and ``kd_bounds``.
     weights : Weights
         alpha, beta, gamma, delta of Eq. 14.
     normalization : str
@@ -61,6 +65,7 @@ class TuningSettings:
     seed: int = 0
     kp_bounds: tuple = (0.0, 1e4)
     kd_bounds: tuple = (0.0, 1e3)
+    bounds: SearchBounds = None
     weights: Weights = field(default_factory=Weights)
     normalization: str = 'reference'
     initial_kp: tuple = preset('zn-pd-paper')[0]
@@ -76,11 +81,27 @@ class TuningSettings:
             if len(values) != 2 or not all(np.isfinite(v) and v >= 0 for v in values):
                 raise ValueError(f'{name} needs 2 finite values >= 0, got {list(values)}')
         Objective(self.weights, self.normalization, {t: [1.0, 1.0] for t in 'E J T dT'.split()})
-        GeneticSolver(None, (self.kp_bounds, self.kd_bounds), population=self.population,
-                      generations=self.generations,
-                      crossover_probability=self.crossover_probability,
-                      mutation_probability=self.mutation_probability, sigma=self.sigma,
-                      elitism=self.elitism, rng=0)
+        if self.bounds is not None and not isinstance(self.bounds, SearchBounds):
+            raise ValueError(f'bounds must be a SearchBounds or None, got '
+                             f'{type(self.bounds).__name__}')
+        for name in JOINT_NAMES:
+            GeneticSolver(None, self.joint_bounds(name), population=self.population,
+                          generations=self.generations,
+                          crossover_probability=self.crossover_probability,
+                          mutation_probability=self.mutation_probability, sigma=self.sigma,
+                          elitism=self.elitism, rng=0)
+
+    def joint_bounds(self, joint):
+        """Return ``(kp_interval, kd_interval)`` searched for a joint (name or index)."""
+        if self.bounds is None:
+            return self.kp_bounds, self.kd_bounds
+        return self.bounds.for_joint(joint)
+
+    def search_bounds(self):
+        """Return the :class:`SearchBounds` of every joint (``kp_bounds``/``kd_bounds`` box)."""
+        if self.bounds is None:
+            return fixed_bounds(self.kp_bounds, self.kd_bounds)
+        return self.bounds
 
 
 @dataclass(frozen=True)
@@ -168,7 +189,7 @@ class SequentialTuning:
     def _new_solver(self):
         s = self.settings
         self.solver = GeneticSolver(
-            None, (s.kp_bounds, s.kd_bounds), population=s.population,
+            None, s.joint_bounds(self.current_joint), population=s.population,
             generations=s.generations, crossover_probability=s.crossover_probability,
             mutation_probability=s.mutation_probability, sigma=s.sigma, elitism=s.elitism,
             rng=self.rng)
@@ -258,6 +279,11 @@ class SequentialTuning:
                         for name in self.settings.joint_order if name in self.results},
             'evaluations': self.evaluations,
         }
+
+    def at_bound(self, tolerance=HIT_TOLERANCE):
+        """Return the tuned gains at an edge of their interval (:func:`bound_hits`)."""
+        gains = {name: {'p': p, 'd': d} for name, (p, d) in self.tuned.items()}
+        return bound_hits(gains, self.settings.search_bounds(), tolerance)
 
     def state(self):
         """Return a JSON-serializable checkpoint (between generations)."""
