@@ -1,0 +1,176 @@
+"""
+``mjopd study``: which readings of the paper's open choices reproduce which claims.
+
+Runs the grid of :mod:`mjopd_ros.study.grid` in-process on every core
+(:mod:`mjopd_ros.study.run`), prints the Markdown table (or, with ``--json``,
+the JSON) and with ``--out DIR`` writes ``study.md``, ``study.json``,
+``study_heatmap.png`` and the mechanism figure. Every flag is checked before
+any work starts: bad input is one line on stderr and exit status 2.
+"""
+
+import json
+import os
+import sys
+import time
+
+from mjopd_ros.cli import add_task_arguments
+from mjopd_ros.core.bounds import ZN_KD_FACTORS, ZN_KP_FACTORS
+from mjopd_ros.core.robot import RobotModel
+from mjopd_ros.core.rollout import Task
+from mjopd_ros.study import grid as grid_mod
+from mjopd_ros.study import mechanism, report
+from mjopd_ros.study.run import run_study
+
+MAX_WORKERS = 64
+OUTPUTS = ('study.md', 'study.json', report.HEATMAP, mechanism.FIGURE)
+
+
+class StudyUsageError(Exception):
+    """Bad input; the message names the flag."""
+
+
+def _csv(text):
+    return ','.join(str(v) for v in text)
+
+
+def add_arguments(parser):
+    """Add the ``study`` flags to ``parser``."""
+    group = parser.add_argument_group('grid')
+    group.add_argument('--seeds', default=_csv(grid_mod.DEFAULT_SEEDS), metavar='S,...',
+                       help=f'GA seeds of every reading (at most {grid_mod.MAX_SEEDS}), '
+                            f'default {_csv(grid_mod.DEFAULT_SEEDS)}')
+    group.add_argument('--control-periods', default=_csv(grid_mod.DEFAULT_PERIODS),
+                       metavar='DT,...',
+                       help='control periods (s); substeps keep the RK4 step <= 0.25 ms; '
+                            f'default {_csv(grid_mod.DEFAULT_PERIODS)}')
+    group.add_argument('--bounds', default=_csv(grid_mod.DEFAULT_BOUNDS), metavar='B,...',
+                       help='search intervals: fixed (0<Kp<1e4, 0<Kd<1e3) and/or zn '
+                            "(multiples of the paper's ZN-PD gains), default fixed,zn")
+    group.add_argument('--normalizations', default=_csv(grid_mod.DEFAULT_NORMALIZATIONS),
+                       metavar='N,...', help='Eq. 14 normalizations, default reference,none')
+    group.add_argument('--kp-factors', default=_csv(ZN_KP_FACTORS), metavar='LO,HI',
+                       help=f'Kp interval of the zn bounds, x ZN Kp, default '
+                            f'{_csv(ZN_KP_FACTORS)}')
+    group.add_argument('--kd-factors', default=_csv(ZN_KD_FACTORS), metavar='LO,HI',
+                       help=f'Kd interval of the zn bounds, x ZN Kd, default '
+                            f'{_csv(ZN_KD_FACTORS)}')
+    group.add_argument('--workers', type=int, default=None, metavar='N',
+                       help=f'processes (1 to {MAX_WORKERS}), default: every core')
+    out = parser.add_argument_group('output')
+    out.add_argument('--out', metavar='DIR',
+                     help=f'write {", ".join(OUTPUTS)} into DIR (created if missing)')
+    out.add_argument('--json', action='store_true', help='print the JSON on stdout')
+    out.add_argument('--quiet', action='store_true', help='no progress lines on stderr')
+    add_task_arguments(parser)
+    # The grid sets the control period and substeps of every reading.
+    parser.set_defaults(control_period=None, substeps=None)
+    for action in parser._actions:
+        if action.dest == 'control_period':
+            action.help = 'not used: give the grid with --control-periods'
+        elif action.dest == 'substeps':
+            action.help = ('RK4 steps per control period for every reading, default: the '
+                           'fewest keeping the step <= 0.25 ms')
+
+
+def _flag(name, call, *args):
+    try:
+        return call(*args)
+    except ValueError as exc:
+        raise StudyUsageError(f'argument {name}: {exc}') from None
+
+
+def check_out_dir(path):
+    """Create ``path`` if missing and check it is a writable directory."""
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise StudyUsageError(f'argument --out: {path} exists and is not a directory')
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as exc:
+        raise StudyUsageError(f'argument --out: cannot create {path} ({exc.strerror})') \
+            from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise StudyUsageError(f'argument --out: {path} is not writable')
+
+
+def plan(args):
+    """Return ``(task, grid, seeds, options)`` of the flags (StudyUsageError on bad input)."""
+    if args.control_period is not None:
+        raise StudyUsageError('argument --control-period: mjopd study runs a grid; give '
+                              'its control periods with --control-periods')
+    seeds = _flag('--seeds', grid_mod.parse_seeds, args.seeds)
+    periods = _flag('--control-periods', grid_mod.parse_periods, args.control_periods)
+    bounds = _flag('--bounds', grid_mod.parse_choices, args.bounds, 'bounds',
+                   grid_mod.DEFAULT_BOUNDS)
+    normalizations = _flag('--normalizations', grid_mod.parse_choices, args.normalizations,
+                           'normalizations', grid_mod.DEFAULT_NORMALIZATIONS)
+    kp_factors = _flag('--kp-factors', grid_mod.parse_factors, args.kp_factors, 'kp factors')
+    kd_factors = _flag('--kd-factors', grid_mod.parse_factors, args.kd_factors, 'kd factors')
+    if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
+        raise StudyUsageError(f'argument --workers: must be in [1, {MAX_WORKERS}], '
+                              f'got {args.workers}')
+    if args.substeps is not None and args.substeps > grid_mod.MAX_SUBSTEPS:
+        raise StudyUsageError(f'argument --substeps: at most {grid_mod.MAX_SUBSTEPS}, got '
+                              f'{args.substeps}')
+    grid = grid_mod.readings(periods, bounds, normalizations, args.substeps)
+    _flag('--seeds/--control-periods', grid_mod.check_grid, grid, seeds, args.duration)
+    try:
+        robot = RobotModel().with_friction(args.friction)
+        task = Task(start=tuple(args.start), goal=tuple(args.goal), duration=args.duration,
+                    robot=robot)
+        for r in grid:  # Every period must fit the duration (the trajectory's check).
+            Task(duration=args.duration, control_period=r.control_period,
+                 substeps=r.substeps, robot=robot).trajectory
+    except ValueError as exc:
+        raise StudyUsageError(f'argument --duration/--control-periods: {exc}') from None
+    if args.out:
+        check_out_dir(args.out)
+    return task, grid, seeds, {'kp_factors': kp_factors, 'kd_factors': kd_factors,
+                               'workers': args.workers}
+
+
+def write_outputs(out, data, details, mechanism_result):
+    """Write the study's Markdown, JSON, heatmap and mechanism figure into ``out``."""
+    text = report.markdown(data, details, mechanism.markdown(mechanism_result))
+    with open(os.path.join(out, 'study.md'), 'w', encoding='utf-8') as f:
+        f.write(text)
+    with open(os.path.join(out, 'study.json'), 'w', encoding='utf-8') as f:
+        json.dump(data, f, indent=1)
+        f.write('\n')
+    report.write_heatmap(data, os.path.join(out, report.HEATMAP))
+    if mechanism_result is not None:
+        mechanism.write_figure(mechanism_result, os.path.join(out, mechanism.FIGURE))
+
+
+def main(args):
+    """Run ``mjopd study``; return the exit status."""
+    try:
+        task, grid, seeds, options = plan(args)
+    except StudyUsageError as exc:
+        print(f'mjopd study: error: {exc}', file=sys.stderr)
+        return 2
+    started = time.perf_counter()
+
+    def progress(done, total):
+        if not args.quiet and (done == total or done % max(1, total // 10) == 0):
+            print(f'mjopd study: {done} of {total} GA runs, '
+                  f'{time.perf_counter() - started:.1f} s', file=sys.stderr, flush=True)
+
+    try:
+        data, details = run_study(task, grid, seeds, progress=progress, **options)
+        mechanism_result = mechanism.explain(task, data, details)
+        if args.out:
+            write_outputs(args.out, data, details, mechanism_result)
+    except KeyboardInterrupt:
+        return 130
+    except OSError as exc:
+        print(f'mjopd study: error: cannot write into {args.out} ({exc.strerror})',
+              file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(data))
+    else:
+        print(report.table(data))
+    if not args.quiet:
+        print(f'mjopd study: {len(grid) * len(seeds)} GA runs in '
+              f'{time.perf_counter() - started:.1f} s', file=sys.stderr)
+    return 0
