@@ -35,6 +35,7 @@ from mjopd_ros.core.objective import Objective
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import simulate
 from mjopd_ros.study.paper import CLAIMS, PAPER_RATIOS, PAPER_VALUES
+from mjopd_ros.study.run import chatter
 import numpy as np
 
 FIGURE = 'study_mechanism.png'
@@ -51,10 +52,7 @@ def unstable(task, kp, kd, joint=1):
     record = simulate(task, kp, kd)
     if not record.ok:
         return True
-    tau = record.tau[:, joint]
-    limit = task.robot.torque_limits[joint]
-    flips = np.sum((np.abs(tau[1:]) >= limit) & (tau[1:] * tau[:-1] < 0))
-    return bool(flips >= CHATTER_SAMPLES)
+    return chatter(record, task.robot.torque_limits)[joint] >= CHATTER_SAMPLES
 
 
 def _gains(kp2, kd2):

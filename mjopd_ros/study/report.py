@@ -44,12 +44,13 @@ def table(data):
 def paper_gains_table(data, details):
     """Return the Markdown table of the paper's MJ-OPD gains at each control period."""
     status = {p['control_period']: p for p in details.get('paper_gains', [])}
-    lines = ['| control period | substeps | rollout | ' + ' | '.join(CLAIMS) + ' |',
-             '|' + '---|' * (len(CLAIMS) + 3)]
+    lines = ['| control period | substeps | rollout | chatter samples (joint1, joint2) | '
+             + ' | '.join(CLAIMS) + ' |', '|' + '---|' * (len(CLAIMS) + 4)]
     for p in data['paper_gains']:
         d = status.get(p['control_period'], {})
         lines.append(f'| {p["control_period"] * 1e3:g} ms | {d.get("substeps", "")} | '
                      f'{d.get("status", "")} | '
+                     f'{", ".join(map(str, d.get("chatter", [])))} | '
                      + ' | '.join(_ratio(p['ratios'][c]) for c in CLAIMS) + ' |')
     return '\n'.join(lines)
 
@@ -127,7 +128,9 @@ def markdown(data, details, mechanism_text=''):
         lines += [f'Most claims hold at **{reading_label(best)}** ({best["holds"]} of '
                   f'{len(CLAIMS)}).', '']
     lines += ["## The paper's own MJ-OPD gains at each control period", '',
-              "Ratios of the paper's MJ-OPD gains (Table I) against its ZN-PD gains.", '',
+              "Ratios of the paper's MJ-OPD gains (Table I) against its ZN-PD gains. Chatter "
+              'samples: torque at the limit and of the opposite sign to the previous sample '
+              '(the sampled loop past its stability limit).', '',
               paper_gains_table(data, details), '',
               '## Tuned gains (median [min, max] over seeds) and bound hits', '',
               "A gain is at a bound when it is within 1 % of its interval's width from "

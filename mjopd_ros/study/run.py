@@ -60,6 +60,20 @@ def measure(task, kp, kd):
     return (metrics(record) if record.q.shape[0] >= 2 else None), record.status
 
 
+def chatter(record, limits):
+    """
+    Return per joint the samples whose torque is at its limit and flips sign.
+
+    A sampled loop past its stability limit settles into a saturated period-2
+    oscillation (bang-bang at the torque limit) rather than diverging.
+    """
+    tau = record.tau
+    if tau.shape[0] < 2:
+        return [0] * tau.shape[1]
+    flips = (np.abs(tau[1:]) >= np.asarray(limits)) & (tau[1:] * tau[:-1] < 0)
+    return [int(v) for v in flips.sum(axis=0)]
+
+
 def tune(task, settings, memory=None):
     """
     Run :func:`~mjopd_ros.core.tuning.tune_inprocess`'s loop, rolling out each gain pair once.
@@ -258,12 +272,14 @@ def run_study(base_task, grid, seeds, *, kp_factors=ZN_KP_FACTORS, kd_factors=ZN
         if any(p['control_period'] == dt for p in paper_gains):
             continue
         task = replace(base_task, control_period=dt, substeps=substeps)
-        mj_metrics, status = measure(task, mj_kp, mj_kd)
+        record = simulate(task, mj_kp, mj_kd)
+        mj_metrics, status = metrics(record), record.status
         values = ratios(mj_metrics, zn_metrics) if mj_metrics and zn_metrics else {
             c: math.nan for c in CLAIMS}
         paper_gains.append({'control_period': dt,
                             'ratios': {c: _finite(values[c]) for c in CLAIMS}})
         details_paper.append({'control_period': dt, 'substeps': substeps, 'status': status,
-                              'metrics': mj_metrics})
+                              'metrics': mj_metrics,
+                              'chatter': chatter(record, task.robot.torque_limits)})
     data = {'paper': dict(PAPER_RATIOS), 'readings': readings_out, 'paper_gains': paper_gains}
     return data, {'zn': zn, 'paper_gains': details_paper, 'runs': runs}
