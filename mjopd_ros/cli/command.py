@@ -10,7 +10,8 @@ line naming the argument and exits 2, never a traceback.
 import sys
 
 from mjopd_ros import __version__
-from mjopd_ros.cli import bench, compare, demo, evaluate, replay, rollout, sim, tune, zn
+from mjopd_ros.cli import bench, compare, demo, evaluate, replay, rollout, sim, study, tune
+from mjopd_ros.cli import zn
 from mjopd_ros.cli.args import ArgumentParser, join_negative_values, UsageError
 
 #: The verbs in the order of ``mjopd --help``. Each module has ``HELP``,
@@ -22,6 +23,7 @@ VERBS = {
     'zn': zn,
     'tune': tune,
     'compare': compare,
+    'study': study,
     'sim': sim,
     'demo': demo,
     'bench': bench,

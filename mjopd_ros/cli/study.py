@@ -13,7 +13,7 @@ import os
 import sys
 import time
 
-from mjopd_ros.cli import add_task_arguments
+from mjopd_ros.cli.options import add_task_arguments
 from mjopd_ros.core.bounds import ZN_KD_FACTORS, ZN_KP_FACTORS
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.rollout import Task
@@ -21,6 +21,7 @@ from mjopd_ros.study import grid as grid_mod
 from mjopd_ros.study import mechanism, report
 from mjopd_ros.study.run import run_study
 
+HELP = "which readings of the paper's open choices reproduce which claims"
 MAX_WORKERS = 64
 OUTPUTS = ('study.md', 'study.json', report.HEATMAP, mechanism.FIGURE)
 
