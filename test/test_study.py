@@ -11,7 +11,7 @@ import json
 import math
 import re
 
-from mjopd_ros.cli import ArgumentParser
+from mjopd_ros.cli.args import ArgumentParser
 from mjopd_ros.core import bounds
 from mjopd_ros.core.gains import preset
 from mjopd_ros.core.metrics import metrics
