@@ -42,6 +42,8 @@ import threading
 from mjopd_ros import __version__
 from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
 from mjopd_ros.core.rollout import COMPLETED, DIVERGED, FAILED, RolloutRecord, Task
+from mjopd_ros.interface.names import ABORTED, namespace_name, NS_PER_S, stream_topic
+from mjopd_ros.interface.names import split_stream_topic, STREAMS  # noqa: F401 - bag.X
 import numpy as np
 from rosbags.interfaces import Nodetype
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
@@ -74,11 +76,6 @@ RUN_TOPICS = {SETTINGS_TOPIC: STRING, CANDIDATES_TOPIC: STATUS, PROGRESS_TOPIC: 
               CHECKPOINT_TOPIC: STRING, ROLLOUTS_TOPIC: STATUS, STATUS_TOPIC: STRING}
 """Topics of the run itself and their types."""
 
-STREAMS = {'joint_states': JOINT_STATE, 'desired_joint_states': JOINT_STATE,
-           'joint_commands': JOINT_STATE, 'planned_trajectory': TRAJECTORY,
-           'executed_trajectory': TRAJECTORY, 'clock': CLOCK}
-"""Rollout stream topics (relative to a worker namespace) and their types."""
-
 CANDIDATE_KEYS = ('joint', 'generation', 'index', 'kp', 'kd', 'kp_joint1', 'kp_joint2',
                   'kd_joint1', 'kd_joint2', 'cost', 'status', 'diverged', 'raw_E', 'raw_J',
                   'raw_T', 'raw_dT', 'norm_E', 'norm_J', 'norm_T', 'norm_dT', 'worker')
@@ -91,8 +88,7 @@ END_STATES = ('completed', 'interrupted', 'failed')
 _INT_KEYS = frozenset(('generation', 'index', 'evaluations', 'start_ns', 'end_ns', 'samples'))
 _BOOL_KEYS = frozenset(('diverged',))
 _TEXT_KEYS = frozenset(('joint', 'status', 'worker', 'label', 'namespace', 'reason'))
-_LEVELS = {COMPLETED: 0, DIVERGED: 1, FAILED: 2, 'aborted': 1}
-NS_PER_S = 1_000_000_000
+_LEVELS = {COMPLETED: 0, DIVERGED: 1, FAILED: 2, ABORTED: 1}
 
 
 class BagError(Exception):
@@ -111,25 +107,6 @@ def msgtype_name(msgtype):
     if len(parts) == 2:
         return f'{parts[0]}/msg/{parts[1]}'
     return str(msgtype)
-
-
-def namespace_name(namespace):
-    """Return a worker namespace as '' (root) or '/name' without a trailing slash."""
-    namespace = (namespace or '').strip('/')
-    return f'/{namespace}' if namespace else ''
-
-
-def stream_topic(namespace, name):
-    """Return the absolute topic of stream ``name`` in worker ``namespace``."""
-    return f'{namespace_name(namespace)}/{name}'
-
-
-def split_stream_topic(topic):
-    """Return ``(namespace, stream name)`` of a stream topic, or None for other topics."""
-    namespace, _, name = topic.rpartition('/')
-    if name not in STREAMS or namespace.startswith('/mjopd'):
-        return None
-    return namespace, name
 
 
 # -- JSON and message helpers -----------------------------------------------------------

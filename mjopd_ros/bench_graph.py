@@ -44,7 +44,7 @@ def argparse_suppress():
 
 
 def _qos():
-    from mjopd_ros.nodes.plant import reliable
+    from mjopd_ros.interface.qos import reliable
     return reliable(10)
 
 
@@ -162,7 +162,7 @@ def bench_main(argv=None):
 
     sys.path.insert(0, '')
     from mjopd_ros.core.rollout import Task
-    from mjopd_ros.graph_client import WorkerClient
+    from mjopd_ros.client.worker import WorkerClient
 
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)

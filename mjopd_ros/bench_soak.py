@@ -24,6 +24,7 @@ from mjopd_ros.bringup import node_processes
 from mjopd_ros.bringup import OneLineParser
 from mjopd_ros.bringup import parse_args
 from mjopd_ros.core.gains import preset
+from mjopd_ros.interface.names import WORKER_TOPICS
 
 GAIN_SETS = {
     'zn-pd-paper': preset('zn-pd-paper'),
@@ -37,9 +38,6 @@ RECORD_FIELDS = ('t', 'q', 'qd', 'tau', 'q_des', 'qd_des', 'qdd_des', 'jerk_des'
 
 MAX_RSS_GROWTH_PCT = 10.0
 """The allowed growth of a node's resident memory from the baseline to the end."""
-
-WORKER_TOPICS = ('joint_states', 'joint_commands', 'desired_joint_states',
-                 'planned_trajectory', 'executed_trajectory', 'rollout_status', 'clock')
 
 
 TRACE_EVERY = 50
@@ -240,7 +238,7 @@ def soak(rollouts=300, duration=None, *, baseline=20, gain_sets=None, timeout=60
     from rclpy.signals import SignalHandlerOptions
 
     from mjopd_ros.core.rollout import simulate, Task
-    from mjopd_ros.graph_client import WorkerClient
+    from mjopd_ros.client.worker import WorkerClient
 
     gain_sets = dict(GAIN_SETS if gain_sets is None else gain_sets)
     names = list(gain_sets)

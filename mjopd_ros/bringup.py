@@ -9,7 +9,7 @@ answers its services and the worker topics are connected, reports children
 that die, restarts them when asked to (``respawn``, as ``mjopd sim`` does),
 and stops them all (SIGINT, then SIGTERM, then SIGKILL). Every child gets
 ``MJOPD_PARENT_PID`` so that it dies with its starter even when that is killed
-(:mod:`mjopd_ros.nodes.lifetime`).
+(:mod:`mjopd_ros.ros.lifetime`).
 """
 
 import argparse
@@ -21,9 +21,10 @@ import sys
 import threading
 import time
 
-from mjopd_ros.nodes.lifetime import PARENT_PID_VARIABLE
+from mjopd_ros.interface import names
+from mjopd_ros.ros.lifetime import PARENT_PID_VARIABLE
 
-NODES = ('plant', 'pd_controller', 'trajectory_publisher')
+NODES = names.WORKER_NODES
 """The node modules of one worker graph (mjopd_ros.nodes.<name>)."""
 
 SIM_TIME_NODES = ('pd_controller', 'trajectory_publisher')
@@ -34,11 +35,11 @@ FREE_RUNNING_NODES = ('plant', 'trajectory_publisher')
 
 _TOPICS = {
     # topic: (publishers, subscribers) at least, per worker
-    'joint_states': (1, 1),
-    'joint_commands': (1, 1),
-    'desired_joint_states': (1, 1),
-    'planned_trajectory': (1, 1),
-    'rollout_status': (1, 2),  # the trajectory publisher and wait_ready's own client
+    names.JOINT_STATES: (1, 1),
+    names.JOINT_COMMANDS: (1, 1),
+    names.DESIRED_JOINT_STATES: (1, 1),
+    names.PLANNED_TRAJECTORY: (1, 1),
+    names.ROLLOUT_STATUS: (1, 2),  # the trajectory publisher and wait_ready's own client
 }
 
 PACKAGE_ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -386,7 +387,7 @@ class GraphBringup:
         from rclpy.node import Node
         from rclpy.signals import SignalHandlerOptions
 
-        from mjopd_ros.graph_client import WorkerClient
+        from mjopd_ros.client.worker import WorkerClient
 
         context = rclpy.Context()
         domain = self.env.get('ROS_DOMAIN_ID', '').strip()

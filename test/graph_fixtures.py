@@ -21,7 +21,7 @@ from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
 from mjopd_ros.bringup import GraphBringup  # noqa: E402, I100
 from mjopd_ros.bringup import node_processes  # noqa: E402, F401
-from mjopd_ros.graph_client import WorkerClient  # noqa: E402
+from mjopd_ros.client.worker import WorkerClient  # noqa: E402
 
 
 def wait_no_node_processes(timeout=10.0, root=None):

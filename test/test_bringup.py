@@ -18,10 +18,10 @@ import pytest
 from rosgraph_msgs.msg import Clock  # noqa: I100
 
 from mjopd_ros import bringup  # noqa: I100
+from mjopd_ros.client.worker import WorkerClient
 from mjopd_ros.core import gains
 from mjopd_ros.core.rollout import simulate, Task
-from mjopd_ros.graph_client import WorkerClient
-from mjopd_ros.nodes.plant import reliable
+from mjopd_ros.interface.qos import reliable
 
 pytestmark = [pytest.mark.ros]
 

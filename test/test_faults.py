@@ -40,8 +40,8 @@ from mjopd_ros.bag import BagError, read_run, recover  # noqa: I100
 from mjopd_ros.bringup import child_environment, GraphBringup
 from mjopd_ros.core import gains
 from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.interface.qos import reliable
 from mjopd_ros.nodes import tuner
-from mjopd_ros.nodes.plant import reliable
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -22,17 +22,19 @@ from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.msg import ParameterValue
 from rclpy.parameter import Parameter
 
-from mjopd_ros.core import gains as core_gains  # noqa: I100
+from mjopd_ros.config import plant as plant_node  # noqa: I100
+from mjopd_ros.config import trajectory as publisher_node
+from mjopd_ros.config.controller import check_gain_value, gain_parameter_names
+from mjopd_ros.config.values import to_float, to_float_list
+from mjopd_ros.core import gains as core_gains
 from mjopd_ros.core.rollout import simulate, Task
-from mjopd_ros.nodes import params
-from mjopd_ros.nodes import plant as plant_node
-from mjopd_ros.nodes import trajectory_publisher as publisher_node
+from mjopd_ros.interface.names import DEFAULT_JOINTS
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 GRAPH_WORKERS = 1
 
-GAIN_NAMES = sorted(params.gain_parameter_names(params.DEFAULT_JOINTS))
+GAIN_NAMES = sorted(gain_parameter_names(DEFAULT_JOINTS))
 PLANT_NAMES = sorted(plant_node.PARAMETERS)
 PUBLISHER_NAMES = sorted(publisher_node.PARAMETERS)
 NODE_NAMES = {
@@ -105,23 +107,23 @@ def _get(ros, parameter_client, names):
 def assert_values_valid(ros, client):
     """Assert every node holds only valid values (and its read-only ones unchanged)."""
     controller = _get(ros, client.controller_parameters, ['joints'] + GAIN_NAMES)
-    assert list(controller['joints'].value) == list(params.DEFAULT_JOINTS)
+    assert list(controller['joints'].value) == list(DEFAULT_JOINTS)
     for name in GAIN_NAMES:
-        params.check_gain_value(controller[name].type_.value, controller[name].value, name)
+        check_gain_value(controller[name].type_.value, controller[name].value, name)
 
     plant = _get(ros, client.plant_parameters, ['joints', 'lockstep'] + PLANT_NAMES)
-    assert list(plant['joints'].value) == list(params.DEFAULT_JOINTS)
+    assert list(plant['joints'].value) == list(DEFAULT_JOINTS)
     assert plant['lockstep'].value is True
     plant_node.plant_config({name: p.value for name, p in plant.items()})
 
     publisher = _get(ros, client.publisher_parameters, ['joints'] + PUBLISHER_NAMES)
-    assert list(publisher['joints'].value) == list(params.DEFAULT_JOINTS)
+    assert list(publisher['joints'].value) == list(DEFAULT_JOINTS)
     for name in PUBLISHER_NAMES:
         value = publisher[name].value
         if isinstance(publisher_node.PARAMETERS[name], list):
-            params.to_float_list(value, name, len(params.DEFAULT_JOINTS))
+            to_float_list(value, name, len(DEFAULT_JOINTS))
         else:
-            params.to_float(value, name)
+            to_float(value, name)
 
 
 def assert_alive(graph):  # noqa: F811

@@ -25,15 +25,15 @@ from sensor_msgs.msg import JointState  # noqa: I100
 
 from mjopd_ros.core import gains as core_gains  # noqa: I100
 from mjopd_ros.core.rollout import simulate, Task
-from mjopd_ros.nodes import params
-from mjopd_ros.nodes.plant import reliable
+from mjopd_ros.interface.names import DEFAULT_JOINTS, set_stamp, stamp_ns
+from mjopd_ros.interface.qos import reliable
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 GRAPH_WORKERS = 1
 DT_NS = 1_000_000
 KP, KD = core_gains.preset('mj-opd-paper')
-JOINTS = list(params.DEFAULT_JOINTS)
+JOINTS = list(DEFAULT_JOINTS)
 
 
 class Wire:
@@ -52,12 +52,12 @@ class Wire:
                               and self.state_pub.get_subscription_count() >= 2, 30)
 
     def _state(self, msg):
-        self.latest_ns = max(self.latest_ns, params.stamp_ns(msg.header.stamp))
+        self.latest_ns = max(self.latest_ns, stamp_ns(msg.header.stamp))
 
 
 def message(stamp_ns, names, position=(), velocity=(), effort=()):
     msg = JointState()
-    params.set_stamp(msg.header.stamp, stamp_ns)
+    set_stamp(msg.header.stamp, stamp_ns)
     msg.name = list(names)
     msg.position = [float(v) for v in position]
     msg.velocity = [float(v) for v in velocity]

@@ -32,8 +32,8 @@ from rosgraph_msgs.msg import Clock
 from mjopd_ros.bench_soak import GAIN_SETS, record_differences  # noqa: I100
 from mjopd_ros.bench_soak import WORKER_TOPICS
 from mjopd_ros.bringup import GraphBringup
+from mjopd_ros.client.worker import WorkerClient
 from mjopd_ros.core.rollout import simulate, Task
-from mjopd_ros.graph_client import WorkerClient
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -19,8 +19,8 @@ from sensor_msgs.msg import JointState
 
 from mjopd_ros.core import gains  # noqa: I100
 from mjopd_ros.core.rollout import simulate, Task
-from mjopd_ros.nodes import params
-from mjopd_ros.nodes.plant import reliable
+from mjopd_ros.interface.names import stamp_ns
+from mjopd_ros.interface.qos import reliable
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -57,7 +57,7 @@ class StateRecorder:
         assert ros.spin_until(lambda: self.subscription.get_publisher_count() >= 1, 30)
 
     def callback(self, msg):
-        self.states[params.stamp_ns(msg.header.stamp)] = (
+        self.states[stamp_ns(msg.header.stamp)] = (
             tuple(msg.position), tuple(msg.velocity), tuple(msg.effort))
 
     def arrays(self, start_ns, samples):

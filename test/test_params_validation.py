@@ -15,9 +15,12 @@ from rclpy.parameter import Parameter  # noqa: I100
 from std_msgs.msg import Header
 
 from mjopd_ros import bringup  # noqa: I100
-from mjopd_ros.nodes import params
-from mjopd_ros.nodes import plant
-from mjopd_ros.nodes import trajectory_publisher
+from mjopd_ros.config import controller
+from mjopd_ros.config import plant
+from mjopd_ros.config import trajectory as trajectory_publisher
+from mjopd_ros.config import values
+from mjopd_ros.interface import names
+from mjopd_ros.ros import parameters
 
 
 @pytest.mark.parametrize('value, kwargs, expected', [
@@ -26,7 +29,7 @@ from mjopd_ros.nodes import trajectory_publisher
     (0.0, {'nonnegative': True}, 0.0),
 ])
 def test_to_float_accepts(value, kwargs, expected):
-    result = params.to_float(value, 'x', **kwargs)
+    result = values.to_float(value, 'x', **kwargs)
     assert result == expected and isinstance(result, float)
 
 
@@ -40,21 +43,21 @@ def test_to_float_accepts(value, kwargs, expected):
     (-1, {'nonnegative': True}, 'x must be >= 0'),
 ])
 def test_to_float_rejects(value, kwargs, match):
-    with pytest.raises(params.ParameterError, match=match):
-        params.to_float(value, 'x', **kwargs)
+    with pytest.raises(values.ParameterError, match=match):
+        values.to_float(value, 'x', **kwargs)
 
 
 def test_to_float_list_and_joints():
-    assert params.to_float_list([0, 1.5], 'v', 2) == [0.0, 1.5]
-    with pytest.raises(params.ParameterError, match='v needs 2 values, got 3'):
-        params.to_float_list([0, 1, 2], 'v', 2)
-    with pytest.raises(params.ParameterError, match='v must be a list'):
-        params.to_float_list('ab', 'v', 2)
-    assert params.to_joints(['a', 'b']) == ['a', 'b']
+    assert values.to_float_list([0, 1.5], 'v', 2) == [0.0, 1.5]
+    with pytest.raises(values.ParameterError, match='v needs 2 values, got 3'):
+        values.to_float_list([0, 1, 2], 'v', 2)
+    with pytest.raises(values.ParameterError, match='v must be a list'):
+        values.to_float_list('ab', 'v', 2)
+    assert values.to_joints(['a', 'b']) == ['a', 'b']
     for bad, match in ((['a'], 'needs 2 joint names'), (['a', 'a'], 'distinct'),
                        (['a', ''], 'non-empty'), ('ab', 'list of 2')):
-        with pytest.raises(params.ParameterError, match=match):
-            params.to_joints(bad)
+        with pytest.raises(values.ParameterError, match=match):
+            values.to_joints(bad)
 
 
 @pytest.mark.parametrize('parameter, ok', [
@@ -70,8 +73,8 @@ def test_to_float_list_and_joints():
     (Parameter('use_sim_time', Parameter.Type.BOOL, True), True),  # Not a gain.
 ])
 def test_check_gain_parameters(parameter, ok):
-    names = params.gain_parameter_names(['joint1', 'joint2'])
-    result, accepted = params.check_gain_parameters([parameter], names)
+    names = controller.gain_parameter_names(['joint1', 'joint2'])
+    result, accepted = parameters.check_gain_parameters([parameter], names)
     assert result.successful == ok
     if ok:
         assert all(isinstance(v, float) for v in accepted.values())
@@ -105,7 +108,7 @@ def test_plant_config_defaults_pack_the_core_model():
     ('joints', ['joint1'], 'joints needs 2 joint names'),
 ])
 def test_plant_config_names_the_bad_parameter(name, value, match):
-    with pytest.raises(params.ParameterError, match=match):
+    with pytest.raises(values.ParameterError, match=match):
         plant.plant_config(_plant_values(**{name: value}))
 
 
@@ -121,13 +124,13 @@ def test_plan_from_values():
 
 def test_stamps_and_start_message():
     header = Header()
-    params.set_stamp(header.stamp, 3_000_000_007)
+    names.set_stamp(header.stamp, 3_000_000_007)
     assert (header.stamp.sec, header.stamp.nanosec) == (3, 7)
-    assert params.stamp_ns(header.stamp) == 3_000_000_007
-    assert params.format_ns(3_000_000_000) == '3.000000000'
+    assert names.stamp_ns(header.stamp) == 3_000_000_007
+    assert names.format_ns(3_000_000_000) == '3.000000000'
     message = 'started rollout at t=3.000000000 s, 2001 samples'
-    assert trajectory_publisher.parse_start_message(message) == (3_000_000_000, 2001)
-    assert trajectory_publisher.parse_start_message('rejected: busy') is None
+    assert names.parse_start_message(message) == (3_000_000_000, 2001)
+    assert names.parse_start_message('rejected: busy') is None
 
 
 BAD_STARTS = [

@@ -1,5 +1,5 @@
 """
-Tests of mjopd_ros.nodes.shutdown: signals recorded, a bounded teardown, nodes that stop.
+Tests of mjopd_ros.ros.shutdown: signals recorded, a bounded teardown, nodes that stop.
 
 The ExitDeadline tests run their stuck process as a child (it ends the
 process it runs in); the node test starts a pd_controller process.
@@ -16,8 +16,8 @@ from graph_fixtures import node_command, RosTestNode  # noqa: I100
 import pytest
 
 from mjopd_ros import bringup  # noqa: I100
-from mjopd_ros.graph_client import WorkerClient
-from mjopd_ros.nodes import shutdown
+from mjopd_ros.client.worker import WorkerClient
+from mjopd_ros.ros import shutdown
 
 linux_only = pytest.mark.skipif(not sys.platform.startswith('linux'),
                                 reason='ExitDeadline uses POSIX timers of Linux')
@@ -58,7 +58,7 @@ def run_child(code, timeout=30):
 def test_exit_deadline_ends_a_process_stuck_in_native_code_holding_the_gil():
     status, err, seconds = run_child("""
         import ctypes
-        from mjopd_ros.nodes import shutdown
+        from mjopd_ros.ros import shutdown
         shutdown.ExitDeadline(0.5, 3, 'stuck: giving up')
         ctypes.PyDLL(None).sleep(60)  # Native, with the GIL held: no Python code runs.
         """)
@@ -71,7 +71,7 @@ def test_exit_deadline_ends_a_process_stuck_in_native_code_holding_the_gil():
 def test_exit_deadline_cancelled_lets_the_process_go_on():
     status, err, _ = run_child("""
         import time
-        from mjopd_ros.nodes import shutdown
+        from mjopd_ros.ros import shutdown
         deadline = shutdown.ExitDeadline(0.3, 3, 'stuck: giving up')
         deadline.cancel()
         time.sleep(1.0)
@@ -121,7 +121,7 @@ def test_a_second_signal_ends_a_node_stuck_in_a_long_callback():
     code = textwrap.dedent("""
         import sys
         import time
-        from mjopd_ros.nodes import params
+        from mjopd_ros.ros.runner import run_node
         from rclpy.node import Node
 
         class Busy(Node):
@@ -137,7 +137,7 @@ def test_a_second_signal_ends_a_node_stuck_in_a_long_callback():
                 while time.monotonic() < end:
                     pass
 
-        sys.exit(params.run_node(Busy, ['busy']))
+        sys.exit(run_node(Busy, ['busy']))
         """)
     process = subprocess.Popen([sys.executable, '-c', code], env=bringup.child_environment(),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

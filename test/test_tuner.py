@@ -25,12 +25,12 @@ from tuner_fixtures import wait_for_line
 
 from mjopd_ros.bag import read_run  # noqa: I100
 from mjopd_ros.bringup import child_environment
+from mjopd_ros.config.values import ParameterError
 from mjopd_ros.core import gains
 from mjopd_ros.core import ziegler_nichols
 from mjopd_ros.core.rollout import simulate, Task
 from mjopd_ros.core.tuning import TuningSettings
 from mjopd_ros.gains_file import read_gains
-from mjopd_ros.nodes import params
 from mjopd_ros.nodes import tuner
 
 GRAPH_WORKERS = 2
@@ -83,7 +83,7 @@ def check_recorded_rollouts(run, labels):
 def test_bad_parameter_is_named(name, value, match):
     values = dict(tuner.PARAMETERS)
     values[name] = value
-    with pytest.raises(params.ParameterError, match=match):
+    with pytest.raises(ParameterError, match=match):
         tuner.tuner_config(values)
 
 

@@ -20,15 +20,18 @@ rollouts; empty = all), ``wait_subscribers`` (wait, up to ``wait_timeout``
 seconds, until each stream has that many subscribers).
 """
 
-import importlib
 import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from diagnostic_msgs.msg import KeyValue
-from mjopd_ros import bag as bag_mod
-from mjopd_ros.nodes import params
-from mjopd_ros.nodes.plant import reliable
+from mjopd_ros import bag
+from mjopd_ros.config.values import ParameterError, to_float, to_int
+from mjopd_ros.interface import names
+from mjopd_ros.interface import qos
+from mjopd_ros.interface.messages import message_class
+from mjopd_ros.ros.parameters import check_overrides, declare
+from mjopd_ros.ros.runner import RCLPY, run_node
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -46,9 +49,12 @@ ACK_EVERY = 4
 """Rollouts between waits for acknowledgements (flow control; each wait can last one
 DDS heartbeat period, 3 s with Fast DDS defaults)."""
 
-_LATCHED = ('planned_trajectory', 'executed_trajectory')
+_LATCHED = (names.PLANNED_TRAJECTORY, names.EXECUTED_TRAJECTORY)
 LATCHED_DEPTH = 100
 """History of the (transient-local) trajectory publishers."""
+_WATCHED = (names.JOINT_STATES, names.DESIRED_JOINT_STATES, names.JOINT_COMMANDS,
+            names.PLANNED_TRAJECTORY)
+"""The streams whose subscribers ``wait_subscribers`` counts."""
 _LEVELS = {'completed': DiagnosticStatus.OK, 'diverged': DiagnosticStatus.WARN}
 
 
@@ -56,17 +62,11 @@ class ReplayError(Exception):
     """The replay cannot go on (no subscribers in time); the message is one line."""
 
 
-def message_class(msgtype):
-    """Return the rclpy message class of ``pkg/msg/Type``."""
-    package, kind, name = bag_mod.msgtype_name(msgtype).split('/')
-    return getattr(importlib.import_module(f'{package}.{kind}'), name)
-
-
 def target_namespace(recorded, namespace):
     """Return where a recorded worker namespace is replayed ('' keeps it)."""
     if namespace == '':
         return recorded
-    return bag_mod.namespace_name(namespace)
+    return names.namespace_name(namespace)
 
 
 class BagReplay(Node):
@@ -76,32 +76,32 @@ class BagReplay(Node):
 
     def __init__(self, parameter_overrides=None):
         super().__init__(self.NODE_NAME, parameter_overrides=parameter_overrides or [])
-        self.path = params.declare(self, 'bag', '', read_only=True)
+        self.path = declare(self, 'bag', '', read_only=True)
         if not isinstance(self.path, str) or not self.path:
-            raise params.ParameterError(f'bag must name a bag directory, got {self.path!r}')
-        self.rate = params.to_float(params.declare(self, 'rate', 0.0), 'rate',
-                                    nonnegative=True)
-        self.namespace = params.declare(self, 'namespace', '', read_only=True)
+            raise ParameterError(f'bag must name a bag directory, got {self.path!r}')
+        self.rate = to_float(declare(self, 'rate', 0.0), 'rate',
+                             nonnegative=True)
+        self.namespace = declare(self, 'namespace', '', read_only=True)
         if not isinstance(self.namespace, str):
-            raise params.ParameterError(f'namespace must be a string, got '
-                                        f'{self.namespace!r}')
-        labels = params.declare(self, 'labels', [''], read_only=True)
+            raise ParameterError(f'namespace must be a string, got '
+                                 f'{self.namespace!r}')
+        labels = declare(self, 'labels', [''], read_only=True)
         if isinstance(labels, str) or not all(isinstance(v, str) for v in labels):
-            raise params.ParameterError(f'labels must be a list of strings, got {labels!r}')
+            raise ParameterError(f'labels must be a list of strings, got {labels!r}')
         self.labels = [label for label in labels if label]
-        self.wait_subscribers = params.to_int(params.declare(self, 'wait_subscribers', 0),
-                                              'wait_subscribers', minimum=0)
-        self.wait_timeout = params.to_float(params.declare(self, 'wait_timeout', 10.0),
-                                            'wait_timeout', positive=True)
-        params.check_overrides(self)
-        self.reader = bag_mod.BagReader(self.path)  # BagError for a bad bag.
+        self.wait_subscribers = to_int(declare(self, 'wait_subscribers', 0),
+                                       'wait_subscribers', minimum=0)
+        self.wait_timeout = to_float(declare(self, 'wait_timeout', 10.0),
+                                     'wait_timeout', positive=True)
+        check_overrides(self)
+        self.reader = bag.BagReader(self.path)  # BagError for a bad bag.
         self.run_data = self.reader.read(labels=())
         self._stream_pubs = {}
         self._ended = 0
         self._status_pubs = {}
         self.streams = {}
         for topic, (msgtype, _) in self.reader.topics.items():
-            split = bag_mod.split_stream_topic(topic)
+            split = names.split_stream_topic(topic)
             if split is None:
                 continue
             recorded, name = split
@@ -110,10 +110,9 @@ class BagReplay(Node):
             if target not in self._stream_pubs:
                 # Deep histories: a sample a slow subscriber dropped can only be re-sent
                 # while the publisher still holds it (a depth-1 plan would be replaced).
-                qos = reliable(LATCHED_DEPTH, transient_local=True) if name in _LATCHED \
-                    else reliable(params.BURST_DEPTH)
+                profile = qos.latched(LATCHED_DEPTH) if name in _LATCHED else qos.burst()
                 self._stream_pubs[target] = self.create_publisher(
-                    message_class(msgtype), target, qos)
+                    message_class(bag.msgtype_name(msgtype)), target, profile)
         rollouts = [r for r in self.run_data.rollouts
                     if not self.labels or r['label'] in self.labels]
         self.rollouts = {}
@@ -122,10 +121,10 @@ class BagReplay(Node):
         for entries in self.rollouts.values():
             entries.sort(key=lambda r: r['end_ns'])
         for recorded in self.rollouts:
-            target = f'{target_namespace(recorded, self.namespace)}/rollout_status'
+            target = f'{target_namespace(recorded, self.namespace)}/{names.ROLLOUT_STATUS}'
             if target not in self._status_pubs:
                 self._status_pubs[target] = self.create_publisher(
-                    DiagnosticStatus, target, reliable(LATCHED_DEPTH, transient_local=True))
+                    DiagnosticStatus, target, qos.latched(LATCHED_DEPTH))
 
     def destroy_node(self):
         """Close the bag, then destroy the node."""
@@ -137,8 +136,7 @@ class BagReplay(Node):
         if not self.wait_subscribers:
             return
         watched = [p for topic, p in self._stream_pubs.items()
-                   if topic.rpartition('/')[2] in ('joint_states', 'desired_joint_states',
-                                                   'joint_commands', 'planned_trajectory')]
+                   if topic.rpartition('/')[2] in _WATCHED]
         deadline = time.monotonic() + self.wait_timeout
         while any(p.get_subscription_count() < self.wait_subscribers for p in watched):
             if time.monotonic() > deadline:
@@ -171,7 +169,7 @@ class BagReplay(Node):
                          KeyValue(key='reason', value=''),
                          KeyValue(key='time_ns', value=str(entry['end_ns'])),
                          KeyValue(key='label', value=entry['label'])]
-        self._status_pubs[f'{target_ns}/rollout_status'].publish(status)
+        self._status_pubs[f'{target_ns}/{names.ROLLOUT_STATUS}'].publish(status)
 
     def _in_window(self, recorded, stamp):
         if not self.labels:
@@ -211,33 +209,16 @@ class BagReplay(Node):
         return sent
 
 
+def _replay(node, stop, executor):
+    """Replay the bag once (then the process ends)."""
+    del stop, executor
+    node.replay()
+
+
 def _run(node_args=None, overrides=None, prog=BagReplay.NODE_NAME):
     """Init rclpy, build the node, replay, shut down; return the exit status."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-
-    if not params.init_rclpy(prog, node_args):
-        return 1
-    node = None
-    try:
-        node = BagReplay(overrides)
-        node.replay()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except params.bad_parameter_errors() as error:
-        print(f'{prog}: bad parameter {params.describe_bad_parameter(error)}', file=sys.stderr)
-        return 1
-    except bag_mod.BagError as error:
-        print(f'{prog}: error: {error}', file=sys.stderr)
-        return 2
-    except ReplayError as error:
-        print(f'{prog}: error: {error}', file=sys.stderr)
-        return 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(BagReplay, node_args, prog=prog, build=lambda: BagReplay(overrides),
+                    work=_replay, errors={bag.BagError: 2, ReplayError: 1}, signals=RCLPY)
 
 
 def add_arguments(parser):
@@ -280,8 +261,8 @@ def replay_main(argv=None):
     if args.wait_subscribers < 0:
         parser.error(f'argument --wait-subscribers: must be >= 0, got {args.wait_subscribers}')
     try:
-        bag_mod.BagReader(args.bag).close()  # Fail before starting ROS.
-    except bag_mod.BagError as error:
+        bag.BagReader(args.bag).close()  # Fail before starting ROS.
+    except bag.BagError as error:
         print(f'{PROG}: error: {error}', file=sys.stderr)
         return 2
     overrides = [Parameter('bag', value=str(args.bag)),

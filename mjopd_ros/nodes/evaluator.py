@@ -29,16 +29,20 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from diagnostic_msgs.msg import KeyValue
-from mjopd_ros import bag as bag_mod
+from mjopd_ros import bag
+from mjopd_ros.config import trajectory as task
+from mjopd_ros.config.values import ParameterError, to_float, to_float_list, to_int, \
+    to_joints
 from mjopd_ros.core.metrics import metrics
 from mjopd_ros.core.objective import TERMS
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.robot import RobotModel
-from mjopd_ros.nodes import params
-from mjopd_ros.nodes.plant import reliable
-from mjopd_ros.nodes.plant import TERMINAL
-from mjopd_ros.nodes.trajectory_publisher import PARAMETERS as TRAJECTORY_PARAMETERS
-from mjopd_ros.nodes.trajectory_publisher import plan_from_values
+from mjopd_ros.interface import names
+from mjopd_ros.interface import qos
+from mjopd_ros.interface.names import TERMINAL
+from mjopd_ros.ros import shutdown
+from mjopd_ros.ros.parameters import check_overrides, declare
+from mjopd_ros.ros.runner import RCLPY, run_node
 import numpy as np
 from rclpy.node import Node
 from rclpy.task import Future
@@ -75,30 +79,30 @@ class Evaluator(Node):
 
     def __init__(self):
         super().__init__(self.NODE_NAME)
-        self.bag = params.declare(self, 'bag', '', read_only=True,
-                                  description='bag directory to evaluate offline')
+        self.bag = declare(self, 'bag', '', read_only=True,
+                           description='bag directory to evaluate offline')
         if not isinstance(self.bag, str):
-            raise params.ParameterError(f'bag must be a string, got {self.bag!r}')
-        self.out = params.declare(self, 'out', '', read_only=True,
-                                  description='report directory (offline)')
+            raise ParameterError(f'bag must be a string, got {self.bag!r}')
+        self.out = declare(self, 'out', '', read_only=True,
+                           description='report directory (offline)')
         if not isinstance(self.out, str):
-            raise params.ParameterError(f'out must be a string, got {self.out!r}')
-        self.count = params.to_int(params.declare(self, 'count', 0), 'count', minimum=0)
-        self.timeout = params.to_float(params.declare(self, 'timeout', 10.0), 'timeout',
-                                       positive=True)
-        self.joints = params.to_joints(
-            params.declare(self, 'joints', list(params.DEFAULT_JOINTS), read_only=True))
-        values = {name: params.declare(self, name, default)
-                  for name, default in TRAJECTORY_PARAMETERS.items()}
+            raise ParameterError(f'out must be a string, got {self.out!r}')
+        self.count = to_int(declare(self, 'count', 0), 'count', minimum=0)
+        self.timeout = to_float(declare(self, 'timeout', 10.0), 'timeout',
+                                positive=True)
+        self.joints = to_joints(
+            declare(self, 'joints', list(names.DEFAULT_JOINTS), read_only=True))
+        values = {name: declare(self, name, default)
+                  for name, default in task.PARAMETERS.items()}
         try:
-            self.trajectory = plan_from_values(values, len(self.joints))
+            self.trajectory = task.plan_from_values(values, len(self.joints))
         except ValueError as error:
-            raise params.ParameterError(str(error)) from None
-        self.dt_ns = int(round(self.trajectory.dt * params.NS_PER_S))
-        self.limits = tuple(params.to_float_list(
-            params.declare(self, 'torque_limits', list(RobotModel().torque_limits)),
+            raise ParameterError(str(error)) from None
+        self.dt_ns = int(round(self.trajectory.dt * names.NS_PER_S))
+        self.limits = tuple(to_float_list(
+            declare(self, 'torque_limits', list(RobotModel().torque_limits)),
             'torque_limits', len(self.joints), nonnegative=True))
-        params.check_overrides(self)
+        check_overrides(self)
         self.finished = Future()  # Done after ``count`` rollouts (never when count is 0).
         self.evaluated = 0
         if self.bag:
@@ -111,19 +115,19 @@ class Evaluator(Node):
         self._pending = {}
         self._terminal = {}  # start_ns -> (status, samples) seen before the plan
         self._warned = set()
-        burst = reliable(params.BURST_DEPTH)
-        self.create_subscription(JointTrajectory, 'planned_trajectory', self.plan_callback,
-                                 reliable(100))
-        self.create_subscription(JointState, 'desired_joint_states', self.desired_callback,
-                                 burst)
-        self.create_subscription(JointState, 'joint_states', self.state_callback, burst)
-        self.create_subscription(JointState, 'joint_commands', self.command_callback, burst)
-        self.create_subscription(DiagnosticStatus, 'rollout_status', self.status_callback,
-                                 reliable(100))
-        self._metrics_pub = self.create_publisher(DiagnosticStatus, '~/metrics',
-                                                  reliable(100, transient_local=True))
-        self._json_pub = self.create_publisher(String, '~/metrics_json',
-                                               reliable(100, transient_local=True))
+        self.create_subscription(JointTrajectory, names.PLANNED_TRAJECTORY, self.plan_callback,
+                                 qos.reliable(100))
+        self.create_subscription(JointState, names.DESIRED_JOINT_STATES, self.desired_callback,
+                                 qos.burst())
+        self.create_subscription(JointState, names.JOINT_STATES, self.state_callback,
+                                 qos.burst())
+        self.create_subscription(JointState, names.JOINT_COMMANDS, self.command_callback,
+                                 qos.burst())
+        self.create_subscription(DiagnosticStatus, names.ROLLOUT_STATUS, self.status_callback,
+                                 qos.reliable(100))
+        self._metrics_pub = self.create_publisher(DiagnosticStatus, names.METRICS,
+                                                  qos.latched(100))
+        self._json_pub = self.create_publisher(String, names.METRICS_JSON, qos.latched(100))
         self.create_timer(0.5, self.timer_callback)
 
     # -- helpers -----------------------------------------------------------------------
@@ -162,21 +166,20 @@ class Evaluator(Node):
     # -- callbacks ---------------------------------------------------------------------
     def plan_callback(self, msg):
         """Start collecting the rollout a plan announces."""
-        start_ns = params.stamp_ns(msg.header.stamp)
+        start_ns = names.stamp_ns(msg.header.stamp)
         samples = len(msg.points)
         if start_ns in self._pending or samples < 2:
             return
-        last = msg.points[-1].time_from_start
-        last_ns = last.sec * params.NS_PER_S + last.nanosec
+        last_ns = names.stamp_ns(msg.points[-1].time_from_start)
         if last_ns != (samples - 1) * self.dt_ns:
             self._warn_once(('period', start_ns),
-                            f'ignoring plan t={params.format_ns(start_ns)} s: it samples every '
+                            f'ignoring plan t={names.format_ns(start_ns)} s: it samples every '
                             f'{last_ns / (samples - 1):.0f} ns, control_period is '
                             f'{self.dt_ns} ns')
             return
         if samples > self.trajectory.n_samples:
             self._warn_once(('size', start_ns),
-                            f'ignoring plan t={params.format_ns(start_ns)} s: {samples} '
+                            f'ignoring plan t={names.format_ns(start_ns)} s: {samples} '
                             f'samples, the trajectory parameters give '
                             f'{self.trajectory.n_samples}')
             return
@@ -199,17 +202,17 @@ class Evaluator(Node):
 
     def desired_callback(self, msg):
         """Store a desired point."""
-        self._store(self._desired, 'desired', params.stamp_ns(msg.header.stamp),
+        self._store(self._desired, 'desired', names.stamp_ns(msg.header.stamp),
                     self._pair(msg.name, msg.position, msg.velocity))
 
     def state_callback(self, msg):
         """Store a measured state."""
-        self._store(self._states, 'state', params.stamp_ns(msg.header.stamp),
+        self._store(self._states, 'state', names.stamp_ns(msg.header.stamp),
                     self._pair(msg.name, msg.position, msg.velocity))
 
     def command_callback(self, msg):
         """Store a commanded (unsaturated) torque."""
-        self._store(self._commands, 'command', params.stamp_ns(msg.header.stamp),
+        self._store(self._commands, 'command', names.stamp_ns(msg.header.stamp),
                     self._ordered(msg.name, msg.effort))
 
     def _pair(self, names, position, velocity):
@@ -283,8 +286,8 @@ class Evaluator(Node):
         command = [self._commands[s] for s in stamps]
         values = None
         if count >= 2:
-            record = bag_mod.build_record(self.trajectory, self.limits, q, qd, q_des, qd_des,
-                                          command, status)
+            record = bag.build_record(self.trajectory, self.limits, q, qd, q_des, qd_des,
+                                      command, status)
             values = metrics(record)
         self._publish(start, count, pending.samples, status, values, reason)
         self._prune(pending.end_ns)
@@ -303,7 +306,7 @@ class Evaluator(Node):
     def _publish(self, start_ns, count, planned, status, values, reason):
         level = {'completed': DiagnosticStatus.OK, 'diverged': DiagnosticStatus.WARN}.get(
             status, DiagnosticStatus.ERROR)
-        summary = (f'rollout t={params.format_ns(start_ns)} s {status}: {count} of '
+        summary = (f'rollout t={names.format_ns(start_ns)} s {status}: {count} of '
                    f'{planned} samples')
         msg = DiagnosticStatus(level=level, name=self.get_fully_qualified_name(),
                                message=summary, hardware_id='')
@@ -349,7 +352,7 @@ def offline(node):
 
     try:
         outdir, files, result, _ = evaluate_bag(node.bag, node.out or None)
-    except bag_mod.BagError as error:
+    except bag.BagError as error:
         print(f'{Evaluator.NODE_NAME}: error: {error}', file=sys.stderr)
         return 2
     except OSError as error:
@@ -363,33 +366,19 @@ def offline(node):
     return 0
 
 
+def _work(node, stop, executor):
+    """Evaluate the bag (offline), or spin until ``count`` rollouts were evaluated."""
+    if node.bag:
+        return offline(node)
+    shutdown.spin(node, stop, executor, until=node.finished)
+    if node.finished.done():
+        node.flush()
+    return 0
+
+
 def main(args=None):
     """Run the evaluator node; return the exit status."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-
-    if not params.init_rclpy(Evaluator.NODE_NAME, args):
-        return 1
-    node = None
-    status = 0
-    try:
-        node = Evaluator()
-        if node.bag:
-            status = offline(node)
-        else:
-            rclpy.spin_until_future_complete(node, node.finished)
-            node.flush()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except params.bad_parameter_errors() as error:
-        print(f'{Evaluator.NODE_NAME}: bad parameter {params.describe_bad_parameter(error)}',
-              file=sys.stderr)
-        status = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return run_node(Evaluator, args, work=_work, signals=RCLPY)
 
 
 if __name__ == '__main__':

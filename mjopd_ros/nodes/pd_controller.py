@@ -12,23 +12,21 @@ the next control step; invalid values are rejected with a reason.
 import math
 import sys
 
-from mjopd_ros.core import gains as core_gains
-from mjopd_ros.nodes import params
-from mjopd_ros.nodes.inline import InlineServer
+from mjopd_ros.config import controller
+from mjopd_ros.config.values import to_joints
+from mjopd_ros.interface import names
+from mjopd_ros.interface import qos
+from mjopd_ros.ros import parameters
+from mjopd_ros.ros.inline import InlineServer
+from mjopd_ros.ros.runner import run_node
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy
-from rclpy.qos import QoSProfile
-from rclpy.qos import ReliabilityPolicy
 from sensor_msgs.msg import JointState
-
-STATE_DEPTH = 10
-DEFAULT_PRESET = 'zn-pd-paper'
 
 
 class PdController(Node):
     """The PD controller of one worker graph."""
 
-    NODE_NAME = 'pd_controller'
+    NODE_NAME = names.PD_CONTROLLER
 
     def __init__(self):
         super().__init__(self.NODE_NAME)
@@ -37,16 +35,13 @@ class PdController(Node):
         self.kp = [0.0, 0.0]
         self.kd = [0.0, 0.0]
         self.add_on_set_parameters_callback(self.parameters_callback)
-        self.joints = params.to_joints(
-            params.declare(self, 'joints', list(params.DEFAULT_JOINTS), read_only=True))
-        self._gain_names = params.gain_parameter_names(self.joints)
-        kp0, kd0 = core_gains.preset(DEFAULT_PRESET)
-        for index, joint in enumerate(self.joints):
-            default_p = kp0[index] if index < len(kp0) else 0.0
-            default_d = kd0[index] if index < len(kd0) else 0.0
-            self.kp[index] = self._declare_gain(f'gains.{joint}.p', default_p)
-            self.kd[index] = self._declare_gain(f'gains.{joint}.d', default_d)
-        params.check_overrides(self)
+        self.joints = to_joints(
+            parameters.declare(self, 'joints', list(names.DEFAULT_JOINTS), read_only=True))
+        self._gain_names = controller.gain_parameter_names(self.joints)
+        for name, default in controller.default_gains(self.joints).items():
+            index, kind = self._gain_names[name]
+            (self.kp if kind == 'p' else self.kd)[index] = self._declare_gain(name, default)
+        parameters.check_overrides(self)
         self._ready = True
 
         self._index = {joint: i for i, joint in enumerate(self.joints)}
@@ -60,25 +55,21 @@ class PdController(Node):
         self._q = [0.0] * self._n
         self._qd = [0.0] * self._n
 
-        reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_DEPTH,
-                              reliability=ReliabilityPolicy.RELIABLE)
-        burst = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=params.BURST_DEPTH,
-                           reliability=ReliabilityPolicy.RELIABLE)
-        self._publisher = self.create_publisher(JointState, 'joint_commands', reliable)
-        desired_sub = self.create_subscription(JointState, 'desired_joint_states',
-                                               self.desired_callback, burst)
-        state_sub = self.create_subscription(JointState, 'joint_states', self.state_callback,
-                                             reliable)
+        self._publisher = self.create_publisher(JointState, names.JOINT_COMMANDS, qos.step())
+        desired_sub = self.create_subscription(JointState, names.DESIRED_JOINT_STATES,
+                                               self.desired_callback, qos.burst())
+        state_sub = self.create_subscription(JointState, names.JOINT_STATES,
+                                             self.state_callback, qos.step())
         self._inline = InlineServer(self, [state_sub, desired_sub])
 
     def _declare_gain(self, name, default):
-        value = params.declare(self, name, float(default))
+        value = parameters.declare(self, name, float(default))
         parameter = self.get_parameter(name)
-        return params.check_gain_value(parameter.type_.value, value, name)
+        return controller.check_gain_value(parameter.type_.value, value, name)
 
-    def parameters_callback(self, parameters):
+    def parameters_callback(self, changes):
         """Validate gain changes; apply accepted gains from the next control step."""
-        result, accepted = params.check_gain_parameters(parameters, self._gain_names)
+        result, accepted = parameters.check_gain_parameters(changes, self._gain_names)
         if result.successful and self._ready:
             for name, value in accepted.items():
                 index, kind = self._gain_names[name]
@@ -122,10 +113,10 @@ class PdController(Node):
         """Store a desired point by stamp; answer a pending state that waited for it."""
         if not self._read(msg, 'desired point', True):
             return
-        stamp = params.stamp_ns(msg.header.stamp)
+        stamp = names.stamp_ns(msg.header.stamp)
         desired = self._desired
         desired[stamp] = (tuple(self._q), tuple(self._qd))
-        if len(desired) > params.BURST_DEPTH:  # Bounded: forget the oldest rollout's points.
+        if len(desired) > names.BURST_DEPTH:  # Bounded: forget the oldest rollout's points.
             del desired[next(iter(desired))]
         pending = self._pending
         if pending is not None and pending[0] == stamp:
@@ -137,7 +128,7 @@ class PdController(Node):
         """Answer a state with the PD torque, or keep it pending until its desired point."""
         if not self._read(msg, 'joint state', True):
             return
-        stamp = params.stamp_ns(msg.header.stamp)
+        stamp = names.stamp_ns(msg.header.stamp)
         # No pruning or high-water mark by stamp: one stray future-stamped state must not
         # discard the desired points the plant still needs (the plant ignores off-time
         # commands).
@@ -155,13 +146,13 @@ class PdController(Node):
         for j in range(self._n):
             effort[j] = kp[j] * (q_des[j] - q[j]) + kd[j] * (qd_des[j] - qd[j])
         command = self._command
-        params.set_stamp(command.header.stamp, stamp)
+        names.set_stamp(command.header.stamp, stamp)
         self._publisher.publish(command)
 
 
 def main(args=None):
     """Run the pd_controller node; return the exit status."""
-    return params.run_node(PdController, args)
+    return run_node(PdController, args)
 
 
 if __name__ == '__main__':

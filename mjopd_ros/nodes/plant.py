@@ -12,159 +12,49 @@ diverged, failed, aborted). Free-running (``lockstep: false``): a wall timer
 steps the plant at the control period with the latest command held.
 """
 
-from dataclasses import dataclass
 import sys
 import time
 
-from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticStatus
 from diagnostic_msgs.msg import KeyValue
+from mjopd_ros.config.plant import PARAMETERS, plant_config
+from mjopd_ros.config.values import to_bool
 from mjopd_ros.core import robot as robot_model
 from mjopd_ros.core import rollout
-from mjopd_ros.nodes import params
-from mjopd_ros.nodes.inline import InlineServer
+from mjopd_ros.interface import names
+from mjopd_ros.interface import qos
+from mjopd_ros.interface.messages import trajectory_point
+from mjopd_ros.interface.names import ABORTED, ARMED, COMPLETED, DIVERGED, FAILED, IDLE, \
+    RUNNING
+from mjopd_ros.ros import parameters
+from mjopd_ros.ros.inline import InlineServer
+from mjopd_ros.ros.runner import run_node
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy
-from rclpy.qos import HistoryPolicy
-from rclpy.qos import QoSProfile
-from rclpy.qos import ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
-from trajectory_msgs.msg import JointTrajectoryPoint
-
-IDLE = 'idle'
-ARMED = 'armed'
-RUNNING = 'running'
-COMPLETED = 'completed'
-DIVERGED = 'diverged'
-FAILED = 'failed'
-ABORTED = 'aborted'
-TERMINAL = (COMPLETED, DIVERGED, FAILED, ABORTED)
-
-_ROBOT = robot_model.RobotModel()
-PARAMETERS = {
-    'initial_positions': [0.0, 0.0],
-    'control_period': 0.001,
-    'substeps': 4,
-    'link.l1': _ROBOT.l1,
-    'link.lc1': _ROBOT.lc1,
-    'link.lc2': _ROBOT.lc2,
-    'link.m1': _ROBOT.m1,
-    'link.m2': _ROBOT.m2,
-    'link.i1': _ROBOT.i1,
-    'link.i2': _ROBOT.i2,
-    'gravity': _ROBOT.gravity,
-    'friction.viscous': list(_ROBOT.viscous),
-    'friction.coulomb': list(_ROBOT.coulomb),
-    'friction.coulomb_velocity': _ROBOT.coulomb_velocity,
-    'torque_limits': list(_ROBOT.torque_limits),
-    'clock_period': 0.01,
-}
-"""Run-time parameters and their defaults (``joints`` and ``lockstep`` are read-only)."""
 
 WATCHDOG_PERIOD = 0.2
 """Wall seconds without a command before the plant re-sends the current state."""
-
-_POSITIVE = ('link.l1', 'link.m1', 'link.m2', 'link.i1', 'link.i2',
-             'friction.coulomb_velocity', 'control_period', 'clock_period')
-
-
-@dataclass(frozen=True)
-class PlantConfig:
-    """Validated plant settings."""
-
-    joints: tuple
-    initial_positions: tuple
-    control_period: float
-    dt_ns: int
-    substeps: int
-    clock_period_ns: int
-    robot: robot_model.RobotModel
-    packed: np.ndarray
-
-
-def plant_config(values):
-    """
-    Return a PlantConfig from {parameter name: value}; raise ParameterError naming a bad one.
-
-    Parameters
-    ----------
-    values : dict
-        Every name of :data:`PARAMETERS` plus ``joints``.
-
-    """
-    joints = tuple(params.to_joints(values['joints']))
-    floats = {}
-    for name, default in PARAMETERS.items():
-        if isinstance(default, float):
-            floats[name] = params.to_float(values[name], name, positive=name in _POSITIVE,
-                                           nonnegative=name not in ('gravity',))
-    initial = tuple(params.to_float_list(values['initial_positions'], 'initial_positions',
-                                         len(joints)))
-    substeps = params.to_int(values['substeps'], 'substeps', minimum=1)
-    viscous = tuple(params.to_float_list(values['friction.viscous'], 'friction.viscous', 2,
-                                         nonnegative=True))
-    coulomb = tuple(params.to_float_list(values['friction.coulomb'], 'friction.coulomb', 2,
-                                         nonnegative=True))
-    limits = tuple(params.to_float_list(values['torque_limits'], 'torque_limits', 2,
-                                        nonnegative=True))
-    dt_ns = int(round(floats['control_period'] * params.NS_PER_S))
-    if dt_ns < 1:
-        raise params.ParameterError(
-            f'control_period must be at least 1 ns, got {floats["control_period"]}')
-    clock_ns = max(1, int(round(floats['clock_period'] * params.NS_PER_S)))
-    try:
-        robot = robot_model.RobotModel(
-            l1=floats['link.l1'], lc1=floats['link.lc1'], lc2=floats['link.lc2'],
-            m1=floats['link.m1'], m2=floats['link.m2'], i1=floats['link.i1'],
-            i2=floats['link.i2'], gravity=floats['gravity'], viscous=viscous, coulomb=coulomb,
-            coulomb_velocity=floats['friction.coulomb_velocity'], torque_limits=limits)
-    except ValueError as error:
-        raise params.ParameterError(f'robot model: {error}') from None
-    return PlantConfig(joints=joints, initial_positions=initial,
-                       control_period=floats['control_period'], dt_ns=dt_ns,
-                       substeps=substeps, clock_period_ns=clock_ns, robot=robot,
-                       packed=robot_model.pack(robot))
-
-
-def reliable(depth, transient_local=False):
-    """Return a RELIABLE KEEP_LAST profile (TRANSIENT_LOCAL when asked)."""
-    durability = DurabilityPolicy.TRANSIENT_LOCAL if transient_local \
-        else DurabilityPolicy.VOLATILE
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE, durability=durability)
-
-
-def trajectory_point(positions, velocities, effort, offset_ns, accelerations=None):
-    """Return a JointTrajectoryPoint with time_from_start = offset_ns exactly."""
-    point = JointTrajectoryPoint(positions=positions, velocities=velocities)
-    if effort is not None:
-        point.effort = effort
-    if accelerations is not None:
-        point.accelerations = accelerations
-    point.time_from_start = Duration(sec=offset_ns // params.NS_PER_S,
-                                     nanosec=offset_ns % params.NS_PER_S)
-    return point
 
 
 class Plant(Node):
     """The simulated arm of one worker graph."""
 
-    NODE_NAME = 'plant'
+    NODE_NAME = names.PLANT
 
     def __init__(self):
         super().__init__(self.NODE_NAME)
         self._ready = False
         self.add_on_set_parameters_callback(self.parameters_callback)
-        params.declare(self, 'joints', list(params.DEFAULT_JOINTS), read_only=True)
-        self.lockstep = params.to_bool(params.declare(self, 'lockstep', True, read_only=True),
-                                       'lockstep')
+        parameters.declare(self, 'joints', list(names.DEFAULT_JOINTS), read_only=True)
+        self.lockstep = to_bool(parameters.declare(self, 'lockstep', True, read_only=True),
+                                'lockstep')
         for name, default in PARAMETERS.items():
-            params.declare(self, name, default)
-        params.check_overrides(self)
+            parameters.declare(self, name, default)
+        parameters.check_overrides(self)
         self.config = plant_config(self._parameter_values())
         self._ready = True
 
@@ -198,20 +88,19 @@ class Plant(Node):
 
         # Deep writer histories: a slow reliable reader (a recorder, ros2 topic echo) must
         # not lose samples of a rollout that runs faster than it can take them.
-        self._state_pub = self.create_publisher(JointState, 'joint_states',
-                                                reliable(params.BURST_DEPTH))
-        self._clock_pub = self.create_publisher(Clock, 'clock', reliable(1000))
-        self._executed_pub = self.create_publisher(JointTrajectory, 'executed_trajectory',
-                                                   reliable(1, transient_local=True))
-        self._status_pub = self.create_publisher(DiagnosticStatus, 'rollout_status',
-                                                 reliable(10, transient_local=True))
-        self.create_subscription(JointTrajectory, 'planned_trajectory', self.plan_callback,
-                                 reliable(1, transient_local=True))
-        command_sub = self.create_subscription(JointState, 'joint_commands',
-                                               self.command_callback, reliable(10))
+        self._state_pub = self.create_publisher(JointState, names.JOINT_STATES, qos.burst())
+        self._clock_pub = self.create_publisher(Clock, names.CLOCK, qos.clock())
+        self._executed_pub = self.create_publisher(JointTrajectory, names.EXECUTED_TRAJECTORY,
+                                                   qos.latched())
+        self._status_pub = self.create_publisher(DiagnosticStatus, names.ROLLOUT_STATUS,
+                                                 qos.status())
+        self.create_subscription(JointTrajectory, names.PLANNED_TRAJECTORY, self.plan_callback,
+                                 qos.latched())
+        command_sub = self.create_subscription(JointState, names.JOINT_COMMANDS,
+                                               self.command_callback, qos.step())
         self._inline = InlineServer(self, [command_sub])
         self._inline.enabled = self.lockstep
-        self.create_service(Trigger, '~/reset', self.reset_callback)
+        self.create_service(Trigger, f'~/{names.RESET}', self.reset_callback)
         if self.lockstep:
             self.create_timer(WATCHDOG_PERIOD, self.watchdog_callback)
         else:
@@ -227,17 +116,11 @@ class Plant(Node):
             values[parameter.name] = parameter.value
         return values
 
-    def parameters_callback(self, parameters):
+    def parameters_callback(self, changes):
         """Accept a change only if the resulting plant configuration is valid."""
-        from rcl_interfaces.msg import SetParametersResult
-
-        if not self._ready:
-            return SetParametersResult(successful=True)  # Validated once all are declared.
-        try:
-            plant_config(self._parameter_values(parameters))
-        except params.ParameterError as error:
-            return SetParametersResult(successful=False, reason=str(error))
-        return SetParametersResult(successful=True)
+        if not self._ready:  # Validated once all are declared.
+            return parameters.check_result(None)
+        return parameters.check_result(plant_config, self._parameter_values(changes))
 
     def _apply_config(self):
         """Re-read the parameters (between rollouts only) into plain attributes."""
@@ -260,7 +143,7 @@ class Plant(Node):
 
     def _publish_state(self, tau1, tau2):
         state = self._state
-        params.set_stamp(state.header.stamp, self._time_ns)
+        names.set_stamp(state.header.stamp, self._time_ns)
         self._position[0] = self._q1
         self._position[1] = self._q2
         self._velocity[0] = self._v1
@@ -270,7 +153,7 @@ class Plant(Node):
         self._state_pub.publish(state)
 
     def _publish_clock(self):
-        params.set_stamp(self._clock_msg.clock, self._time_ns)
+        names.set_stamp(self._clock_msg.clock, self._time_ns)
         self._clock_pub.publish(self._clock_msg)
 
     def _publish_status(self):
@@ -288,7 +171,7 @@ class Plant(Node):
     def _publish_executed(self):
         count = self._recorded
         msg = JointTrajectory()
-        params.set_stamp(msg.header.stamp, self._start_ns)
+        names.set_stamp(msg.header.stamp, self._start_ns)
         msg.joint_names = list(self.config.joints)
         q = self._record_q[:count].tolist()
         qd = self._record_qd[:count].tolist()
@@ -324,7 +207,7 @@ class Plant(Node):
         self._publish_clock()
         self._publish_status()
         if reason:
-            self.get_logger().info(f'rollout at t={params.format_ns(self._start_ns)} s '
+            self.get_logger().info(f'rollout at t={names.format_ns(self._start_ns)} s '
                                    f'{status}: {reason}')
 
     def _record(self, tau1, tau2):
@@ -348,27 +231,26 @@ class Plant(Node):
         if sorted(msg.joint_names) != sorted(self.config.joints):
             raise ValueError(f'planned_trajectory joints {list(msg.joint_names)} differ '
                              f'from the plant joints {list(self.config.joints)}')
-        last = points[-1].time_from_start
-        last_ns = last.sec * params.NS_PER_S + last.nanosec
+        last_ns = names.stamp_ns(points[-1].time_from_start)
         if last_ns != (len(points) - 1) * self._dt_ns:
             raise ValueError(f'planned_trajectory samples every {last_ns / (len(points) - 1)}'
                              f' ns, the plant control_period is {self._dt_ns} ns')
-        return params.stamp_ns(msg.header.stamp), len(points)
+        return names.stamp_ns(msg.header.stamp), len(points)
 
     def plan_callback(self, msg):
         """Start a lock-step rollout (or arm a free-running one) from a new plan."""
-        start_ns = params.stamp_ns(msg.header.stamp)
+        start_ns = names.stamp_ns(msg.header.stamp)
         if start_ns <= self._time_ns:
-            self.get_logger().debug(f'ignoring stale plan t={params.format_ns(start_ns)} s')
+            self.get_logger().debug(f'ignoring stale plan t={names.format_ns(start_ns)} s')
             return
         if self._running:
-            self.get_logger().warning(f'ignoring plan t={params.format_ns(start_ns)} s: '
+            self.get_logger().warning(f'ignoring plan t={names.format_ns(start_ns)} s: '
                                       f'a rollout is running')
             return
         if self.lockstep and self._status == IDLE:
             # Latched (transient local) from before this plant started, e.g. by a plant
             # that was killed and restarted: not meant for this one.
-            self.get_logger().info(f'ignoring plan t={params.format_ns(start_ns)} s: the '
+            self.get_logger().info(f'ignoring plan t={names.format_ns(start_ns)} s: the '
                                    f'plant was not reset since it started')
             return
         self._apply_config()
@@ -395,7 +277,7 @@ class Plant(Node):
     def _fail_command(self, reason):
         self.get_logger().warning(f'rejected joint_commands: {reason}; the rollout fails',
                                   throttle_duration_sec=1.0)
-        self._finish(FAILED, f'bad joint_commands at t={params.format_ns(self._time_ns)} s: '
+        self._finish(FAILED, f'bad joint_commands at t={names.format_ns(self._time_ns)} s: '
                              f'{reason}')
 
     def _command_torques(self, msg):
@@ -435,11 +317,11 @@ class Plant(Node):
         t = stamp.sec * 1_000_000_000 + stamp.nanosec
         if t != self._time_ns:
             if t < self._time_ns:
-                self.get_logger().debug(f'ignoring stale joint_commands t={params.format_ns(t)}')
+                self.get_logger().debug(f'ignoring stale joint_commands t={names.format_ns(t)}')
             else:
                 self.get_logger().warning(
-                    f'ignoring future joint_commands t={params.format_ns(t)} s (the plant is '
-                    f'at t={params.format_ns(self._time_ns)} s)', throttle_duration_sec=1.0)
+                    f'ignoring future joint_commands t={names.format_ns(t)} s (the plant is '
+                    f'at t={names.format_ns(self._time_ns)} s)', throttle_duration_sec=1.0)
             return
         torques = self._command_torques(msg)
         if isinstance(torques, str):
@@ -459,7 +341,7 @@ class Plant(Node):
         self._k += 1
         self._time_ns = t + self._dt_ns
         if rollout.is_diverged(self._q1, self._q2, self._v1, self._v2):
-            self._finish(DIVERGED, f'state diverged at t={params.format_ns(self._time_ns)} s')
+            self._finish(DIVERGED, f'state diverged at t={names.format_ns(self._time_ns)} s')
             return
         self._publish_state(tau1, tau2)
         if self._time_ns >= self._next_clock_ns:
@@ -489,7 +371,7 @@ class Plant(Node):
             else:
                 self._start_ns = start_ns
                 self._recorded = 0
-                self._finish(FAILED, f'plan start t={params.format_ns(start_ns)} s is not on '
+                self._finish(FAILED, f'plan start t={names.format_ns(start_ns)} s is not on '
                                      f'the free-running plant time grid')
         tau1, tau2 = self._latest_tau
         if self._running:
@@ -504,7 +386,7 @@ class Plant(Node):
         self._time_ns = time_ns + self._dt_ns
         if rollout.is_diverged(self._q1, self._q2, self._v1, self._v2):
             if self._running:
-                self._finish(DIVERGED, f'state diverged at t={params.format_ns(self._time_ns)}')
+                self._finish(DIVERGED, f'state diverged at t={names.format_ns(self._time_ns)}')
             self._set_initial_state()
             self.get_logger().warning('free-running plant diverged; back to the initial state',
                                       throttle_duration_sec=1.0)
@@ -529,13 +411,13 @@ class Plant(Node):
         response.success = True
         response.message = (f'{"aborted the running rollout, " if aborted else ""}armed at '
                             f'q={list(self.config.initial_positions)}, '
-                            f't={params.format_ns(self._time_ns)} s')
+                            f't={names.format_ns(self._time_ns)} s')
         return response
 
 
 def main(args=None):
     """Run the plant node; return the exit status."""
-    return params.run_node(Plant, args)
+    return run_node(Plant, args)
 
 
 if __name__ == '__main__':

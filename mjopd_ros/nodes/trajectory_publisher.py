@@ -10,38 +10,22 @@ has each one before the plant needs it. Free-running, it publishes the desired
 points on a timer a little ahead of the sim clock.
 """
 
-import math
-import re
 import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from mjopd_ros.core.trajectory import plan
-from mjopd_ros.core.trajectory import sample_count
-from mjopd_ros.nodes import params
-from mjopd_ros.nodes.plant import ARMED
-from mjopd_ros.nodes.plant import IDLE
-from mjopd_ros.nodes.plant import reliable
-from mjopd_ros.nodes.plant import RUNNING
-from mjopd_ros.nodes.plant import TERMINAL
-from mjopd_ros.nodes.plant import trajectory_point
+from mjopd_ros.config import trajectory as task
+from mjopd_ros.config.values import ParameterError, to_bool, to_float, to_joints
+from mjopd_ros.interface import names
+from mjopd_ros.interface import qos
+from mjopd_ros.interface.messages import trajectory_point
+from mjopd_ros.interface.names import ARMED, IDLE, RUNNING, TERMINAL
+from mjopd_ros.ros import parameters
+from mjopd_ros.ros.runner import run_node
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
-
-PARAMETERS = {
-    'start_positions': [0.0, 0.0],
-    'goal_positions': [math.pi / 4, math.pi / 8],
-    'start_velocities': [0.0, 0.0],
-    'goal_velocities': [0.0, 0.0],
-    'start_accelerations': [0.0, 0.0],
-    'goal_accelerations': [0.0, 0.0],
-    't0': 0.0,
-    'duration': 2.0,
-    'control_period': 0.001,
-}
-"""Run-time parameters and their defaults (``joints`` and ``lockstep`` are read-only)."""
 
 ACCEPT_TIMEOUT = 5.0
 """Wall seconds after a start within which the plant must report the rollout running."""
@@ -49,83 +33,28 @@ ACCEPT_TIMEOUT = 5.0
 LOOKAHEAD_NS = 100_000_000
 """Free-running: desired points are published this far ahead of the sim clock."""
 
-START_MESSAGE = re.compile(r'started rollout at t=(\d+)\.(\d{9}) s, (\d+) samples')
-"""Parses the success message of ``~/start``."""
-
-_VECTORS = [name for name, default in PARAMETERS.items() if isinstance(default, list)]
-
-
-def plan_from_values(values, n_joints, max_samples=None):
-    """
-    Plan the trajectory described by {parameter name: value}.
-
-    Parameters
-    ----------
-    values : dict
-        A value for every name of :data:`PARAMETERS`.
-    n_joints : int
-        The number of joints.
-    max_samples : int, optional
-        The most samples the plan may have, checked before any is made.
-
-    Returns
-    -------
-    SampledTrajectory
-        From :func:`mjopd_ros.core.trajectory.plan`.
-
-    Raises
-    ------
-    ValueError
-        (ParameterError for a badly typed parameter) with the reason.
-
-    """
-    vectors = {name: params.to_float_list(values[name], name, n_joints) for name in _VECTORS}
-    t0 = params.to_float(values['t0'], 't0')
-    duration = params.to_float(values['duration'], 'duration', positive=True)
-    period = params.to_float(values['control_period'], 'control_period', positive=True)
-    if max_samples is not None:
-        samples = sample_count(duration, period) + 1
-        if samples > max_samples:
-            raise params.ParameterError(
-                f'duration/control_period gives {samples} samples, more than the '
-                f'{max_samples} a rollout may have')
-    return plan(vectors['start_positions'], vectors['goal_positions'], t0=t0,
-                duration=duration, dt=period,
-                start_velocities=vectors['start_velocities'],
-                goal_velocities=vectors['goal_velocities'],
-                start_accelerations=vectors['start_accelerations'],
-                goal_accelerations=vectors['goal_accelerations'])
-
-
-def parse_start_message(message):
-    """Return (start_ns, samples) from a ``~/start`` success message, or None."""
-    match = START_MESSAGE.search(message)
-    if match is None:
-        return None
-    return int(match.group(1)) * params.NS_PER_S + int(match.group(2)), int(match.group(3))
-
 
 class TrajectoryPublisher(Node):
     """The trajectory publisher of one worker graph."""
 
-    NODE_NAME = 'trajectory_publisher'
+    NODE_NAME = names.TRAJECTORY_PUBLISHER
 
     def __init__(self):
         super().__init__(self.NODE_NAME)
         self._ready = False
         self.add_on_set_parameters_callback(self.parameters_callback)
-        self.joints = params.to_joints(
-            params.declare(self, 'joints', list(params.DEFAULT_JOINTS), read_only=True))
-        self.lockstep = params.to_bool(params.declare(self, 'lockstep', True, read_only=True),
-                                       'lockstep')
-        for name, default in PARAMETERS.items():
-            params.declare(self, name, default)
-        params.check_overrides(self)
+        self.joints = to_joints(
+            parameters.declare(self, 'joints', list(names.DEFAULT_JOINTS), read_only=True))
+        self.lockstep = to_bool(parameters.declare(self, 'lockstep', True, read_only=True),
+                                'lockstep')
+        for name, default in task.PARAMETERS.items():
+            parameters.declare(self, name, default)
+        parameters.check_overrides(self)
         try:
-            plan_from_values(self._parameter_values(), len(self.joints),
-                             max_samples=params.BURST_DEPTH)
+            task.plan_from_values(self._parameter_values(), len(self.joints),
+                                  max_samples=names.BURST_DEPTH)
         except ValueError as error:  # The core's reason names the parameter.
-            raise params.ParameterError(str(error)) from None
+            raise ParameterError(str(error)) from None
         self._ready = True
 
         self._outstanding = None  # (start_ns, wall time of the start) until it ends
@@ -140,36 +69,30 @@ class TrajectoryPublisher(Node):
         self._desired.position = [0.0] * len(self.joints)
         self._desired.velocity = [0.0] * len(self.joints)
 
-        burst = reliable(params.BURST_DEPTH)
-        self._desired_pub = self.create_publisher(JointState, 'desired_joint_states', burst)
-        self._plan_pub = self.create_publisher(JointTrajectory, 'planned_trajectory',
-                                               reliable(1, transient_local=True))
-        self.create_subscription(DiagnosticStatus, 'rollout_status', self.status_callback,
-                                 reliable(10, transient_local=True))
-        self.create_service(Trigger, '~/start', self.start_callback)
+        self._desired_pub = self.create_publisher(JointState, names.DESIRED_JOINT_STATES,
+                                                  qos.burst())
+        self._plan_pub = self.create_publisher(JointTrajectory, names.PLANNED_TRAJECTORY,
+                                               qos.latched())
+        self.create_subscription(DiagnosticStatus, names.ROLLOUT_STATUS, self.status_callback,
+                                 qos.status())
+        self.create_service(Trigger, f'~/{names.START}', self.start_callback)
         if not self.lockstep:
-            period = params.to_float(self.get_parameter('control_period').value,
-                                     'control_period', positive=True)
+            period = to_float(self.get_parameter('control_period').value, 'control_period',
+                              positive=True)
             self.create_timer(period, self.free_run_callback)
 
     def _parameter_values(self):
-        return {name: self.get_parameter(name).value for name in PARAMETERS}
+        return {name: self.get_parameter(name).value for name in task.PARAMETERS}
 
-    def parameters_callback(self, parameters):
+    def _check_changes(self, changes):
+        for parameter in changes:
+            task.check_change(parameter.name, parameter.value, len(self.joints))
+
+    def parameters_callback(self, changes):
         """Reject badly typed values; whether they make a valid plan is checked at start."""
-        from rcl_interfaces.msg import SetParametersResult
-
-        if not self._ready:
-            return SetParametersResult(successful=True)  # Validated once all are declared.
-        try:
-            for parameter in parameters:
-                if parameter.name in _VECTORS:
-                    params.to_float_list(parameter.value, parameter.name, len(self.joints))
-                elif parameter.name in PARAMETERS:
-                    params.to_float(parameter.value, parameter.name)
-        except params.ParameterError as error:
-            return SetParametersResult(successful=False, reason=str(error))
-        return SetParametersResult(successful=True)
+        if not self._ready:  # Validated once all are declared.
+            return parameters.check_result(None)
+        return parameters.check_result(self._check_changes, changes)
 
     def status_callback(self, msg):
         """Follow the plant's rollout state (to refuse a start while one is running)."""
@@ -195,11 +118,11 @@ class TrajectoryPublisher(Node):
         if self._outstanding is not None:
             start_ns, wall = self._outstanding
             if self._seen_running or time.monotonic() - wall < ACCEPT_TIMEOUT:
-                return f'the rollout started at t={params.format_ns(start_ns)} s is still running'
+                return f'the rollout started at t={names.format_ns(start_ns)} s is still running'
             self._outstanding = None  # The plant never took that plan.
         if self._plant_running is not None:
             return (f'the plant is running the rollout started at '
-                    f't={params.format_ns(self._plant_running)} s')
+                    f't={names.format_ns(self._plant_running)} s')
         return None
 
     def start_callback(self, request, response):
@@ -211,8 +134,8 @@ class TrajectoryPublisher(Node):
             response.message = f'rejected: {busy}'
             return response
         try:
-            trajectory = plan_from_values(self._parameter_values(), len(self.joints),
-                                          max_samples=params.BURST_DEPTH)
+            trajectory = task.plan_from_values(self._parameter_values(), len(self.joints),
+                                               max_samples=names.BURST_DEPTH)
         except ValueError as error:
             response.message = f'rejected: invalid plan: {error}'
             return response
@@ -220,10 +143,10 @@ class TrajectoryPublisher(Node):
             response.message = 'rejected: no pd_controller subscribes desired_joint_states yet'
             return response
         period = float(self.get_parameter('control_period').value)
-        dt_ns = int(round(period * params.NS_PER_S))
+        dt_ns = int(round(period * names.NS_PER_S))
         now_ns = max(self.get_clock().now().nanoseconds, self._previous_end_ns,
                      self._plant_time_ns)
-        start_ns = (now_ns // params.NS_PER_S + 1) * params.NS_PER_S
+        start_ns = (now_ns // names.NS_PER_S + 1) * names.NS_PER_S
         samples = trajectory.n_samples
         self._previous_end_ns = start_ns + (samples - 1) * dt_ns
         self._outstanding = (start_ns, time.monotonic())
@@ -233,7 +156,7 @@ class TrajectoryPublisher(Node):
         velocity = trajectory.velocity.tolist()
         acceleration = trajectory.acceleration.tolist()
         msg = JointTrajectory()
-        params.set_stamp(msg.header.stamp, start_ns)
+        names.set_stamp(msg.header.stamp, start_ns)
         msg.joint_names = list(self.joints)
         msg.points = [trajectory_point(position[k], velocity[k], None, k * dt_ns,
                                        accelerations=acceleration[k])
@@ -245,13 +168,12 @@ class TrajectoryPublisher(Node):
         else:
             self._free = [position, velocity, start_ns, dt_ns, 0]
         response.success = True
-        response.message = f'started rollout at t={params.format_ns(start_ns)} s, ' \
-                           f'{samples} samples'
+        response.message = names.start_message(start_ns, samples)
         return response
 
     def _publish_desired(self, stamp, position, velocity):
         desired = self._desired
-        params.set_stamp(desired.header.stamp, stamp)
+        names.set_stamp(desired.header.stamp, stamp)
         out_position = desired.position
         out_velocity = desired.velocity
         for j in range(len(position)):
@@ -275,7 +197,7 @@ class TrajectoryPublisher(Node):
 
 def main(args=None):
     """Run the trajectory_publisher node; return the exit status."""
-    return params.run_node(TrajectoryPublisher, args)
+    return run_node(TrajectoryPublisher, args)
 
 
 if __name__ == '__main__':

@@ -5,7 +5,7 @@ The tuner node: the paper's GA (and our Ziegler-Nichols baseline) on live worker
 :class:`~mjopd_ros.core.tuning.SequentialTuning` with ask / tell. Every batch's
 candidates go to every worker graph in parallel (a free worker takes the next
 candidate); each rollout is a real lock-step rollout through that worker
-(:class:`~mjopd_ros.graph_client.WorkerClient`: gains over the parameter
+(:class:`~mjopd_ros.client.worker.WorkerClient`: gains over the parameter
 service, ``plant/reset``, ``trajectory_publisher/start``, the record rebuilt from
 ``executed_trajectory``). Records are deterministic, results are kept in
 candidate order, so the gains and history do not depend on the number of
@@ -76,6 +76,10 @@ from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticStatus
 from diagnostic_msgs.msg import KeyValue
 from mjopd_ros import bag as bagio
+from mjopd_ros.client.worker import RolloutError, WorkerClient
+from mjopd_ros.config.plant import PARAMETERS as PLANT_PARAMETERS, plant_config
+from mjopd_ros.config.values import ParameterError, to_bool, to_float, to_float_list, \
+    to_int, to_joints
 from mjopd_ros.core import gains as core_gains
 from mjopd_ros.core import ziegler_nichols
 from mjopd_ros.core.objective import NORMALIZATIONS, Weights
@@ -83,9 +87,11 @@ from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
 from mjopd_ros.core.rollout import FAILED, RolloutRecord, simulate, Task
 from mjopd_ros.core.tuning import SequentialTuning, TuningSettings
 from mjopd_ros.gains_file import write_gains
-from mjopd_ros.graph_client import RolloutError, WorkerClient
-from mjopd_ros.nodes import params
-from mjopd_ros.nodes import plant as plant_node
+from mjopd_ros.interface.names import BURST_DEPTH, NS_PER_S, set_stamp
+from mjopd_ros.interface.qos import reliable
+from mjopd_ros.ros.parameters import bad_parameter_errors, check_overrides, declare, \
+    describe_bad_parameter
+from mjopd_ros.ros.runner import init_rclpy
 import numpy as np
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rclpy.node import Node
@@ -302,42 +308,42 @@ class TunerConfig:
 
 def _choice(value, name, choices):
     if not isinstance(value, str) or value not in choices:
-        raise params.ParameterError(f'{name} must be one of {list(choices)}, got {value!r}')
+        raise ParameterError(f'{name} must be one of {list(choices)}, got {value!r}')
     return value
 
 
 def _string(value, name):
     if not isinstance(value, str):
-        raise params.ParameterError(f'{name} must be a string, got {value!r}')
+        raise ParameterError(f'{name} must be a string, got {value!r}')
     return value
 
 
 def _probability(value, name):
-    value = params.to_float(value, name)
+    value = to_float(value, name)
     if not 0.0 <= value <= 1.0:
-        raise params.ParameterError(f'{name} must be in [0, 1], got {value}')
+        raise ParameterError(f'{name} must be in [0, 1], got {value}')
     return value
 
 
 def _bounds(value, name):
-    low, high = params.to_float_list(value, name, 2)
+    low, high = to_float_list(value, name, 2)
     if not low < high:
-        raise params.ParameterError(f'{name} needs low < high, got [{low}, {high}]')
+        raise ParameterError(f'{name} needs low < high, got [{low}, {high}]')
     return (low, high)
 
 
 def _workers(value):
     if isinstance(value, str) or not hasattr(value, '__len__'):
-        raise params.ParameterError(f'workers must be a list of namespaces, got {value!r}')
+        raise ParameterError(f'workers must be a list of namespaces, got {value!r}')
     out = []
     for entry in value:
         if not isinstance(entry, str):
-            raise params.ParameterError(f'workers must hold strings, got {entry!r}')
+            raise ParameterError(f'workers must hold strings, got {entry!r}')
         namespace = bagio.namespace_name(entry)
         if namespace and not re.fullmatch(r'(/[A-Za-z_][A-Za-z0-9_]*)+', namespace):
-            raise params.ParameterError(f'workers: {entry!r} is not a valid namespace')
+            raise ParameterError(f'workers: {entry!r} is not a valid namespace')
         if namespace in out:
-            raise params.ParameterError(f'workers: {entry!r} is listed twice')
+            raise ParameterError(f'workers: {entry!r} is listed twice')
         out.append(namespace)
     return tuple(out)
 
@@ -346,15 +352,15 @@ def _optional_gains(values, kp_name, kd_name):
     kp, kd = values[kp_name], values[kd_name]
     for name, value in ((kp_name, kp), (kd_name, kd)):
         if isinstance(value, str) or not hasattr(value, '__len__'):
-            raise params.ParameterError(f'{name} must be a list of 2 gains (or empty), got '
-                                        f'{value!r}')
+            raise ParameterError(f'{name} must be a list of 2 gains (or empty), got '
+                                 f'{value!r}')
     if (len(kp) == 0) != (len(kd) == 0):
-        raise params.ParameterError(f'{kp_name}: give {kp_name} and {kd_name} together '
-                                    f'(or neither)')
+        raise ParameterError(f'{kp_name}: give {kp_name} and {kd_name} together '
+                             f'(or neither)')
     if len(kp) == 0:
         return None
-    return (tuple(params.to_float_list(kp, kp_name, 2, nonnegative=True)),
-            tuple(params.to_float_list(kd, kd_name, 2, nonnegative=True)))
+    return (tuple(to_float_list(kp, kp_name, 2, nonnegative=True)),
+            tuple(to_float_list(kd, kd_name, 2, nonnegative=True)))
 
 
 def _preset(value, name):
@@ -373,29 +379,29 @@ def tuner_config(values):
     """
     v = dict(values)
     workers = _workers(v['workers'])
-    joint_order = tuple(params.to_joints(v['joint_order'], 'joint_order'))
+    joint_order = tuple(to_joints(v['joint_order'], 'joint_order'))
     if sorted(joint_order) != sorted(JOINT_NAMES):
-        raise params.ParameterError(f'joint_order must name each of {list(JOINT_NAMES)} once, '
-                                    f'got {list(joint_order)}')
-    population = params.to_int(v['population'], 'population', minimum=2)
-    generations = params.to_int(v['generations'], 'generations', minimum=1)
+        raise ParameterError(f'joint_order must name each of {list(JOINT_NAMES)} once, '
+                             f'got {list(joint_order)}')
+    population = to_int(v['population'], 'population', minimum=2)
+    generations = to_int(v['generations'], 'generations', minimum=1)
     pc = _probability(v['crossover_probability'], 'crossover_probability')
     pm = _probability(v['mutation_probability'], 'mutation_probability')
-    sigma = params.to_float(v['sigma'], 'sigma', nonnegative=True)
-    elitism = params.to_bool(v['elitism'], 'elitism')
-    seed = params.to_int(v['seed'], 'seed', minimum=0)
+    sigma = to_float(v['sigma'], 'sigma', nonnegative=True)
+    elitism = to_bool(v['elitism'], 'elitism')
+    seed = to_int(v['seed'], 'seed', minimum=0)
     kp_bounds = _bounds(v['kp_bounds'], 'kp_bounds')
     kd_bounds = _bounds(v['kd_bounds'], 'kd_bounds')
-    weights = {key: params.to_float(v[f'weights.{key}'], f'weights.{key}', nonnegative=True)
+    weights = {key: to_float(v[f'weights.{key}'], f'weights.{key}', nonnegative=True)
                for key in ('alpha', 'beta', 'gamma', 'delta')}
     normalization = _choice(v['normalization'], 'normalization', NORMALIZATIONS)
     initial_preset = _preset(v['initial_gains'], 'initial_gains')
     initial = _optional_gains(v, 'initial_kp', 'initial_kd') or core_gains.preset(initial_preset)
-    start = tuple(params.to_float_list(v['task.start_positions'], 'task.start_positions', 2))
-    goal = tuple(params.to_float_list(v['task.goal_positions'], 'task.goal_positions', 2))
-    duration = params.to_float(v['task.duration'], 'task.duration', positive=True)
-    period = params.to_float(v['task.control_period'], 'task.control_period', positive=True)
-    substeps = params.to_int(v['task.substeps'], 'task.substeps', minimum=1)
+    start = tuple(to_float_list(v['task.start_positions'], 'task.start_positions', 2))
+    goal = tuple(to_float_list(v['task.goal_positions'], 'task.goal_positions', 2))
+    duration = to_float(v['task.duration'], 'task.duration', positive=True)
+    period = to_float(v['task.control_period'], 'task.control_period', positive=True)
+    substeps = to_int(v['task.substeps'], 'task.substeps', minimum=1)
     friction = _string(v['task.friction'], 'task.friction')
     if friction:
         _choice(friction, 'task.friction', FRICTION_MODES)
@@ -403,28 +409,28 @@ def tuner_config(values):
         Task(start=start, goal=goal, duration=duration, control_period=period,
              substeps=substeps)
     except ValueError as error:
-        raise params.ParameterError(f'task.duration/task.control_period: {error}') from None
+        raise ParameterError(f'task.duration/task.control_period: {error}') from None
     mode = _choice(v['mode'], 'mode', MODES)
-    zn_step = params.to_float(v['zn_step'], 'zn_step', positive=True)
-    zn_duration = params.to_float(v['zn_duration'], 'zn_duration', positive=True)
+    zn_step = to_float(v['zn_step'], 'zn_step', positive=True)
+    zn_duration = to_float(v['zn_duration'], 'zn_duration', positive=True)
     if zn_duration < 10 * period:
-        raise params.ParameterError(f'zn_duration must be at least 10 control periods, got '
-                                    f'{zn_duration}')
+        raise ParameterError(f'zn_duration must be at least 10 control periods, got '
+                             f'{zn_duration}')
     zn_hold = _preset(v['zn_hold_gains'], 'zn_hold_gains')
     zn_gains = _optional_gains(v, 'zn_kp', 'zn_kd')
     bag = _string(v['bag'], 'bag')
     record = _choice(v['record'], 'record', RECORD_MODES)
-    rollout_timeout = params.to_float(v['rollout_timeout'], 'rollout_timeout', positive=True)
-    ready_timeout = params.to_float(v['ready_timeout'], 'ready_timeout', positive=True)
+    rollout_timeout = to_float(v['rollout_timeout'], 'rollout_timeout', positive=True)
+    ready_timeout = to_float(v['ready_timeout'], 'ready_timeout', positive=True)
     backend = _choice(v['backend'], 'backend', BACKENDS)
-    resume = params.to_bool(v['resume'], 'resume')
+    resume = to_bool(v['resume'], 'resume')
     output = _string(v['output'], 'output')
-    apply = params.to_bool(v['apply'], 'apply')
-    compare = params.to_bool(v['compare'], 'compare')
+    apply = to_bool(v['apply'], 'apply')
+    compare = to_bool(v['compare'], 'compare')
     if resume and not bag:
-        raise params.ParameterError('resume: true needs the bag to resume from (parameter bag)')
+        raise ParameterError('resume: true needs the bag to resume from (parameter bag)')
     if backend == 'graph' and not workers:
-        raise params.ParameterError('workers: the graph backend needs at least one namespace')
+        raise ParameterError('workers: the graph backend needs at least one namespace')
     try:
         settings = TuningSettings(
             joint_order=joint_order, population=population, generations=generations,
@@ -433,7 +439,7 @@ def tuner_config(values):
             normalization=normalization, initial_kp=tuple(initial[0]),
             initial_kd=tuple(initial[1]))
     except ValueError as error:
-        raise params.ParameterError(str(error)) from None
+        raise ParameterError(str(error)) from None
     canonical = {
         'workers': list(workers), 'joint_order': list(joint_order), 'population': population,
         'generations': generations, 'crossover_probability': pc, 'mutation_probability': pm,
@@ -464,8 +470,8 @@ def parameter_overrides(values):
     out = []
     for name, value in values.items():
         if name not in PARAMETERS:
-            raise params.ParameterError(f'{name}: unknown parameter (known: '
-                                        f'{sorted(PARAMETERS)})')
+            raise ParameterError(f'{name}: unknown parameter (known: '
+                                 f'{sorted(PARAMETERS)})')
         if isinstance(value, (list, tuple)):
             if not value:
                 continue
@@ -500,7 +506,7 @@ def records_equal(a, b):
 def header_stamp_ns(data):
     """Return the header stamp (ns) of a serialized JointState, JointTrajectory or Clock."""
     sec, nanosec = struct.unpack_from('<iI' if data[1] else '>iI', data, 4)
-    return sec * params.NS_PER_S + nanosec
+    return sec * NS_PER_S + nanosec
 
 
 def zn_json(results):
@@ -553,20 +559,20 @@ def synthesized_streams(namespace, start_ns, record, trajectory, joints=JOINT_NA
     ``joint_commands`` (the saturated torque), ``planned_trajectory``,
     ``executed_trajectory`` and ``clock``, stamped ``start_ns + k dt``.
     """
-    dt_ns = int(round(trajectory.dt * params.NS_PER_S))
+    dt_ns = int(round(trajectory.dt * NS_PER_S))
     joints = list(joints)
     count = record.q.shape[0]
     topic = {name: bagio.stream_topic(namespace, name) for name in bagio.STREAMS}
 
     def stamped(msg, ns):
-        params.set_stamp(msg.header.stamp, ns)
+        set_stamp(msg.header.stamp, ns)
         return msg
 
     def point(k, **fields):
         p = JointTrajectoryPoint(**fields)
         offset = k * dt_ns
-        p.time_from_start = Duration(sec=offset // params.NS_PER_S,
-                                     nanosec=offset % params.NS_PER_S)
+        p.time_from_start = Duration(sec=offset // NS_PER_S,
+                                     nanosec=offset % NS_PER_S)
         return p
 
     position = trajectory.position.tolist()
@@ -593,7 +599,7 @@ def synthesized_streams(namespace, start_ns, record, trajectory, joints=JOINT_NA
     end_ns = start_ns + max(count - 1, 0) * dt_ns
     for stamp in list(range(start_ns, end_ns, CLOCK_PERIOD_NS)) + [end_ns]:
         msg = Clock()
-        params.set_stamp(msg.clock, stamp)
+        set_stamp(msg.clock, stamp)
         yield topic['clock'], bagio.CLOCK, serialize_message(msg), stamp
     executed = stamped(JointTrajectory(joint_names=joints), start_ns)
     executed.points = [point(k, positions=q[k], velocities=qd[k], effort=tau[k])
@@ -621,10 +627,10 @@ class StreamCapture:
         self.stamps = {name: set() for name in bagio.STREAMS}
         self.subscriptions = []
         for name in bagio.STREAMS:
-            depth = 1000 if name == 'clock' else params.BURST_DEPTH
+            depth = 1000 if name == 'clock' else BURST_DEPTH
             self.subscriptions.append(node.create_subscription(
                 _STREAM_CLASSES[name], bagio.stream_topic(namespace, name),
-                partial(self._store, name), plant_node.reliable(depth), raw=True))
+                partial(self._store, name), reliable(depth), raw=True))
 
     def _store(self, name, data):
         stamp = header_stamp_ns(data)
@@ -718,9 +724,9 @@ class Tuner(Node):
 
     def __init__(self, *, stop=None, **kwargs):
         super().__init__(self.NODE_NAME, **kwargs)
-        values = {name: params.declare(self, name, default)
+        values = {name: declare(self, name, default)
                   for name, default in PARAMETERS.items()}
-        params.check_overrides(self)
+        check_overrides(self)
         self.config = tuner_config(values)
         self.stop = stop if stop is not None else StopRequest()
         self.exit_status = None
@@ -748,7 +754,7 @@ class Tuner(Node):
         self._no_worker_since = None
         self._last_checkpoint = None
         self._progress_pub = self.create_publisher(
-            DiagnosticStatus, '~/progress', plant_node.reliable(10, transient_local=True))
+            DiagnosticStatus, '~/progress', reliable(10, transient_local=True))
         self.create_timer(TICK, self._tick)
 
     # -- small tools -------------------------------------------------------------------
@@ -979,9 +985,9 @@ class Tuner(Node):
                                   [float(v) for v in robot.viscous]),
                         Parameter('friction.coulomb', Parameter.Type.DOUBLE_ARRAY,
                                   [float(v) for v in robot.coulomb])]
-        await self._await(WorkerClient._set(client.plant_parameters, updates, 'plant'),
+        await self._await(client.set_parameters_async(client.plant_parameters, updates, 'plant'),
                           SERVICE_TIMEOUT, f'{worker.name}/plant parameters')
-        names = ['joints'] + list(plant_node.PARAMETERS)
+        names = ['joints'] + list(PLANT_PARAMETERS)
         response = await self._await(client.plant_parameters.get_parameters(names),
                                      SERVICE_TIMEOUT, f'{worker.name}/plant parameters')
         if response is None or len(response.values) != len(names):
@@ -989,8 +995,8 @@ class Tuner(Node):
         values = {name: Parameter.from_parameter_msg(ParameterMsg(name=name, value=value)).value
                   for name, value in zip(names, response.values)}
         try:
-            plant = plant_node.plant_config(values)
-        except params.ParameterError as error:
+            plant = plant_config(values)
+        except ParameterError as error:
             raise RolloutError(f'{worker.name}/plant: {error}') from None
         if list(plant.joints) != list(JOINT_NAMES):
             raise TunerError(f'{worker.name}/plant joints {list(plant.joints)} differ from '
@@ -1014,7 +1020,7 @@ class Tuner(Node):
             duration=task.duration, control_period=task.control_period),
             SERVICE_TIMEOUT, f'{worker.name} task parameters', interruptible=False)
         joints, _, trajectory = await self._await(
-            client._task_async(), SERVICE_TIMEOUT, f'{worker.name}/trajectory_publisher',
+            client.task_async(), SERVICE_TIMEOUT, f'{worker.name}/trajectory_publisher',
             interruptible=False)
         reference = task.trajectory
         if list(joints) != list(JOINT_NAMES) or trajectory.n_samples != reference.n_samples \
@@ -1279,7 +1285,7 @@ class Tuner(Node):
         timing['rollout_s'] += seconds
         timing['samples'] += int(samples)
         try:
-            timing['loop_s'] += int(loop_ns) / params.NS_PER_S
+            timing['loop_s'] += int(loop_ns) / NS_PER_S
         except (TypeError, ValueError):
             pass
 
@@ -1323,8 +1329,8 @@ class Tuner(Node):
         self.stats['rollouts'] += 1
         job.worker = INPROCESS_NAMESPACE
         if job.label is not None:
-            start_ns = (max(self._inprocess_clock_ns, self._stamp_ns) // params.NS_PER_S + 1) \
-                * params.NS_PER_S
+            start_ns = (max(self._inprocess_clock_ns, self._stamp_ns) // NS_PER_S + 1) \
+                * NS_PER_S
             trajectory = job.task.trajectory
             self._inprocess_clock_ns = start_ns + (trajectory.n_samples - 1) * self._dt_ns
             self._seen(self._inprocess_clock_ns)
@@ -1682,8 +1688,8 @@ def run_tuner(overrides=None, *, args=None, stop=None, log_level=None):
     from rclpy.signals import SignalHandlerOptions
 
     context = rclpy.Context()
-    if not params.init_rclpy(Tuner.NODE_NAME, [] if args is None else args, context=context,
-                             signal_handler_options=SignalHandlerOptions.NO):
+    if not init_rclpy(Tuner.NODE_NAME, [] if args is None else args, context=context,
+                      signal_handler_options=SignalHandlerOptions.NO):
         return 1, None
     node = None
     executor = None
@@ -1704,8 +1710,8 @@ def run_tuner(overrides=None, *, args=None, stop=None, log_level=None):
         if job.done():
             job.result()  # A bug in the job surfaces here.
         return (0 if node.exit_status is None else node.exit_status), node
-    except params.bad_parameter_errors() as error:
-        print(f'{Tuner.NODE_NAME}: bad parameter {params.describe_bad_parameter(error)}',
+    except bad_parameter_errors() as error:
+        print(f'{Tuner.NODE_NAME}: bad parameter {describe_bad_parameter(error)}',
               file=sys.stderr)
         return 1, node
     finally:

@@ -13,16 +13,22 @@ executor until the future is done.
 
 import time
 
+from diagnostic_msgs.msg import DiagnosticStatus
+from mjopd_ros.client.futures import all_of
+from mjopd_ros.client.futures import chain
+from mjopd_ros.client.futures import retrying
+from mjopd_ros.config import trajectory as task_config
 from mjopd_ros.core import rollout as core_rollout
-from mjopd_ros.nodes import params
-from mjopd_ros.nodes import plant as plant_node
-from mjopd_ros.nodes import trajectory_publisher as publisher_node
+from mjopd_ros.interface import names
+from mjopd_ros.interface import qos
 import numpy as np
+from rcl_interfaces.msg import Parameter as ParameterMsg
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.task import Future
 from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
 
 START_RETRY_PERIOD = 0.02
 """Seconds between retries of a start the publisher refused as busy or not ready."""
@@ -42,63 +48,11 @@ it waits :data:`RESET_RETRY_PERIOD` instead."""
 RESET_RETRY_PERIOD = 5.0
 """Seconds before ``plant/reset`` is sent again (see :data:`REQUEST_RETRY_PERIOD`)."""
 
-_TASK_PARAMETERS = list(publisher_node.PARAMETERS)
+_TASK_PARAMETERS = list(task_config.PARAMETERS)
 
 
 class RolloutError(RuntimeError):
     """A rollout could not be run (service refused, parameters rejected, timeout)."""
-
-
-def _namespace(namespace):
-    namespace = (namespace or '').rstrip('/')
-    if namespace and not namespace.startswith('/'):
-        namespace = '/' + namespace
-    return namespace
-
-
-def _chain(future, on_done, result):
-    """Call ``on_done(future)`` when done; turn its exception into ``result``'s."""
-    def callback(done):
-        if result.done():
-            return
-        try:
-            on_done(done)
-        except Exception as error:  # noqa: B902 - surfaced through the result future
-            if not result.done():
-                result.set_exception(error)
-    future.add_done_callback(callback)
-
-
-def _retrying(node, make, period, timers):
-    """
-    Return a Future of the first answer to ``make()``, called again every ``period`` s.
-
-    ``make`` returns a Future (one service request). The repeat timer is
-    appended to ``timers`` (the caller destroys them) and cancelled once a
-    request is answered; later answers are ignored.
-    """
-    result = Future()
-
-    def attempt():
-        if result.done():
-            return
-        future = make()
-
-        def done(finished):
-            if result.done():
-                return
-            error = finished.exception()
-            if error is not None:
-                result.set_exception(error)
-            else:
-                result.set_result(finished.result())
-        future.add_done_callback(done)
-
-    timer = node.create_timer(period, attempt)
-    timers.append(timer)
-    result.add_done_callback(lambda _: timer.cancel())
-    attempt()
-    return result
 
 
 def record_from_message(msg, trajectory, joints, status=core_rollout.COMPLETED, reason=''):
@@ -117,12 +71,12 @@ def record_from_message(msg, trajectory, joints, status=core_rollout.COMPLETED, 
         Record status ('completed', 'diverged' or 'failed') and why it failed.
 
     """
-    names = list(msg.joint_names)
+    recorded = list(msg.joint_names)
     try:
-        order = [names.index(joint) for joint in joints]
+        order = [recorded.index(joint) for joint in joints]
     except ValueError:
-        raise RolloutError(f'executed_trajectory joints {names} differ from {list(joints)}') \
-            from None
+        raise RolloutError(f'executed_trajectory joints {recorded} differ from '
+                           f'{list(joints)}') from None
     count = len(msg.points)
     if count > trajectory.n_samples:
         raise RolloutError(f'executed_trajectory has {count} samples, the plan '
@@ -158,21 +112,27 @@ class WorkerClient:
 
     def __init__(self, node, namespace='', *, executor=None):
         self.node = node
-        self.namespace = _namespace(namespace)
+        self.namespace = names.namespace_name(namespace)
         self._executor = executor
         ns = self.namespace
-        self.controller_parameters = AsyncParameterClient(node, f'{ns}/pd_controller')
-        self.publisher_parameters = AsyncParameterClient(node, f'{ns}/trajectory_publisher')
-        self.plant_parameters = AsyncParameterClient(node, f'{ns}/plant')
-        self._reset = node.create_client(Trigger, f'{ns}/plant/reset')
-        self._start = node.create_client(Trigger, f'{ns}/trajectory_publisher/start')
-        transient = plant_node.reliable(1, transient_local=True)
+        before = list(node.clients)
+        self.controller_parameters = AsyncParameterClient(
+            node, names.stream_topic(ns, names.PD_CONTROLLER))
+        self.publisher_parameters = AsyncParameterClient(
+            node, names.stream_topic(ns, names.TRAJECTORY_PUBLISHER))
+        self.plant_parameters = AsyncParameterClient(node, names.stream_topic(ns, names.PLANT))
+        self._reset = node.create_client(
+            Trigger, names.service_name(ns, names.PLANT, names.RESET))
+        self._start = node.create_client(
+            Trigger, names.service_name(ns, names.TRAJECTORY_PUBLISHER, names.START))
+        # Every client made here (the parameter clients' too): destroy() removes them.
+        self._clients = [c for c in node.clients if not any(c is b for b in before)]
         self._executed_sub = node.create_subscription(
-            plant_node.JointTrajectory, f'{ns}/executed_trajectory', self._executed_callback,
-            transient)
+            JointTrajectory, names.stream_topic(ns, names.EXECUTED_TRAJECTORY),
+            self._executed_callback, qos.latched())
         self._status_sub = node.create_subscription(
-            plant_node.DiagnosticStatus, f'{ns}/rollout_status', self._status_callback,
-            plant_node.reliable(10, transient_local=True))
+            DiagnosticStatus, names.stream_topic(ns, names.ROLLOUT_STATUS),
+            self._status_callback, qos.status())
         self._executed = {}
         self._terminal = {}
         self._waiting = {}
@@ -185,21 +145,14 @@ class WorkerClient:
 
     def destroy(self):
         """Destroy the clients and subscriptions this client added to the node."""
-        for client in (self._reset, self._start):
+        for client in self._clients:
             self.node.destroy_client(client)
+        self._clients = []
         for sub in (self._executed_sub, self._status_sub):
             self.node.destroy_subscription(sub)
-        for parameters in (self.controller_parameters, self.publisher_parameters,
-                           self.plant_parameters):
-            for client in (parameters._get_parameter_client, parameters._set_parameter_client,
-                           parameters._list_parameter_client,
-                           parameters._describe_parameters_client,
-                           parameters._get_parameter_types_client,
-                           parameters._set_parameters_atomically_client):
-                self.node.destroy_client(client)
 
     def _executed_callback(self, msg):
-        start_ns = params.stamp_ns(msg.header.stamp)
+        start_ns = names.stamp_ns(msg.header.stamp)
         self._executed[start_ns] = msg
         self._prune(self._executed)
         self._check_waiting(start_ns)
@@ -207,7 +160,7 @@ class WorkerClient:
     def _status_callback(self, msg):
         values = {kv.key: kv.value for kv in msg.values}
         self.last_status = msg.message
-        if msg.message not in plant_node.TERMINAL:
+        if msg.message not in names.TERMINAL:
             return
         try:
             start_ns = int(values.get('start_ns', '-1'))
@@ -248,20 +201,27 @@ class WorkerClient:
             if response is None:
                 raise RolloutError(f'{what} did not answer')
             result.set_result(response)
-        _chain(client.call_async(Trigger.Request()), done, result)
+        chain(client.call_async(Trigger.Request()), done, result)
         return result
 
     def reset_async(self):
         """Call ``plant/reset``; a Future of the Trigger response."""
-        return self._trigger(self._reset, f'{self.namespace}/plant/reset')
+        return self._trigger(self._reset, names.service_name(self.namespace, names.PLANT,
+                                                             names.RESET))
 
     def start_async(self):
         """Call ``trajectory_publisher/start``; a Future of the Trigger response."""
-        return self._trigger(self._start, f'{self.namespace}/trajectory_publisher/start')
+        return self._trigger(self._start, names.service_name(
+            self.namespace, names.TRAJECTORY_PUBLISHER, names.START))
 
     @staticmethod
-    def _set(parameter_client, parameters, what):
-        """Set parameters; a Future of None that fails with the first rejection's reason."""
+    def set_parameters_async(parameter_client, parameters, what):
+        """
+        Set parameters through ``parameter_client``; a Future of None.
+
+        It fails with RolloutError naming ``what`` (the node) and the first
+        rejected parameter with its reason.
+        """
         result = Future()
 
         def done(future):
@@ -272,7 +232,7 @@ class WorkerClient:
                 if not outcome.successful:
                     raise RolloutError(f'{what} rejected {parameter.name}: {outcome.reason}')
             result.set_result(None)
-        _chain(parameter_client.set_parameters(parameters), done, result)
+        chain(parameter_client.set_parameters(parameters), done, result)
         return result
 
     def set_gains_async(self, kp, kd, joints=None):
@@ -281,14 +241,14 @@ class WorkerClient:
 
         Returns a Future of None (an exception naming the rejected gain).
         """
-        joints = list(joints or (self._task[0] if self._task else params.DEFAULT_JOINTS))
+        joints = list(joints or (self._task[0] if self._task else names.DEFAULT_JOINTS))
         parameters = []
         for index, joint in enumerate(joints):
             parameters.append(Parameter(f'gains.{joint}.p', Parameter.Type.DOUBLE,
                                         float(kp[index])))
             parameters.append(Parameter(f'gains.{joint}.d', Parameter.Type.DOUBLE,
                                         float(kd[index])))
-        return self._set(self.controller_parameters, parameters, 'pd_controller')
+        return self.set_parameters_async(self.controller_parameters, parameters, 'pd_controller')
 
     def set_task_parameters_async(self, *, start=None, goal=None, initial_positions=None,
                                   t0=None, duration=None, control_period=None):
@@ -318,31 +278,36 @@ class WorkerClient:
         self._task = None
         futures = []
         if publisher:
-            futures.append(self._set(self.publisher_parameters, publisher,
-                                     'trajectory_publisher'))
+            futures.append(self.set_parameters_async(self.publisher_parameters, publisher,
+                                                     'trajectory_publisher'))
         if plant:
-            futures.append(self._set(self.plant_parameters, plant, 'plant'))
-        return _all(futures)
+            futures.append(self.set_parameters_async(self.plant_parameters, plant, 'plant'))
+        return all_of(futures)
 
-    def _task_async(self):
-        """Return a Future of (joints, values, trajectory) from the publisher parameters."""
+    def task_async(self):
+        """
+        Return a Future of the task: (joints, {parameter: value}, SampledTrajectory).
+
+        Read from the trajectory publisher's parameters once, then cached
+        until :meth:`set_task_parameters_async` changes them.
+        """
         result = Future()
         if self._task is not None:
             result.set_result(self._task)
             return result
-        names = ['joints'] + _TASK_PARAMETERS
+        wanted = ['joints'] + _TASK_PARAMETERS
 
         def done(future):
             response = future.result()
-            if response is None or len(response.values) != len(names):
+            if response is None or len(response.values) != len(wanted):
                 raise RolloutError('trajectory_publisher parameters got no answer')
-            values = {name: Parameter.from_parameter_msg(
-                _named(name, value)).value for name, value in zip(names, response.values)}
+            values = {name: Parameter.from_parameter_msg(ParameterMsg(
+                name=name, value=value)).value for name, value in zip(wanted, response.values)}
             joints = list(values.pop('joints'))
-            trajectory = publisher_node.plan_from_values(values, len(joints))
+            trajectory = task_config.plan_from_values(values, len(joints))
             self._task = (joints, values, trajectory)
             result.set_result(self._task)
-        _chain(self.publisher_parameters.get_parameters(names), done, result)
+        chain(self.publisher_parameters.get_parameters(wanted), done, result)
         return result
 
     # -- rollouts ----------------------------------------------------------------------
@@ -400,21 +365,21 @@ class WorkerClient:
                 step_ready()
 
         def request(make, period=REQUEST_RETRY_PERIOD):
-            return _retrying(node, make, period, timers)
+            return retrying(node, make, period, timers)
 
         def step_task():
-            _chain(request(self._task_async), lambda f: step_gains(f.result()), result)
+            chain(request(self.task_async), lambda f: step_gains(f.result()), result)
 
         def step_gains(task):
             if kp is not None:
-                _chain(request(lambda: self.set_gains_async(kp, kd, task[0])),
-                       lambda _: step_reset(), result)
+                chain(request(lambda: self.set_gains_async(kp, kd, task[0])),
+                      lambda _: step_reset(), result)
             else:
                 step_reset()
 
         def step_reset():
             if reset:
-                _chain(request(self.reset_async, RESET_RETRY_PERIOD), check_reset, result)
+                chain(request(self.reset_async, RESET_RETRY_PERIOD), check_reset, result)
             else:
                 step_start()
 
@@ -425,7 +390,7 @@ class WorkerClient:
             step_start()
 
         def step_start():
-            _chain(request(self.start_async), check_start, result)
+            chain(request(self.start_async), check_start, result)
 
         def check_start(future):
             response = future.result()
@@ -436,7 +401,7 @@ class WorkerClient:
                     timers.append(retry)
                     return
                 raise RolloutError(f'trajectory_publisher/start refused: {response.message}')
-            parsed = publisher_node.parse_start_message(response.message)
+            parsed = names.parse_start_message(response.message)
             if parsed is None:
                 raise RolloutError(f'cannot parse the start answer {response.message!r}')
             start_ns, samples = parsed
@@ -457,7 +422,7 @@ class WorkerClient:
         def finish(msg, status, reason, trajectory):
             if result.done():
                 return
-            if status == plant_node.ABORTED:
+            if status == names.ABORTED:
                 status, reason = core_rollout.FAILED, f'aborted: {reason}'
             try:
                 record = record_from_message(msg, trajectory, self._task[0], status, reason)
@@ -468,6 +433,10 @@ class WorkerClient:
 
         step_ready()
         return result
+
+    # Old private names (the tuner's calls until it uses the public ones).
+    _set = set_parameters_async
+    _task_async = task_async
 
     # -- blocking wrappers -------------------------------------------------------------
 
@@ -519,30 +488,3 @@ class WorkerClient:
     def start(self, timeout=10.0):
         """Blocking :meth:`start_async`; return the Trigger response."""
         return self.wait(self.start_async(), timeout)
-
-
-def _named(name, value):
-    """Return an rcl_interfaces/Parameter message from a name and a ParameterValue."""
-    from rcl_interfaces.msg import Parameter as ParameterMsg
-    return ParameterMsg(name=name, value=value)
-
-
-def _all(futures):
-    """Return a Future of the list of results of ``futures`` (first exception wins)."""
-    result = Future()
-    if not futures:
-        result.set_result([])
-        return result
-    results = [None] * len(futures)
-    remaining = [len(futures)]
-
-    def make(index):
-        def done(future):
-            results[index] = future.result()
-            remaining[0] -= 1
-            if remaining[0] == 0:
-                result.set_result(results)
-        return done
-    for index, future in enumerate(futures):
-        _chain(future, make(index), result)
-    return result

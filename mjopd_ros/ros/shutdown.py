@@ -20,7 +20,7 @@ thread goes on. Racing it, a node
   installed: ``try_shutdown`` does not remove it) does nothing then, so the
   process ignores SIGINT and SIGTERM until SIGKILL.
 
-So :func:`mjopd_ros.nodes.params.run_node` inits rclpy with
+So :func:`mjopd_ros.ros.runner.run_node` inits rclpy with
 ``SignalHandlerOptions.NO`` (no native handlers: that thread never acts) and
 uses :class:`StopRequest`, a Python-level handler that records the first
 signal (a second one interrupts a callback that takes too long).
@@ -104,9 +104,9 @@ def _wake():
     """Do nothing: the timer only ends the executor's wait."""
 
 
-def spin(node, stop, executor=None):
+def spin(node, stop, executor=None, until=None):
     """
-    Spin ``node`` until ``stop`` is true or its context is shut down.
+    Spin ``node`` until ``stop`` is true, its context is shut down or ``until`` is done.
 
     Parameters
     ----------
@@ -116,6 +116,8 @@ def spin(node, stop, executor=None):
         True once the node must stop.
     executor : rclpy.executors.Executor, optional
         Default: a SingleThreadedExecutor of the node's context, shut down after.
+    until : rclpy.task.Future, optional
+        Also stop once it is done.
 
     """
     from rclpy.clock import Clock
@@ -130,7 +132,7 @@ def spin(node, stop, executor=None):
     try:
         executor.add_node(node)
         stop.interruptible = True
-        while not stop and node.context.ok():
+        while not stop and node.context.ok() and not (until is not None and until.done()):
             executor.spin_once()
     finally:
         stop.interruptible = False
