@@ -11,7 +11,6 @@ history depth of one rollout burst and the integer-nanosecond stamp helpers.
 import re
 
 from mjopd_ros.core.robot import JOINT_NAMES
-from mjopd_ros.core.rollout import COMPLETED, DIVERGED, FAILED
 
 DEFAULT_JOINTS = JOINT_NAMES
 """Joint names (base, elbow): the core's :data:`~mjopd_ros.core.robot.JOINT_NAMES`."""
@@ -58,9 +57,14 @@ WORKER_TOPICS = (JOINT_STATES, JOINT_COMMANDS, DESIRED_JOINT_STATES, PLANNED_TRA
 IDLE = 'idle'
 ARMED = 'armed'
 RUNNING = 'running'
+COMPLETED = 'completed'
+DIVERGED = 'diverged'
+FAILED = 'failed'
 ABORTED = 'aborted'
 TERMINAL = (COMPLETED, DIVERGED, FAILED, ABORTED)
-"""The states a rollout ends in (COMPLETED, DIVERGED, FAILED are the core's record states)."""
+"""The states a rollout ends in. COMPLETED, DIVERGED and FAILED are spelled as the
+record states of :mod:`mjopd_ros.core.rollout` (not imported from there: that loads
+numba, which a node that needs no rollout, like the pd_controller, does without)."""
 
 STATES = (IDLE, ARMED, RUNNING) + TERMINAL
 
