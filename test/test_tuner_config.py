@@ -8,10 +8,10 @@ import math
 import re
 
 from mjopd_ros.config import tuner as config
+from mjopd_ros.config.values import ParameterError
 from mjopd_ros.core import gains
 from mjopd_ros.core.rollout import Task
 from mjopd_ros.core.tuning import TuningSettings
-from mjopd_ros.nodes.params import ParameterError
 import pytest
 
 

@@ -1,11 +1,17 @@
 """
 Layout ``mjopd-bag/1``: the version, topics, message types and record keys of a bag.
 
-Also :class:`BagError` and the worker-namespace helpers. ``NS_PER_S``,
-``STREAMS``, :func:`namespace_name`, :func:`stream_topic` and
-:func:`split_stream_topic` are wire names; they are defined here until the
-interface module takes them.
+Also :class:`BagError`. The stream table and the worker-namespace helpers are
+wire names: they live in :mod:`mjopd_ros.interface.names` and are re-exported
+here (``bag.STREAMS``, ``bag.stream_topic``, ...).
 """
+
+from mjopd_ros.interface.names import CLOCK_TYPE as CLOCK  # noqa: F401 - bag.CLOCK
+from mjopd_ros.interface.names import JOINT_STATE_TYPE as JOINT_STATE  # noqa: F401
+from mjopd_ros.interface.names import namespace_name, NS_PER_S  # noqa: F401 - bag.X
+from mjopd_ros.interface.names import split_stream_topic, stream_topic  # noqa: F401
+from mjopd_ros.interface.names import STREAMS  # noqa: F401 - bag.STREAMS
+from mjopd_ros.interface.names import TRAJECTORY_TYPE as TRAJECTORY  # noqa: F401
 
 LAYOUT = 'mjopd-bag/1'
 """Layout version written into the settings and ``custom_data`` of every bag."""
@@ -18,9 +24,6 @@ DEFAULT_CHUNK_SIZE = 1 << 20
 
 STRING = 'std_msgs/msg/String'
 STATUS = 'diagnostic_msgs/msg/DiagnosticStatus'
-JOINT_STATE = 'sensor_msgs/msg/JointState'
-TRAJECTORY = 'trajectory_msgs/msg/JointTrajectory'
-CLOCK = 'rosgraph_msgs/msg/Clock'
 
 SETTINGS_TOPIC = '/mjopd/settings'
 CANDIDATES_TOPIC = '/mjopd/candidates'
@@ -32,11 +35,6 @@ RUN_TOPICS = {SETTINGS_TOPIC: STRING, CANDIDATES_TOPIC: STATUS, PROGRESS_TOPIC: 
               CHECKPOINT_TOPIC: STRING, ROLLOUTS_TOPIC: STATUS, STATUS_TOPIC: STRING}
 """Topics of the run itself and their types."""
 
-STREAMS = {'joint_states': JOINT_STATE, 'desired_joint_states': JOINT_STATE,
-           'joint_commands': JOINT_STATE, 'planned_trajectory': TRAJECTORY,
-           'executed_trajectory': TRAJECTORY, 'clock': CLOCK}
-"""Rollout stream topics (relative to a worker namespace) and their types."""
-
 CANDIDATE_KEYS = ('joint', 'generation', 'index', 'kp', 'kd', 'kp_joint1', 'kp_joint2',
                   'kd_joint1', 'kd_joint2', 'cost', 'status', 'diverged', 'raw_E', 'raw_J',
                   'raw_T', 'raw_dT', 'norm_E', 'norm_J', 'norm_T', 'norm_dT', 'worker')
@@ -46,27 +44,6 @@ ROLLOUT_KEYS = ('label', 'namespace', 'start_ns', 'end_ns', 'samples', 'status',
                 'kp_joint2', 'kd_joint1', 'kd_joint2')
 END_STATES = ('completed', 'interrupted', 'failed')
 
-NS_PER_S = 1_000_000_000
-
 
 class BagError(Exception):
     """A bag cannot be written or read; the message is one line naming the bag."""
-
-
-def namespace_name(namespace):
-    """Return a worker namespace as '' (root) or '/name' without a trailing slash."""
-    namespace = (namespace or '').strip('/')
-    return f'/{namespace}' if namespace else ''
-
-
-def stream_topic(namespace, name):
-    """Return the absolute topic of stream ``name`` in worker ``namespace``."""
-    return f'{namespace_name(namespace)}/{name}'
-
-
-def split_stream_topic(topic):
-    """Return ``(namespace, stream name)`` of a stream topic, or None for other topics."""
-    namespace, _, name = topic.rpartition('/')
-    if name not in STREAMS or namespace.startswith('/mjopd'):
-        return None
-    return namespace, name

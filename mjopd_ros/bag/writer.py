@@ -14,10 +14,11 @@ from mjopd_ros.bag.layout import ROLLOUTS_TOPIC, SETTINGS_TOPIC, STATUS, STATUS_
 from mjopd_ros.bag.settings import run_settings
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import COMPLETED, DIVERGED, FAILED
+from mjopd_ros.interface.names import ABORTED
 from rosbags.rosbag2 import storage_mcap
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 
-_LEVELS = {COMPLETED: 0, DIVERGED: 1, FAILED: 2, 'aborted': 1}
+_LEVELS = {COMPLETED: 0, DIVERGED: 1, FAILED: 2, ABORTED: 1}
 
 
 class _ChunkedMcapWriter(storage_mcap.McapWriter):

@@ -2,7 +2,7 @@
 The tuner's parameter schema, its constants and their validation (no rclpy).
 
 :func:`tuner_config` turns ``{parameter: value}`` into a :class:`TunerConfig` or
-raises :class:`~mjopd_ros.nodes.params.ParameterError` naming the bad parameter;
+raises :class:`~mjopd_ros.config.values.ParameterError` naming the bad parameter;
 :func:`override_values` checks ``{name: value}`` overrides (the rclpy Parameters are
 made by :func:`mjopd_ros.tuner.run.parameter_overrides`).
 """
@@ -11,13 +11,14 @@ from dataclasses import dataclass
 import math
 import re
 
-from mjopd_ros import bag
+from mjopd_ros.config.values import ParameterError, to_bool, to_float, to_float_list
+from mjopd_ros.config.values import to_int, to_joints
 from mjopd_ros.core import gains as core_gains
 from mjopd_ros.core.objective import NORMALIZATIONS, Weights
 from mjopd_ros.core.robot import FRICTION_MODES, JOINT_NAMES
 from mjopd_ros.core.rollout import Task
 from mjopd_ros.core.tuning import TuningSettings
-from mjopd_ros.nodes import params
+from mjopd_ros.interface.names import namespace_name
 
 MODES = ('ga', 'zn', 'zn+ga')
 RECORD_MODES = ('best', 'all', 'none')
@@ -174,42 +175,42 @@ class TunerConfig:
 
 def _choice(value, name, choices):
     if not isinstance(value, str) or value not in choices:
-        raise params.ParameterError(f'{name} must be one of {list(choices)}, got {value!r}')
+        raise ParameterError(f'{name} must be one of {list(choices)}, got {value!r}')
     return value
 
 
 def _string(value, name):
     if not isinstance(value, str):
-        raise params.ParameterError(f'{name} must be a string, got {value!r}')
+        raise ParameterError(f'{name} must be a string, got {value!r}')
     return value
 
 
 def _probability(value, name):
-    value = params.to_float(value, name)
+    value = to_float(value, name)
     if not 0.0 <= value <= 1.0:
-        raise params.ParameterError(f'{name} must be in [0, 1], got {value}')
+        raise ParameterError(f'{name} must be in [0, 1], got {value}')
     return value
 
 
 def _bounds(value, name):
-    low, high = params.to_float_list(value, name, 2)
+    low, high = to_float_list(value, name, 2)
     if not low < high:
-        raise params.ParameterError(f'{name} needs low < high, got [{low}, {high}]')
+        raise ParameterError(f'{name} needs low < high, got [{low}, {high}]')
     return (low, high)
 
 
 def _workers(value):
     if isinstance(value, str) or not hasattr(value, '__len__'):
-        raise params.ParameterError(f'workers must be a list of namespaces, got {value!r}')
+        raise ParameterError(f'workers must be a list of namespaces, got {value!r}')
     out = []
     for entry in value:
         if not isinstance(entry, str):
-            raise params.ParameterError(f'workers must hold strings, got {entry!r}')
-        namespace = bag.namespace_name(entry)
+            raise ParameterError(f'workers must hold strings, got {entry!r}')
+        namespace = namespace_name(entry)
         if namespace and not re.fullmatch(r'(/[A-Za-z_][A-Za-z0-9_]*)+', namespace):
-            raise params.ParameterError(f'workers: {entry!r} is not a valid namespace')
+            raise ParameterError(f'workers: {entry!r} is not a valid namespace')
         if namespace in out:
-            raise params.ParameterError(f'workers: {entry!r} is listed twice')
+            raise ParameterError(f'workers: {entry!r} is listed twice')
         out.append(namespace)
     return tuple(out)
 
@@ -218,15 +219,15 @@ def _optional_gains(values, kp_name, kd_name):
     kp, kd = values[kp_name], values[kd_name]
     for name, value in ((kp_name, kp), (kd_name, kd)):
         if isinstance(value, str) or not hasattr(value, '__len__'):
-            raise params.ParameterError(f'{name} must be a list of 2 gains (or empty), got '
-                                        f'{value!r}')
+            raise ParameterError(f'{name} must be a list of 2 gains (or empty), got '
+                                 f'{value!r}')
     if (len(kp) == 0) != (len(kd) == 0):
-        raise params.ParameterError(f'{kp_name}: give {kp_name} and {kd_name} together '
-                                    f'(or neither)')
+        raise ParameterError(f'{kp_name}: give {kp_name} and {kd_name} together '
+                             f'(or neither)')
     if len(kp) == 0:
         return None
-    return (tuple(params.to_float_list(kp, kp_name, 2, nonnegative=True)),
-            tuple(params.to_float_list(kd, kd_name, 2, nonnegative=True)))
+    return (tuple(to_float_list(kp, kp_name, 2, nonnegative=True)),
+            tuple(to_float_list(kd, kd_name, 2, nonnegative=True)))
 
 
 def _preset(value, name):
@@ -245,29 +246,29 @@ def tuner_config(values):
     """
     v = dict(values)
     workers = _workers(v['workers'])
-    joint_order = tuple(params.to_joints(v['joint_order'], 'joint_order'))
+    joint_order = tuple(to_joints(v['joint_order'], 'joint_order'))
     if sorted(joint_order) != sorted(JOINT_NAMES):
-        raise params.ParameterError(f'joint_order must name each of {list(JOINT_NAMES)} once, '
-                                    f'got {list(joint_order)}')
-    population = params.to_int(v['population'], 'population', minimum=2)
-    generations = params.to_int(v['generations'], 'generations', minimum=1)
+        raise ParameterError(f'joint_order must name each of {list(JOINT_NAMES)} once, '
+                             f'got {list(joint_order)}')
+    population = to_int(v['population'], 'population', minimum=2)
+    generations = to_int(v['generations'], 'generations', minimum=1)
     pc = _probability(v['crossover_probability'], 'crossover_probability')
     pm = _probability(v['mutation_probability'], 'mutation_probability')
-    sigma = params.to_float(v['sigma'], 'sigma', nonnegative=True)
-    elitism = params.to_bool(v['elitism'], 'elitism')
-    seed = params.to_int(v['seed'], 'seed', minimum=0)
+    sigma = to_float(v['sigma'], 'sigma', nonnegative=True)
+    elitism = to_bool(v['elitism'], 'elitism')
+    seed = to_int(v['seed'], 'seed', minimum=0)
     kp_bounds = _bounds(v['kp_bounds'], 'kp_bounds')
     kd_bounds = _bounds(v['kd_bounds'], 'kd_bounds')
-    weights = {key: params.to_float(v[f'weights.{key}'], f'weights.{key}', nonnegative=True)
+    weights = {key: to_float(v[f'weights.{key}'], f'weights.{key}', nonnegative=True)
                for key in ('alpha', 'beta', 'gamma', 'delta')}
     normalization = _choice(v['normalization'], 'normalization', NORMALIZATIONS)
     initial_preset = _preset(v['initial_gains'], 'initial_gains')
     initial = _optional_gains(v, 'initial_kp', 'initial_kd') or core_gains.preset(initial_preset)
-    start = tuple(params.to_float_list(v['task.start_positions'], 'task.start_positions', 2))
-    goal = tuple(params.to_float_list(v['task.goal_positions'], 'task.goal_positions', 2))
-    duration = params.to_float(v['task.duration'], 'task.duration', positive=True)
-    period = params.to_float(v['task.control_period'], 'task.control_period', positive=True)
-    substeps = params.to_int(v['task.substeps'], 'task.substeps', minimum=1)
+    start = tuple(to_float_list(v['task.start_positions'], 'task.start_positions', 2))
+    goal = tuple(to_float_list(v['task.goal_positions'], 'task.goal_positions', 2))
+    duration = to_float(v['task.duration'], 'task.duration', positive=True)
+    period = to_float(v['task.control_period'], 'task.control_period', positive=True)
+    substeps = to_int(v['task.substeps'], 'task.substeps', minimum=1)
     friction = _string(v['task.friction'], 'task.friction')
     if friction:
         _choice(friction, 'task.friction', FRICTION_MODES)
@@ -275,28 +276,28 @@ def tuner_config(values):
         Task(start=start, goal=goal, duration=duration, control_period=period,
              substeps=substeps)
     except ValueError as error:
-        raise params.ParameterError(f'task.duration/task.control_period: {error}') from None
+        raise ParameterError(f'task.duration/task.control_period: {error}') from None
     mode = _choice(v['mode'], 'mode', MODES)
-    zn_step = params.to_float(v['zn_step'], 'zn_step', positive=True)
-    zn_duration = params.to_float(v['zn_duration'], 'zn_duration', positive=True)
+    zn_step = to_float(v['zn_step'], 'zn_step', positive=True)
+    zn_duration = to_float(v['zn_duration'], 'zn_duration', positive=True)
     if zn_duration < 10 * period:
-        raise params.ParameterError(f'zn_duration must be at least 10 control periods, got '
-                                    f'{zn_duration}')
+        raise ParameterError(f'zn_duration must be at least 10 control periods, got '
+                             f'{zn_duration}')
     zn_hold = _preset(v['zn_hold_gains'], 'zn_hold_gains')
     zn_gains = _optional_gains(v, 'zn_kp', 'zn_kd')
     bag_dir = _string(v['bag'], 'bag')
     record = _choice(v['record'], 'record', RECORD_MODES)
-    rollout_timeout = params.to_float(v['rollout_timeout'], 'rollout_timeout', positive=True)
-    ready_timeout = params.to_float(v['ready_timeout'], 'ready_timeout', positive=True)
+    rollout_timeout = to_float(v['rollout_timeout'], 'rollout_timeout', positive=True)
+    ready_timeout = to_float(v['ready_timeout'], 'ready_timeout', positive=True)
     backend = _choice(v['backend'], 'backend', BACKENDS)
-    resume = params.to_bool(v['resume'], 'resume')
+    resume = to_bool(v['resume'], 'resume')
     output = _string(v['output'], 'output')
-    apply = params.to_bool(v['apply'], 'apply')
-    compare = params.to_bool(v['compare'], 'compare')
+    apply = to_bool(v['apply'], 'apply')
+    compare = to_bool(v['compare'], 'compare')
     if resume and not bag_dir:
-        raise params.ParameterError('resume: true needs the bag to resume from (parameter bag)')
+        raise ParameterError('resume: true needs the bag to resume from (parameter bag)')
     if backend == 'graph' and not workers:
-        raise params.ParameterError('workers: the graph backend needs at least one namespace')
+        raise ParameterError('workers: the graph backend needs at least one namespace')
     try:
         settings = TuningSettings(
             joint_order=joint_order, population=population, generations=generations,
@@ -305,7 +306,7 @@ def tuner_config(values):
             normalization=normalization, initial_kp=tuple(initial[0]),
             initial_kd=tuple(initial[1]))
     except ValueError as error:
-        raise params.ParameterError(str(error)) from None
+        raise ParameterError(str(error)) from None
     canonical = {
         'workers': list(workers), 'joint_order': list(joint_order), 'population': population,
         'generations': generations, 'crossover_probability': pc, 'mutation_probability': pm,
@@ -347,8 +348,8 @@ def override_values(values):
     out = []
     for name, value in values.items():
         if name not in PARAMETERS:
-            raise params.ParameterError(f'{name}: unknown parameter (known: '
-                                        f'{sorted(PARAMETERS)})')
+            raise ParameterError(f'{name}: unknown parameter (known: '
+                                 f'{sorted(PARAMETERS)})')
         if isinstance(value, (list, tuple)):
             if not value:
                 continue

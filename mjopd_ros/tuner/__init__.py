@@ -5,7 +5,7 @@ The tuner: the paper's GA (and our Ziegler-Nichols baseline) on live worker grap
 :class:`~mjopd_ros.core.tuning.SequentialTuning` with ask / tell. Every batch's
 candidates go to every worker graph in parallel (a free worker takes the next
 candidate); each rollout is a real lock-step rollout through that worker
-(:class:`~mjopd_ros.graph_client.WorkerClient`: gains over the parameter
+(:class:`~mjopd_ros.client.worker.WorkerClient`: gains over the parameter
 service, ``plant/reset``, ``trajectory_publisher/start``, the record rebuilt from
 ``executed_trajectory``). Records are deterministic, results are kept in
 candidate order, so the gains and history do not depend on the number of

@@ -12,15 +12,16 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from mjopd_ros import bag
+from mjopd_ros.client.worker import RolloutError
 from mjopd_ros.config.tuner import (INPROCESS_NAMESPACE, MATCH_SETTLE, MATCH_TIMEOUT,
                                     PARAMETERS, RECORD_ATTEMPTS, STREAM_WAIT, TICK,
                                     tuner_config)
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.rollout import FAILED, simulate, Task
 from mjopd_ros.core.tuning import SequentialTuning
-from mjopd_ros.graph_client import RolloutError
-from mjopd_ros.nodes import params
-from mjopd_ros.nodes import plant as plant_node
+from mjopd_ros.interface.names import NS_PER_S
+from mjopd_ros.interface.qos import reliable
+from mjopd_ros.ros.parameters import check_overrides, declare
 from mjopd_ros.tuner import pool
 from mjopd_ros.tuner import progress
 from mjopd_ros.tuner import resume
@@ -50,9 +51,9 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
 
     def __init__(self, *, stop=None, **kwargs):
         super().__init__(self.NODE_NAME, **kwargs)
-        values = {name: params.declare(self, name, default)
+        values = {name: declare(self, name, default)
                   for name, default in PARAMETERS.items()}
-        params.check_overrides(self)
+        check_overrides(self)
         self.config = tuner_config(values)
         self.stop = stop if stop is not None else RunStop()
         self.exit_status = None
@@ -77,7 +78,7 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
         self._no_worker_since = None
         self._last_checkpoint = None
         self._progress_pub = self.create_publisher(
-            DiagnosticStatus, '~/progress', plant_node.reliable(10, transient_local=True))
+            DiagnosticStatus, '~/progress', reliable(10, transient_local=True))
         self.create_timer(TICK, self._tick)
 
     # -- small tools -------------------------------------------------------------------
@@ -401,8 +402,8 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
         self.stats['rollouts'] += 1
         job.worker = INPROCESS_NAMESPACE
         if job.label is not None:
-            start_ns = (max(self._inprocess_clock_ns, self._stamp_ns) // params.NS_PER_S + 1) \
-                * params.NS_PER_S
+            start_ns = (max(self._inprocess_clock_ns, self._stamp_ns) // NS_PER_S + 1) \
+                * NS_PER_S
             trajectory = job.task.trajectory
             self._inprocess_clock_ns = start_ns + (trajectory.n_samples - 1) * self._dt_ns
             self._seen(self._inprocess_clock_ns)

@@ -11,13 +11,13 @@ import time
 from diagnostic_msgs.msg import DiagnosticStatus
 from diagnostic_msgs.msg import KeyValue
 from mjopd_ros import bag
+from mjopd_ros.client.worker import RolloutError
 from mjopd_ros.config.tuner import SERVICE_TIMEOUT, ZN_TOPIC
 from mjopd_ros.core import gains as core_gains
 from mjopd_ros.core import ziegler_nichols
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import FAILED
 from mjopd_ros.gains_file import write_gains
-from mjopd_ros.graph_client import RolloutError
 from mjopd_ros.tuner import progress
 from mjopd_ros.tuner.errors import Interrupted, TunerError
 from mjopd_ros.tuner.pool import Alias, Job, PendingGeneration

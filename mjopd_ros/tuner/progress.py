@@ -4,7 +4,7 @@ Progress of a tuning run: generations done, rollouts left, rate, ETA, timings (n
 The node logs and publishes what these return; they only compute.
 """
 
-from mjopd_ros.nodes import params
+from mjopd_ros.interface.names import NS_PER_S
 from mjopd_ros.tuner.resume import done_generations
 
 COMPARISONS = 4
@@ -100,6 +100,6 @@ def add_timing(stats, seconds, samples, loop_ns):
     timing['rollout_s'] += seconds
     timing['samples'] += int(samples)
     try:
-        timing['loop_s'] += int(loop_ns) / params.NS_PER_S
+        timing['loop_s'] += int(loop_ns) / NS_PER_S
     except (TypeError, ValueError):
         pass

@@ -8,7 +8,8 @@ Running the tuner node in this process: :func:`run_tuner`, :func:`run_with_graph
 import sys
 
 from mjopd_ros.config.tuner import override_values
-from mjopd_ros.nodes import params
+from mjopd_ros.ros.parameters import bad_parameter_errors, describe_bad_parameter
+from mjopd_ros.ros.runner import init_rclpy
 from mjopd_ros.tuner.errors import TunerError
 from mjopd_ros.tuner.node import Tuner
 from mjopd_ros.tuner.stop import RunStop
@@ -42,8 +43,8 @@ def run_tuner(overrides=None, *, args=None, stop=None, log_level=None):
     from rclpy.signals import SignalHandlerOptions
 
     context = rclpy.Context()
-    if not params.init_rclpy(Tuner.NODE_NAME, [] if args is None else args, context=context,
-                             signal_handler_options=SignalHandlerOptions.NO):
+    if not init_rclpy(Tuner.NODE_NAME, [] if args is None else args, context=context,
+                      signal_handler_options=SignalHandlerOptions.NO):
         return 1, None
     node = None
     executor = None
@@ -64,8 +65,8 @@ def run_tuner(overrides=None, *, args=None, stop=None, log_level=None):
         if job.done():
             job.result()  # A bug in the job surfaces here.
         return (0 if node.exit_status is None else node.exit_status), node
-    except params.bad_parameter_errors() as error:
-        print(f'{Tuner.NODE_NAME}: bad parameter {params.describe_bad_parameter(error)}',
+    except bad_parameter_errors() as error:
+        print(f'{Tuner.NODE_NAME}: bad parameter {describe_bad_parameter(error)}',
               file=sys.stderr)
         return 1, node
     finally:

@@ -1,7 +1,7 @@
 """
 The tuner's stop request: a signal handler that only sets a flag (no rclpy).
 
-Distinct from the nodes' ``StopRequest`` (:mod:`mjopd_ros.nodes.shutdown`): here every
+Distinct from the nodes' ``StopRequest`` (:mod:`mjopd_ros.ros.shutdown`): here every
 signal after the first raises KeyboardInterrupt, wherever the run is.
 """
 

@@ -7,11 +7,11 @@ A mixin of :class:`mjopd_ros.tuner.node.Tuner` (it uses the node's ``_await``,
 
 import time
 
+from mjopd_ros.client.worker import RolloutError, WorkerClient
+from mjopd_ros.config import plant as plant_config_mod
 from mjopd_ros.config.tuner import PROBE_PERIOD, SERVICE_TIMEOUT, WORKER_GRACE
+from mjopd_ros.config.values import ParameterError
 from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
-from mjopd_ros.graph_client import RolloutError, WorkerClient
-from mjopd_ros.nodes import params
-from mjopd_ros.nodes import plant as plant_node
 from mjopd_ros.tuner import pool
 from mjopd_ros.tuner.errors import TunerError
 import numpy as np
@@ -89,9 +89,10 @@ class WorkerGraphs:
                                   [float(v) for v in robot.viscous]),
                         Parameter('friction.coulomb', Parameter.Type.DOUBLE_ARRAY,
                                   [float(v) for v in robot.coulomb])]
-        await self._await(WorkerClient._set(client.plant_parameters, updates, 'plant'),
-                          SERVICE_TIMEOUT, f'{worker.name}/plant parameters')
-        names = ['joints'] + list(plant_node.PARAMETERS)
+        await self._await(
+            WorkerClient.set_parameters_async(client.plant_parameters, updates, 'plant'),
+            SERVICE_TIMEOUT, f'{worker.name}/plant parameters')
+        names = ['joints'] + list(plant_config_mod.PARAMETERS)
         response = await self._await(client.plant_parameters.get_parameters(names),
                                      SERVICE_TIMEOUT, f'{worker.name}/plant parameters')
         if response is None or len(response.values) != len(names):
@@ -99,8 +100,8 @@ class WorkerGraphs:
         values = {name: Parameter.from_parameter_msg(ParameterMsg(name=name, value=value)).value
                   for name, value in zip(names, response.values)}
         try:
-            plant = plant_node.plant_config(values)
-        except params.ParameterError as error:
+            plant = plant_config_mod.plant_config(values)
+        except ParameterError as error:
             raise RolloutError(f'{worker.name}/plant: {error}') from None
         if list(plant.joints) != list(JOINT_NAMES):
             raise TunerError(f'{worker.name}/plant joints {list(plant.joints)} differ from '
@@ -124,7 +125,7 @@ class WorkerGraphs:
             duration=task.duration, control_period=task.control_period),
             SERVICE_TIMEOUT, f'{worker.name} task parameters', interruptible=False)
         joints, _, trajectory = await self._await(
-            client._task_async(), SERVICE_TIMEOUT, f'{worker.name}/trajectory_publisher',
+            client.task_async(), SERVICE_TIMEOUT, f'{worker.name}/trajectory_publisher',
             interruptible=False)
         reference = task.trajectory
         if list(joints) != list(JOINT_NAMES) or trajectory.n_samples != reference.n_samples \

@@ -1,0 +1,252 @@
+"""
+Package layout rules (issue 11), checked on the source tree without DDS.
+
+Every import counts, at module level and inside functions: no import cycle
+between files, ``core/`` imports nothing outside ``core/`` and no rclpy,
+nothing imports a node module (``mjopd_ros.nodes.*``), and no module has more
+than :data:`MAX_LINES` lines.
+"""
+
+import ast
+from pathlib import Path
+import sys
+
+PACKAGE = 'mjopd_ros'
+ROOT = Path(__file__).resolve().parent.parent / PACKAGE
+MAX_LINES = 500
+
+# Modules outside core/ that core/ may import: the standard library and numerics.
+CORE_THIRD_PARTY = frozenset(('numpy', 'scipy', 'numba'))
+ROS_PACKAGES = frozenset((
+    'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'std_srvs', 'sensor_msgs',
+    'trajectory_msgs', 'rosgraph_msgs', 'diagnostic_msgs', 'rosidl_runtime_py'))
+
+
+def module_name(path, root=ROOT):
+    """
+    Return the dotted module name of a source file under ``root``.
+
+    ``__init__.py`` names its package.
+    """
+    parts = list(path.relative_to(root.parent).with_suffix('').parts)
+    if parts[-1] == '__init__':
+        parts.pop()
+    return '.'.join(parts)
+
+
+def source_files(root=ROOT):
+    """Return every ``.py`` file of the package, sorted."""
+    return sorted(p for p in root.rglob('*.py') if '__pycache__' not in p.parts)
+
+
+def _resolve(name, level, current, is_package):
+    """Return the absolute module name of a (possibly relative) import."""
+    if not level:
+        return name
+    base = current.split('.')
+    if not is_package:
+        base = base[:-1]
+    base = base[:len(base) - (level - 1)]
+    return '.'.join(base + ([name] if name else []))
+
+
+def imports_of(path, root=ROOT, modules=None):
+    """
+    Return every module name an imported file refers to, inside functions too.
+
+    ``from a import b`` yields ``a.b`` when ``a.b`` is a module of the package,
+    else ``a``.
+    """
+    current = module_name(path, root)
+    is_package = path.name == '__init__.py'
+    if modules is None:
+        modules = {module_name(p, root) for p in source_files(root)}
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = _resolve(node.module or '', node.level, current, is_package)
+            for alias in node.names:
+                candidate = f'{base}.{alias.name}'
+                found.add(candidate if candidate in modules else base)
+    return found
+
+
+def internal_graph(root=ROOT):
+    """Return ``{module: set of package modules it imports}``."""
+    modules = {module_name(p, root): p for p in source_files(root)}
+    graph = {}
+    for name, path in modules.items():
+        edges = set()
+        for target in imports_of(path, root, modules):
+            # An import of a.b.c depends on the deepest package module named by it.
+            while target and target not in modules:
+                target = target.rpartition('.')[0]
+            if target and target != name:
+                edges.add(target)
+        graph[name] = edges
+    return graph
+
+
+def _is_parent_package(importer, target):
+    """Return True if ``target`` is a package that contains ``importer``."""
+    return importer.startswith(target + '.')
+
+
+def cycles(graph):
+    """
+    Return the strongly connected components of more than one module (Tarjan).
+
+    A submodule's import of its own package's ``__init__`` (re-export
+    packages) is not counted: importing ``a.b`` runs ``a`` first anyway.
+    """
+    index, low, stack, on_stack, result = {}, {}, [], set(), []
+    counter = [0]
+
+    def edges(node):
+        return [t for t in graph[node] if not _is_parent_package(node, t)]
+
+    def visit(node):
+        index[node] = low[node] = counter[0]
+        counter[0] += 1
+        stack.append(node)
+        on_stack.add(node)
+        for target in edges(node):
+            if target not in index:
+                visit(target)
+                low[node] = min(low[node], low[target])
+            elif target in on_stack:
+                low[node] = min(low[node], index[target])
+        if low[node] == index[node]:
+            component = []
+            while True:
+                member = stack.pop()
+                on_stack.discard(member)
+                component.append(member)
+                if member == node:
+                    break
+            if len(component) > 1:
+                result.append(sorted(component))
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return result
+
+
+def _is_stdlib(top):
+    return top in sys.stdlib_module_names or top == '__future__'
+
+
+def core_violations(root=ROOT):
+    """Return ``importer -> target`` for every import of core/ that leaves core/ and numerics."""
+    bad = []
+    for path in source_files(root / 'core'):
+        for target in imports_of(path, root):
+            top = target.split('.')[0]
+            if top == PACKAGE:
+                ok = target == f'{PACKAGE}.core' or target.startswith(f'{PACKAGE}.core.')
+            else:
+                ok = top in CORE_THIRD_PARTY or (_is_stdlib(top) and top not in ROS_PACKAGES)
+            if not ok:
+                bad.append(f'{module_name(path, root)} -> {target}')
+    return bad
+
+
+def node_imports(root=ROOT):
+    """Return ``importer -> node module`` for every import of a node module."""
+    return sorted(f'{importer} -> {target}'
+                  for importer, targets in internal_graph(root).items()
+                  for target in targets
+                  if target.startswith(f'{PACKAGE}.nodes.') and target != importer)
+
+
+def long_modules(root=ROOT, limit=MAX_LINES):
+    """Return ``{module: lines}`` of the modules over ``limit`` lines."""
+    return {module_name(p, root): n for p in source_files(root)
+            if (n := len(p.read_text().splitlines())) > limit}
+
+
+def test_no_import_cycle():
+    assert cycles(internal_graph()) == []
+
+
+def test_core_imports_only_core_and_numerics():
+    assert core_violations() == []
+
+
+def test_nothing_imports_a_node_module():
+    assert node_imports() == []
+
+
+def test_no_module_over_the_line_limit():
+    assert long_modules() == {}
+
+
+# The checks above must be able to fail: each one on a tree made to break it.
+def _tree(tmp_path, files):
+    root = tmp_path / PACKAGE
+    for name, text in files.items():
+        path = root / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    for folder in [root, *[p for p in root.rglob('*') if p.is_dir()]]:
+        (folder / '__init__.py').touch()
+    return root
+
+
+def test_cycle_inside_a_function_is_found(tmp_path):
+    root = _tree(tmp_path, {
+        'a.py': 'from mjopd_ros import b\n',
+        'b.py': 'def f():\n    from mjopd_ros.c import x\n',
+        'c.py': 'import mjopd_ros.a\nx = 1\n',
+    })
+    assert cycles(internal_graph(root)) == [['mjopd_ros.a', 'mjopd_ros.b', 'mjopd_ros.c']]
+
+
+def test_relative_imports_resolve(tmp_path):
+    root = _tree(tmp_path, {
+        'pkg/one.py': 'from . import two\nfrom .two import y\n',
+        'pkg/two.py': 'from ..top import z\ny = 1\n',
+        'top.py': 'z = 1\n',
+    })
+    graph = internal_graph(root)
+    assert graph['mjopd_ros.pkg.one'] == {'mjopd_ros.pkg.two'}
+    assert graph['mjopd_ros.pkg.two'] == {'mjopd_ros.top'}
+
+
+def test_package_reexports_are_no_cycle(tmp_path):
+    root = _tree(tmp_path, {
+        'bag/__init__.py': 'from mjopd_ros.bag.reader import read\n',
+        'bag/reader.py': 'from mjopd_ros.bag import layout\n\n\ndef read():\n    pass\n',
+        'bag/layout.py': 'X = 1\n',
+    })
+    assert cycles(internal_graph(root)) == []
+
+
+def test_core_violations_are_found(tmp_path):
+    root = _tree(tmp_path, {
+        'core/good.py': 'import math\nimport numpy as np\nfrom mjopd_ros.core import other\n',
+        'core/other.py': '',
+        'core/bad.py': 'def f():\n    import rclpy\n    from mjopd_ros import report\n',
+        'core/yaml_user.py': 'import yaml\n',
+        'report.py': '',
+    })
+    assert sorted(core_violations(root)) == [
+        'mjopd_ros.core.bad -> mjopd_ros.report', 'mjopd_ros.core.bad -> rclpy',
+        'mjopd_ros.core.yaml_user -> yaml']
+
+
+def test_node_imports_are_found(tmp_path):
+    root = _tree(tmp_path, {
+        'nodes/plant.py': 'from mjopd_ros.core import robot\n',
+        'core/robot.py': '',
+        'client.py': 'def f():\n    from mjopd_ros.nodes.plant import X\n',
+    })
+    assert node_imports(root) == ['mjopd_ros.client -> mjopd_ros.nodes.plant']
+
+
+def test_long_modules_are_found(tmp_path):
+    root = _tree(tmp_path, {'short.py': 'x = 1\n' * 3, 'long.py': 'x = 1\n' * 4})
+    assert long_modules(root, limit=3) == {'mjopd_ros.long': 4}
