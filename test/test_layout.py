@@ -17,6 +17,24 @@ MAX_LINES = 500
 
 # Modules outside core/ that core/ may import: the standard library and numerics.
 CORE_THIRD_PARTY = frozenset(('numpy', 'scipy', 'numba'))
+# The folders (and top-level modules) from the bottom up: each may import only its own
+# layer and the layers below it (README "Code layout"); cli.args, the argparse types,
+# may be imported from anywhere, and so may the package's __init__ (its version).
+LAYERS = (
+    ('core',),
+    ('interface',),
+    ('config',),
+    ('bag', 'params_yaml', 'gains_file', 'report', 'study'),
+    ('params_file', 'figures', 'run_report'),
+    ('ros',),
+    ('client',),
+    ('bringup', 'netns'),
+    ('tuner', 'replay', 'evaluate', 'demo', 'bench_core', 'bench_graph', 'bench_soak',
+     'bench_hosts'),
+    ('cli',),
+    ('nodes',),
+)
+ANYWHERE = frozenset((f'{PACKAGE}.cli.args', PACKAGE))
 ROS_PACKAGES = frozenset((
     'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'std_srvs', 'sensor_msgs',
     'trajectory_msgs', 'rosgraph_msgs', 'diagnostic_msgs', 'rosidl_runtime_py'))
@@ -168,8 +186,46 @@ def long_modules(root=ROOT, limit=MAX_LINES):
             if (n := len(p.read_text().splitlines())) > limit}
 
 
+def layer_of(module):
+    """Return the index in :data:`LAYERS` of a package module (None: not listed)."""
+    part = module.split('.')[1] if '.' in module else None
+    for index, layer in enumerate(LAYERS):
+        if part in layer:
+            return index
+    return None
+
+
+def layer_violations(root=ROOT):
+    """Return ``importer -> target`` for every import of a higher layer (or an unlisted one)."""
+    bad = []
+    for importer, targets in sorted(internal_graph(root).items()):
+        if importer == PACKAGE:
+            continue
+        own = layer_of(importer)
+        for target in sorted(targets):
+            if target in ANYWHERE:
+                continue
+            other = layer_of(target)
+            if own is None or other is None or other > own:
+                bad.append(f'{importer} -> {target}')
+    return bad
+
+
+def unlisted_modules(root=ROOT):
+    """Return the modules of the package that belong to no layer."""
+    return sorted(m for m in internal_graph(root) if m != PACKAGE and layer_of(m) is None)
+
+
+def test_every_module_has_a_layer():
+    assert unlisted_modules() == []
+
+
 def test_no_import_cycle():
     assert cycles(internal_graph()) == []
+
+
+def test_each_layer_imports_only_layers_below():
+    assert layer_violations() == []
 
 
 def test_core_imports_only_core_and_numerics():
@@ -250,3 +306,17 @@ def test_node_imports_are_found(tmp_path):
 def test_long_modules_are_found(tmp_path):
     root = _tree(tmp_path, {'short.py': 'x = 1\n' * 3, 'long.py': 'x = 1\n' * 4})
     assert long_modules(root, limit=3) == {'mjopd_ros.long': 4}
+
+
+def test_layer_violations_are_found(tmp_path):
+    root = _tree(tmp_path, {
+        'core/robot.py': '',
+        'interface/names.py': 'from mjopd_ros.core import robot\n',
+        'bag/layout.py': 'def f():\n    from mjopd_ros.tuner import node\n',
+        'tuner/node.py': 'from mjopd_ros.cli.args import x\nfrom mjopd_ros.bag import layout\n',
+        'cli/args.py': 'x = 1\n',
+        'unlisted.py': 'from mjopd_ros.core import robot\n',
+    })
+    assert layer_violations(root) == ['mjopd_ros.bag.layout -> mjopd_ros.tuner.node',
+                                      'mjopd_ros.unlisted -> mjopd_ros.core.robot']
+    assert unlisted_modules(root) == ['mjopd_ros.unlisted']
