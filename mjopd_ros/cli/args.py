@@ -3,11 +3,21 @@ Argument types and the one-line parser of every ``mjopd`` command.
 
 A leaf module (it imports only the standard library), so that every command,
 wherever it lives, takes its argparse types from here. Bad input prints one
-line naming the argument and exits 2, never a traceback.
+line and exits 2, never a traceback::
+
+    mjopd VERB: error: argument --X: <what is wrong>; <what is allowed>
+
+One wording per kind of mistake: ``'x' is not an integer``, ``'x' is not a
+number``, ``'x' is not finite``, ``V is too small``, ``V is too large``,
+``'x' is not a choice``; then ``expected ...`` with the allowed range. Output
+paths are checked (a probe file or directory is made and removed) before any
+work starts.
 """
 
 import argparse
 import math
+import os
+import tempfile
 
 
 class UsageError(Exception):
@@ -15,11 +25,27 @@ class UsageError(Exception):
 
 
 class ArgumentParser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line on stderr and exit status 2."""
+    """
+    An ArgumentParser whose errors are one line on stderr and exit status 2.
+
+    Abbreviated options are off (``allow_abbrev=False``): ``--gains`` never
+    stands for ``--gains-file``. Sub-parsers are of the same class.
+    """
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault('allow_abbrev', False)
+        super().__init__(*args, **kwargs)
 
     def error(self, message):
-        """Print ``prog: error: message`` and exit 2."""
-        self.exit(2, f'{self.prog}: error: {message}\n')
+        """Print ``prog: error: message`` (one line) and exit 2."""
+        self.exit(2, f'{self.prog}: error: {" ".join(message.split())}\n')
+
+    def _check_value(self, action, value):
+        # The one wording of a bad choice (argparse's own says "invalid choice").
+        if action.choices is not None and value not in action.choices:
+            allowed = ', '.join(map(str, action.choices))
+            raise argparse.ArgumentError(action, f'{value!r} is not a choice; expected one '
+                                                 f'of {allowed}')
 
 
 def parse_args(parser, argv):
@@ -30,21 +56,101 @@ def parse_args(parser, argv):
         return None, exit_request.code or 0
 
 
-# -- argument types -------------------------------------------------------------------------
+def bad(what, allowed):
+    """Return the ArgumentTypeError ``<what>; expected <allowed>``."""
+    return argparse.ArgumentTypeError(f'{what}; expected {allowed}')
+
+
+# -- numbers ----------------------------------------------------------------------------
+def _num(value):
+    return str(value) if isinstance(value, int) else f'{value:g}'
+
+
+def _range_text(kind, low, high, low_open, unit):
+    if high is None:
+        return f'{kind}{unit} {">" if low_open else ">="} {_num(low)}'
+    if low_open:
+        return f'{kind}{unit} > {_num(low)} and <= {_num(high)}'
+    return f'{kind}{unit} from {_num(low)} to {_num(high)}'
+
+
+def number(low=None, high=None, *, low_open=False, unit=''):
+    """
+    Return an argparse type parsing a finite number in ``[low, high]``.
+
+    ``low_open`` excludes ``low`` (``> low``); ``unit`` (e.g. ``'seconds'``)
+    goes into the message: ``expected a number of seconds > 0 and <= 60``.
+    """
+    unit_text = f' of {unit}' if unit else ''
+    allowed = 'a finite number' + unit_text if low is None else \
+        _range_text('a number', low, high, low_open, unit_text)
+
+    def parse(text):
+        try:
+            value = float(text)
+        except ValueError:
+            raise bad(f'{text!r} is not a number', allowed) from None
+        if not math.isfinite(value):
+            raise bad(f'{text!r} is not finite', allowed)
+        if low is not None and (value < low or (low_open and value == low)):
+            raise bad(f'{text} is too small', allowed)
+        if high is not None and value > high:
+            raise bad(f'{text} is too large', allowed)
+        return value
+    parse.__name__ = 'number'
+    parse.allowed = allowed
+    return parse
+
+
+def integer(low, high=None):
+    """Return an argparse type parsing an integer in ``[low, high]`` (no upper bound: None)."""
+    allowed = _range_text('an integer', low, high, False, '')
+
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise bad(f'{text!r} is not an integer', allowed) from None
+        if value < low:
+            raise bad(f'{value} is too small', allowed)
+        if high is not None and value > high:
+            raise bad(f'{value} is too large', allowed)
+        return value
+    parse.__name__ = 'integer'
+    parse.allowed = allowed
+    return parse
+
+
+positive_float = number(0.0, low_open=True)
+"""A finite number > 0."""
+
+nonnegative_float = number(0.0, unit='seconds')
+"""A finite number of seconds >= 0."""
+
+positive_int = integer(1)
+"""An integer >= 1."""
+
+positive_count = positive_int
+"""The same as :data:`positive_int` (one wording for every command)."""
+
+population_int = integer(2)
+"""A population size (>= 2; the commands bound it above with :func:`integer`)."""
+
+
 def number_list(count):
     """Return an argparse type parsing ``count`` comma-separated finite numbers."""
+    allowed = f'{count} comma-separated finite numbers'
+
     def parse(text):
         parts = [p.strip() for p in text.split(',')]
+        if len(parts) != count:
+            raise bad(f'{len(parts)} values in {text!r}', allowed)
         try:
             values = [float(p) for p in parts]
         except ValueError:
-            raise argparse.ArgumentTypeError(
-                f'expected {count} comma-separated numbers, got {text!r}') from None
-        if len(values) != count:
-            raise argparse.ArgumentTypeError(
-                f'expected {count} comma-separated numbers, got {len(values)} in {text!r}')
+            raise bad(f'{text!r} is not a list of numbers', allowed) from None
         if not all(math.isfinite(v) for v in values):
-            raise argparse.ArgumentTypeError(f'values must be finite, got {text!r}')
+            raise bad(f'{text!r} is not finite', allowed)
         return tuple(values)
     parse.__name__ = f'{count} numbers'
     return parse
@@ -54,62 +160,82 @@ def gain_pair(text):
     """Parse two non-negative gains ``A,B``."""
     values = number_list(2)(text)
     if any(v < 0 for v in values):
-        raise argparse.ArgumentTypeError(f'gains must be >= 0, got {text!r}')
+        raise bad(f'{text!r} has a negative gain', 'two comma-separated finite numbers >= 0')
     return values
 
 
-def positive_float(text):
-    """Parse a positive finite float."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected a number, got {text!r}') from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f'must be positive, got {text!r}')
-    return value
+def choice(kind, values):
+    """Return an argparse type accepting one of ``values`` (the wording of a bad choice)."""
+    def parse(text):
+        if text not in values:
+            raise bad(f'{text!r} is not a choice', f'one of {", ".join(values)}')
+        return text
+    parse.__name__ = kind
+    return parse
 
 
-def nonnegative_float(text):
-    """Parse a finite number of seconds >= 0."""
+# -- output paths -----------------------------------------------------------------------
+def _reason(exc):
+    return exc.strerror or str(exc)
+
+
+def writable_file(text):
+    """Parse the path of a file to write: its directory exists and takes a new file."""
+    allowed = 'a file in an existing, writable directory'
+    if not text:
+        raise bad('an empty path', allowed)
+    if os.path.isdir(text):
+        raise bad(f'{text} is a directory', allowed)
+    parent = os.path.dirname(text) or '.'
+    if not os.path.isdir(parent):
+        raise bad(f'no directory {parent}', allowed)
     try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected a number of seconds, got {text!r}') \
+        with tempfile.NamedTemporaryFile(dir=parent, prefix='.mjopd-probe-'):
+            pass
+    except OSError as exc:
+        raise bad(f'cannot write in {parent} ({_reason(exc)})', allowed) from None
+    return text
+
+
+def _nearest_existing(path):
+    path = os.path.abspath(path)
+    while not os.path.exists(path):
+        path = os.path.dirname(path)
+    return path
+
+
+def writable_directory(text):
+    """Parse a directory to write into (it may not exist yet: it is made where allowed)."""
+    allowed = 'a directory that exists or can be created'
+    if not text:
+        raise bad('an empty path', allowed)
+    existing = _nearest_existing(text)
+    if not os.path.isdir(existing):
+        raise bad(f'{existing} is not a directory', allowed)
+    try:
+        os.rmdir(tempfile.mkdtemp(dir=existing, prefix='.mjopd-probe-'))
+    except OSError as exc:
+        raise bad(f'cannot create a directory in {existing} ({_reason(exc)})', allowed) \
             from None
-    if not value >= 0 or value == float('inf'):
-        raise argparse.ArgumentTypeError(f'expected a finite number >= 0, got {text}')
-    return value
+    return text
 
 
-def _integer_at_least(text, minimum, not_integer, too_small):
-    """Return ``int(text)`` if >= ``minimum``; else ArgumentTypeError with the templates."""
+def new_directory(text):
+    """Parse a directory to create (it must not exist; its parent must take it)."""
+    allowed = 'a new directory in an existing, writable directory'
+    if not text:
+        raise bad('an empty path', allowed)
+    if os.path.lexists(text):
+        raise bad(f'{text} exists', allowed)
+    parent = os.path.dirname(os.path.abspath(text))
+    if not os.path.isdir(parent):
+        raise bad(f'no directory {parent}', allowed)
     try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(not_integer.format(text=text)) from None
-    if value < minimum:
-        raise argparse.ArgumentTypeError(too_small.format(text=text, value=value))
-    return value
-
-
-def positive_int(text):
-    """Parse a positive integer."""
-    return _integer_at_least(text, 1, 'expected an integer, got {text!r}',
-                             'must be >= 1, got {text!r}')
-
-
-def positive_count(text):
-    """Parse a positive integer (the wording of ``mjopd sim`` and ``mjopd bench``)."""
-    return _integer_at_least(text, 1, 'expected a positive integer, got {text!r}',
-                             'expected a positive integer, got {value}')
-
-
-def population_int(text):
-    """Parse a population size (>= 2)."""
-    value = positive_int(text)
-    if value < 2:
-        raise argparse.ArgumentTypeError(f'must be >= 2, got {text!r}')
-    return value
+        os.rmdir(tempfile.mkdtemp(dir=parent, prefix='.mjopd-probe-'))
+    except OSError as exc:
+        raise bad(f'cannot create a directory in {parent} ({_reason(exc)})', allowed) \
+            from None
+    return text
 
 
 # -- negative numbers as option values --------------------------------------------------------

@@ -7,21 +7,42 @@ Each parses its own arguments: :mod:`mjopd_ros.bench_core`,
 
 import argparse
 
-from mjopd_ros.cli.args import PASS_THROUGH
+from mjopd_ros.cli.args import PASS_THROUGH, UsageError
 
+BENCHMARKS = {
+    'core': 'in-process rollouts and GA runs',
+    'graph': 'lock-step rollouts through the node graph against a plain rclpy ping-pong',
+    'soak': 'many rollouts on one graph: memory, entities, bit-identical records',
+}
 HELP = ('benchmarks: core (in-process), graph or soak (many rollouts on one graph) '
         '(mjopd bench core|graph|soak --help)')
 PARSER_OPTIONS = PASS_THROUGH
+USAGE = 'usage: mjopd bench {core,graph,soak} [--help] ...'
 
 
 def add_arguments(parser):
     """Add the benchmark choice and the pass-through arguments."""
-    parser.add_argument('what', choices=('core', 'graph', 'soak'))
+    parser.add_argument('what', nargs='?', metavar='BENCHMARK')
     parser.add_argument('rest', nargs=argparse.REMAINDER)
+
+
+def help_text():
+    """Return the text of ``mjopd bench --help``."""
+    lines = [USAGE, '', 'Benchmarks (mjopd bench BENCHMARK --help for their options):']
+    lines += [f'  {name:<6} {text}' for name, text in BENCHMARKS.items()]
+    return '\n'.join(lines)
 
 
 def main(args):
     """Run a benchmark."""
+    allowed = f'expected one of {", ".join(BENCHMARKS)} (mjopd bench --help)'
+    if args.what in ('-h', '--help'):
+        print(help_text())
+        return 0
+    if args.what is None:
+        raise UsageError(f'argument BENCHMARK: missing; {allowed}')
+    if args.what not in BENCHMARKS:
+        raise UsageError(f'argument BENCHMARK: {args.what!r} is not a choice; {allowed}')
     if args.what == 'graph':
         from mjopd_ros.bench_graph import bench_main
         return bench_main(args.rest)

@@ -4,9 +4,12 @@ The ``mjopd`` command line.
 Subcommands: ``rollout`` (one in-process rollout), ``zn`` (Ziegler-Nichols
 experiment), ``tune`` (the paper's GA), ``compare`` (Tables I-V, ZN-PD against
 MJ-OPD), ``sim`` (bring up worker graphs) and ``bench``. Bad input prints one
-line naming the argument and exits 2, never a traceback.
+line naming the argument and exits 2, never a traceback. A closed stdout (``mjopd
+compare | head -3``) ends the command quietly with exit status 141 (128 + SIGPIPE,
+what a shell reports for a command a pipe closed).
 """
 
+import os
 import sys
 
 from mjopd_ros import __version__
@@ -30,27 +33,51 @@ VERBS = {
 }
 
 
+BROKEN_PIPE_STATUS = 141
+"""Exit status when stdout was closed by the reader (128 + SIGPIPE)."""
+
+
 def build_parser():
-    """Return the ``mjopd`` argument parser."""
+    """Return the ``mjopd`` argument parser; ``parser.verbs`` maps a verb to its parser."""
     parser = ArgumentParser(prog='mjopd', description=__doc__.split('\n\n')[0])
     parser.add_argument('--version', action='version', version=f'mjopd {__version__}')
     sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
+    parser.verbs = {}
     for name, verb in VERBS.items():
-        p = sub.add_parser(name, help=verb.HELP, **getattr(verb, 'PARSER_OPTIONS', {}))
+        p = sub.add_parser(name, help=verb.HELP, description=verb.HELP,
+                           **getattr(verb, 'PARSER_OPTIONS', {}))
         verb.add_arguments(p)
         p.set_defaults(func=verb.main)
+        parser.verbs[name] = p
     return parser
+
+
+def _quiet_stdout():
+    """Point stdout at /dev/null so that the interpreter's last flush cannot fail."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
 
 
 def main(argv=None):
     """Run ``mjopd``; return the exit status."""
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = parser.parse_args(join_negative_values(argv))
+    args, extra = parser.parse_known_args(join_negative_values(argv))
+    if extra:  # The verb's parser words it: "mjopd rollout: error: unrecognized ...".
+        parser.verbs[args.command].error(f'unrecognized arguments: {" ".join(extra)}')
     try:
-        return args.func(args)
+        status = args.func(args)
+        sys.stdout.flush()
+        return status
     except UsageError as exc:
-        print(f'mjopd {args.command}: error: {exc}', file=sys.stderr)
+        print(f'mjopd {args.command}: error: {" ".join(str(exc).split())}', file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        _quiet_stdout()
+        return BROKEN_PIPE_STATUS
     except KeyboardInterrupt:
         return 130

@@ -1,10 +1,13 @@
 """``mjopd compare``: Tables I-V, ZN-PD against MJ-OPD on the default task."""
 
-from mjopd_ros.cli.args import positive_float, UsageError
-from mjopd_ros.cli.options import add_ga_arguments, add_task_arguments, preset_name
-from mjopd_ros.cli.options import settings_from_args, task_from_args
-from mjopd_ros.cli.zn import run_zn
+import json
+
+from mjopd_ros.cli.args import UsageError
+from mjopd_ros.cli.options import add_ga_arguments, add_gains_arguments, add_task_arguments
+from mjopd_ros.cli.options import gains_from_args, settings_from_args, task_from_args
+from mjopd_ros.cli.zn import add_step_arguments, result_line, run_zn
 from mjopd_ros.core import gains as gains_mod
+from mjopd_ros.core import ziegler_nichols
 from mjopd_ros.core.metrics import metrics
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import simulate
@@ -20,10 +23,13 @@ def add_arguments(parser):
     p = parser
     p.add_argument('--gains-file', metavar='FILE',
                    help='MJ-OPD gains from a parameter file or tune JSON instead of a GA run')
-    p.add_argument('--step', type=positive_float, default=0.001, metavar='RAD',
-                   help='ZN set-point step, default 0.001 rad')
-    p.add_argument('--hold-gains', type=preset_name, default='zn-pd-paper', metavar='PRESET',
-                   help='gains holding the other joint during ZN, default zn-pd-paper')
+    p.add_argument('--json', action='store_true',
+                   help='print the columns, the rows of Tables I-V (with units) and the ZN '
+                        'results as JSON')
+    add_step_arguments(p)
+    add_gains_arguments(p, 'the initial gains of the GA (reference rollout, the joint not '
+                           'being tuned) and the gains holding the other joint during ZN',
+                        aliases=('--initial-gains', '--hold-gains'))
     add_ga_arguments(p)
     add_task_arguments(p)
 
@@ -47,25 +53,36 @@ def comparison_columns(task, zn_results, mj_gains):
 
 def main(args):
     """Print Tables I-V for ZN-PD and MJ-OPD on the default task."""
+    from mjopd_ros.evaluate import tables_json
+
     task = task_from_args(args)
+    hold = gains_from_args(args, 'hold_gains')
+    initial = gains_from_args(args, 'initial_gains')
     if args.gains_file:
         try:
             mj_gains = read_gains(args.gains_file)
         except GainsFileError as exc:
-            raise UsageError(f'argument --gains-file: {exc}') from None
+            raise UsageError(f'argument --gains-file: {exc}; expected a gains parameter file '
+                             'or tune JSON') from None
         source = f'gains from {args.gains_file}'
     else:
-        tuning = tune_inprocess(task, settings_from_args(args))
+        tuning = tune_inprocess(task, settings_from_args(args, initial))
         summary = tuning.summary()
         mj_gains = (tuple(summary['gains'][j]['p'] for j in JOINT_NAMES),
                     tuple(summary['gains'][j]['d'] for j in JOINT_NAMES))
         source = (f'in-process GA: seed {args.seed}, population {args.population}, '
                   f'{args.generations} generations, normalization {args.normalization}, '
                   f'{summary["evaluations"]} evaluations')
-    zn_results = run_zn(task, args)
+    zn_results = run_zn(task, args, hold)
+    columns = comparison_columns(task, zn_results, mj_gains)
+    if args.json:
+        print(json.dumps({'mj_opd_source': source,
+                          'zn': ziegler_nichols.zn_json(zn_results),
+                          **tables_json(columns)}))
+        return 0
     print('# MJ-OPD against ZN-PD on the default task\n')
     print(f'MJ-OPD (our GA): {source}.')
-    print('ZN-PD (our ZN): ' + '; '.join(
-        f'{j} Ku={r.ku:.6g} N m/rad, Tu={r.tu:.6g} s' for j, r in zn_results.items()) + '.\n')
-    print(markdown(comparison_columns(task, zn_results, mj_gains)))
+    print('ZN-PD (our ZN): ' + '; '.join(result_line(j, r) for j, r in zn_results.items())
+          + '.\n')
+    print(markdown(columns))
     return 0

@@ -3,27 +3,44 @@ Option groups shared by the ``mjopd`` verbs: the task, the GA and the gains.
 
 Each ``add_*_arguments(parser)`` adds a group of flags; the matching
 ``*_from_args(args)`` builds the core object they describe, raising
-:class:`~mjopd_ros.cli.args.UsageError` on inconsistent flags.
+:class:`~mjopd_ros.cli.args.UsageError` on inconsistent flags. The bounds
+(``MAX_*``) keep a value from exhausting memory or time; ``--help`` states them.
 """
 
 import argparse
 import math
 
-from mjopd_ros.cli.args import number_list, population_int, positive_float, positive_int
-from mjopd_ros.cli.args import UsageError
+from mjopd_ros.cli.args import choice, gain_pair, integer, number, number_list, UsageError
 from mjopd_ros.core import gains as gains_mod
 from mjopd_ros.core.objective import NORMALIZATIONS
 from mjopd_ros.core.robot import FRICTION_MODES, RobotModel
 from mjopd_ros.core.rollout import Task
 from mjopd_ros.core.tuning import TuningSettings
 
+MAX_DURATION = 60.0
+"""Upper bound of ``--duration`` (s)."""
+MAX_CONTROL_PERIOD = 0.1
+"""Upper bound of ``--control-period`` (s)."""
+MAX_SAMPLES = 100_000
+"""Upper bound of the samples of a rollout, duration / control period (about 8 s of
+in-process simulation each)."""
+MAX_SUBSTEPS = 50
+MAX_POPULATION = 1000
+MAX_GENERATIONS = 1000
+MAX_SEED = 2 ** 32 - 1
+MAX_WORKERS = 32
+"""Upper bound of ``--workers`` (each worker graph is three processes)."""
+MAX_TIMEOUT = 3600.0
+"""Upper bound of the timeouts (s)."""
 
-def preset_name(text):
-    """Parse a gains preset name."""
-    if text not in gains_mod.PRESETS:
-        raise argparse.ArgumentTypeError(
-            f'unknown preset {text!r}; choose one of {", ".join(sorted(gains_mod.PRESETS))}')
-    return text
+duration_type = number(0.0, MAX_DURATION, low_open=True, unit='seconds')
+timeout_type = number(0.0, MAX_TIMEOUT, low_open=True, unit='seconds')
+population_type = integer(2, MAX_POPULATION)
+generations_type = integer(1, MAX_GENERATIONS)
+seed_type = integer(0, MAX_SEED)
+workers_type = integer(1, MAX_WORKERS)
+preset_name = choice('gains preset', tuple(gains_mod.PRESETS))
+PRESETS_TEXT = ', '.join(sorted(gains_mod.PRESETS))
 
 
 def add_task_arguments(parser):
@@ -33,58 +50,99 @@ def add_task_arguments(parser):
                        help='start positions (rad), default 0,0')
     group.add_argument('--goal', type=number_list(2), default=(math.pi / 4, math.pi / 8),
                        metavar='Q1,Q2', help='goal positions (rad), default pi/4,pi/8')
-    group.add_argument('--duration', type=positive_float, default=2.0, metavar='S',
-                       help='trajectory duration (s), default 2')
-    group.add_argument('--control-period', type=positive_float, default=0.001, metavar='S',
-                       help='control period dt (s), default 0.001')
-    group.add_argument('--substeps', type=positive_int, default=4, metavar='N',
-                       help='RK4 steps per control period, default 4')
-    group.add_argument('--friction', choices=FRICTION_MODES, default='viscous',
+    group.add_argument('--duration', type=duration_type, default=2.0, metavar='S',
+                       help=f'trajectory duration (s, > 0 and <= {MAX_DURATION:g}; at most '
+                            f'{MAX_SAMPLES} samples = duration / control period), default 2')
+    group.add_argument('--control-period', type=number(0.0, MAX_CONTROL_PERIOD, low_open=True,
+                                                       unit='seconds'),
+                       default=0.001, metavar='S',
+                       help=f'control period dt (s, > 0 and <= {MAX_CONTROL_PERIOD:g}), '
+                            'default 0.001')
+    group.add_argument('--substeps', type=integer(1, MAX_SUBSTEPS), default=4, metavar='N',
+                       help=f'RK4 steps per control period (1 to {MAX_SUBSTEPS}), default 4')
+    group.add_argument('--friction', type=choice('friction model', FRICTION_MODES),
+                       default='viscous', metavar='{' + ','.join(FRICTION_MODES) + '}',
                        help='friction model, default viscous')
+
+
+def check_samples(duration, control_period, flag='--duration'):
+    """Raise UsageError if a rollout would have more than :data:`MAX_SAMPLES` samples."""
+    samples = duration / control_period
+    if samples > MAX_SAMPLES:
+        raise UsageError(f'argument {flag}: {duration:g} s / {control_period:g} s = '
+                         f'{samples:.3g} samples is too many; expected at most {MAX_SAMPLES} '
+                         'samples (duration / control period)')
 
 
 def task_from_args(args):
     """Build the :class:`Task` the flags describe (UsageError on inconsistent flags)."""
+    check_samples(args.duration, args.control_period)
     try:
         robot = RobotModel().with_friction(args.friction)
         return Task(start=tuple(args.start), goal=tuple(args.goal), duration=args.duration,
                     control_period=args.control_period, substeps=args.substeps, robot=robot)
     except ValueError as exc:
-        raise UsageError(f'argument --duration/--control-period: {exc}') from None
+        raise UsageError(f'argument --control-period: {exc}; expected a control period '
+                         'shorter than the duration') from None
 
 
 def add_ga_arguments(parser):
     """Add the GA flags shared by ``tune`` and ``compare``."""
     group = parser.add_argument_group('genetic algorithm')
-    group.add_argument('--seed', type=int, default=0, help='random seed, default 0')
-    group.add_argument('--population', type=population_int, default=20, metavar='M',
-                       help='population size, default 20')
-    group.add_argument('--generations', type=positive_int, default=15, metavar='N',
-                       help='generations, default 15')
-    group.add_argument('--normalization', choices=NORMALIZATIONS, default='reference',
+    group.add_argument('--seed', type=seed_type, default=0, metavar='N',
+                       help=f'random seed (0 to {MAX_SEED}), default 0')
+    group.add_argument('--population', type=population_type, default=20, metavar='M',
+                       help=f'population size (2 to {MAX_POPULATION}), default 20')
+    group.add_argument('--generations', type=generations_type, default=15, metavar='N',
+                       help=f'generations (1 to {MAX_GENERATIONS}), default 15')
+    group.add_argument('--normalization', type=choice('normalization', NORMALIZATIONS),
+                       default='reference', metavar='{' + ','.join(NORMALIZATIONS) + '}',
                        help='objective normalization, default reference')
-    group.add_argument('--initial-gains', type=preset_name, default='zn-pd-paper',
-                       metavar='PRESET',
-                       help='preset of the initial gains (reference rollout and the joint '
-                            'not being tuned), default zn-pd-paper')
 
 
-def settings_from_args(args):
-    """Build :class:`TuningSettings` from the GA flags."""
-    kp, kd = gains_mod.preset(args.initial_gains)
+def add_gains_arguments(parser, what, default='zn-pd-paper', aliases=()):
+    """
+    Add ``--gains PRESET`` and ``--kp A,B --kd C,D`` (the gains ``what`` is about).
+
+    ``aliases`` are old spellings of ``--gains``, kept hidden so scripts keep working.
+    """
+    group = parser.add_argument_group('gains')
+    group.add_argument('--gains', type=preset_name, metavar='PRESET',
+                       help=f'{what}: a preset ({PRESETS_TEXT}), default {default}')
+    for alias in aliases:
+        group.add_argument(alias, type=preset_name, dest=alias.lstrip('-').replace('-', '_'),
+                           help=argparse.SUPPRESS)
+    group.add_argument('--kp', type=gain_pair, metavar='A,B',
+                       help='instead of --gains: Kp of joint1,joint2 (N m/rad, >= 0)')
+    group.add_argument('--kd', type=gain_pair, metavar='C,D',
+                       help='instead of --gains: Kd of joint1,joint2 (N m s/rad, >= 0)')
+    parser.set_defaults(gains_default=default)
+
+
+def gains_from_args(args, alias=None):
+    """
+    Return ``(kp, kd)`` from ``--gains PRESET`` (or its hidden ``alias``) or ``--kp/--kd``.
+
+    The default is the preset of :func:`add_gains_arguments`.
+    """
+    preset = getattr(args, alias, None) if alias else None
+    preset = args.gains if preset is None else preset
+    if preset is not None:
+        if args.kp is not None or args.kd is not None:
+            raise UsageError('argument --gains: not allowed with --kp/--kd; expected '
+                             '--gains PRESET or --kp A,B --kd C,D')
+        return gains_mod.preset(preset)
+    if (args.kp is None) != (args.kd is None):
+        raise UsageError(f'argument {"--kd" if args.kd is None else "--kp"}: missing; '
+                         'expected both --kp A,B and --kd C,D')
+    if args.kp is None:
+        return gains_mod.preset(args.gains_default)
+    return tuple(args.kp), tuple(args.kd)
+
+
+def settings_from_args(args, initial=None):
+    """Build :class:`TuningSettings` from the GA flags and the ``initial`` (kp, kd)."""
+    kp, kd = gains_from_args(args, 'initial_gains') if initial is None else initial
     return TuningSettings(population=args.population, generations=args.generations,
                           seed=args.seed, normalization=args.normalization,
                           initial_kp=kp, initial_kd=kd)
-
-
-def gains_from_args(args):
-    """Return ``(kp, kd)`` from ``--gains PRESET`` or ``--kp/--kd``."""
-    if args.gains is not None:
-        if args.kp is not None or args.kd is not None:
-            raise UsageError('argument --gains: not allowed with --kp/--kd')
-        return gains_mod.preset(args.gains)
-    if (args.kp is None) != (args.kd is None):
-        raise UsageError('argument --kp/--kd: give both --kp and --kd')
-    if args.kp is None:
-        return gains_mod.preset('zn-pd-paper')
-    return args.kp, args.kd

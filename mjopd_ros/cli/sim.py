@@ -11,8 +11,8 @@ import sys
 import time
 
 from mjopd_ros.bringup import BringupError, GraphBringup
-from mjopd_ros.cli.args import ArgumentParser, nonnegative_float, parse_args, PASS_THROUGH
-from mjopd_ros.cli.args import positive_count
+from mjopd_ros.cli.args import ArgumentParser, number, parse_args, PASS_THROUGH
+from mjopd_ros.cli.options import MAX_TIMEOUT, MAX_WORKERS, timeout_type, workers_type
 from mjopd_ros.params_file import worker_params_file
 
 HELP = 'bring up worker graphs (mjopd sim --help)'
@@ -36,19 +36,24 @@ def sim_parser():
         description='Start N worker graphs (plant, pd_controller, trajectory_publisher) as '
                     'processes and keep them running until SIGINT/SIGTERM; a node that '
                     'exits is reported and restarted.')
-    parser.add_argument('--workers', type=positive_count, default=1,
-                        help='number of worker graphs (1: root namespace; N > 1: /w0..)')
+    parser.add_argument('--workers', type=workers_type, default=2, metavar='N',
+                        help=f'number of worker graphs (1 to {MAX_WORKERS}), default 2: /w0 and '
+                             '/w1, the workers mjopd tune, mjopd demo and config/tuner.yaml '
+                             'use (1: one worker in the root namespace; N: /w0 .. /wN-1)')
     # worker_params_file checks the file before any process starts.
     parser.add_argument('--params-file', type=worker_params_file, default=None,
                         help='ROS 2 parameters file for every node (default config/sim.yaml)')
     parser.add_argument('--free-running', action='store_true',
                         help='plant on a wall timer instead of lock-step')
-    parser.add_argument('--ready-timeout', type=float, default=60.0,
-                        help='seconds to wait for the graph (default 60)')
+    parser.add_argument('--ready-timeout', type=timeout_type, default=60.0, metavar='S',
+                        help=f'seconds to wait for the graph (> 0 and <= {MAX_TIMEOUT:g}), '
+                             'default 60')
     parser.add_argument('--no-respawn', dest='respawn', action='store_false',
                         help='do not restart a node that exits (default: restart it)')
-    parser.add_argument('--respawn-delay', type=nonnegative_float, default=1.0, metavar='S',
-                        help="seconds between a node's exit and its restart (default 1)")
+    parser.add_argument('--respawn-delay', type=number(0.0, 60.0, unit='seconds'), default=1.0,
+                        metavar='S',
+                        help="seconds between a node's exit and its restart (0 to 60), "
+                             'default 1')
     return parser
 
 

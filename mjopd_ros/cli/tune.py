@@ -9,9 +9,12 @@ import json
 import os
 import sys
 
-from mjopd_ros.cli.args import positive_float, positive_int, UsageError
-from mjopd_ros.cli.options import add_ga_arguments, add_task_arguments, settings_from_args
-from mjopd_ros.cli.options import task_from_args
+import argparse
+
+from mjopd_ros.cli.args import new_directory, UsageError, writable_file
+from mjopd_ros.cli.options import add_ga_arguments, add_gains_arguments, add_task_arguments
+from mjopd_ros.cli.options import gains_from_args, MAX_WORKERS, settings_from_args
+from mjopd_ros.cli.options import task_from_args, timeout_type, workers_type
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.tuning import tune_inprocess
 from mjopd_ros.gains_file import write_gains
@@ -26,23 +29,31 @@ def add_arguments(parser):
     p.add_argument('--backend', choices=('inprocess', 'graph'), default='inprocess',
                    help='where rollouts run: inprocess (core) or graph (the tuner node on '
                         'worker graphs it brings up), default inprocess')
-    p.add_argument('--workers', type=positive_int, default=2, metavar='N',
-                   help='worker graphs of --backend graph, default 2')
+    p.add_argument('--workers', type=workers_type, default=2, metavar='N',
+                   help=f'worker graphs of --backend graph (1 to {MAX_WORKERS}), default 2 '
+                        '(/w0, /w1)')
     p.add_argument('--params-file', metavar='FILE', type=worker_params_file,
                    help='parameters file of the worker nodes (default config/sim.yaml)')
     p.add_argument('--mode', choices=('ga', 'zn', 'zn+ga'), default='ga',
                    help='what the tuner node runs (zn+ga: Ziegler-Nichols first), default ga')
-    p.add_argument('--bag', metavar='DIR', help='record the run into a new bag DIR')
+    p.add_argument('--bag', metavar='DIR', type=new_directory,
+                   help='record the run into a new bag DIR')
     p.add_argument('--record', choices=('best', 'all', 'none'), default='best',
                    help="rollout streams to record: each generation's best (default), all, "
                         'none')
     p.add_argument('--resume', metavar='DIR',
                    help='continue the run recorded in the bag DIR (into DIR-resumed-N)')
-    p.add_argument('--rollout-timeout', type=positive_float, metavar='S',
-                   help='wall seconds per graph rollout before the retry, default 30')
+    p.add_argument('--rollout-timeout', type=timeout_type, metavar='S',
+                   help='wall seconds per graph rollout before the retry (> 0 and <= 3600), '
+                        'default 30')
     p.add_argument('--json', action='store_true', help='print JSON')
     p.add_argument('--quiet', action='store_true', help='no progress lines')
-    p.add_argument('--output', metavar='FILE', help='write the gains as a parameter file')
+    p.add_argument('--out', metavar='FILE', type=writable_file,
+                   help='write the tuned gains as a parameter file (pd_controller '
+                        '--params-file; mjopd rollout --gains-file)')
+    p.add_argument('--output', dest='out', type=writable_file, help=argparse.SUPPRESS)
+    add_gains_arguments(p, 'the initial gains (reference rollout, the joint not being tuned)',
+                        aliases=('--initial-gains',))
     add_ga_arguments(p)
     add_task_arguments(p)
 
@@ -56,7 +67,7 @@ def progress_line(tuning, results):
     solver = tuning.solver if solver_result is None else None
     history = solver_result.history if solver_result is not None else solver.history
     best = history[-1]
-    return (f'{first.joint} generation {first.generation}: best cost {best:.6g}, '
+    return (f'{first.joint} generation {first.generation}: best cost {best:.6g} (unitless), '
             f'evaluations {tuning.evaluations}')
 
 
@@ -64,18 +75,25 @@ def print_gains(summary):
     """Print the tuned gains of a tuning ``summary``, one joint a line, and the evaluations."""
     for name in JOINT_NAMES:
         g = summary['gains'][name]
-        print(f'{name}: Kp={g["p"]:.6g}, Kd={g["d"]:.6g}')
+        print(f'{name}: Kp={g["p"]:.6g} N m/rad, Kd={g["d"]:.6g} N m s/rad')
     print(f'evaluations: {summary["evaluations"]}')
 
 
 def tuner_parameters(args):
     """Return the tuner node parameters of the ``tune`` flags."""
-    return {'population': args.population, 'generations': args.generations,
-            'seed': args.seed, 'normalization': args.normalization,
-            'initial_gains': args.initial_gains, 'task.start_positions': list(args.start),
-            'task.goal_positions': list(args.goal), 'task.duration': args.duration,
-            'task.control_period': args.control_period, 'task.substeps': args.substeps,
-            'task.friction': args.friction, 'mode': args.mode}
+    parameters = {'population': args.population, 'generations': args.generations,
+                  'seed': args.seed, 'normalization': args.normalization,
+                  'task.start_positions': list(args.start),
+                  'task.goal_positions': list(args.goal), 'task.duration': args.duration,
+                  'task.control_period': args.control_period, 'task.substeps': args.substeps,
+                  'task.friction': args.friction, 'mode': args.mode}
+    kp, kd = gains_from_args(args, 'initial_gains')
+    preset = args.initial_gains or args.gains
+    if preset is not None or args.kp is None:
+        parameters['initial_gains'] = preset or args.gains_default
+    else:
+        parameters.update(initial_kp=list(kp), initial_kd=list(kd))
+    return parameters
 
 
 def main_node(args):
@@ -87,18 +105,19 @@ def main_node(args):
 
     if args.resume:
         if args.bag:
-            raise UsageError('argument --bag: not allowed with --resume (the resumed run '
-                             'goes to DIR-resumed-N)')
+            raise UsageError('argument --bag: not allowed with --resume; expected one of them '
+                             '(the resumed run goes to DIR-resumed-N)')
         try:
             parameters = resume_parameters(args.resume)
         except TunerError as exc:
-            raise UsageError(f'argument --resume: {exc}') from None
+            raise UsageError(f'argument --resume: {exc}; expected the bag directory of a '
+                             'tune run') from None
         parameters.update(bag=args.resume, resume=True)
     else:
         task_from_args(args)  # Usage errors first.
         parameters = tuner_parameters(args)
         parameters['bag'] = args.bag or ''
-    parameters.update(record=args.record, output=args.output or '',
+    parameters.update(record=args.record, output=args.out or '',
                       compare=bool(args.bag or args.resume))
     if args.rollout_timeout is not None:
         parameters['rollout_timeout'] = args.rollout_timeout
@@ -155,8 +174,8 @@ def main(args):
     if args.backend == 'graph' or args.bag or args.resume:
         return main_node(args)
     if args.mode != 'ga':
-        raise UsageError('argument --mode: the in-process tune without --bag runs the GA only '
-                         '(use --bag DIR, or mjopd zn)')
+        raise UsageError(f'argument --mode: {args.mode} needs the tuner node; expected --mode '
+                         'ga in-process, or --bag DIR / --backend graph (or mjopd zn)')
     task = task_from_args(args)
     settings = settings_from_args(args)
 
@@ -166,14 +185,14 @@ def main(args):
 
     tuning = tune_inprocess(task, settings, callback=report)
     summary = tuning.summary()
-    if args.output:
+    if args.out:
         kp = [summary['gains'][j]['p'] for j in JOINT_NAMES]
         kd = [summary['gains'][j]['d'] for j in JOINT_NAMES]
         try:
-            write_gains(args.output, kp, kd)
+            write_gains(args.out, kp, kd)
         except OSError as exc:
-            raise UsageError(f'argument --output: cannot write {args.output} '
-                             f'({exc.strerror})') from None
+            raise UsageError(f'argument --out: cannot write {args.out} ({exc.strerror}); '
+                             'expected a writable file') from None
     if args.json:
         print(json.dumps(summary))
     else:

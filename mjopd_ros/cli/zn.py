@@ -2,32 +2,59 @@
 
 import json
 
-from mjopd_ros.cli.args import positive_float
-from mjopd_ros.cli.options import add_task_arguments, preset_name, task_from_args
-from mjopd_ros.core import gains as gains_mod
+from mjopd_ros.cli.args import number, UsageError
+from mjopd_ros.cli.options import add_gains_arguments, add_task_arguments, gains_from_args
+from mjopd_ros.cli.options import task_from_args
 from mjopd_ros.core import ziegler_nichols
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import simulate
 
 HELP = 'Ziegler-Nichols ultimate-gain experiment per joint'
 
+MAX_STEP = 0.1
+"""Upper bound of ``--step`` (rad). On this plant steps above about 0.005 rad already find
+no ultimate gain, which ends the command with one line naming ``--step``."""
+step_type = number(0.0, MAX_STEP, low_open=True, unit='radians')
+
+
+def add_step_arguments(parser):
+    """Add ``--step`` and the gains holding the other joint (``zn`` and ``compare``)."""
+    parser.add_argument('--step', type=step_type, default=0.001, metavar='RAD',
+                        help=f'set-point step of the tested joint (rad, > 0 and <= '
+                             f'{MAX_STEP:g}), default 0.001')
+
 
 def add_arguments(parser):
     """Add the ``mjopd zn`` arguments."""
-    p = parser
-    p.add_argument('--step', type=positive_float, default=0.001, metavar='RAD',
-                   help='set-point step of the tested joint, default 0.001 rad')
-    p.add_argument('--hold-gains', type=preset_name, default='zn-pd-paper', metavar='PRESET',
-                   help='gains holding the other joint, default zn-pd-paper')
-    p.add_argument('--json', action='store_true', help='print JSON')
-    add_task_arguments(p)
+    add_step_arguments(parser)
+    add_gains_arguments(parser, 'the gains holding the other joint', aliases=('--hold-gains',))
+    parser.add_argument('--json', action='store_true', help='print JSON')
+    add_task_arguments(parser)
 
 
-def run_zn(task, args):
-    """Run the ZN experiment for both joints; return ``{joint: ZNResult}``."""
-    hold = gains_mod.preset(args.hold_gains)
-    return {name: ziegler_nichols.run(task, j, simulate, step=args.step, hold_gains=hold)
-            for j, name in enumerate(JOINT_NAMES)}
+def run_zn(task, args, hold=None):
+    """
+    Run the ZN experiment for both joints; return ``{joint: ZNResult}``.
+
+    ``hold`` is the (kp, kd) holding the other joint (default: the gains flags).
+    A joint without an ultimate gain is a UsageError naming ``--step``.
+    """
+    hold = gains_from_args(args, 'hold_gains') if hold is None else hold
+    results = {}
+    for j, name in enumerate(JOINT_NAMES):
+        try:
+            results[name] = ziegler_nichols.run(task, j, simulate, step=args.step,
+                                                hold_gains=hold)
+        except RuntimeError as exc:
+            raise UsageError(f'argument --step: {exc} with a step of {args.step:g} rad; '
+                             'expected a smaller step (default 0.001 rad)') from None
+    return results
+
+
+def result_line(name, r):
+    """Return one joint's ZN result with units."""
+    return (f'{name}: Ku={r.ku:.6g} N m/rad, Tu={r.tu:.6g} s -> Kp={r.kp:.6g} N m/rad, '
+            f'Kd={r.kd:.6g} N m s/rad ({r.rollouts} rollouts)')
 
 
 def main(args):
@@ -37,6 +64,5 @@ def main(args):
         print(json.dumps(ziegler_nichols.zn_json(results)))
     else:
         for name, r in results.items():
-            print(f'{name}: Ku={r.ku:.6g} N m/rad, Tu={r.tu:.6g} s -> Kp={r.kp:.6g}, '
-                  f'Kd={r.kd:.6g} ({r.rollouts} rollouts)')
+            print(result_line(name, r))
     return 0
