@@ -17,12 +17,12 @@ from mjopd_ros.core.tuning import tune_inprocess
 
 def bench_main(argv=None):
     """Run the benchmark; return the exit status."""
-    from mjopd_ros.cli.args import ArgumentParser, positive_int
+    from mjopd_ros.cli.args import ArgumentParser, integer
     parser = ArgumentParser(prog='mjopd bench core', description=__doc__.split('\n\n')[0])
-    parser.add_argument('--rollouts', type=positive_int, default=200,
-                        help='rollouts to time, default 200')
-    parser.add_argument('--ga-runs', type=positive_int, default=3,
-                        help='full GA runs to time, default 3')
+    parser.add_argument('--rollouts', type=integer(1, 100_000), default=200, metavar='N',
+                        help='rollouts to time (1 to 100000), default 200')
+    parser.add_argument('--ga-runs', type=integer(1, 100), default=3, metavar='N',
+                        help='full GA runs to time (1 to 100), default 3')
     args = parser.parse_args(argv)
     task = Task()
     kp, kd = preset('zn-pd-paper')

@@ -18,7 +18,7 @@ from mjopd_ros.bringup import child_environment
 from mjopd_ros.bringup import GraphBringup
 from mjopd_ros.cli.args import ArgumentParser
 from mjopd_ros.cli.args import parse_args
-from mjopd_ros.cli.args import positive_count
+from mjopd_ros.cli.args import integer
 
 PING_TOPIC = 'mjopd_bench_ping'
 PONG_TOPIC = 'mjopd_bench_pong'
@@ -29,10 +29,10 @@ def bench_parser():
     parser = ArgumentParser(prog='mjopd bench graph',
                             description='Time lock-step rollouts through the node graph '
                                         'against a plain rclpy ping-pong.')
-    parser.add_argument('--rollouts', type=positive_count, default=5,
-                        help='rollouts per measurement (default 5)')
-    parser.add_argument('--pings', type=positive_count, default=2000,
-                        help='ping-pong round trips (default 2000)')
+    parser.add_argument('--rollouts', type=integer(1, 10_000), default=5, metavar='N',
+                        help='rollouts per measurement (1 to 10000), default 5')
+    parser.add_argument('--pings', type=integer(1, 1_000_000), default=2000, metavar='N',
+                        help='ping-pong round trips (1 to 1000000), default 2000')
     parser.add_argument('--echo', action='store_true', help=argparse_suppress())
     return parser
 

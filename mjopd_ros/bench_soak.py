@@ -22,7 +22,7 @@ from mjopd_ros.bringup import GraphBringup
 from mjopd_ros.bringup import node_processes
 from mjopd_ros.cli.args import ArgumentParser
 from mjopd_ros.cli.args import parse_args
-from mjopd_ros.cli.args import positive_count
+from mjopd_ros.cli.args import integer, number
 from mjopd_ros.core.gains import preset
 
 GAIN_SETS = {
@@ -419,28 +419,19 @@ def soak_parser():
                             description='Run many rollouts on one worker graph and report '
                                         'memory, graph entities, processes and whether '
                                         'records repeat bit for bit.')
-    parser.add_argument('--rollouts', type=positive_count, default=300,
-                        help='rollouts (default 300)')
-    parser.add_argument('--duration', type=_positive_float, default=None, metavar='S',
-                        help="task duration in seconds (default the graph's, 2 s)")
-    parser.add_argument('--baseline', type=positive_count, default=20, metavar='N',
-                        help='take the baseline figures after rollout N (default 20)')
-    parser.add_argument('--max-growth', type=_positive_float, default=MAX_RSS_GROWTH_PCT,
-                        metavar='PCT', help='allowed RSS growth per node in %% (default 10)')
+    parser.add_argument('--rollouts', type=integer(1, 100_000), default=300, metavar='N',
+                        help='rollouts (1 to 100000), default 300')
+    parser.add_argument('--duration', type=number(0.0, 60.0, low_open=True, unit='seconds'),
+                        default=None, metavar='S',
+                        help="task duration in seconds (> 0 and <= 60), default the graph's "
+                             '(2 s)')
+    parser.add_argument('--baseline', type=integer(1, 100_000), default=20, metavar='N',
+                        help='take the baseline figures after rollout N (1 to 100000; capped '
+                             'at --rollouts), default 20')
+    parser.add_argument('--max-growth', type=number(0.0, 1000.0, low_open=True),
+                        default=MAX_RSS_GROWTH_PCT, metavar='PCT',
+                        help='allowed RSS growth per node in %% (> 0 and <= 1000), default 10')
     return parser
-
-
-def _positive_float(text):
-    import argparse
-    import math
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected a positive number, got {text!r}') \
-            from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f'expected a positive number, got {text}')
-    return value
 
 
 def soak_main(argv=None):

@@ -32,27 +32,36 @@ PROG = 'mjopd demo'
 
 def demo_parser():
     """Return the argument parser of ``mjopd demo``."""
-    from mjopd_ros.cli.args import ArgumentParser, population_int, positive_float, positive_int
+    from mjopd_ros.cli.args import ArgumentParser, writable_directory
+    from mjopd_ros.cli import options
     from mjopd_ros.params_file import worker_params_file
 
     parser = ArgumentParser(prog=PROG, description=__doc__.split('\n\n')[0].strip())
-    parser.add_argument('--out', default='runs', metavar='DIR',
+    parser.add_argument('--out', default='runs', metavar='DIR', type=writable_directory,
                         help='where the run directory <timestamp>/ is made, default runs')
-    parser.add_argument('--workers', type=positive_int, default=2, metavar='N',
-                        help='worker graphs, default 2')
+    parser.add_argument('--workers', type=options.workers_type, default=2, metavar='N',
+                        help=f'worker graphs (1 to {options.MAX_WORKERS}), default 2')
     parser.add_argument('--params-file', metavar='FILE', type=worker_params_file,
                         help='parameters file of the worker nodes (default config/sim.yaml)')
-    parser.add_argument('--seed', type=int, default=0, help='GA seed, default 0')
-    parser.add_argument('--population', type=population_int, default=20, metavar='M',
-                        help="population size, default 20 (the paper's)")
-    parser.add_argument('--generations', type=positive_int, default=15, metavar='N',
-                        help="generations, default 15 (the paper's)")
-    parser.add_argument('--duration', type=positive_float, default=2.0, metavar='S',
-                        help='trajectory duration (s), default 2')
+    parser.add_argument('--seed', type=options.seed_type, default=0, metavar='N',
+                        help=f'GA seed (0 to {options.MAX_SEED}), default 0')
+    parser.add_argument('--population', type=options.population_type, default=20, metavar='M',
+                        help=f"population size (2 to {options.MAX_POPULATION}), default 20 "
+                             "(the paper's)")
+    parser.add_argument('--generations', type=options.generations_type, default=15,
+                        metavar='N', help=f'generations (1 to {options.MAX_GENERATIONS}), '
+                                          "default 15 (the paper's)")
+    parser.add_argument('--duration', type=options.duration_type, default=2.0, metavar='S',
+                        help=f'trajectory duration (s, > 0 and <= {options.MAX_DURATION:g}), '
+                             'default 2')
     parser.add_argument('--record', choices=('best', 'all', 'none'), default='best',
                         help="rollout streams to record: each generation's best (default)")
-    parser.add_argument('--rollout-timeout', type=positive_float, default=30.0, metavar='S',
-                        help='wall seconds per rollout before the retry, default 30')
+    parser.add_argument('--rollout-timeout', type=options.timeout_type, default=30.0,
+                        metavar='S', help='wall seconds per rollout before the retry (> 0 '
+                                          'and <= 3600), default 30')
+    parser.add_argument('--json', action='store_true',
+                        help='print demo.json (ZN results, gains, timings) and the written '
+                             'files as JSON instead of the tables')
     return parser
 
 
@@ -133,7 +142,14 @@ def demo_main(argv=None):
 
     args = demo_parser().parse_args(sys.argv[1:] if argv is None else list(argv))
     begin = time.monotonic()
-    rundir = run_directory(args.out)
+    try:
+        rundir = run_directory(args.out)
+    except OSError as error:
+        print(f'{PROG}: error: argument --out: cannot create a directory in {args.out} '
+              f'({error.strerror}); expected a directory that exists or can be created',
+              file=sys.stderr)
+        return 2
+    say = sys.stderr if args.json else sys.stdout
     bag = rundir / 'bag'
     gains_file = rundir / 'mj_opd_gains.yaml'
     parameters = {'mode': 'zn+ga', 'seed': args.seed, 'population': args.population,
@@ -142,7 +158,7 @@ def demo_main(argv=None):
                   'output': str(gains_file), 'rollout_timeout': args.rollout_timeout}
     print(f'{PROG}: {rundir}: {args.workers} worker graphs; Ziegler-Nichols, then the GA '
           f'(M={args.population}, N={args.generations}, seed {args.seed}) through the graph, '
-          f'the comparison rollouts, the bag and the report', flush=True)
+          f'the comparison rollouts, the bag and the report', file=say, flush=True)
     stop = RunStop()
     previous = stop.install()
     try:
@@ -186,6 +202,11 @@ def demo_main(argv=None):
     report = outdir / 'report.md'
     text = report.read_text('utf-8')
     report.write_text(text.rstrip('\n') + '\n' + demo_section(info), 'utf-8')
+    if args.json:
+        print(json.dumps({'rundir': str(rundir), 'files': ['bag', *files, gains_file.name,
+                                                           'demo.json', 'nodes.log'],
+                          **info}))
+        return stop.exit_status if stop.reason is not None else status
     print()
     print(tables_section(text))
     print()
@@ -193,12 +214,12 @@ def demo_main(argv=None):
         what = 'our GA through the graph' if info['status'] == 'completed' else \
             'the best so far: the run was interrupted'
         print(f'MJ-OPD gains ({what}): ' + '; '.join(
-            f'{j} Kp={summary["gains"][j]["p"]:.6g} Kd={summary["gains"][j]["d"]:.6g}'
-            for j in JOINT_NAMES))
+            f'{j} Kp={summary["gains"][j]["p"]:.6g} N m/rad, '
+            f'Kd={summary["gains"][j]["d"]:.6g} N m s/rad' for j in JOINT_NAMES))
     if summary.get('zn'):
         print('ZN-PD gains (our ZN through the graph): ' + '; '.join(
-            f'{j} Ku={r["ku"]:.6g} Tu={r["tu"]:.6g} -> Kp={r["kp"]:.6g} Kd={r["kd"]:.6g}'
-            for j, r in summary['zn'].items()))
+            f'{j} Ku={r["ku"]:.6g} N m/rad, Tu={r["tu"]:.6g} s -> Kp={r["kp"]:.6g} N m/rad, '
+            f'Kd={r["kd"]:.6g} N m s/rad' for j, r in summary['zn'].items()))
     for line in where_time_goes(info):
         print(line)
     print(f'{PROG}: {info["status"]} in {timings["total"]:.0f} s '

@@ -250,10 +250,12 @@ def evaluate_bag(path, outdir=None, *, recover_first=False):
 
 def add_arguments(parser):
     """Add the ``mjopd evaluate`` arguments to an argparse parser."""
+    from mjopd_ros.cli.args import writable_directory
+
     parser.add_argument('bag', metavar='DIR', help='the bag directory of a run')
     parser.add_argument('--json', action='store_true',
                         help='print the per-rollout metrics as JSON')
-    parser.add_argument('--out', metavar='OUTDIR',
+    parser.add_argument('--out', metavar='OUTDIR', type=writable_directory,
                         help='where to write report.md, tables and figures '
                              '(default: DIR/../report)')
     parser.add_argument('--recover', action='store_true',
@@ -286,8 +288,8 @@ def run(args):
         values = entry['metrics']
         if values is None:
             continue
-        jerk = ', '.join(f'{values[j]["jerk_max"]:.4g}' for j in JOINT_NAMES)
-        err = ', '.join(f'{values[j]["pos_err_rms"]:.3g}' for j in JOINT_NAMES)
+        jerk = ', '.join(f'{j} {values[j]["jerk_max"]:.4g}' for j in JOINT_NAMES)
+        err = ', '.join(f'{j} {values[j]["pos_err_rms"]:.3g}' for j in JOINT_NAMES)
         print(f'{entry["label"]}: {entry["status"]}, {entry["samples"]} samples, '
               f'jerk max {jerk} rad/s^3, position RMS error {err} rad')
     return 0

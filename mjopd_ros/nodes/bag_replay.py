@@ -240,34 +240,45 @@ def _run(node_args=None, overrides=None, prog=BagReplay.NODE_NAME):
     return 0
 
 
+def namespace_argument(text):
+    """Parse ``--namespace``: '' (keep), '/' (root) or a ROS namespace (rclpy's rules)."""
+    import argparse
+
+    from rclpy.validate_namespace import validate_namespace
+
+    if text == '':
+        return text
+    name = bag_mod.namespace_name(text) or '/'
+    try:
+        validate_namespace(name)
+    except Exception as exc:  # noqa: B902 - rclpy's InvalidNamespaceException, multi-line
+        reason = str(exc).splitlines()[0].replace('Invalid namespace: ', '').rstrip(':')
+        raise argparse.ArgumentTypeError(
+            f'{text!r} is not a ROS namespace ({reason}); expected / or /name with '
+            'alphanumerics and _, no token starting with a digit') from None
+    return text
+
+
 def add_arguments(parser):
     """Add the ``mjopd replay`` arguments to an argparse parser."""
-    import argparse
-    import math
-
-    from mjopd_ros.cli.args import positive_float
-
-    def rate(text):
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f'expected a number, got {text!r}') from None
-        if not (math.isfinite(value) and value >= 0):
-            raise argparse.ArgumentTypeError(f'must be >= 0, got {text!r}')
-        return value
+    from mjopd_ros.cli.args import integer, number
 
     parser.add_argument('bag', metavar='DIR', help='the bag directory of a run')
-    parser.add_argument('--rate', type=rate, default=0.0, metavar='R',
-                        help='sim seconds per wall second; 0 (default) = as fast as possible')
-    parser.add_argument('--namespace', default='', metavar='NS',
+    parser.add_argument('--rate', type=number(0.0, 1000.0), default=0.0, metavar='R',
+                        help='sim seconds per wall second (0 to 1000); 0 (default) = as fast '
+                             'as possible')
+    parser.add_argument('--namespace', default='', metavar='NS', type=namespace_argument,
                         help="replay every worker's streams under NS ('/' = root); default: "
                              'the recorded namespaces')
     parser.add_argument('--label', action='append', default=[], metavar='LABEL',
-                        help='replay only the rollouts with this label (repeatable)')
-    parser.add_argument('--wait-subscribers', type=int, default=0, metavar='N',
-                        help='first wait until every stream has N subscribers')
-    parser.add_argument('--wait-timeout', type=positive_float, default=10.0, metavar='S',
-                        help='how long to wait for them, default 10 s')
+                        help='replay only the rollouts with this label (repeatable; a label '
+                             'the bag does not hold is an error)')
+    parser.add_argument('--wait-subscribers', type=integer(0, 100), default=0, metavar='N',
+                        help='first wait until every stream has N subscribers (0 to 100)')
+    parser.add_argument('--wait-timeout', type=number(0.0, 3600.0, low_open=True,
+                                                      unit='seconds'),
+                        default=10.0, metavar='S',
+                        help='how long to wait for them (> 0 and <= 3600), default 10 s')
 
 
 def replay_main(argv=None):
@@ -277,13 +288,19 @@ def replay_main(argv=None):
     parser = ArgumentParser(prog=PROG, description=__doc__.split('\n\n')[0].strip())
     add_arguments(parser)
     args = parser.parse_args(sys.argv[1:] if argv is None else list(argv))
-    if args.wait_subscribers < 0:
-        parser.error(f'argument --wait-subscribers: must be >= 0, got {args.wait_subscribers}')
-    try:
-        bag_mod.BagReader(args.bag).close()  # Fail before starting ROS.
+    try:  # Fail before starting ROS.
+        reader = bag_mod.BagReader(args.bag)
+        try:
+            labels = sorted({r['label'] for r in reader.read(labels=()).rollouts})
+        finally:
+            reader.close()
     except bag_mod.BagError as error:
         print(f'{PROG}: error: {error}', file=sys.stderr)
         return 2
+    unknown = [label for label in args.label if label not in labels]
+    if unknown:
+        parser.error(f'argument --label: {unknown[0]!r} is not a rollout label of '
+                     f'{args.bag}; expected one of {", ".join(labels) or "(none recorded)"}')
     overrides = [Parameter('bag', value=str(args.bag)),
                  Parameter('rate', value=float(args.rate)),
                  Parameter('namespace', value=args.namespace),
