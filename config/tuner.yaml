@@ -1,6 +1,7 @@
-# Parameters of the tuner node (ros2 run mjopd_ros tuner --ros-args --params-file FILE).
-# These are the defaults: the paper's GA (Section IV) on two worker graphs /w0 and /w1
-# (mjopd sim --workers 2). Not listed because a ROS parameters file cannot hold an
+# Parameters of the tuner node (ros2 run mjopd_ros tuner --ros-args --params-file FILE;
+# installed as share/mjopd_ros/config/tuner.yaml, the default of tune.launch.py).
+# These are the defaults: the paper's GA (Section IV) on two worker graphs /w0 and /w1,
+# the workers `mjopd sim` and sim.launch.py start by default. Not listed because a ROS parameters file cannot hold an
 # empty list: initial_kp/initial_kd (2 gains each, instead of the initial_gains
 # preset) and zn_kp/zn_kd (the ZN-PD gains of the comparison, instead of our ZN).
 

@@ -1,9 +1,11 @@
 """
-Launch N worker graphs: ``ros2 launch mjopd_ros sim.launch.py workers:=N``.
+Launch N worker graphs: ``ros2 launch mjopd_ros sim.launch.py [workers:=N]``.
 
-One worker runs in the root namespace with /clock; N > 1 workers run under
-/w0 .. /w{N-1}, each with its clock remapped to /wI/clock, exactly as
-``mjopd sim`` (mjopd_ros.bringup) starts them.
+The default is 2 workers, /w0 and /w1, each with its clock remapped to
+/wI/clock: the workers ``config/tuner.yaml``, ``mjopd tune`` and ``mjopd demo``
+expect, exactly as ``mjopd sim`` (mjopd_ros.bringup) starts them. N > 2 workers
+run under /w0 .. /w{N-1}; ``workers:=1`` runs one worker in the root namespace
+with /clock. ``tune.launch.py`` brings up the workers and the tuner together.
 """
 
 import os
@@ -20,13 +22,20 @@ SIM_TIME_NODES = ('pd_controller', 'trajectory_publisher')
 FREE_RUNNING_NODES = ('plant', 'trajectory_publisher')
 
 
-def worker_nodes(workers, params_file, free_running):
-    """Return the launch_ros Node actions of ``workers`` worker graphs."""
+DEFAULT_WORKERS = 2
+
+
+def worker_namespaces(workers):
+    """Return the namespaces of ``workers`` worker graphs ('' for a single one)."""
     if workers < 1:
         raise ValueError(f'workers must be >= 1, got {workers}')
-    namespaces = [''] if workers == 1 else [f'/w{i}' for i in range(workers)]
+    return [''] if workers == 1 else [f'/w{i}' for i in range(workers)]
+
+
+def worker_nodes(workers, params_file, free_running):
+    """Return the launch_ros Node actions of ``workers`` worker graphs."""
     actions = []
-    for ns in namespaces:
+    for ns in worker_namespaces(workers):
         for name in NODES:
             parameters = [params_file] if params_file else []
             overrides = {}
@@ -60,8 +69,9 @@ def generate_launch_description():
     except Exception:  # noqa: B902 - package not installed: no params file
         default_params = ''
     return LaunchDescription([
-        DeclareLaunchArgument('workers', default_value='1',
-                              description='number of worker graphs'),
+        DeclareLaunchArgument('workers', default_value=str(DEFAULT_WORKERS),
+                              description='number of worker graphs (default 2: /w0, /w1; '
+                                          '1: the root namespace)'),
         DeclareLaunchArgument('params_file', default_value=default_params,
                               description='ROS 2 parameters file for every node'),
         DeclareLaunchArgument('free_running', default_value='false',

@@ -93,16 +93,18 @@ def worker_namespaces(workers):
     return [''] if workers == 1 else [f'/w{i}' for i in range(workers)]
 
 
-def default_params_file():
-    """Return config/sim.yaml of a source checkout or an install, or None."""
-    candidates = [PACKAGE_ROOT / 'config' / 'sim.yaml',
-                  pathlib.Path(sys.prefix) / 'share' / 'mjopd_ros' / 'config' / 'sim.yaml']
+def default_params_file(name='sim.yaml'):
+    """Return share/mjopd_ros/config/``name`` of the install prefix, else the source's."""
+    share = pathlib.Path('share') / 'mjopd_ros' / 'config' / name
+    here = pathlib.Path(__file__).resolve()  # <prefix>/lib/pythonX.Y/site-packages/mjopd_ros/
+    candidates = [here.parents[4] / share] if len(here.parents) > 4 else []
     try:
         from ament_index_python.packages import get_package_share_directory
         candidates.append(pathlib.Path(get_package_share_directory('mjopd_ros'))
-                          / 'config' / 'sim.yaml')
+                          / 'config' / name)
     except Exception:  # noqa: B902 - no ament index (plain venv) or package not installed
         pass
+    candidates += [PACKAGE_ROOT / 'config' / name, pathlib.Path(sys.prefix) / share]
     for candidate in candidates:
         if candidate.is_file():
             return str(candidate)

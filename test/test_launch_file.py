@@ -34,3 +34,110 @@ def test_worker_nodes(workers, count):
     module = _load()
     nodes = module.worker_nodes(workers, '', False)
     assert len(nodes) == count
+
+
+# -- tune.launch.py, and both files against stand-ins of launch/launch_ros ------------------
+TUNE_LAUNCH_FILE = LAUNCH_FILE.with_name('tune.launch.py')
+
+
+class _Recorded:
+    """Stand-in of a launch action: keeps its arguments."""
+
+    def __init__(self, *args, **kwargs):
+        self.args = args
+        self.kwargs = kwargs
+        self.name = args[0] if args and isinstance(args[0], str) else kwargs.get('name')
+        self.entities = args[0] if args and isinstance(args[0], list) else []
+
+
+def _load_with_stand_ins(monkeypatch, path):
+    """Load a launch file with stand-in launch and launch_ros modules (a venv has neither)."""
+    import sys
+    import types
+
+    modules = {}
+    for name in ('launch', 'launch.actions', 'launch.substitutions', 'launch_ros',
+                 'launch_ros.actions'):
+        modules[name] = types.ModuleType(name)
+    modules['launch'].LaunchDescription = _Recorded
+    modules['launch.actions'].DeclareLaunchArgument = _Recorded
+    modules['launch.actions'].OpaqueFunction = _Recorded
+    modules['launch.substitutions'].LaunchConfiguration = _Recorded
+    modules['launch_ros.actions'].Node = _Recorded
+    for name, module in modules.items():
+        monkeypatch.setitem(sys.modules, name, module)
+    spec = importlib.util.spec_from_file_location(path.stem.replace('.', '_'), path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _defaults(description):
+    return {e.name: e.kwargs.get('default_value') for e in description.entities
+            if 'default_value' in e.kwargs}
+
+
+def test_tune_launch_file_exists():
+    assert TUNE_LAUNCH_FILE.is_file()
+
+
+def test_sim_launch_defaults_to_the_tuners_workers(monkeypatch):
+    import yaml
+
+    module = _load_with_stand_ins(monkeypatch, LAUNCH_FILE)
+    assert _defaults(module.generate_launch_description())['workers'] == '2'
+    tuner_yaml = yaml.safe_load((LAUNCH_FILE.parent.parent / 'config' / 'tuner.yaml')
+                                .read_text())
+    expected = tuner_yaml['/**/tuner']['ros__parameters']['workers']
+    namespaces = {n.kwargs['namespace'] for n in module.worker_nodes(2, '', False)}
+    assert namespaces == set(expected) == {'/w0', '/w1'}
+    assert [n.kwargs['namespace'] for n in module.worker_nodes(1, '', False)] == [None] * 3
+
+
+@pytest.mark.parametrize('workers, namespaces', [(1, ['/']), (2, ['/w0', '/w1']),
+                                                 (3, ['/w0', '/w1', '/w2'])])
+def test_tune_launch_tuner_uses_the_launched_workers(monkeypatch, workers, namespaces):
+    module = _load_with_stand_ins(monkeypatch, TUNE_LAUNCH_FILE)
+    tuner = module.tuner_node(workers, 'tuner.yaml')
+    assert tuner.kwargs['executable'] == 'tuner'
+    assert tuner.kwargs['parameters'] == ['tuner.yaml', {'workers': namespaces}]
+    nodes = module.SIM.worker_nodes(workers, '', False)
+    assert len(nodes) == 3 * workers
+
+
+def test_tune_launch_defaults_find_the_config_files(monkeypatch):
+    from mjopd_ros import bringup
+
+    module = _load_with_stand_ins(monkeypatch, TUNE_LAUNCH_FILE)
+    defaults = _defaults(module.generate_launch_description())
+    assert defaults['workers'] == '2'
+    assert defaults['tuner_params_file'] == bringup.default_params_file('tuner.yaml')
+    assert defaults['tuner_params_file'].endswith('config/tuner.yaml')
+    assert defaults['params_file'].endswith('config/sim.yaml')
+
+
+def test_tune_launch_description_builds():
+    _load()  # Skips without launch_ros.
+    spec = importlib.util.spec_from_file_location('tune_launch', TUNE_LAUNCH_FILE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    names = {getattr(e, 'name', None) for e in module.generate_launch_description().entities}
+    assert {'workers', 'params_file', 'free_running', 'tuner_params_file'} <= names
+
+
+def test_default_params_file_prefers_the_install_share(tmp_path, monkeypatch):
+    from mjopd_ros import bringup
+
+    assert bringup.default_params_file('tuner.yaml') == str(
+        bringup.PACKAGE_ROOT / 'config' / 'tuner.yaml')
+    assert bringup.default_params_file('nosuch.yaml') is None
+    prefix = tmp_path / 'install'
+    module = prefix / 'lib' / 'python3.12' / 'site-packages' / 'mjopd_ros' / 'bringup.py'
+    module.parent.mkdir(parents=True)
+    share = prefix / 'share' / 'mjopd_ros' / 'config'
+    share.mkdir(parents=True)
+    (share / 'tuner.yaml').write_text('{}\n')
+    monkeypatch.setattr(bringup, '__file__', str(module))
+    assert bringup.default_params_file('tuner.yaml') == str(share / 'tuner.yaml')
+    assert bringup.default_params_file('sim.yaml') == str(
+        bringup.PACKAGE_ROOT / 'config' / 'sim.yaml')

@@ -1,0 +1,82 @@
+"""
+Launch the worker graphs and the tuner: ``ros2 launch mjopd_ros tune.launch.py``.
+
+The workers are those of ``sim.launch.py`` (default 2: /w0 and /w1); the
+tuner reads ``tuner_params_file`` (default the installed
+``share/mjopd_ros/config/tuner.yaml``) and its ``workers`` parameter is set
+to the namespaces started here, so the two always agree. Arguments:
+``workers``, ``params_file`` (the worker nodes), ``free_running``,
+``tuner_params_file``.
+"""
+
+import importlib.util
+import os
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.actions import OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+
+def _sim_launch():
+    """Return sim.launch.py (beside this file) as a module."""
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'sim.launch.py')
+    spec = importlib.util.spec_from_file_location('mjopd_sim_launch', path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+SIM = _sim_launch()
+
+
+def default_params(name):
+    """Return share/mjopd_ros/config/``name`` of the install (else the source tree), or ''."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        path = os.path.join(get_package_share_directory('mjopd_ros'), 'config', name)
+        if os.path.isfile(path):
+            return path
+    except Exception:  # noqa: B902 - no ament index or package not installed
+        pass
+    try:
+        from mjopd_ros.bringup import default_params_file
+        return default_params_file(name) or ''
+    except ImportError:
+        return ''
+
+
+def tuner_node(workers, tuner_params_file):
+    """Return the tuner's Node action, its ``workers`` set to those of ``workers`` graphs."""
+    namespaces = [ns or '/' for ns in SIM.worker_namespaces(workers)]
+    parameters = [tuner_params_file] if tuner_params_file else []
+    parameters.append({'workers': namespaces})
+    return Node(package='mjopd_ros', executable='tuner', name='tuner',
+                parameters=parameters, output='screen')
+
+
+def _expand(context):
+    workers = int(LaunchConfiguration('workers').perform(context))
+    params_file = LaunchConfiguration('params_file').perform(context)
+    free_running = LaunchConfiguration('free_running').perform(context).lower() in (
+        'true', '1', 'yes')
+    tuner_params_file = LaunchConfiguration('tuner_params_file').perform(context)
+    return SIM.worker_nodes(workers, params_file, free_running) + [
+        tuner_node(workers, tuner_params_file)]
+
+
+def generate_launch_description():
+    """Return the launch description (the sim.launch.py arguments and tuner_params_file)."""
+    return LaunchDescription([
+        DeclareLaunchArgument('workers', default_value=str(SIM.DEFAULT_WORKERS),
+                              description='number of worker graphs (default 2: /w0, /w1)'),
+        DeclareLaunchArgument('params_file', default_value=default_params('sim.yaml'),
+                              description='ROS 2 parameters file for every worker node'),
+        DeclareLaunchArgument('free_running', default_value='false',
+                              description='plant on a wall timer instead of lock-step'),
+        DeclareLaunchArgument('tuner_params_file', default_value=default_params('tuner.yaml'),
+                              description='parameters file of the tuner (its workers are '
+                                          'set to the graphs started here)'),
+        OpaqueFunction(function=_expand),
+    ])
