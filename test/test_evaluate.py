@@ -129,11 +129,13 @@ def test_unwritable_outdir_is_one_line(evaluated, tmp_path, capsys):
     path, _, _, _ = evaluated
     blocker = tmp_path / 'file'
     blocker.write_text('')
-    assert cli.main(['evaluate', str(path), '--out', str(blocker / 'report')]) == 2
+    with pytest.raises(SystemExit) as info:  # Checked while parsing, before the bag is read.
+        cli.main(['evaluate', str(path), '--out', str(blocker / 'report')])
+    assert info.value.code == 2
     captured = capsys.readouterr()
     assert captured.out == ''
-    assert captured.err == (f'mjopd evaluate: error: cannot write the report to '
-                            f'{blocker / "report"}: Not a directory\n')
+    assert captured.err == (f'mjopd evaluate: error: argument --out: {blocker} is not a '
+                            'directory; expected a directory that exists or can be created\n')
 
 
 def test_recover_option(tmp_path, capsys):
