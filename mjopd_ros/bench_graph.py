@@ -17,8 +17,8 @@ import time
 from mjopd_ros.bringup import child_environment
 from mjopd_ros.bringup import GraphBringup
 from mjopd_ros.cli.args import ArgumentParser
-from mjopd_ros.cli.args import parse_args
 from mjopd_ros.cli.args import integer
+from mjopd_ros.cli.args import parse_args
 
 PING_TOPIC = 'mjopd_bench_ping'
 PONG_TOPIC = 'mjopd_bench_pong'

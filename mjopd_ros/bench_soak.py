@@ -21,8 +21,8 @@ import time
 from mjopd_ros.bringup import GraphBringup
 from mjopd_ros.bringup import node_processes
 from mjopd_ros.cli.args import ArgumentParser
-from mjopd_ros.cli.args import parse_args
 from mjopd_ros.cli.args import integer, number
+from mjopd_ros.cli.args import parse_args
 from mjopd_ros.core.gains import preset
 
 GAIN_SETS = {

@@ -46,7 +46,7 @@ def demo_parser():
     parser.add_argument('--seed', type=options.seed_type, default=0, metavar='N',
                         help=f'GA seed (0 to {options.MAX_SEED}), default 0')
     parser.add_argument('--population', type=options.population_type, default=20, metavar='M',
-                        help=f"population size (2 to {options.MAX_POPULATION}), default 20 "
+                        help=f'population size (2 to {options.MAX_POPULATION}), default 20 '
                              "(the paper's)")
     parser.add_argument('--generations', type=options.generations_type, default=15,
                         metavar='N', help=f'generations (1 to {options.MAX_GENERATIONS}), '

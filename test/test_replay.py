@@ -171,7 +171,7 @@ def test_bag_replay_node_with_labels_and_rate(replay_bag):
     (['-m', 'mjopd_ros.nodes.evaluator', '--ros-args', '-p', 'bag:={missing}'],
      'evaluator: error: {missing}: no such bag directory'),
     (['-m', 'mjopd_ros.cli', 'replay', '{missing}', '--rate', '-1'],
-     "mjopd replay: error: argument --rate: -1 is too small; expected a number from 0 to 1000"),
+     'mjopd replay: error: argument --rate: -1 is too small; expected a number from 0 to 1000'),
 ])
 def test_bad_bag_or_argument_is_one_line(tmp_path, args, message):
     missing = tmp_path / 'missing'

@@ -5,11 +5,10 @@ In-process (the core) by default; through the tuner node with ``--backend
 graph``, ``--bag`` or ``--resume``.
 """
 
+import argparse
 import json
 import os
 import sys
-
-import argparse
 
 from mjopd_ros.cli.args import new_directory, UsageError, writable_file
 from mjopd_ros.cli.options import add_ga_arguments, add_gains_arguments, add_task_arguments
