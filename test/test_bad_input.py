@@ -308,3 +308,19 @@ def test_closed_pipe_ends_quietly(argv, monkeypatch):
     status = process.wait(timeout=120)
     assert status in (0, 141), err
     assert err == ''
+
+
+def test_tune_gains_flags_become_tuner_parameters():
+    from mjopd_ros.cli import command, tune
+
+    parser = command.build_parser()
+    for argv, expected in ((['tune'], {'initial_gains': 'zn-pd-paper'}),
+                           (['tune', '--initial-gains', 'mj-opd-paper'],
+                            {'initial_gains': 'mj-opd-paper'}),
+                           (['tune', '--gains', 'mj-opd-paper'],
+                            {'initial_gains': 'mj-opd-paper'}),
+                           (['tune', '--kp', '1,2', '--kd', '3,4'],
+                            {'initial_kp': [1.0, 2.0], 'initial_kd': [3.0, 4.0]})):
+        parameters = tune.tuner_parameters(parser.parse_args(argv))
+        assert {k: parameters[k] for k in expected} == expected
+        assert not ({'initial_gains', 'initial_kp'} - set(expected)) & set(parameters)
