@@ -29,9 +29,8 @@ LAYERS = (
     ('ros',),
     ('client',),
     ('bringup', 'netns'),
-    ('tuner', 'replay', 'evaluate', 'demo', 'bench_core', 'bench_graph', 'bench_soak',
-     'bench_hosts'),
-    ('cli',),
+    ('tuner', 'replay', 'evaluate', 'bench_core', 'bench_graph', 'bench_soak', 'bench_hosts'),
+    ('cli', 'demo'),
     ('nodes',),
 )
 ANYWHERE = frozenset((f'{PACKAGE}.cli.args', PACKAGE))
