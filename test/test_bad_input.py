@@ -137,16 +137,15 @@ def _no_work(*args, **kwargs):
 @pytest.fixture(autouse=True)
 def no_work(monkeypatch):
     """Make every kind of work fail the test."""
-    from mjopd_ros import evaluate
+    from mjopd_ros import evaluate, replay
     from mjopd_ros.cli import compare, rollout, tune, zn
-    from mjopd_ros.nodes import bag_replay
     from mjopd_ros.tuner import run
 
     for module, name in ((rollout, 'simulate'), (zn, 'simulate'), (compare, 'simulate'),
                          (tune, 'tune_inprocess'), (compare, 'tune_inprocess'),
                          (run, 'run_tuner'), (run, 'run_with_graphs'),
                          (bringup.GraphBringup, 'start'), (subprocess, 'Popen'),
-                         (bag_replay, '_run'), (evaluate, 'write_report')):
+                         (replay, 'run'), (evaluate, 'write_report')):
         monkeypatch.setattr(module, name, _no_work)
 
 

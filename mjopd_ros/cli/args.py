@@ -204,6 +204,15 @@ def _nearest_existing(path):
     return path
 
 
+def _probe(directory, allowed):
+    """Make and remove a directory in ``directory`` (os.access is no test for root)."""
+    try:
+        os.rmdir(tempfile.mkdtemp(dir=directory, prefix='.mjopd-probe-'))
+    except OSError as exc:
+        raise bad(f'cannot create a directory in {directory} ({_reason(exc)})', allowed) \
+            from None
+
+
 def writable_directory(text):
     """Parse a directory to write into (it may not exist yet: it is made where allowed)."""
     allowed = 'a directory that exists or can be created'
@@ -212,11 +221,7 @@ def writable_directory(text):
     existing = _nearest_existing(text)
     if not os.path.isdir(existing):
         raise bad(f'{existing} is not a directory', allowed)
-    try:
-        os.rmdir(tempfile.mkdtemp(dir=existing, prefix='.mjopd-probe-'))
-    except OSError as exc:
-        raise bad(f'cannot create a directory in {existing} ({_reason(exc)})', allowed) \
-            from None
+    _probe(existing, allowed)
     return text
 
 
@@ -230,11 +235,7 @@ def new_directory(text):
     parent = os.path.dirname(os.path.abspath(text))
     if not os.path.isdir(parent):
         raise bad(f'no directory {parent}', allowed)
-    try:
-        os.rmdir(tempfile.mkdtemp(dir=parent, prefix='.mjopd-probe-'))
-    except OSError as exc:
-        raise bad(f'cannot create a directory in {parent} ({_reason(exc)})', allowed) \
-            from None
+    _probe(parent, allowed)
     return text
 
 
