@@ -45,9 +45,21 @@ def comparison_columns(task, zn_results, mj_gains):
     return columns
 
 
+def bounds_text(settings, args):
+    """Return e.g. ``'zn bounds (paper ZN gains x Kp 0.1-10, Kd 0.1-30)'``."""
+    bounds = settings.search_bounds()
+    if bounds.kind == 'fixed':
+        return 'fixed bounds (' + ', '.join(
+            f'{g} [{lo:g}, {hi:g}]' for g, (lo, hi) in zip(('Kp', 'Kd'), bounds.for_joint(0))) \
+            + ')'
+    return (f'zn bounds ({args.zn_source} ZN gains x Kp {args.kp_factors[0]:g}-'
+            f'{args.kp_factors[1]:g}, Kd {args.kd_factors[0]:g}-{args.kd_factors[1]:g})')
+
+
 def main(args):
     """Print Tables I-V for ZN-PD and MJ-OPD on the default task."""
     task = task_from_args(args)
+    zn_results = None
     if args.gains_file:
         try:
             mj_gains = read_gains(args.gains_file)
@@ -55,14 +67,25 @@ def main(args):
             raise UsageError(f'argument --gains-file: {exc}') from None
         source = f'gains from {args.gains_file}'
     else:
-        tuning = tune_inprocess(task, settings_from_args(args))
+        zn_gains = None
+        if args.bounds == 'zn' and args.zn_source == 'ours':  # Intervals from our ZN.
+            zn_results = run_zn(task, args)
+            zn_gains = (tuple(zn_results[j].kp for j in JOINT_NAMES),
+                        tuple(zn_results[j].kd for j in JOINT_NAMES))
+        settings = settings_from_args(args, zn_gains)
+        tuning = tune_inprocess(task, settings)
         summary = tuning.summary()
         mj_gains = (tuple(summary['gains'][j]['p'] for j in JOINT_NAMES),
                     tuple(summary['gains'][j]['d'] for j in JOINT_NAMES))
         source = (f'in-process GA: seed {args.seed}, population {args.population}, '
                   f'{args.generations} generations, normalization {args.normalization}, '
-                  f'{summary["evaluations"]} evaluations')
-    zn_results = run_zn(task, args)
+                  f'{bounds_text(settings, args)}, {summary["evaluations"]} evaluations')
+        if summary['at_bound']:
+            source += ('; at the edge of its interval: '
+                       + ', '.join(f'{h["joint"]} K{h["gain"]} {h["bound"]}'
+                                   for h in summary['at_bound']))
+    if zn_results is None:
+        zn_results = run_zn(task, args)
     print('# MJ-OPD against ZN-PD on the default task\n')
     print(f'MJ-OPD (our GA): {source}.')
     print('ZN-PD (our ZN): ' + '; '.join(

@@ -12,6 +12,8 @@ import math
 from mjopd_ros.cli.args import number_list, population_int, positive_float, positive_int
 from mjopd_ros.cli.args import UsageError
 from mjopd_ros.core import gains as gains_mod
+from mjopd_ros.core.bounds import (check_factors, KINDS, zn_bounds, ZN_KD_FACTORS,
+                                   ZN_KP_FACTORS)
 from mjopd_ros.core.objective import NORMALIZATIONS
 from mjopd_ros.core.robot import FRICTION_MODES, RobotModel
 from mjopd_ros.core.rollout import Task
@@ -67,14 +69,74 @@ def add_ga_arguments(parser):
                        metavar='PRESET',
                        help='preset of the initial gains (reference rollout and the joint '
                             'not being tuned), default zn-pd-paper')
+    add_bounds_arguments(parser)
 
 
-def settings_from_args(args):
-    """Build :class:`TuningSettings` from the GA flags."""
+def factors(name):
+    """Return an argparse type parsing ZN factors ``LO,HI`` (``0 <= LO < HI``, finite)."""
+    def parse(text):
+        parts = text.split(',')
+        try:
+            values = [float(p) for p in parts]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'needs two numbers LO,HI, got {text!r}') \
+                from None
+        try:
+            return check_factors(values, name)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc).replace(f'{name} ', '', 1)) from None
+    return parse
+
+
+def add_bounds_arguments(parser):
+    """Add the search-interval flags (``--bounds``, ``--kp-factors``, ...)."""
+    group = parser.add_argument_group('search intervals')
+    group.add_argument('--bounds', choices=KINDS, default='fixed',
+                       help='fixed: the box 0<Kp<1e4, 0<Kd<1e3 for both joints; zn: '
+                            "multiples of each joint's ZN gains, default fixed")
+    group.add_argument('--kp-factors', type=factors('kp_factors'), default=ZN_KP_FACTORS,
+                       metavar='LO,HI', help='Kp interval of --bounds zn in multiples of the '
+                       f'ZN Kp, default {ZN_KP_FACTORS[0]:g},{ZN_KP_FACTORS[1]:g}')
+    group.add_argument('--kd-factors', type=factors('kd_factors'), default=ZN_KD_FACTORS,
+                       metavar='LO,HI', help='Kd interval of --bounds zn in multiples of the '
+                       f'ZN Kd, default {ZN_KD_FACTORS[0]:g},{ZN_KD_FACTORS[1]:g}')
+    group.add_argument('--zn-source', choices=('paper', 'ours'), default='paper',
+                       help="ZN gains of --bounds zn: the paper's ZN-PD gains or our own ZN "
+                            'experiment, default paper')
+
+
+def bounds_parameters(args):
+    """Return the tuner node parameters of the search-interval flags."""
+    return {'bounds': args.bounds, 'kp_factors': list(args.kp_factors),
+            'kd_factors': list(args.kd_factors), 'zn_source': args.zn_source}
+
+
+def bounds_from_args(args, zn_gains=None):
+    """
+    Return the :class:`~mjopd_ros.core.bounds.SearchBounds` of the flags (None: fixed box).
+
+    ``zn_gains`` is ``(kp, kd)`` of our ZN experiment, needed by ``--zn-source ours``.
+    """
+    if args.bounds != 'zn':
+        return None
+    if args.zn_source == 'ours':
+        if zn_gains is None:
+            raise UsageError('argument --zn-source: ours takes the intervals from our ZN '
+                             'experiment, so it needs --mode zn+ga')
+        try:
+            return zn_bounds(*zn_gains, args.kp_factors, args.kd_factors)
+        except ValueError as exc:
+            raise UsageError(f'argument --zn-source: {exc}') from None
+    return zn_bounds(kp_factors=args.kp_factors, kd_factors=args.kd_factors)
+
+
+def settings_from_args(args, zn_gains=None):
+    """Build :class:`TuningSettings` from the GA and search-interval flags."""
     kp, kd = gains_mod.preset(args.initial_gains)
+    bounds = bounds_from_args(args, zn_gains) if hasattr(args, 'bounds') else None
     return TuningSettings(population=args.population, generations=args.generations,
                           seed=args.seed, normalization=args.normalization,
-                          initial_kp=kp, initial_kd=kd)
+                          initial_kp=kp, initial_kd=kd, bounds=bounds)
 
 
 def gains_from_args(args):

@@ -10,7 +10,8 @@ import os
 import sys
 
 from mjopd_ros.cli.args import positive_float, positive_int, UsageError
-from mjopd_ros.cli.options import add_ga_arguments, add_task_arguments, settings_from_args
+from mjopd_ros.cli.options import add_ga_arguments, add_task_arguments, bounds_parameters
+from mjopd_ros.cli.options import settings_from_args
 from mjopd_ros.cli.options import task_from_args
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.tuning import tune_inprocess
@@ -75,7 +76,14 @@ def tuner_parameters(args):
             'initial_gains': args.initial_gains, 'task.start_positions': list(args.start),
             'task.goal_positions': list(args.goal), 'task.duration': args.duration,
             'task.control_period': args.control_period, 'task.substeps': args.substeps,
-            'task.friction': args.friction, 'mode': args.mode}
+            'task.friction': args.friction, 'mode': args.mode, **bounds_parameters(args)}
+
+
+def check_zn_source(args):
+    """Refuse ``--bounds zn --zn-source ours`` without ``--mode zn+ga`` (UsageError)."""
+    if args.bounds == 'zn' and args.zn_source == 'ours' and args.mode != 'zn+ga':
+        raise UsageError('argument --zn-source: ours takes the intervals from our ZN '
+                         'experiment, so it needs --mode zn+ga')
 
 
 def main_node(args):
@@ -96,6 +104,7 @@ def main_node(args):
         parameters.update(bag=args.resume, resume=True)
     else:
         task_from_args(args)  # Usage errors first.
+        check_zn_source(args)
         parameters = tuner_parameters(args)
         parameters['bag'] = args.bag or ''
     parameters.update(record=args.record, output=args.output or '',
@@ -154,6 +163,7 @@ def main(args):
     """Run the GA with the chosen backend."""
     if args.backend == 'graph' or args.bag or args.resume:
         return main_node(args)
+    check_zn_source(args)
     if args.mode != 'ga':
         raise UsageError('argument --mode: the in-process tune without --bag runs the GA only '
                          '(use --bag DIR, or mjopd zn)')

@@ -13,6 +13,8 @@ import re
 
 from mjopd_ros import bag
 from mjopd_ros.core import gains as core_gains
+from mjopd_ros.core.bounds import (check_factors, KINDS, zn_bounds, ZN_KD_FACTORS,
+                                   ZN_KP_FACTORS)
 from mjopd_ros.core.objective import NORMALIZATIONS, Weights
 from mjopd_ros.core.robot import FRICTION_MODES, JOINT_NAMES
 from mjopd_ros.core.rollout import Task
@@ -22,6 +24,8 @@ from mjopd_ros.nodes import params
 MODES = ('ga', 'zn', 'zn+ga')
 RECORD_MODES = ('best', 'all', 'none')
 BACKENDS = ('graph', 'inprocess')
+ZN_SOURCES = ('paper', 'ours')
+"""Where the ZN gains of ``bounds: zn`` come from: the paper's ZN-PD gains or our ZN phase."""
 
 PARAMETERS = {
     'workers': ['/w0', '/w1'],
@@ -35,6 +39,10 @@ PARAMETERS = {
     'seed': 0,
     'kp_bounds': [0.0, 10000.0],
     'kd_bounds': [0.0, 1000.0],
+    'bounds': 'fixed',
+    'kp_factors': list(ZN_KP_FACTORS),
+    'kd_factors': list(ZN_KD_FACTORS),
+    'zn_source': 'paper',
     'weights.alpha': 10.0,
     'weights.beta': 0.01,
     'weights.gamma': 0.1,
@@ -134,6 +142,15 @@ class TunerConfig:
         Preset holding the other joint during ZN.
     zn_gains : tuple or None
         ``(kp, kd)`` of the ZN-PD comparison given as parameters.
+    bounds : str
+        'fixed' (``kp_bounds``/``kd_bounds`` for every joint) or 'zn'
+        (``kp_factors``/``kd_factors`` times each joint's ZN gains).
+    kp_factors, kd_factors : tuple of float
+        ``(low, high)`` multiples of the ZN Kp and Kd (``bounds: zn``).
+    zn_source : str
+        'paper' (the ``zn-pd-paper`` gains; ``settings.bounds`` holds the
+        intervals) or 'ours' (our ZN phase's gains: the intervals are known
+        after it, :func:`zn_search_bounds`).
     bag, output : str
         Bag directory and gains file ('' for none).
     rollout_timeout, ready_timeout : float
@@ -160,6 +177,10 @@ class TunerConfig:
     zn_duration: float
     zn_hold_gains: str
     zn_gains: tuple
+    bounds: str
+    kp_factors: tuple
+    kd_factors: tuple
+    zn_source: str
     bag: str
     record: str
     rollout_timeout: float
@@ -196,6 +217,40 @@ def _bounds(value, name):
     if not low < high:
         raise params.ParameterError(f'{name} needs low < high, got [{low}, {high}]')
     return (low, high)
+
+
+def _factors(value, name):
+    low, high = params.to_float_list(value, name, 2)
+    try:
+        return check_factors((low, high), name)
+    except ValueError as error:
+        raise params.ParameterError(str(error)) from None
+
+
+def zn_search_bounds(config, zn=None):
+    """
+    Return the :class:`~mjopd_ros.core.bounds.SearchBounds` a config searches.
+
+    Parameters
+    ----------
+    config : TunerConfig
+        The validated parameters.
+    zn : dict or None
+        Our ZN results (:func:`~mjopd_ros.core.ziegler_nichols.zn_json`), needed
+        for ``bounds: zn`` with ``zn_source: ours``.
+
+    Raises
+    ------
+    ValueError
+        For ``zn_source: ours`` without ZN results, or a ZN gain that is not > 0.
+
+    """
+    if config.bounds != 'zn' or config.zn_source == 'paper':
+        return config.settings.search_bounds()
+    if zn is None:
+        raise ValueError('bounds: zn with zn_source: ours needs the ZN results')
+    return zn_bounds([zn[j]['kp'] for j in JOINT_NAMES], [zn[j]['kd'] for j in JOINT_NAMES],
+                     config.kp_factors, config.kd_factors)
 
 
 def _workers(value):
@@ -258,6 +313,10 @@ def tuner_config(values):
     seed = params.to_int(v['seed'], 'seed', minimum=0)
     kp_bounds = _bounds(v['kp_bounds'], 'kp_bounds')
     kd_bounds = _bounds(v['kd_bounds'], 'kd_bounds')
+    bounds_kind = _choice(v['bounds'], 'bounds', KINDS)
+    kp_factors = _factors(v['kp_factors'], 'kp_factors')
+    kd_factors = _factors(v['kd_factors'], 'kd_factors')
+    zn_source = _choice(v['zn_source'], 'zn_source', ZN_SOURCES)
     weights = {key: params.to_float(v[f'weights.{key}'], f'weights.{key}', nonnegative=True)
                for key in ('alpha', 'beta', 'gamma', 'delta')}
     normalization = _choice(v['normalization'], 'normalization', NORMALIZATIONS)
@@ -297,11 +356,18 @@ def tuner_config(values):
         raise params.ParameterError('resume: true needs the bag to resume from (parameter bag)')
     if backend == 'graph' and not workers:
         raise params.ParameterError('workers: the graph backend needs at least one namespace')
+    if bounds_kind == 'zn' and zn_source == 'ours' and mode != 'zn+ga':
+        raise params.ParameterError(f'zn_source: ours takes the intervals of bounds: zn from '
+                                    f'the ZN phase, so it needs mode zn+ga, got mode {mode}')
     try:
+        search = None
+        if bounds_kind == 'zn' and zn_source == 'paper':
+            search = zn_bounds(kp_factors=kp_factors, kd_factors=kd_factors)
         settings = TuningSettings(
             joint_order=joint_order, population=population, generations=generations,
             crossover_probability=pc, mutation_probability=pm, sigma=sigma, elitism=elitism,
-            seed=seed, kp_bounds=kp_bounds, kd_bounds=kd_bounds, weights=Weights(**weights),
+            seed=seed, kp_bounds=kp_bounds, kd_bounds=kd_bounds, bounds=search,
+            weights=Weights(**weights),
             normalization=normalization, initial_kp=tuple(initial[0]),
             initial_kd=tuple(initial[1]))
     except ValueError as error:
@@ -310,7 +376,8 @@ def tuner_config(values):
         'workers': list(workers), 'joint_order': list(joint_order), 'population': population,
         'generations': generations, 'crossover_probability': pc, 'mutation_probability': pm,
         'sigma': sigma, 'elitism': elitism, 'seed': seed, 'kp_bounds': list(kp_bounds),
-        'kd_bounds': list(kd_bounds), 'normalization': normalization,
+        'kd_bounds': list(kd_bounds), 'bounds': bounds_kind, 'kp_factors': list(kp_factors),
+        'kd_factors': list(kd_factors), 'zn_source': zn_source, 'normalization': normalization,
         'initial_gains': initial_preset, 'initial_kp': list(settings.initial_kp),
         'initial_kd': list(settings.initial_kd), 'task.start_positions': list(start),
         'task.goal_positions': list(goal), 'task.duration': duration,
@@ -326,6 +393,7 @@ def tuner_config(values):
         workers=workers, settings=settings, start=start, goal=goal, duration=duration,
         control_period=period, substeps=substeps, friction=friction, mode=mode,
         zn_step=zn_step, zn_duration=zn_duration, zn_hold_gains=zn_hold, zn_gains=zn_gains,
+        bounds=bounds_kind, kp_factors=kp_factors, kd_factors=kd_factors, zn_source=zn_source,
         bag=bag_dir, record=record, rollout_timeout=rollout_timeout,
         ready_timeout=ready_timeout, backend=backend, resume=resume, output=output,
         apply=apply, compare=compare,

@@ -271,13 +271,14 @@ class SequentialTuning:
         return total
 
     def summary(self):
-        """Return the JSON-ready ``{'gains', 'history', 'evaluations'}`` of the run."""
+        """Return the JSON-ready ``{'gains', 'history', 'evaluations', 'at_bound'}`` of the run."""
         kp, kd = self.gains()
         return {
             'gains': {name: {'p': kp[j], 'd': kd[j]} for j, name in enumerate(JOINT_NAMES)},
             'history': {name: list(self.results[name].history)
                         for name in self.settings.joint_order if name in self.results},
             'evaluations': self.evaluations,
+            'at_bound': self.at_bound(),
         }
 
     def at_bound(self, tolerance=HIT_TOLERANCE):

@@ -7,6 +7,7 @@ The decisions live in rclpy-free modules: :mod:`mjopd_ros.config.tuner` (paramet
 """
 
 from collections import deque
+from dataclasses import replace
 from pathlib import Path
 import time
 
@@ -14,7 +15,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from mjopd_ros import bag
 from mjopd_ros.config.tuner import (INPROCESS_NAMESPACE, MATCH_SETTLE, MATCH_TIMEOUT,
                                     PARAMETERS, RECORD_ATTEMPTS, STREAM_WAIT, TICK,
-                                    tuner_config)
+                                    tuner_config, zn_search_bounds)
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.rollout import FAILED, simulate, Task
 from mjopd_ros.core.tuning import SequentialTuning
@@ -216,9 +217,30 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
             self._resume_from(source)
         self._enter('ready')
 
+    def _tuning_settings(self):
+        """Return the GA settings, with the intervals of our ZN when they come from it."""
+        config = self.config
+        if config.bounds == 'zn' and config.zn_source == 'ours' and self.zn is not None:
+            try:
+                bounds = zn_search_bounds(config, self.zn)
+            except ValueError as error:
+                raise TunerError(f'bounds: zn from our ZN: {error}') from None
+            return replace(config.settings, bounds=bounds)
+        return config.settings
+
+    def _bounds_setting(self):
+        """Return the search intervals for the bag's settings (ours: known after ZN)."""
+        config = self.config
+        if config.bounds == 'zn' and config.zn_source == 'ours':
+            return {'kind': 'zn', 'zn_source': 'ours', 'kp_factors': list(config.kp_factors),
+                    'kd_factors': list(config.kd_factors),
+                    'intervals': 'our ZN gains (/mjopd/zn) times the factors'}
+        return dict(config.settings.search_bounds().as_dict(), zn_source=config.zn_source)
+
     def _settings(self):
         return {'task': self.task, 'tuner': self.config.values,
-                'tuning': self.config.settings, 'backend': self.config.backend,
+                'tuning': self.config.settings, 'bounds': self._bounds_setting(),
+                'backend': self.config.backend,
                 'workers': [w.namespace for w in self.workers] if not self.inprocess
                 else [INPROCESS_NAMESPACE],
                 'record': self.config.record,
@@ -242,8 +264,9 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
         settings = self.config.settings
         state = resume.last_checkpoint(run)
         if state is not None:
-            self.tuning.restore(state)
             self.zn = state.get('zn')
+            self.tuning = SequentialTuning(self._tuning_settings())
+            self.tuning.restore(state)
         reference_done, done = resume.resume_point(state, settings)
         where = ', '.join(f'{joint} {n}/{settings.generations}' for joint, n in done.items())
         self._info(f'resume: from {run.path} ({(run.status or {}).get("state", "no status")}),'

@@ -16,6 +16,7 @@ from mjopd_ros.core import gains as core_gains
 from mjopd_ros.core import ziegler_nichols
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import FAILED
+from mjopd_ros.core.tuning import SequentialTuning
 from mjopd_ros.gains_file import write_gains
 from mjopd_ros.graph_client import RolloutError
 from mjopd_ros.tuner import progress
@@ -85,6 +86,8 @@ class TunerPhases:
             self._info(f'ZN {name}: Ku={r.ku:.6g} N m/rad, Tu={r.tu:.6g} s -> Kp={r.kp:.6g}, '
                        f'Kd={r.kd:.6g} ({r.rollouts} rollouts)')
         self.zn = ziegler_nichols.zn_json(by_joint)
+        if config.bounds == 'zn' and config.zn_source == 'ours':
+            self.tuning = SequentialTuning(self._tuning_settings())
         if self.recorder is not None:
             stamp = self._next_stamp()
             self.recorder.write(ZN_TOPIC, bag.STRING, {'data': json.dumps(self.zn)}, stamp)
@@ -101,6 +104,11 @@ class TunerPhases:
         pending = None
         if tuning.done:
             self._info('the tuning is already done (resumed a completed run)')
+        bounds = tuning.settings.search_bounds()
+        source = f', from the {self.config.zn_source} ZN gains' if bounds.kind == 'zn' else ''
+        self._info(f'search intervals ({bounds.kind}{source}): ' + '; '.join(
+            f'{joint} Kp [{kp[0]:.6g}, {kp[1]:.6g}], Kd [{kd[0]:.6g}, {kd[1]:.6g}]'
+            for joint, (kp, kd) in ((j, bounds.for_joint(j)) for j in JOINT_NAMES)))
         while not tuning.done:
             batch = tuning.ask()
             jobs = [self._submit(Job(c.kp, c.kd, self.task, label=self._candidate_label(c),
@@ -122,6 +130,21 @@ class TunerPhases:
             pending = self._after_batch(batch, jobs, records, results)
         if pending is not None:
             await self._finish_generation(pending)
+        self._warn_bound_hits()
+
+    def _warn_bound_hits(self):
+        """Log one warning per tuned gain that ended at an edge of its interval."""
+        tuning = self.tuning
+        bounds = tuning.settings.search_bounds()
+        for hit in tuning.at_bound():
+            joint, gain = hit['joint'], hit['gain']
+            interval = dict(zip(('p', 'd'), bounds.for_joint(joint)))[gain]
+            edge = interval[0] if hit['bound'] == 'lower' else interval[1]
+            value = tuning.tuned[joint][0 if gain == 'p' else 1]
+            self._warn(f'{joint} K{gain} = {value:.6g} ended at the {hit["bound"]} bound '
+                       f'{edge:.6g} of its search interval [{interval[0]:.6g}, '
+                       f'{interval[1]:.6g}] ({bounds.kind} bounds): the interval, not the '
+                       'objective, decided it')
 
     def _candidate_label(self, candidate):
         if self.config.record != 'all':
@@ -306,8 +329,13 @@ class TunerPhases:
 
     def _status_extra(self):
         extra = {'phase': self._phases.phase, 'stats': dict(self.stats),
+                 'bounds': self._bounds_setting(),
                  'timings': dict(self.timings), 'wall_s': time.monotonic() - self._t_start}
         if self.tuning is not None:
+            if self.config.bounds == 'fixed' or self.zn is not None \
+                    or self.config.zn_source == 'paper':
+                extra['bounds'] = dict(self.tuning.settings.search_bounds().as_dict(),
+                                       zn_source=self.config.zn_source)
             extra['generations_done'] = progress.tuning_generations_done(self.tuning,
                                                                          self.config.settings)
             extra['evaluations'] = self.tuning.evaluations
