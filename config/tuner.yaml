@@ -18,8 +18,14 @@
     sigma: 0.1                   # Gaussian mutation, gene space [0, 1]
     elitism: true
     seed: 0
-    kp_bounds: [0.0, 10000.0]    # N m/rad
-    kd_bounds: [0.0, 1000.0]     # N m s/rad
+    # search intervals: fixed = the box kp_bounds x kd_bounds for both joints (Eq. 15);
+    # zn = kp_factors x each joint's ZN Kp, kd_factors x its ZN Kd (Section IV)
+    bounds: fixed                # fixed | zn
+    kp_bounds: [0.0, 10000.0]    # N m/rad (bounds: fixed)
+    kd_bounds: [0.0, 1000.0]     # N m s/rad (bounds: fixed)
+    kp_factors: [0.1, 10.0]      # [low, high] x ZN Kp (bounds: zn)
+    kd_factors: [0.1, 30.0]      # [low, high] x ZN Kd (bounds: zn)
+    zn_source: paper             # ZN gains of zn: paper (zn-pd-paper) | ours (mode zn+ga)
     # objective (Eq. 14)
     weights:
       alpha: 10.0

@@ -323,7 +323,8 @@ def landscape_figure(path, candidates, box, marks):
     candidates : list of dict
         ``/mjopd/candidates`` entries (``joint, kp, kd, cost, generation``).
     box : dict
-        ``{'kp': (lo, hi), 'kd': (lo, hi)}``, the search box (may be empty).
+        ``{'kp': (lo, hi), 'kd': (lo, hi)}``, the search box (may be empty), or
+        ``{joint: {'kp': ..., 'kd': ...}}``, each joint's interval.
     marks : dict
         ``{label: {joint: (kp, kd)}}``: gains to mark (the comparison rollouts).
 
@@ -337,7 +338,9 @@ def landscape_figure(path, candidates, box, marks):
     from matplotlib.tri import Triangulation
 
     figure, axes = _figure(1, len(JOINT_NAMES), 5.2)
+    boxes = box
     for ax, joint in zip(axes[0], JOINT_NAMES):
+        box = boxes.get(joint, {}) if any(j in boxes for j in JOINT_NAMES) else boxes
         points = _candidate_points(candidates, joint)
         finite = [p for p in points if math.isfinite(p[2]) and p[2] > 0 and p[2] < 1e300]
         if len(finite) >= 3:

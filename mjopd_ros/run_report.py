@@ -3,8 +3,9 @@ The run-level sections of ``report.md``: summary, costs, rollouts, settings.
 
 From a bag's run (:class:`mjopd_ros.bag.RunData` as :func:`mjopd_ros.bag.read_run`
 returns it) and the report columns (:func:`mjopd_ros.report.column`): the tuned
-gains and whether they hit the search box (within :data:`BOUND_TOLERANCE` of
-its width from an edge, using the run's ``kp_bounds`` and ``kd_bounds``), the
+gains and whether they hit their search interval (within :data:`BOUND_TOLERANCE`
+of its width from an edge, using the per-joint intervals the run's settings
+record: :func:`search_intervals`), the
 final cost against the reference cost, the Eq. 14 cost of every comparison
 rollout, each recorded rollout once, the settings without repeated keys.
 """
@@ -13,6 +14,7 @@ import json
 import math
 import textwrap
 
+from mjopd_ros.core.bounds import zn_bounds
 from mjopd_ros.core.objective import TERMS
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.report import (changes_markdown, fmt_column, fmt_number, percent,
@@ -57,6 +59,75 @@ def search_box(run):
                 and all(isinstance(b, (int, float)) for b in bounds) and bounds[1] > bounds[0]:
             box[key] = (float(bounds[0]), float(bounds[1]))
     return box
+
+
+def _interval(value):
+    if isinstance(value, (list, tuple)) and len(value) == 2 \
+            and all(_number(b, None) is not None for b in value) and value[1] > value[0]:
+        return (float(value[0]), float(value[1]))
+    return None
+
+
+def _per_joint(entry):
+    """Return ``{joint: {'kp', 'kd'}}`` of a ``SearchBounds.as_dict()`` entry (None if not)."""
+    if not isinstance(entry, dict):
+        return None
+    out = {}
+    for joint in JOINT_NAMES:
+        item = entry.get(joint)
+        if not isinstance(item, dict):
+            return None
+        kp, kd = _interval(item.get('p')), _interval(item.get('d'))
+        if kp is None or kd is None:
+            return None
+        out[joint] = {'kp': kp, 'kd': kd}
+    return out
+
+
+def _zn_of(run):
+    for state in reversed(run.checkpoints):
+        if isinstance(state, dict) and isinstance(state.get('zn'), dict):
+            return state['zn']
+    status = run.status if isinstance(run.status, dict) else {}
+    return status.get('zn') if isinstance(status.get('zn'), dict) else None
+
+
+def search_intervals(run):
+    """
+    Return ``({joint: {'kp': (lo, hi), 'kd': (lo, hi)}}, kind)`` the run searched.
+
+    From the settings' ``bounds`` (per joint), else the status' ``bounds``, else
+    (``bounds: zn`` from our ZN) the recorded ZN gains times the factors, else the
+    ``tuning`` settings' ``bounds`` or ``kp_bounds``/``kd_bounds`` box; ``({}, None)``
+    when none is recorded.
+    """
+    entry = run.settings.get('bounds')
+    status = run.status if isinstance(run.status, dict) else {}
+    for candidate in (entry, status.get('bounds')):
+        per_joint = _per_joint(candidate)
+        if per_joint is not None:
+            return per_joint, candidate.get('kind', 'fixed')
+    if isinstance(entry, dict) and entry.get('zn_source') == 'ours':
+        zn = _zn_of(run)
+        factors = [_interval(entry.get(k)) or (0.0, -1.0) for k in ('kp_factors', 'kd_factors')]
+        try:
+            bounds = zn_bounds([zn[j]['kp'] for j in JOINT_NAMES],
+                               [zn[j]['kd'] for j in JOINT_NAMES], *factors)
+        except (KeyError, TypeError, ValueError):
+            return {}, None
+        return _per_joint(bounds.as_dict()), 'zn'
+    tuning = tuning_settings(run).get('bounds')
+    if isinstance(tuning, dict):
+        kp, kd = tuning.get('kp'), tuning.get('kd')
+        if isinstance(kp, list) and isinstance(kd, list) and len(kp) == len(kd) == 2:
+            per_joint = _per_joint({j: {'p': kp[i], 'd': kd[i]}
+                                    for i, j in enumerate(JOINT_NAMES)})
+            if per_joint is not None:
+                return per_joint, tuning.get('kind', 'fixed')
+    box = search_box(run)
+    if 'kp' in box and 'kd' in box:
+        return {joint: dict(box) for joint in JOINT_NAMES}, 'fixed'
+    return {}, None
 
 
 def bound_hits(kp, kd, box):
@@ -150,24 +221,29 @@ def _gains_lines(run):
     gains, source = tuned_gains(run)
     if not gains:
         return ['No tuned gains recorded (no mj-opd rollout, no checkpoint).', '']
-    box = search_box(run)
+    intervals, kind = search_intervals(run)
     where = ''
-    if box:
-        where = ' Search box: ' + ', '.join(
-            f'{n} in [{box[k][0]:g}, {box[k][1]:g}]' for n, k in (('Kp', 'kp'), ('Kd', 'kd'))
-            if k in box) + '; a bound is hit within 1 % of the width from an edge.'
+    if intervals:
+        where = (f' Search intervals ({kind}): '
+                 + '; '.join(f'{joint} Kp in [{b["kp"][0]:.6g}, {b["kp"][1]:.6g}], Kd in '
+                             f'[{b["kd"][0]:.6g}, {b["kd"][1]:.6g}]'
+                             for joint, b in intervals.items())
+                 + '; a bound is hit within 1 % of the width from an edge.')
     lines = [f'MJ-OPD gains from {source}.{where}', '',
              '| joint | Kp (N m/rad) | Kd (N m s/rad) | bound hit |', '|---|---|---|---|']
     hit_any = []
     for joint, (kp, kd) in gains.items():
-        hits = bound_hits(kp, kd, box)
+        hits = bound_hits(kp, kd, intervals.get(joint, {}))
         hit_any += [f'{joint} {h}' for h in hits]
         lines.append(f'| {joint} | {_fmt(kp)} | {_fmt(kd)} | {", ".join(hits) or "no"} |')
     if hit_any:
-        lines += ['', f'**The GA stopped at the edge of its search box** ({"; ".join(hit_any)}):'
-                  " the optimum of Eq. 14 may lie outside it. The box is the paper's "
-                  '(0 < Kp < 1e4, 0 < Kd < 1e3); widen the tuner parameters `kp_bounds` / '
-                  '`kd_bounds` to look further (cost_landscape.png shows the cost over it).']
+        how = ('widen the tuner parameters `kp_factors` / `kd_factors`' if kind == 'zn' else
+               "the box is the paper's (0 < Kp < 1e4, 0 < Kd < 1e3) by default; widen the "
+               'tuner parameters `kp_bounds` / `kd_bounds`, or search multiples of the ZN '
+               'gains (`bounds: zn`)')
+        lines += ['', '**The GA stopped at the edge of its search interval** '
+                  f'({"; ".join(hit_any)}): the optimum of Eq. 14 may lie outside it; '
+                  f'{how} to look further (cost_landscape.png shows the cost over it).']
     return lines + ['']
 
 
@@ -195,15 +271,16 @@ def _cost_lines(run, columns):
 def _notes(run, columns):
     by_role = {c['role']: c for c in columns}
     notes = []
-    box = search_box(run)
+    intervals, _ = search_intervals(run)
     zn, tuned = by_role.get('zn-pd'), by_role.get('mj-opd')
-    if zn is not None and box:
+    if zn is not None and intervals:
         outside = [f'{joint} {name} {fmt_number(zn[key][j])}'
                    for j, joint in enumerate(JOINT_NAMES)
                    for name, key in (('Kp', 'kp'), ('Kd', 'kd'))
-                   if key in box and not box[key][0] <= zn[key][j] <= box[key][1]]
+                   if joint in intervals and not
+                   intervals[joint][key][0] <= zn[key][j] <= intervals[joint][key][1]]
         if outside:
-            text = f'Our ZN gains lie outside the search box ({", ".join(outside)}).'
+            text = f'Our ZN gains lie outside the search intervals ({", ".join(outside)}).'
             better = [] if tuned is None else [
                 j for j in JOINT_NAMES
                 if zn['metrics'][j]['pos_err_rms'] < tuned['metrics'][j]['pos_err_rms']]
@@ -214,7 +291,7 @@ def _notes(run, columns):
                                      f'against {fmt_number(tuned["metrics"][j]["pos_err_rms"], 3)}'
                                      for j in better)
                          + ' rad): Eq. 14 also weighs jerk, torque and torque change, and '
-                         'the box keeps the GA away from such gains.')
+                         'the intervals keep the GA away from such gains.')
             notes.append(text)
     paper_mj = by_role.get('mj-opd-paper')
     task = run.settings.get('task')
@@ -341,4 +418,4 @@ def landscape_data(run, columns):
     for c in columns:
         marks[c['label']] = {j: (c['kp'][i], c['kd'][i]) for i, j in enumerate(JOINT_NAMES)}
     return {'candidates': [c for c in run.candidates if c.get('joint') in JOINT_NAMES],
-            'box': search_box(run), 'marks': marks}
+            'box': search_intervals(run)[0], 'marks': marks}

@@ -105,7 +105,10 @@ class TunerPhases:
         if tuning.done:
             self._info('the tuning is already done (resumed a completed run)')
         bounds = tuning.settings.search_bounds()
-        source = f', from the {self.config.zn_source} ZN gains' if bounds.kind == 'zn' else ''
+        source = ''
+        if bounds.kind == 'zn':
+            source = (", x the paper's ZN-PD gains" if self.config.zn_source == 'paper'
+                      else ', x the gains of our ZN phase')
         self._info(f'search intervals ({bounds.kind}{source}): ' + '; '.join(
             f'{joint} Kp [{kp[0]:.6g}, {kp[1]:.6g}], Kd [{kd[0]:.6g}, {kd[1]:.6g}]'
             for joint, (kp, kd) in ((j, bounds.for_joint(j)) for j in JOINT_NAMES)))
