@@ -11,13 +11,13 @@ import json
 import math
 import re
 
+from mjopd_ros.cli import study as command
 from mjopd_ros.cli.args import ArgumentParser
 from mjopd_ros.core import bounds
 from mjopd_ros.core.gains import preset
 from mjopd_ros.core.metrics import metrics
 from mjopd_ros.core.rollout import simulate, Task
 from mjopd_ros.core.tuning import tune_inprocess, TuningSettings
-from mjopd_ros.cli import study as command
 from mjopd_ros.study import grid, paper, run
 import numpy as np
 import pytest

@@ -30,9 +30,9 @@ from mjopd_ros.core import gains
 from mjopd_ros.core import ziegler_nichols
 from mjopd_ros.core.rollout import simulate, Task
 from mjopd_ros.core.tuning import TuningSettings
+from mjopd_ros.core.ziegler_nichols import zn_json
 from mjopd_ros.gains_file import read_gains
 from mjopd_ros.nodes import params
-from mjopd_ros.core.ziegler_nichols import zn_json
 from mjopd_ros.tuner.run import run_tuner
 
 GRAPH_WORKERS = 2

@@ -25,7 +25,7 @@ from mjopd_ros.tuner.pool import Alias, Job, PendingGeneration
 
 
 def zn_gains_of(zn):
-    """Return ``(kp, kd)`` vectors of ZN results as in :func:`~mjopd_ros.core.ziegler_nichols.zn_json`."""
+    """Return ``(kp, kd)`` vectors of ZN results in the form of ``zn_json``."""
     return (tuple(float(zn[j]['kp']) for j in JOINT_NAMES),
             tuple(float(zn[j]['kd']) for j in JOINT_NAMES))
 
