@@ -1,7 +1,11 @@
 """
 The main job: ``mjopd demo [--out runs] [--workers 2]`` (what ``make demo`` runs).
 
-In one command: brings up the worker graphs (as ``mjopd sim``), runs the tuner
+In one command: runs a small in-process reproduction study
+(:mod:`mjopd_ros.study.demo`: 2 seeds over 1, 0.5 and 0.2 ms, both kinds of
+search interval, both normalizations) and picks the reading where the most of
+the paper's claims hold, if the graph can tune it within 6 minutes (else the
+best at 1 ms); brings up the worker graphs (as ``mjopd sim``), runs the tuner
 node on them with ``mode: zn+ga`` -- our Ziegler-Nichols experiment through the
 graph, then the paper's GA (M = 20, N = 15, joint2 then joint1) through the
 graph -- and the comparison rollouts ``zn-pd`` (our ZN gains), ``mj-opd`` (the
@@ -13,6 +17,8 @@ and prints Tables I-V. It leaves ``runs/<timestamp>/`` with
 - ``report.md``, ``tables.csv``, ``tables.json``, ``fig4_cost.png`` ... ``fig9_torque.png``,
   ``cost_landscape.png``;
 - ``mj_opd_gains.yaml``: the tuned gains, a ``--params-file`` for ``pd_controller``;
+- ``study/``: the study's ``study.md``, ``study.json`` and figures (report.md's
+  "Reproduction" section has its table, the reading used and why claims fail);
 - ``nodes.log``: the output of the worker nodes;
 - ``demo.json``: the ZN results, the gains and the wall time of every phase.
 
@@ -21,6 +27,7 @@ an ETA) appear on stderr while it runs. SIGINT stops the run; the bag is closed
 as interrupted and still evaluated.
 """
 
+import argparse
 import json
 from pathlib import Path
 import sys
@@ -34,7 +41,11 @@ PROG = 'mjopd demo'
 def demo_parser():
     """Return the argument parser of ``mjopd demo``."""
     from mjopd_ros.cli.args import ArgumentParser, population_int, positive_float, positive_int
+    from mjopd_ros.cli.options import factors
+    from mjopd_ros.core.bounds import KINDS, ZN_KD_FACTORS, ZN_KP_FACTORS
+    from mjopd_ros.core.objective import NORMALIZATIONS
     from mjopd_ros.params_file import worker_params_file
+    from mjopd_ros.study.grid import parse_seeds
 
     parser = ArgumentParser(prog=PROG, description=__doc__.split('\n\n')[0].strip())
     parser.add_argument('--out', default='runs', metavar='DIR',
@@ -54,7 +65,136 @@ def demo_parser():
                         help="rollout streams to record: each generation's best (default)")
     parser.add_argument('--rollout-timeout', type=positive_float, default=30.0, metavar='S',
                         help='wall seconds per rollout before the retry, default 30')
+    reading = parser.add_argument_group(
+        'reading of the graph run (default: from the study; any of these sets it)')
+    reading.add_argument('--control-period', type=positive_float, metavar='S',
+                         help='control period (s); default of a given reading 0.001')
+    reading.add_argument('--bounds', choices=KINDS,
+                         help='search intervals: fixed box or zn (multiples of ZN gains); '
+                              'default of a given reading fixed')
+    reading.add_argument('--normalization', choices=NORMALIZATIONS,
+                         help='Eq. 14 normalization; default of a given reading reference')
+    reading.add_argument('--zn-source', choices=('paper', 'ours'), default='paper',
+                         help="ZN gains of --bounds zn: the paper's or our ZN phase's, "
+                              'default paper')
+    reading.add_argument('--kp-factors', type=factors('kp_factors'), default=ZN_KP_FACTORS,
+                         metavar='LO,HI', help='zn Kp interval in multiples of the ZN Kp, '
+                         f'default {ZN_KP_FACTORS[0]:g},{ZN_KP_FACTORS[1]:g}')
+    reading.add_argument('--kd-factors', type=factors('kd_factors'), default=ZN_KD_FACTORS,
+                         metavar='LO,HI', help='zn Kd interval in multiples of the ZN Kd, '
+                         f'default {ZN_KD_FACTORS[0]:g},{ZN_KD_FACTORS[1]:g}')
+
+    def seeds(text):
+        try:
+            return parse_seeds(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    study = parser.add_argument_group('reproduction study (in-process, before the graph run)')
+    study.add_argument('--study-seeds', type=seeds, default=(0, 1), metavar='S,...',
+                       help='GA seeds of every reading of the study, default 0,1')
+    study.add_argument('--no-study', action='store_true',
+                       help='skip the study (the reading is the flags, else 1 ms/fixed/'
+                            'reference)')
     return parser
+
+
+def given_reading(args):
+    """Return the reading the flags give (None when none of them is given)."""
+    from mjopd_ros.study.grid import substeps_for
+
+    if args.control_period is None and args.bounds is None and args.normalization is None:
+        return None
+    dt = 0.001 if args.control_period is None else args.control_period
+    return {'control_period': dt, 'substeps': substeps_for(dt),
+            'bounds': args.bounds or 'fixed', 'normalization': args.normalization or 'reference'}
+
+
+def run_study(args, rundir):
+    """
+    Run the demo's study and choose the graph's reading; return what the report needs.
+
+    Returns
+    -------
+    dict
+        ``data``, ``details``, ``reading``, ``choice`` (text), ``seconds``,
+        ``files``, ``mechanism`` (the mechanism result) and ``estimate``.
+
+    """
+    from mjopd_ros.cli.study import write_outputs
+    from mjopd_ros.core.rollout import Task
+    from mjopd_ros.study import demo as study_demo
+    from mjopd_ros.study import mechanism
+    from mjopd_ros.study.run import run_study as run_grid
+
+    def estimate(dt):
+        return study_demo.graph_tuning_seconds(
+            dt, duration=args.duration, population=args.population,
+            generations=args.generations, workers=args.workers)
+
+    given = given_reading(args)
+    out = {'data': None, 'details': None, 'mechanism': None, 'files': [], 'seconds': None,
+           'estimate': estimate}
+    if args.no_study:
+        reading = given or {'control_period': 0.001, 'substeps': 4, 'bounds': 'fixed',
+                            'normalization': 'reference'}
+        out.update(reading=reading, choice=f'the graph GA runs at {_label(reading)} '
+                   f'({"the flags" if given else "the default reading"}; no study ran)')
+        return out
+    task = Task(duration=args.duration)
+    grid = study_demo.demo_grid()
+    print(f'{PROG}: reproduction study in-process: {len(grid)} readings x '
+          f'{len(args.study_seeds)} seeds', flush=True)
+    began = time.monotonic()
+    data, details = run_grid(task, grid, args.study_seeds, kp_factors=args.kp_factors,
+                             kd_factors=args.kd_factors)
+    if given is not None:
+        reading = given
+        choice = (f'the graph GA runs at {_label(given)}, as the flags give (estimated graph '
+                  f'tuning time {estimate(given["control_period"]):.0f} s)')
+    else:
+        reading, _, _, choice = study_demo.choose_reading(data, estimate)
+    index = next((i for i, r in enumerate(data['readings'])
+                  if reading is not None and all(r[k] == reading[k] for k in
+                                                 ('control_period', 'bounds',
+                                                  'normalization'))), None)
+    result = mechanism.explain(task, data, details, index)
+    study_dir = rundir / 'study'
+    study_dir.mkdir()
+    write_outputs(str(study_dir), data, details, result)
+    out.update(data=data, details=details, mechanism=result, reading=reading, choice=choice,
+               seconds=time.monotonic() - began,
+               files=sorted(p.name for p in study_dir.iterdir()))
+    print(f'{PROG}: study done in {out["seconds"]:.0f} s; {choice}', flush=True)
+    return out
+
+
+def _label(reading):
+    return (f'{reading["control_period"] * 1e3:g} ms, {reading["bounds"]}, '
+            f'{reading["normalization"]}')
+
+
+def reading_parameters(args, reading):
+    """Return the tuner parameters of the graph run's reading."""
+    from mjopd_ros.study.demo import tuner_parameters
+
+    return dict(tuner_parameters(reading, args.kp_factors, args.kd_factors),
+                zn_source=args.zn_source)
+
+
+def append_reproduction(report, rundir, study):
+    """Append the Reproduction section to ``report`` (tables.json gives the graph run)."""
+    from mjopd_ros.study import demo as study_demo
+    from mjopd_ros.study import mechanism
+
+    try:
+        tables = json.loads((report.parent / 'tables.json').read_text('utf-8'))
+    except (OSError, ValueError):
+        tables = None
+    section = study_demo.reproduction_section(
+        study['data'], mechanism.markdown(study['mechanism']), study['choice'],
+        study_demo.graph_ratios(tables), study['seconds'], study['files'])
+    report.write_text(report.read_text('utf-8').rstrip('\n') + '\n' + section, 'utf-8')
 
 
 def run_directory(out):
@@ -141,13 +281,25 @@ def demo_main(argv=None):
     rundir = run_directory(args.out)
     bag = rundir / 'bag'
     gains_file = rundir / 'mj_opd_gains.yaml'
+    try:
+        study = run_study(args, rundir)
+    except KeyboardInterrupt:
+        print(f'{PROG}: interrupted', file=sys.stderr)
+        return 130
+    if study['reading'] is None:
+        print(f'{PROG}: error: {study["choice"]}', file=sys.stderr)
+        return 1
+    t_study = time.monotonic() - begin
     parameters = {'mode': 'zn+ga', 'seed': args.seed, 'population': args.population,
                   'generations': args.generations, 'task.duration': args.duration,
                   'bag': str(bag), 'record': args.record, 'compare': True,
-                  'output': str(gains_file), 'rollout_timeout': args.rollout_timeout}
+                  'output': str(gains_file), 'rollout_timeout': args.rollout_timeout,
+                  **reading_parameters(args, study['reading'])}
     print(f'{PROG}: {rundir}: {args.workers} worker graphs; Ziegler-Nichols, then the GA '
-          f'(M={args.population}, N={args.generations}, seed {args.seed}) through the graph, '
-          f'the comparison rollouts, the bag and the report', flush=True)
+          f'(M={args.population}, N={args.generations}, seed {args.seed}) at '
+          f'{_label(study["reading"])} through the graph, the comparison rollouts, the bag '
+          f'and the report (estimated graph tuning '
+          f'{study["estimate"](study["reading"]["control_period"]):.0f} s)', flush=True)
     stop = RunStop()
     previous = stop.install()
     try:
@@ -162,7 +314,7 @@ def demo_main(argv=None):
         return 130
     finally:
         RunStop.restore(previous)
-    tuned_s = time.monotonic() - begin
+    tuned_s = time.monotonic() - begin - t_study
     if node is None:
         print(f'{PROG}: stopped before the graphs were up', file=sys.stderr)
         return stop.exit_status if stop.reason else (status or 1)
@@ -176,6 +328,8 @@ def demo_main(argv=None):
         return 2
     timings = {f'tuner {name}': seconds for name, seconds in node.timings.items()
                if seconds >= 0.05}
+    if study['seconds'] is not None:
+        timings['reproduction study (in-process)'] = study['seconds']
     timings['bring-up, tuner and shutdown'] = tuned_s
     timings['evaluation (report, figures)'] = time.monotonic() - t_eval
     timings['total'] = time.monotonic() - begin
@@ -185,12 +339,16 @@ def demo_main(argv=None):
             'rollouts': node.stats['rollouts'], 'retries': node.stats['retries'],
             'failed': node.stats['failed'], 'timings': timings,
             'timing': node.stats.get('timing'), 'zn': summary.get('zn'),
+            'reading': study['reading'], 'reading_choice': study['choice'],
+            'estimated_tuning_s': study['estimate'](study['reading']['control_period']),
             'gains': summary.get('gains'), 'history': summary.get('history'),
+            'at_bound': summary.get('at_bound'),
             'status': 'completed' if status == 0 and stop.reason is None else 'interrupted'}
     (rundir / 'demo.json').write_text(json.dumps(info, indent=1) + '\n', 'utf-8')
     report = outdir / 'report.md'
     text = report.read_text('utf-8')
     report.write_text(text.rstrip('\n') + '\n' + demo_section(info), 'utf-8')
+    append_reproduction(report, rundir, study)
     print()
     print(tables_section(text))
     print()
@@ -206,6 +364,7 @@ def demo_main(argv=None):
             for j, r in summary['zn'].items()))
     for line in where_time_goes(info):
         print(line)
+    print(f'reproduction: {study["choice"]}')
     print(f'{PROG}: {info["status"]} in {timings["total"]:.0f} s '
           f'({node.stats["rollouts"]} rollouts); wrote {rundir}: bag/, '
           f'{", ".join(files)}, {gains_file.name}, demo.json, nodes.log')

@@ -104,9 +104,9 @@ def default_reading(data):
     return 0
 
 
-def explain(base_task, data, details):
+def explain(base_task, data, details, index=None):
     """
-    Measure the mechanisms of the claims failing at the default reading.
+    Measure the mechanisms of the claims failing at the default reading (or ``index``).
 
     Returns
     -------
@@ -119,7 +119,8 @@ def explain(base_task, data, details):
     """
     if not data['readings']:
         return None
-    index = default_reading(data)
+    default = default_reading(data)
+    index = default if index is None else int(index)
     reading = data['readings'][index]
     failing = [c for c in CLAIMS if not reading['verdicts'][c]]
     gains = [g['joint2']['p'] for g in reading['gains']]
@@ -149,7 +150,8 @@ def explain(base_task, data, details):
     zn_jerk = details['zn'][(reading['control_period'], reading['substeps'])][0]
     seed_ratios = [run['metrics']['joint2']['jerk_max'] / zn_jerk['joint2']['jerk_max']
                    if run['metrics'] else math.nan for run in details['runs'][index]]
-    return {'reading': reading, 'failing': failing, 'seed_ratios': seed_ratios, 'kp2': kp2,
+    return {'reading': reading, 'default': index == default, 'failing': failing,
+            'seed_ratios': seed_ratios, 'kp2': kp2,
             'kp_ga': kp_ga, 'kp_paper': kp_paper, 'periods': periods,
             'paper_zn_over_desired': _paper_zn_over_desired(base_task)}
 
@@ -166,8 +168,9 @@ def markdown(result):
         return ''
     r = result['reading']
     label = f'{r["control_period"] * 1e3:g} ms, {r["bounds"]}, {r["normalization"]}'
+    which = 'the default reading' if result.get('default', True) else 'the reading'
     lines = ['## Why a claim fails', '',
-             f'At the default reading ({label}) failing: '
+             f'At {which} ({label}) failing: '
              + (', '.join(result['failing']) or 'none') + '.', '']
     p = result['periods']
     for claim in result['failing']:
