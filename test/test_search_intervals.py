@@ -213,7 +213,7 @@ def test_reproduction_section_has_the_table_the_reading_and_the_explanations():
     mechanism_text = ('## Why a claim fails\n\nAt the reading (1 ms, zn, reference) failing: '
                       'jerk_max.joint1.\n\n### jerk_max.joint1: ours 1.03\n\nThe jerk floor.'
                       '\n\n![mechanism](study_mechanism.png)')
-    graph = {c: 0.5 for c in CLAIMS}
+    graph = dict.fromkeys(CLAIMS, 0.5)
     text = study_demo.reproduction_section(DATA, mechanism_text, 'the graph GA runs at 1 ms',
                                            graph, 12.0, ['study.md', 'study.json'])
     assert text.startswith('\n## Reproduction\n')
