@@ -176,8 +176,10 @@ def _main(argv):
     (['--control-period', '0.001'], 'argument --control-period: mjopd study runs a grid'),
     (['--duration', '0.0004', '--control-periods', '0.001'],
      'argument --duration/--control-periods'),
-    (['--substeps', '5000'], 'argument --substeps: at most 1000'),
-    (['--friction', 'sticky'], "argument --friction: invalid choice: 'sticky'"),
+    (['--substeps', '5000'],
+     'argument --substeps: 5000 is too large; expected an integer from 1 to 50'),
+    (['--friction', 'sticky'], "argument --friction: 'sticky' is not a choice; expected one "
+     'of viscous, none, coulomb, both'),
     (['--seeds', ','.join(map(str, range(20))), '--control-periods', '1e-5,2e-5', '--duration',
       '1'], 'argument --seeds/--control-periods: the grid needs'),
 ])

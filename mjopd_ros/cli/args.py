@@ -240,7 +240,7 @@ def new_directory(text):
 
 
 # -- negative numbers as option values --------------------------------------------------------
-NUMBER_LIST_OPTIONS = ('--kp', '--kd', '--start', '--goal')
+NUMBER_LIST_OPTIONS = ('--kp', '--kd', '--start', '--goal', '--kp-factors', '--kd-factors')
 
 
 def join_negative_values(argv):

@@ -10,8 +10,12 @@ Each ``add_*_arguments(parser)`` adds a group of flags; the matching
 import argparse
 import math
 
-from mjopd_ros.cli.args import choice, gain_pair, integer, number, number_list, UsageError
+from mjopd_ros.cli.args import bad, choice, gain_pair, integer, number, number_list
+from mjopd_ros.cli.args import UsageError
+from mjopd_ros.config.tuner import ZN_SOURCES
 from mjopd_ros.core import gains as gains_mod
+from mjopd_ros.core.bounds import (check_factors, KINDS, zn_bounds, ZN_KD_FACTORS,
+                                   ZN_KP_FACTORS)
 from mjopd_ros.core.objective import NORMALIZATIONS
 from mjopd_ros.core.robot import FRICTION_MODES, RobotModel
 from mjopd_ros.core.rollout import Task
@@ -98,6 +102,7 @@ def add_ga_arguments(parser):
     group.add_argument('--normalization', type=choice('normalization', NORMALIZATIONS),
                        default='reference', metavar='{' + ','.join(NORMALIZATIONS) + '}',
                        help='objective normalization, default reference')
+    add_bounds_arguments(parser)
 
 
 def add_gains_arguments(parser, what, default='zn-pd-paper', aliases=()):
@@ -140,9 +145,80 @@ def gains_from_args(args, alias=None):
     return tuple(args.kp), tuple(args.kd)
 
 
-def settings_from_args(args, initial=None):
-    """Build :class:`TuningSettings` from the GA flags and the ``initial`` (kp, kd)."""
+def settings_from_args(args, initial=None, zn_gains=None):
+    """
+    Build :class:`TuningSettings` from the GA and search-interval flags.
+
+    ``initial`` is the (kp, kd) of the initial gains (default: the gains flags);
+    ``zn_gains`` the (kp, kd) of our ZN experiment, needed by ``--zn-source ours``.
+    """
     kp, kd = gains_from_args(args, 'initial_gains') if initial is None else initial
+    bounds = bounds_from_args(args, zn_gains) if hasattr(args, 'bounds') else None
     return TuningSettings(population=args.population, generations=args.generations,
                           seed=args.seed, normalization=args.normalization,
-                          initial_kp=kp, initial_kd=kd)
+                          initial_kp=kp, initial_kd=kd, bounds=bounds)
+
+
+MAX_FACTOR = 1e6
+"""Largest ZN factor of ``--kp-factors`` and ``--kd-factors``."""
+
+
+def factors(name):
+    """Return an argparse type parsing ZN factors ``LO,HI`` (``0 <= LO < HI <= 1e6``)."""
+    allowed = f'LO,HI with 0 <= LO < HI <= {MAX_FACTOR:g} (multiples of the ZN gain)'
+
+    def parse(text):
+        low, high = number_list(2)(text)
+        if low < 0:
+            raise bad(f'LO {low:g} is below 0', allowed)
+        if not low < high:
+            raise bad(f'LO {low:g} is not below HI {high:g}', allowed)
+        if high > MAX_FACTOR:
+            raise bad(f'HI {high:g} is too large', allowed)
+        return check_factors((low, high), name)
+    parse.__name__ = name
+    return parse
+
+
+def add_bounds_arguments(parser):
+    """Add the search-interval flags (``--bounds``, ``--kp-factors``, ...)."""
+    group = parser.add_argument_group('search intervals')
+    group.add_argument('--bounds', type=choice('bounds', KINDS), default='fixed',
+                       metavar='{' + ','.join(KINDS) + '}',
+                       help='fixed: the box 0<Kp<1e4, 0<Kd<1e3 for both joints; zn: '
+                            "multiples of each joint's ZN gains, default fixed")
+    group.add_argument('--kp-factors', type=factors('kp_factors'), default=ZN_KP_FACTORS,
+                       metavar='LO,HI', help='Kp interval of --bounds zn in multiples of the '
+                       f'ZN Kp, default {ZN_KP_FACTORS[0]:g},{ZN_KP_FACTORS[1]:g}')
+    group.add_argument('--kd-factors', type=factors('kd_factors'), default=ZN_KD_FACTORS,
+                       metavar='LO,HI', help='Kd interval of --bounds zn in multiples of the '
+                       f'ZN Kd, default {ZN_KD_FACTORS[0]:g},{ZN_KD_FACTORS[1]:g}')
+    group.add_argument('--zn-source', type=choice('zn_source', ZN_SOURCES), default='paper',
+                       metavar='{' + ','.join(ZN_SOURCES) + '}',
+                       help="ZN gains of --bounds zn: the paper's ZN-PD gains or our own ZN "
+                            'experiment, default paper')
+
+
+def bounds_parameters(args):
+    """Return the tuner node parameters of the search-interval flags."""
+    return {'bounds': args.bounds, 'kp_factors': list(args.kp_factors),
+            'kd_factors': list(args.kd_factors), 'zn_source': args.zn_source}
+
+
+def bounds_from_args(args, zn_gains=None):
+    """
+    Return the :class:`~mjopd_ros.core.bounds.SearchBounds` of the flags (None: fixed box).
+
+    ``zn_gains`` is ``(kp, kd)`` of our ZN experiment, needed by ``--zn-source ours``.
+    """
+    if args.bounds != 'zn':
+        return None
+    if args.zn_source == 'ours':
+        if zn_gains is None:
+            raise UsageError('argument --zn-source: ours takes the intervals from our ZN '
+                             'experiment, so it needs --mode zn+ga')
+        try:
+            return zn_bounds(*zn_gains, args.kp_factors, args.kd_factors)
+        except ValueError as exc:
+            raise UsageError(f'argument --zn-source: {exc}') from None
+    return zn_bounds(kp_factors=args.kp_factors, kd_factors=args.kd_factors)

@@ -12,8 +12,9 @@ import sys
 
 from mjopd_ros.cli.args import new_directory, UsageError, writable_file
 from mjopd_ros.cli.options import add_ga_arguments, add_gains_arguments, add_task_arguments
-from mjopd_ros.cli.options import gains_from_args, MAX_WORKERS, settings_from_args
-from mjopd_ros.cli.options import task_from_args, timeout_type, workers_type
+from mjopd_ros.cli.options import bounds_parameters, gains_from_args, MAX_WORKERS
+from mjopd_ros.cli.options import settings_from_args, task_from_args, timeout_type
+from mjopd_ros.cli.options import workers_type
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.tuning import tune_inprocess
 from mjopd_ros.gains_file import write_gains
@@ -85,7 +86,7 @@ def tuner_parameters(args):
                   'task.start_positions': list(args.start),
                   'task.goal_positions': list(args.goal), 'task.duration': args.duration,
                   'task.control_period': args.control_period, 'task.substeps': args.substeps,
-                  'task.friction': args.friction, 'mode': args.mode}
+                  'task.friction': args.friction, 'mode': args.mode, **bounds_parameters(args)}
     kp, kd = gains_from_args(args, 'initial_gains')
     preset = args.initial_gains or args.gains
     if preset is not None or args.kp is None:
@@ -93,6 +94,13 @@ def tuner_parameters(args):
     else:
         parameters.update(initial_kp=list(kp), initial_kd=list(kd))
     return parameters
+
+
+def check_zn_source(args):
+    """Refuse ``--bounds zn --zn-source ours`` without ``--mode zn+ga`` (UsageError)."""
+    if args.bounds == 'zn' and args.zn_source == 'ours' and args.mode != 'zn+ga':
+        raise UsageError('argument --zn-source: ours takes the intervals from our ZN '
+                         'experiment; expected --mode zn+ga')
 
 
 def main_node(args):
@@ -114,6 +122,7 @@ def main_node(args):
         parameters.update(bag=args.resume, resume=True)
     else:
         task_from_args(args)  # Usage errors first.
+        check_zn_source(args)
         parameters = tuner_parameters(args)
         parameters['bag'] = args.bag or ''
     parameters.update(record=args.record, output=args.out or '',
@@ -172,6 +181,7 @@ def main(args):
     """Run the GA with the chosen backend."""
     if args.backend == 'graph' or args.bag or args.resume:
         return main_node(args)
+    check_zn_source(args)
     if args.mode != 'ga':
         raise UsageError(f'argument --mode: {args.mode} needs the tuner node; expected --mode '
                          'ga in-process, or --bag DIR / --backend graph (or mjopd zn)')
