@@ -86,13 +86,18 @@ def _run(argv, capsys):
     return status, capsys.readouterr()
 
 
+FACTORS_ALLOWED = 'LO,HI with 0 <= LO < HI <= 1e+06 (multiples of the ZN gain)'
+
+
 @pytest.mark.parametrize('argv, message', [
     (['--bounds', 'box'],
      "argument --bounds: 'box' is not a choice; expected one of fixed, zn"),
     (['--kp-factors', '1'],
      "argument --kp-factors: 1 values in '1'; expected 2 comma-separated finite numbers"),
-    (['--kp-factors', '2,1'], 'argument --kp-factors: LO 2 is not below HI 1; expected LO,HI with 0 <= LO < HI <= 1e+06 (multiples of the ZN gain)'),
-    (['--kd-factors', '-1,3'], 'argument --kd-factors: LO -1 is below 0; expected LO,HI with 0 <= LO < HI <= 1e+06 (multiples of the ZN gain)'),
+    (['--kp-factors', '2,1'], 'argument --kp-factors: LO 2 is not below HI 1; expected '
+     + FACTORS_ALLOWED),
+    (['--kd-factors', '-1,3'], 'argument --kd-factors: LO -1 is below 0; expected '
+     + FACTORS_ALLOWED),
     (['--kd-factors', 'a,b'], "argument --kd-factors: 'a,b' is not a list of numbers; "
      'expected 2 comma-separated finite numbers'),
     (['--zn-source', 'mine'],
