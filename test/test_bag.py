@@ -200,7 +200,7 @@ def test_metadata_is_version_9_mcap(run_bag):
     assert info['version'] == 9
     assert info['storage_identifier'] == 'mcap'
     assert info['relative_file_paths'] == ['bag.mcap']
-    assert info['custom_data'] == {'mjopd_layout': 'mjopd-bag/1'}
+    assert info['custom_data'] == {'mjopd_layout': 'mjopd-bag/2'}
     topics = {t['topic_metadata']['name']: t for t in info['topics_with_message_count']}
     assert topics['/w0/joint_states']['topic_metadata']['type'] == 'sensor_msgs/msg/JointState'
     assert topics['/mjopd/settings']['message_count'] == 1
@@ -237,7 +237,7 @@ def test_round_trip_metrics_equal_in_process_metrics(run_bag):
 def test_run_records_round_trip(run_bag):
     path, made = run_bag
     run = bag.read_run(path)
-    assert run.settings['layout'] == 'mjopd-bag/1'
+    assert run.settings['layout'] == 'mjopd-bag/2'
     assert run.settings['tuner']['population'] == 4
     assert run.task == made['task']
     # The reference, then per joint 4 + 3 (the elite is not evaluated again).
@@ -368,7 +368,7 @@ def _unknown_layout(path):
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         connection = writer.add_connection(bag.SETTINGS_TOPIC, bag.STRING, typestore=store)
         writer.write(connection, 0, bag.serialize(bag.STRING, {'data': json.dumps(
-            {'layout': 'mjopd-bag/2', 'task': bag.task_settings(Task())})}))
+            {'layout': 'mjopd-bag/3', 'task': bag.task_settings(Task())})}))
 
 
 def _no_metadata(path):
@@ -393,8 +393,8 @@ ERROR_CASES = [
      '(sensor_msgs/msg/JointState) has 7 messages in metadata.yaml and 4002 in the file'),
     ('foreign bag', _foreign_bag, '{p}: not an MJ-OPD bag: none of its 1 topics (/chatter) is '
                                   'one of /mjopd/settings, /mjopd/rollouts, ...'),
-    ('unknown layout', _unknown_layout, "{p}: unknown layout version 'mjopd-bag/2' (this "
-                                        'mjopd reads mjopd-bag/1)'),
+    ('unknown layout', _unknown_layout, "{p}: unknown layout version 'mjopd-bag/3' (this "
+                                        'mjopd reads mjopd-bag/1 and mjopd-bag/2)'),
 ]
 
 
@@ -507,5 +507,5 @@ def test_recover_a_truncated_file_with_stale_metadata(tmp_path):
     summary = bag.recover(path)
     assert summary['action'] == 'rewritten' and summary['chunks'] >= 1
     run = bag.read_run(path)
-    assert run.status is None and run.settings['layout'] == 'mjopd-bag/1'
+    assert run.status is None and run.settings['layout'] == 'mjopd-bag/2'
     assert (path / 'bag.mcap.orig').stat().st_size > 0

@@ -95,7 +95,7 @@ def test_report_has_tables_units_gains_settings_and_figures(evaluated):
     assert '| joint1 | 5611.43 | 969.85 | no |' in text
     assert text.index('## Summary') < text.index('## Tables I-V')
     assert '- run status: completed, 15 evaluations' in text
-    assert 'layout="mjopd-bag/1"' in text  # The settings.
+    assert 'layout="mjopd-bag/2"' in text  # The settings.
     for name in FIGURES:
         assert f']({name})' in text
     assert '| zn-pd | /w0 | 1.000 | 2001 | completed |' in text

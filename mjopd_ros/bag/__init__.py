@@ -1,21 +1,26 @@
 """
-Rosbag2 recording and reading of MJ-OPD runs (layout ``mjopd-bag/1``).
+Rosbag2 recording and reading of MJ-OPD runs (layout ``mjopd-bag/2``; ``/1`` is read too).
 
-A bag is a rosbag2 directory (MCAP storage, metadata version 9) written with
-the ``rosbags`` library and its ROS 2 Jazzy typestore; every message is
-serialized CDR and every timestamp is sim time in nanoseconds. Topics:
+A bag is a rosbag2 directory (MCAP storage, metadata version 9, ``ros_distro:
+jazzy``) written with the ``rosbags`` library and its ROS 2 Jazzy typestore;
+every message is serialized CDR. Message contents (header stamps) are sim time;
+the bag's log times are sim time + the setting ``log_time_offset_ns`` (the
+wall time the recording started, whole seconds), so viewers show the run's
+date; this API takes and returns sim-time timestamps only. Topics:
 
-==========================  =====================================  =============================
-topic                       type                                   what
-==========================  =====================================  =============================
-``/mjopd/settings``         std_msgs/String                        JSON settings, first message
-``/mjopd/candidates``       diagnostic_msgs/DiagnosticStatus       one per evaluated candidate
-``/mjopd/progress``         diagnostic_msgs/DiagnosticStatus       one per completed generation
-``/mjopd/checkpoint``       std_msgs/String                        JSON tuning state per generation
-``/mjopd/rollouts``         diagnostic_msgs/DiagnosticStatus       one per recorded rollout
-``<ns>/joint_states`` ...   as on the wire                         raw bytes, stamp = header
-``/mjopd/status``           std_msgs/String                        JSON end state, last message
-==========================  =====================================  =============================
+============================  ================================  ================================
+topic                         type                              what
+============================  ================================  ================================
+``/mjopd/settings``           std_msgs/String                   JSON settings, first message
+``/mjopd/candidates``         diagnostic_msgs/DiagnosticStatus  one per evaluated candidate
+``/mjopd/candidates_values``  std_msgs/Float64MultiArray        its numbers (dim labels)
+``/mjopd/progress``           diagnostic_msgs/DiagnosticStatus  one per completed generation
+``/mjopd/progress_values``    std_msgs/Float64MultiArray        its numbers (dim labels)
+``/mjopd/checkpoint``         std_msgs/String                   JSON tuning state per generation
+``/mjopd/rollouts``           diagnostic_msgs/DiagnosticStatus  one per recorded rollout
+``<ns>/joint_states`` ...     as on the wire                    raw bytes, stamp = header
+``/mjopd/status``             std_msgs/String                   JSON end state, last message
+============================  ================================  ================================
 
 :class:`BagRecorder` writes a bag, :func:`read_run` reads one back and rebuilds
 each recorded rollout as a core :class:`~mjopd_ros.core.rollout.RolloutRecord`
@@ -36,8 +41,12 @@ is rebuilt by :func:`mjopd_ros.core.record.build_record`. Import the package
 """
 
 from mjopd_ros.bag.codec import deserialize, from_dict, json_ready, msgtype_name
-from mjopd_ros.bag.codec import parse_value, serialize, text, typestore
-from mjopd_ros.bag.layout import BAG_VERSION, BagError, CANDIDATE_KEYS, CANDIDATES_TOPIC
+from mjopd_ros.bag.codec import numbers_message, numbers_values, parse_value, serialize
+from mjopd_ros.bag.codec import text, typestore
+from mjopd_ros.bag.layout import BAG_VERSION, BagError, CANDIDATE_KEYS, CANDIDATE_VALUE_KEYS
+from mjopd_ros.bag.layout import CANDIDATE_VALUES_TOPIC, CANDIDATES_TOPIC, FLOAT64_ARRAY
+from mjopd_ros.bag.layout import LAYOUTS, OFFSET_KEY, PROGRESS_VALUE_KEYS
+from mjopd_ros.bag.layout import PROGRESS_VALUES_TOPIC, ROS_DISTRO, VALUES_TOPICS
 from mjopd_ros.bag.layout import CHECKPOINT_TOPIC, CLOCK, DEFAULT_CHUNK_SIZE, END_STATES
 from mjopd_ros.bag.layout import JOINT_STATE, LAYOUT, namespace_name, NS_PER_S
 from mjopd_ros.bag.layout import PROGRESS_KEYS, PROGRESS_TOPIC, ROLLOUT_KEYS, ROLLOUTS_TOPIC
@@ -51,6 +60,9 @@ from mjopd_ros.core.record import build_record
 
 __all__ = [
     'BAG_VERSION', 'BagError', 'BagReader', 'BagRecorder', 'build_record', 'CANDIDATE_KEYS',
+    'CANDIDATE_VALUE_KEYS', 'CANDIDATE_VALUES_TOPIC', 'FLOAT64_ARRAY', 'LAYOUTS',
+    'numbers_message', 'numbers_values', 'OFFSET_KEY', 'PROGRESS_VALUE_KEYS',
+    'PROGRESS_VALUES_TOPIC', 'ROS_DISTRO', 'VALUES_TOPICS',
     'candidate_values', 'CANDIDATES_TOPIC', 'CHECKPOINT_TOPIC', 'CLOCK', 'DEFAULT_CHUNK_SIZE',
     'deserialize', 'dt_ns_of', 'END_STATES', 'from_dict', 'JOINT_STATE', 'json_ready', 'LAYOUT',
     'MCAP_MAGIC', 'msgtype_name', 'namespace_name', 'NS_PER_S', 'parse_value', 'PROGRESS_KEYS',

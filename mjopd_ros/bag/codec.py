@@ -8,9 +8,11 @@ otherwise).
 
 import dataclasses
 from functools import lru_cache
+import math
 import struct
 
-from mjopd_ros.bag.layout import STATUS, STRING
+from mjopd_ros.bag.layout import FLOAT64_ARRAY, STATUS, STRING
+from mjopd_ros.core.robot import JOINT_NAMES
 import numpy as np
 from rosbags.interfaces import Nodetype
 from rosbags.typesys import get_typestore, Stores
@@ -178,3 +180,43 @@ def _status(name, message, values, level=0):
     return serialize(STATUS, {'level': level, 'name': name, 'message': message,
                               'hardware_id': '',
                               'values': [{'key': k, 'value': text(v)} for k, v in values]})
+
+
+def number(key, values):
+    """
+    Return the float a Float64MultiArray stores for ``key`` of a record dict.
+
+    ``joint_index`` is 1, 2, ... for ``values['joint']`` (0 for the reference or
+    none), booleans are 1.0 or 0.0, and a missing or non-numeric value is NaN.
+    """
+    if key == 'joint_index':
+        joint = values.get('joint') or ''
+        return float(JOINT_NAMES.index(joint) + 1) if joint in JOINT_NAMES else 0.0
+    value = values.get(key)
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, (bool, int, float)):
+        return float(value)
+    return math.nan
+
+
+def numbers_message(keys, values):
+    """
+    Return CDR bytes of a std_msgs/Float64MultiArray of ``values`` (see :func:`number`).
+
+    ``layout.dim[i].label`` names ``data[i]`` (each dim has size 1 and stride 1:
+    the dims label fields, they are not axes of a matrix).
+    """
+    return serialize(FLOAT64_ARRAY, {
+        'layout': {'dim': [{'label': k, 'size': 1, 'stride': 1} for k in keys],
+                   'data_offset': 0},
+        'data': [number(k, values) for k in keys]})
+
+
+def numbers_values(msg):
+    """Return ``{label: value}`` of a Float64MultiArray written by :func:`numbers_message`."""
+    data = [float(v) for v in msg.data]
+    labels = [d.label for d in msg.layout.dim]
+    if len(labels) != len(data):
+        raise ValueError(f'{len(labels)} dim labels for {len(data)} values')
+    return dict(zip(labels, data))

@@ -6,10 +6,11 @@ import json
 from pathlib import Path
 import struct
 
-from mjopd_ros.bag.codec import deserialize, parse_value
-from mjopd_ros.bag.layout import BagError, CANDIDATES_TOPIC, CHECKPOINT_TOPIC, LAYOUT
-from mjopd_ros.bag.layout import namespace_name, NS_PER_S, PROGRESS_TOPIC, ROLLOUTS_TOPIC
-from mjopd_ros.bag.layout import RUN_TOPICS, SETTINGS_TOPIC, STATUS_TOPIC, stream_topic
+from mjopd_ros.bag.codec import deserialize, numbers_values, parse_value
+from mjopd_ros.bag.layout import BagError, CANDIDATES_TOPIC, CHECKPOINT_TOPIC, LAYOUTS
+from mjopd_ros.bag.layout import namespace_name, NS_PER_S, OFFSET_KEY, PROGRESS_TOPIC
+from mjopd_ros.bag.layout import ROLLOUTS_TOPIC, RUN_TOPICS, SETTINGS_TOPIC, STATUS_TOPIC
+from mjopd_ros.bag.layout import stream_topic, VALUES_TOPICS
 from mjopd_ros.bag.settings import dt_ns_of, task_from_settings
 from mjopd_ros.core.record import build_record, reorder_joints
 from mjopd_ros.core.robot import JOINT_NAMES
@@ -97,6 +98,7 @@ class BagReader:
     def __init__(self, path):
         self.path = Path(path)
         self._reader = None
+        self.log_time_offset_ns = 0  # From the settings (mjopd-bag/2); see messages().
         self._open()
         try:
             self._check()
@@ -175,9 +177,9 @@ class BagReader:
                                f'{RUN_TOPICS[topic]}')
         custom = reader.storage.metadata.custom or {}
         layout = custom.get('mjopd_layout')
-        if layout is not None and layout != LAYOUT:
+        if layout is not None and layout not in LAYOUTS:
             raise BagError(f'{path}: unknown layout version {layout!r} (this mjopd reads '
-                           f'{LAYOUT})')
+                           f'{" and ".join(LAYOUTS)})')
         settings = [json.loads(m.data) for _, m in self._decoded([SETTINGS_TOPIC])] \
             if SETTINGS_TOPIC in self.topics else []
         if not settings:
@@ -186,9 +188,14 @@ class BagReader:
         if not isinstance(self.settings, dict):
             raise BagError(f'{path}: {SETTINGS_TOPIC} is not a JSON object')
         layout = self.settings.get('layout')
-        if layout != LAYOUT:
+        if layout not in LAYOUTS:
             raise BagError(f'{path}: unknown layout version {layout!r} (this mjopd reads '
-                           f'{LAYOUT})')
+                           f'{" and ".join(LAYOUTS)})')
+        offset = self.settings.get(OFFSET_KEY, 0)
+        if not isinstance(offset, int) or isinstance(offset, bool) or offset < 0:
+            raise BagError(f'{path}: {SETTINGS_TOPIC}: {OFFSET_KEY} must be an integer '
+                           f'>= 0, got {offset!r}')
+        self.log_time_offset_ns = offset
         try:
             self.task = task_from_settings(self.settings)
         except (ValueError, TypeError) as error:
@@ -199,12 +206,15 @@ class BagReader:
         """
         Yield ``(topic, msgtype, timestamp, data)`` in timestamp order.
 
+        Timestamps here are sim time: the bag's log time minus the setting
+        ``log_time_offset_ns`` (0 in ``mjopd-bag/1`` bags).
+
         Parameters
         ----------
         topics : iterable of str or None
             Topics to read (None: every topic).
         start, stop : int or None
-            Timestamp range [start, stop).
+            Timestamp (sim ns) range [start, stop).
 
         """
         reader = self._reader
@@ -212,9 +222,12 @@ class BagReader:
         connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
         if not connections:
             return
+        offset = self.log_time_offset_ns
+        start = None if start is None else start + offset
+        stop = None if stop is None else stop + offset
         try:
             for connection, timestamp, data in reader.messages(connections, start, stop):
-                yield connection.topic, connection.msgtype, timestamp, data
+                yield connection.topic, connection.msgtype, timestamp - offset, data
         except (ReaderError, struct.error, ValueError, MemoryError, OverflowError) as error:
             files = _storage_files(self.path)
             raise BagError(_describe_reader_error(self.path, files[0] if files else '?',
@@ -234,6 +247,35 @@ class BagReader:
             return out
         for stamp, msg in self._decoded([topic]):
             values = {kv.key: parse_value(kv.key, kv.value) for kv in msg.values}
+            values['stamp_ns'] = stamp
+            out.append(values)
+        return out
+
+    def values(self, topic):
+        """
+        Return the Float64MultiArray twin of ``/mjopd/candidates`` or ``/mjopd/progress``.
+
+        Parameters
+        ----------
+        topic : str
+            :data:`CANDIDATES_TOPIC` or :data:`PROGRESS_TOPIC`.
+
+        Returns
+        -------
+        list of dict
+            ``{label: float, ..., 'stamp_ns': int}`` per message (empty for a bag
+            without the topic, e.g. ``mjopd-bag/1``).
+
+        """
+        values_topic = VALUES_TOPICS[topic][0]
+        if values_topic not in self.topics:
+            return []
+        out = []
+        for stamp, msg in self._decoded([values_topic]):
+            try:
+                values = numbers_values(msg)
+            except ValueError as error:
+                raise BagError(f'{self.path}: {values_topic} at {stamp} ns: {error}') from None
             values['stamp_ns'] = stamp
             out.append(values)
         return out

@@ -6,7 +6,7 @@ import shutil
 import struct
 
 from mjopd_ros.bag.codec import typestore
-from mjopd_ros.bag.layout import BAG_VERSION, BagError, LAYOUT, RUN_TOPICS
+from mjopd_ros.bag.layout import BAG_VERSION, BagError, LAYOUT, ROS_DISTRO, RUN_TOPICS
 from mjopd_ros.bag.reader import BagReader
 from rosbags.rosbag2 import ReaderError, StoragePlugin, Writer
 from rosbags.rosbag2 import storage_mcap
@@ -17,7 +17,7 @@ MCAP_MAGIC = b'\x89MCAP0\r\n'
 
 def _write_metadata(path, file_name, topics, start, end, custom):
     """
-    Write ``metadata.yaml`` (version 9, MCAP) the way rosbags' Writer does.
+    Write ``metadata.yaml`` (version 9, MCAP) the way :class:`BagRecorder` does.
 
     Parameters
     ----------
@@ -58,7 +58,7 @@ def _write_metadata(path, file_name, topics, start, end, custom):
         'files': [{'path': file_name, 'starting_time': {'nanoseconds_since_epoch': start},
                    'duration': {'nanoseconds': duration}, 'message_count': count}],
         'custom_data': custom or None,
-        'ros_distro': 'rosbags',
+        'ros_distro': ROS_DISTRO,
     }
     target = path / 'metadata.yaml'
     tmp = path / 'metadata.yaml.tmp'

@@ -1,22 +1,27 @@
 """Writing a bag: :class:`BagRecorder` (MCAP chunks flushed as they close) and its records."""
 
+from io import StringIO
 import json
+import os
 from pathlib import Path
 import struct
 import threading
+import time
 
-from mjopd_ros.bag.codec import _status, _string, json_ready, msgtype_name, serialize
-from mjopd_ros.bag.codec import typestore
+from mjopd_ros.bag.codec import _status, _string, json_ready, msgtype_name, numbers_message
+from mjopd_ros.bag.codec import serialize, typestore
 from mjopd_ros.bag.layout import BAG_VERSION, BagError, CANDIDATE_KEYS, CANDIDATES_TOPIC
-from mjopd_ros.bag.layout import CHECKPOINT_TOPIC, DEFAULT_CHUNK_SIZE, END_STATES, LAYOUT
-from mjopd_ros.bag.layout import namespace_name, PROGRESS_KEYS, PROGRESS_TOPIC
-from mjopd_ros.bag.layout import ROLLOUTS_TOPIC, SETTINGS_TOPIC, STATUS, STATUS_TOPIC, STRING
+from mjopd_ros.bag.layout import CHECKPOINT_TOPIC, DEFAULT_CHUNK_SIZE, END_STATES
+from mjopd_ros.bag.layout import FLOAT64_ARRAY, LAYOUT, namespace_name, NS_PER_S, OFFSET_KEY
+from mjopd_ros.bag.layout import PROGRESS_KEYS, PROGRESS_TOPIC, ROLLOUTS_TOPIC, ROS_DISTRO
+from mjopd_ros.bag.layout import SETTINGS_TOPIC, STATUS, STATUS_TOPIC, STRING, VALUES_TOPICS
 from mjopd_ros.bag.settings import run_settings
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import COMPLETED, DIVERGED, FAILED
 from mjopd_ros.interface.names import ABORTED
 from rosbags.rosbag2 import storage_mcap
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+from ruamel.yaml import YAML
 
 _LEVELS = {COMPLETED: 0, DIVERGED: 1, FAILED: 2, ABORTED: 1}
 
@@ -51,9 +56,43 @@ class _ChunkedMcapWriter(storage_mcap.McapWriter):
         if self.chunk.msgs:
             self.close_chunk()
 
+    def close(self, version, metadata):
+        """Write the summary; the metadata record gets ``ros_distro`` :data:`ROS_DISTRO`."""
+        super().close(version, _with_distro(metadata, root=False))
+
+
+def _yaml():
+    yaml = YAML(typ='safe')
+    yaml.default_flow_style = False  # As rosbags' Writer dumps metadata.yaml.
+    return yaml
+
+
+def _with_distro(text, *, root=True):
+    """Return rosbags' metadata YAML ``text`` with ``ros_distro`` set to :data:`ROS_DISTRO`."""
+    yaml = _yaml()
+    info = yaml.load(text)
+    (info['rosbag2_bagfile_information'] if root else info)['ros_distro'] = ROS_DISTRO
+    out = StringIO()
+    yaml.dump(info, out)
+    return out.getvalue() if root else out.getvalue().strip()
+
 
 class _Writer(Writer):
+    """rosbags' Writer with chunked MCAP storage and ``ros_distro: jazzy``.
+
+    rosbags (0.11) writes ``ros_distro: rosbags`` and has no option for it, so
+    :meth:`close` rewrites the finished metadata.yaml (and the copy in the MCAP
+    metadata record) with the same YAML dumper, atomically (temp file + rename).
+    """
+
     STORAGE_PLUGINS = {StoragePlugin.MCAP: _ChunkedMcapWriter}
+
+    def close(self):
+        """Close the storage, write metadata.yaml, then set its ``ros_distro``."""
+        super().close()
+        tmp = self.metapath.with_suffix('.yaml.tmp')
+        tmp.write_text(_with_distro(self.metapath.read_text('utf-8')), 'utf-8')
+        os.replace(tmp, self.metapath)
 
 
 class BagRecorder:
@@ -73,14 +112,29 @@ class BagRecorder:
         a file :func:`recover` can read up to the last closed chunk.
     start_ns : int
         Timestamp of the settings message.
+    log_time_offset_ns : int or None
+        Added to every timestamp to give the bag's log times (the MCAP
+        ``log_time``/rosbag2 timestamp that ``ros2 bag info``, Foxglove and
+        PlotJuggler show); None: the wall time now, rounded down to a whole
+        second. Stored as the setting ``log_time_offset_ns``; the reader
+        subtracts it, so every timestamp this API takes or a reader returns is
+        sim time, and message contents (header stamps) are never changed.
 
     """
 
-    def __init__(self, path, settings, *, chunk_size=DEFAULT_CHUNK_SIZE, start_ns=0):
+    def __init__(self, path, settings, *, chunk_size=DEFAULT_CHUNK_SIZE, start_ns=0,
+                 log_time_offset_ns=None):
         self.path = Path(path)
         if int(chunk_size) < 1:
             raise BagError(f'{self.path}: chunk_size must be >= 1, got {chunk_size}')
+        if log_time_offset_ns is None:
+            log_time_offset_ns = time.time_ns() // NS_PER_S * NS_PER_S
+        if isinstance(log_time_offset_ns, bool) or int(log_time_offset_ns) < 0:
+            raise BagError(f'{self.path}: log_time_offset_ns must be >= 0, got '
+                           f'{log_time_offset_ns}')
+        self.log_time_offset_ns = int(log_time_offset_ns)
         self.settings = run_settings(settings)
+        self.settings[OFFSET_KEY] = self.log_time_offset_ns
         self._lock = threading.Lock()
         self._connections = {}
         self._closed = False
@@ -128,7 +182,8 @@ class BagRecorder:
         with self._lock:
             if self._closed:
                 raise BagError(f'{self.path}: the bag is closed')
-            self._writer.write(self._connection(topic, msgtype), int(stamp_ns), bytes(data))
+            self._writer.write(self._connection(topic, msgtype),
+                               int(stamp_ns) + self.log_time_offset_ns, bytes(data))
 
     def write(self, topic, msgtype, msg, stamp_ns):
         """Serialize ``msg`` (rosbags message, dict or rclpy message) and store it."""
@@ -162,6 +217,7 @@ class BagRecorder:
         self.write_raw(CANDIDATES_TOPIC, STATUS,
                        _status('candidate', message, [(k, result[k]) for k in keys], level),
                        stamp_ns)
+        self.values(CANDIDATES_TOPIC, result, stamp_ns)
 
     def progress(self, values, stamp_ns):
         """Record one completed generation (keys of :data:`PROGRESS_KEYS`)."""
@@ -170,6 +226,27 @@ class BagRecorder:
         message = f'{values.get("joint", "")} generation {values.get("generation", 0)}'
         self.write_raw(PROGRESS_TOPIC, STATUS,
                        _status('progress', message, [(k, values[k]) for k in keys]), stamp_ns)
+        self.values(PROGRESS_TOPIC, values, stamp_ns)
+
+    def values(self, topic, values, stamp_ns):
+        """
+        Record the numbers of a candidate or progress dict on its Float64MultiArray topic.
+
+        :meth:`candidate` and :meth:`progress` call this; a copy of their
+        DiagnosticStatus records (resume) calls it with the parsed values.
+
+        Parameters
+        ----------
+        topic : str
+            :data:`CANDIDATES_TOPIC` or :data:`PROGRESS_TOPIC` (the record's topic).
+        values : dict
+            The record's values.
+        stamp_ns : int
+            Timestamp (that of the record).
+
+        """
+        values_topic, keys = VALUES_TOPICS[topic]
+        self.write_raw(values_topic, FLOAT64_ARRAY, numbers_message(keys, values), stamp_ns)
 
     def checkpoint(self, state, stamp_ns):
         """Record the tuning state (JSON) and close the chunk so that it survives a kill."""
@@ -226,7 +303,7 @@ class BagRecorder:
                            f'got {state!r}')
         payload = {'state': state, 'reason': reason}
         payload.update(json_ready(extra or {}))
-        stamp = max(self._writer.max_timestamp, 0)
+        stamp = max(self._writer.max_timestamp - self.log_time_offset_ns, 0)
         self.write_raw(STATUS_TOPIC, STRING, _string(json.dumps(payload)), stamp)
         with self._lock:
             self._closed = True

@@ -157,7 +157,8 @@ def copy_records(path, recorder, part, reference_done, done):
     Copy the records of the bag at ``path`` up to the checkpoint into ``recorder``.
 
     Settings and status are left out; streams go under ``/part<part>``; candidates,
-    progress and rollout index entries after the checkpoint are dropped.
+    progress and rollout index entries after the checkpoint are dropped; the
+    Float64MultiArray values of the kept candidates and progress are written anew.
 
     Returns
     -------
@@ -171,8 +172,9 @@ def copy_records(path, recorder, part, reference_done, done):
     last_ns = None
     with bag.BagReader(path) as reader:
         for topic, msgtype, stamp, data in reader.messages():
-            if topic in (bag.SETTINGS_TOPIC, bag.STATUS_TOPIC):
-                continue
+            if topic in (bag.SETTINGS_TOPIC, bag.STATUS_TOPIC, bag.CANDIDATE_VALUES_TOPIC,
+                         bag.PROGRESS_VALUES_TOPIC):
+                continue  # The values topics are written again from the kept records.
             stream = bag.split_stream_topic(topic)
             if stream is not None:
                 namespace, name = stream
@@ -191,6 +193,8 @@ def copy_records(path, recorder, part, reference_done, done):
                 elif not keep(values, reference_done, done):
                     continue
                 recorder.write_raw(topic, msgtype, data, stamp)
+                if topic != bag.ROLLOUTS_TOPIC:
+                    recorder.values(topic, values, stamp)
             else:
                 recorder.write_raw(topic, msgtype, data, stamp)
             last_ns = stamp if last_ns is None else max(last_ns, int(stamp))
