@@ -25,7 +25,8 @@ data_files = [
     ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
     ('share/' + package_name, ['package.xml']),
 ]
-for folder, pattern in (('config', 'config/*.yaml'), ('launch', 'launch/*')):
+for folder, pattern in (('config', 'config/*.yaml'), ('launch', 'launch/*'),
+                        ('layouts', 'layouts/*')):
     matched = files(pattern)
     if matched:
         data_files.append((os.path.join('share', package_name, folder), matched))

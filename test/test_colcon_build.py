@@ -51,6 +51,8 @@ def install_prefix(tmp_path_factory):
 @pytest.mark.parametrize('relative_path', [
     'share/ament_index/resource_index/packages/mjopd_ros',
     'share/mjopd_ros/package.xml',
+    'share/mjopd_ros/layouts/foxglove.json',
+    'share/mjopd_ros/layouts/plotjuggler.xml',
 ] + [f'lib/mjopd_ros/{script}' for script in sorted(ENTRY_POINTS)])
 def test_install_tree_has(install_prefix, relative_path):
     path = install_prefix / relative_path

@@ -1,16 +1,22 @@
 """
-The rclpy message classes of the wire, and building a trajectory point.
+The rclpy message classes of the wire, and building a trajectory point and metrics values.
 
 :data:`STREAM_CLASSES` maps every stream of :data:`mjopd_ros.interface.names.STREAMS`
 to its message class; :func:`message_class` imports the class of any
-``pkg/msg/Type`` name.
+``pkg/msg/Type`` name; :func:`metrics_values` builds the evaluator's
+``~/metrics_values``.
 """
 
 import importlib
 
 from builtin_interfaces.msg import Duration
+from mjopd_ros.core.metrics import UNITS
+from mjopd_ros.core.objective import TERMS
+from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.interface.names import NS_PER_S
 from mjopd_ros.interface.names import STREAMS
+from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import MultiArrayDimension
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 
@@ -33,3 +39,47 @@ def trajectory_point(positions, velocities, effort, offset_ns, accelerations=Non
         point.accelerations = accelerations
     point.time_from_start = Duration(sec=offset_ns // NS_PER_S, nanosec=offset_ns % NS_PER_S)
     return point
+
+
+def metrics_labels(joints):
+    """Return the labels of ``~/metrics_values``: rollout fields, then per joint metrics."""
+    labels = ['start_ns', 'samples', 'planned', 'level']
+    for joint in joints:
+        labels += [f'{joint}.{key}' for key in UNITS]
+        labels += [f'{joint}.cost.{term}' for term in TERMS]
+    return labels
+
+
+def metrics_values(joints, start_ns, count, planned, level, values):
+    """
+    Return the ``~/metrics_values`` Float64MultiArray of one evaluated rollout.
+
+    Parameters
+    ----------
+    joints : sequence of str
+        The evaluator's joint names (labels ``<joint>.<metric>``).
+    start_ns, count, planned, level : int
+        Plan stamp, samples evaluated, samples planned, DiagnosticStatus level.
+    values : dict or None
+        :func:`mjopd_ros.core.metrics.metrics` of the rollout (None: NaN metrics).
+
+    Returns
+    -------
+    std_msgs.msg.Float64MultiArray
+        ``layout.dim[i].label`` names ``data[i]`` (size 1, stride 1: the dims
+        label fields, they are not matrix axes).
+
+    """
+    if isinstance(level, bytes):  # rclpy's DiagnosticStatus.OK, ... are bytes.
+        level = int.from_bytes(level, 'little')
+    numbers = [float(start_ns), float(count), float(planned), float(level)]
+    for _, name in zip(joints, JOINT_NAMES):
+        per_joint = None if values is None else values[name]
+        numbers += [float('nan') if per_joint is None else float(per_joint[key])
+                    for key in UNITS]
+        numbers += [float('nan') if per_joint is None else float(per_joint['cost_terms'][term])
+                    for term in TERMS]
+    msg = Float64MultiArray(data=numbers)
+    msg.layout.dim = [MultiArrayDimension(label=label, size=1, stride=1)
+                      for label in metrics_labels(joints)]
+    return msg

@@ -38,6 +38,7 @@ START = 'start'
 
 METRICS = '~/metrics'
 METRICS_JSON = '~/metrics_json'
+METRICS_VALUES = '~/metrics_values'
 """The evaluator's outputs (DiagnosticStatus, String)."""
 
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'

@@ -11,8 +11,11 @@ record is rebuilt exactly as the bag reader does
 (:func:`mjopd_ros.core.record.build_record`), measured with
 :func:`mjopd_ros.core.metrics.metrics`, published on ``~/metrics``
 (diagnostic_msgs/DiagnosticStatus, values ``<joint>.<metric>`` and
-``<joint>.cost.<term>`` in full precision) and ``~/metrics_json``
-(std_msgs/String), and logged in one line.
+``<joint>.cost.<term>`` in full precision), ``~/metrics_json``
+(std_msgs/String) and ``~/metrics_values`` (std_msgs/Float64MultiArray for
+plotting tools: ``layout.dim[i].label`` names ``data[i]``, the labels of
+:func:`mjopd_ros.interface.messages.metrics_labels`; NaN for metrics a too-short rollout lacks), and logged in
+one line.
 
 The desired acceleration and jerk come from the core plan of the node's
 trajectory parameters (same names and defaults as ``trajectory_publisher``);
@@ -40,6 +43,7 @@ from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
+from mjopd_ros.interface.messages import metrics_values
 from mjopd_ros.interface.names import TERMINAL
 from mjopd_ros.ros import shutdown
 from mjopd_ros.ros.parameters import check_overrides, declare
@@ -48,6 +52,7 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
@@ -129,6 +134,8 @@ class Evaluator(Node):
         self._metrics_pub = self.create_publisher(DiagnosticStatus, names.METRICS,
                                                   qos.latched(100))
         self._json_pub = self.create_publisher(String, names.METRICS_JSON, qos.latched(100))
+        self._values_pub = self.create_publisher(Float64MultiArray, names.METRICS_VALUES,
+                                                 qos.latched(100))
         self.create_timer(0.5, self.timer_callback)
 
     # -- helpers -----------------------------------------------------------------------
@@ -327,6 +334,8 @@ class Evaluator(Node):
                     'status': status, 'reason': reason, 'namespace': self.get_namespace(),
                     'metrics': values}
         self._json_pub.publish(String(data=json.dumps(document)))
+        self._values_pub.publish(metrics_values(self.joints, start_ns, count, planned, level,
+                                                values))
         if values is None:
             self.get_logger().warning(f'{summary}: too few samples for metrics'
                                       f'{": " + reason if reason else ""}')
@@ -343,7 +352,7 @@ class Evaluator(Node):
 
         if self.bag:
             return
-        for publisher in (self._metrics_pub, self._json_pub):
+        for publisher in (self._metrics_pub, self._json_pub, self._values_pub):
             publisher.wait_for_all_acked(Duration(seconds=timeout))
 
 
