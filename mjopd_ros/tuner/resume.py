@@ -163,7 +163,7 @@ def copy_records(path, recorder, part, reference_done, done):
     Returns
     -------
     copied : int
-        Messages copied.
+        Messages copied (the Float64MultiArray values written anew included).
     last_ns : int or None
         The latest stamp copied.
 
@@ -195,6 +195,7 @@ def copy_records(path, recorder, part, reference_done, done):
                 recorder.write_raw(topic, msgtype, data, stamp)
                 if topic != bag.ROLLOUTS_TOPIC:
                     recorder.values(topic, values, stamp)
+                    copied += 1
             else:
                 recorder.write_raw(topic, msgtype, data, stamp)
             last_ns = stamp if last_ns is None else max(last_ns, int(stamp))
