@@ -221,7 +221,7 @@ def test_evaluator_metrics_values_name_every_number(tmp_path):
 # -- viewer layouts ---------------------------------------------------------------------
 def _bag_topics(path):
     with bag.BagReader(path) as reader:
-        topics = dict((t, m) for t, (m, _) in reader.topics.items())
+        topics = {t: m for t, (m, _) in reader.topics.items()}
         names = {}
         for topic, msgtype, _, data in reader.messages():
             if msgtype == bag.JOINT_STATE and topic not in names:

@@ -44,14 +44,14 @@ from mjopd_ros.bag.codec import deserialize, from_dict, json_ready, msgtype_name
 from mjopd_ros.bag.codec import numbers_message, numbers_values, parse_value, serialize
 from mjopd_ros.bag.codec import text, typestore
 from mjopd_ros.bag.layout import BAG_VERSION, BagError, CANDIDATE_KEYS, CANDIDATE_VALUE_KEYS
-from mjopd_ros.bag.layout import CANDIDATE_VALUES_TOPIC, CANDIDATES_TOPIC, FLOAT64_ARRAY
-from mjopd_ros.bag.layout import LAYOUTS, OFFSET_KEY, PROGRESS_VALUE_KEYS
-from mjopd_ros.bag.layout import PROGRESS_VALUES_TOPIC, ROS_DISTRO, VALUES_TOPICS
-from mjopd_ros.bag.layout import CHECKPOINT_TOPIC, CLOCK, DEFAULT_CHUNK_SIZE, END_STATES
-from mjopd_ros.bag.layout import JOINT_STATE, LAYOUT, namespace_name, NS_PER_S
-from mjopd_ros.bag.layout import PROGRESS_KEYS, PROGRESS_TOPIC, ROLLOUT_KEYS, ROLLOUTS_TOPIC
-from mjopd_ros.bag.layout import RUN_TOPICS, SETTINGS_TOPIC, split_stream_topic, STATUS
-from mjopd_ros.bag.layout import STATUS_TOPIC, stream_topic, STREAMS, STRING, TRAJECTORY
+from mjopd_ros.bag.layout import CANDIDATE_VALUES_TOPIC, CANDIDATES_TOPIC, CHECKPOINT_TOPIC
+from mjopd_ros.bag.layout import CLOCK, DEFAULT_CHUNK_SIZE, END_STATES, FLOAT64_ARRAY
+from mjopd_ros.bag.layout import JOINT_STATE, LAYOUT, LAYOUTS, namespace_name, NS_PER_S
+from mjopd_ros.bag.layout import OFFSET_KEY, PROGRESS_KEYS, PROGRESS_TOPIC, PROGRESS_VALUE_KEYS
+from mjopd_ros.bag.layout import PROGRESS_VALUES_TOPIC, ROLLOUT_KEYS, ROLLOUTS_TOPIC
+from mjopd_ros.bag.layout import ROS_DISTRO, RUN_TOPICS, SETTINGS_TOPIC, split_stream_topic
+from mjopd_ros.bag.layout import STATUS, STATUS_TOPIC, stream_topic, STREAMS, STRING
+from mjopd_ros.bag.layout import TRAJECTORY, VALUES_TOPICS
 from mjopd_ros.bag.reader import BagReader, read_run, Run
 from mjopd_ros.bag.recovery import MCAP_MAGIC, recover
 from mjopd_ros.bag.settings import dt_ns_of, run_settings, task_from_settings, task_settings

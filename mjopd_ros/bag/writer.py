@@ -78,7 +78,8 @@ def _with_distro(text, *, root=True):
 
 
 class _Writer(Writer):
-    """rosbags' Writer with chunked MCAP storage and ``ros_distro: jazzy``.
+    """
+    rosbags' Writer with chunked MCAP storage and ``ros_distro: jazzy``.
 
     rosbags (0.11) writes ``ros_distro: rosbags`` and has no option for it, so
     :meth:`close` rewrites the finished metadata.yaml (and the copy in the MCAP

@@ -14,8 +14,8 @@ record is rebuilt exactly as the bag reader does
 ``<joint>.cost.<term>`` in full precision), ``~/metrics_json``
 (std_msgs/String) and ``~/metrics_values`` (std_msgs/Float64MultiArray for
 plotting tools: ``layout.dim[i].label`` names ``data[i]``, the labels of
-:func:`mjopd_ros.interface.messages.metrics_labels`; NaN for metrics a too-short rollout lacks), and logged in
-one line.
+:func:`mjopd_ros.interface.messages.metrics_labels`; NaN for metrics a
+too-short rollout lacks), and logged in one line.
 
 The desired acceleration and jerk come from the core plan of the node's
 trajectory parameters (same names and defaults as ``trajectory_publisher``);
