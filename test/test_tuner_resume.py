@@ -8,6 +8,7 @@ rollouts with their synthesized streams), then read back as a resume would.
 
 import json
 import re
+from types import SimpleNamespace
 
 from mjopd_ros import bag
 from mjopd_ros.config.tuner import PARAMETERS, RESULT_PARAMETERS, tuner_config
@@ -248,3 +249,14 @@ def test_part_namespace_and_resumed_path(tmp_path):
     (tmp_path / 'run-resumed-2').mkdir()
     assert resume.resumed_path(base) == tmp_path / 'run-resumed-3'
     assert resume.resumed_path(tmp_path / 'run-resumed-2') == tmp_path / 'run-resumed-3'
+
+
+def test_a_bag_from_before_the_search_intervals_resumes_with_their_defaults(tmp_path):
+    config = tuner_config(PARAMETERS)
+    old = {k: v for k, v in config.values.items() if k not in resume.ADDED_PARAMETERS}
+    run = SimpleNamespace(settings={'tuner': old, 'task': {'t': 1}})
+    resume.check_resumable(run, tmp_path, config.values, {'t': 1})  # No error.
+    changed = tuner_config(dict(PARAMETERS, bounds='zn'))
+    with pytest.raises(TunerError, match=r"recorded with bounds='fixed', this run has "
+                                         r"bounds='zn'"):
+        resume.check_resumable(run, tmp_path, changed.values, {'t': 1})

@@ -14,7 +14,7 @@ from pathlib import Path
 import re
 
 from mjopd_ros import bag
-from mjopd_ros.config.tuner import RESULT_PARAMETERS
+from mjopd_ros.config.tuner import PARAMETERS, RESULT_PARAMETERS
 from mjopd_ros.tuner.errors import TunerError
 from mjopd_ros.tuner.pool import Window
 
@@ -67,6 +67,10 @@ def read_resume_run(path, on_recover=None):
         raise TunerError(f'resume: {error.first}') from None
 
 
+ADDED_PARAMETERS = ('bounds', 'kp_factors', 'kd_factors', 'zn_source')
+"""Result parameters added after the first bags were written (absent means the default)."""
+
+
 def check_resumable(run, path, values, task_settings):
     """
     Raise TunerError unless ``run`` was recorded with these parameters and this task.
@@ -85,6 +89,9 @@ def check_resumable(run, path, values, task_settings):
     """
     old = run.settings.get('tuner') or {}
     for name in RESULT_PARAMETERS:
+        if old and name not in old and name in ADDED_PARAMETERS:
+            # A bag from before the parameter existed searched with its default.
+            old = dict(old, **{name: PARAMETERS[name]})
         if name not in old:
             raise TunerError(f'resume: {path} has no tuner setting {name}; not a tuner bag?')
         if old[name] != values[name]:
