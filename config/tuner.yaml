@@ -6,7 +6,9 @@
 
 /**/tuner:
   ros__parameters:
-    workers: [/w0, /w1]          # worker namespaces; '' or / = the root namespace
+    workers: [/w0, /w1]          # worker namespaces; '' or / = the root namespace; [auto]:
+                                 # every worker graph in the domain (mjopd sim --prefix)
+    min_workers: 1               # with [auto]: workers to wait for at start (ready_timeout)
     backend: graph               # graph | inprocess (core simulate, the oracle)
     mode: ga                     # ga | zn | zn+ga (ZN first, then the GA)
     # GA (one per joint, in joint_order)

@@ -3,10 +3,12 @@ Launch N worker graphs: ``ros2 launch mjopd_ros sim.launch.py workers:=N``.
 
 One worker runs in the root namespace with /clock; N > 1 workers run under
 /w0 .. /w{N-1}, each with its clock remapped to /wI/clock, exactly as
-``mjopd sim`` (mjopd_ros.bringup) starts them.
+``mjopd sim`` (mjopd_ros.bringup) starts them. ``prefix:=hostA`` puts them
+under /hostA (one worker) or /hostA/w0 .. (N), as ``mjopd sim --prefix hostA``.
 """
 
 import os
+import re
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
@@ -20,11 +22,22 @@ SIM_TIME_NODES = ('pd_controller', 'trajectory_publisher')
 FREE_RUNNING_NODES = ('plant', 'trajectory_publisher')
 
 
-def worker_nodes(workers, params_file, free_running):
-    """Return the launch_ros Node actions of ``workers`` worker graphs."""
+NAMESPACE = re.compile(r'(/[A-Za-z_][A-Za-z0-9_]*)+')
+
+
+def worker_namespaces(workers, prefix=''):
+    """Return the worker namespaces as mjopd_ros.bringup.worker_namespaces gives them."""
     if workers < 1:
         raise ValueError(f'workers must be >= 1, got {workers}')
-    namespaces = [''] if workers == 1 else [f'/w{i}' for i in range(workers)]
+    base = '/' + prefix.strip('/') if prefix.strip('/') else ''
+    if base and ('//' in prefix or not NAMESPACE.fullmatch(base)):
+        raise ValueError(f'prefix: {prefix!r} is not a valid ROS namespace')
+    return [base] if workers == 1 else [f'{base}/w{i}' for i in range(workers)]
+
+
+def worker_nodes(workers, params_file, free_running, prefix=''):
+    """Return the launch_ros Node actions of ``workers`` worker graphs under ``prefix``."""
+    namespaces = worker_namespaces(workers, prefix)
     actions = []
     for ns in namespaces:
         for name in NODES:
@@ -49,11 +62,12 @@ def _expand(context):
     params_file = LaunchConfiguration('params_file').perform(context)
     free_running = LaunchConfiguration('free_running').perform(context).lower() in (
         'true', '1', 'yes')
-    return worker_nodes(workers, params_file, free_running)
+    prefix = LaunchConfiguration('prefix').perform(context)
+    return worker_nodes(workers, params_file, free_running, prefix)
 
 
 def generate_launch_description():
-    """Return the launch description (workers, params_file, free_running arguments)."""
+    """Return the launch description (workers, prefix, params_file, free_running arguments)."""
     try:
         default_params = os.path.join(get_package_share_directory('mjopd_ros'), 'config',
                                       'sim.yaml')
@@ -62,6 +76,8 @@ def generate_launch_description():
     return LaunchDescription([
         DeclareLaunchArgument('workers', default_value='1',
                               description='number of worker graphs'),
+        DeclareLaunchArgument('prefix', default_value='',
+                              description='namespace of the workers: /NAME or /NAME/wI'),
         DeclareLaunchArgument('params_file', default_value=default_params,
                               description='ROS 2 parameters file for every node'),
         DeclareLaunchArgument('free_running', default_value='false',

@@ -14,12 +14,18 @@ Run each side wherever it should run (``ip netns exec``, ssh); the
 environment chooses the DDS domain and discovery (``ROS_DOMAIN_ID``,
 ``ROS_AUTOMATIC_DISCOVERY_RANGE``, ``ROS_STATIC_PEERS``).
 
+``mjopd bench hosts`` (:func:`hosts_main`) runs both on simulated hosts
+(:mod:`mjopd_ros.netns`; needs root): across a veth link and bridge against one
+host (UDP loopback, and shared memory), then a small GA with ``workers: [auto]``
+from a tuner host through worker graphs on one host and on two hosts.
+
 The message and QoS are those of the graph: a two-joint JointState (position,
 velocity, effort), RELIABLE, KEEP_LAST 10, VOLATILE, a SingleThreadedExecutor.
 """
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -115,6 +121,111 @@ def ping(count, timeout):
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+TUNER_SCRIPT = """
+import json, sys
+from rclpy.logging import LoggingSeverity
+from mjopd_ros.tuner.run import run_tuner
+status, node = run_tuner(json.loads(sys.argv[1]), log_level=LoggingSeverity.WARN)
+print(json.dumps([status, node.stats, node.timings]), flush=True)
+"""
+
+
+def _start_sims(hosts, layout, directory):
+    """Start ``mjopd sim`` per ``layout`` [(host, workers, prefix)]; wait until ready."""
+    import subprocess
+
+    started = []
+    for host, workers, prefix in layout:
+        log = os.path.join(directory, f'sim-{prefix}.log')
+        with open(log, 'w') as output:
+            process = hosts.popen(host, [sys.executable, '-m', 'mjopd_ros.cli', 'sim',
+                                         '--workers', str(workers), '--prefix', prefix],
+                                  stdout=output, stderr=subprocess.STDOUT)
+        started.append((process, log))
+    deadline = time.monotonic() + 300.0
+    for process, log in started:
+        while 'ready:' not in open(log).read():
+            if process.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f'mjopd sim did not come up: {open(log).read()[-500:]}')
+            time.sleep(0.2)
+    return started
+
+
+def _stop_sims(started):
+    import signal
+
+    for process, _ in started:
+        os.killpg(process.pid, signal.SIGINT)
+    for process, _ in started:
+        process.wait(30)
+
+
+def ga_rate(hosts, layout, values, directory):
+    """Return {rollouts, ga_s, rollouts_per_s} of the GA from host 0 on workers per ``layout``."""
+    started = _start_sims(hosts, layout, directory)
+    try:
+        workers = sum(n for _, n, _ in layout)
+        values = dict(values, workers=['auto'], min_workers=workers)
+        run = hosts.run(0, [sys.executable, '-c', TUNER_SCRIPT, json.dumps(values)],
+                        timeout=900.0)
+    finally:
+        _stop_sims(started)
+    lines = [line for line in run.stdout.splitlines() if line.startswith('[')]
+    if run.returncode != 0 or not lines or json.loads(lines[-1])[0] != 0:
+        raise RuntimeError(f'the tuner failed: {run.stderr[-1000:]}')
+    _, stats, timings = json.loads(lines[-1])
+    return {'rollouts': stats['rollouts'], 'ga_s': round(timings['ga'], 2),
+            'rollouts_per_s': round(stats['rollouts'] / timings['ga'], 2)}
+
+
+def hosts_main(argv=None):
+    """Run ``mjopd bench hosts``; return the exit status."""
+    import tempfile
+
+    from mjopd_ros.cli.args import ArgumentParser, parse_args, positive_count
+    from mjopd_ros.netns import netns_hosts_available, NetnsHosts, ping_pong
+
+    parser = ArgumentParser(
+        prog='mjopd bench hosts',
+        description='Control-step round trips across a veth link against loopback, and GA '
+                    'rollouts per second with workers on one and two simulated hosts '
+                    '(network namespaces on this machine; needs root).')
+    parser.add_argument('--pings', type=positive_count, default=2000,
+                        help='measured JointState round trips per case (default 2000)')
+    parser.add_argument('--population', type=positive_count, default=4)
+    parser.add_argument('--generations', type=positive_count, default=3)
+    args, status = parse_args(parser, argv)
+    if args is None:
+        return status
+    reason = netns_hosts_available()
+    if reason:
+        print(f'mjopd bench hosts: {reason}', file=sys.stderr)
+        return 1
+    env = {'ROS_DOMAIN_ID': os.environ.get('ROS_DOMAIN_ID', '0'),
+           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}
+    udp = {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}
+    values = {'population': args.population, 'generations': args.generations,
+              'task.duration': 0.5, 'compare': False}
+    figures = {}
+    try:
+        with NetnsHosts(3, env) as hosts, tempfile.TemporaryDirectory() as directory:
+            for key, a, b, extra in (('step_two_hosts_veth', 0, 1, {}),
+                                     ('step_one_host_udp_loopback', 0, 0, udp),
+                                     ('step_one_host_shm', 0, 0, {})):
+                figures[key] = ping_pong(hosts, a, b, args.pings, env=extra)
+                print(f'{key}: {json.dumps(figures[key])}', flush=True)
+            for key, layout in (('ga_workers_on_one_host', [(1, 2, 'hostA')]),
+                                ('ga_workers_on_two_hosts', [(1, 1, 'hostA'),
+                                                             (2, 1, 'hostB')])):
+                figures[key] = ga_rate(hosts, layout, values, directory)
+                print(f'{key}: {json.dumps(figures[key])}', flush=True)
+    except (RuntimeError, OSError) as error:
+        print(f'mjopd bench hosts: {error}', file=sys.stderr)
+        return 1
+    print(json.dumps(figures), flush=True)
+    return 0
 
 
 def main(argv=None):

@@ -4,13 +4,13 @@ Process bring-up of worker graphs (``mjopd sim``) without ``ros2 launch``.
 :class:`GraphBringup` starts every node of every worker as its own process
 (``python -m mjopd_ros.nodes.<node> --ros-args ...``): one worker lives in the
 root namespace with ``/clock``; N > 1 workers live under ``/w0`` .. ``/w{N-1}``,
-each with its own clock (``-r /clock:=/wI/clock``). It waits until every node
-answers its services and the worker topics are connected, reports children
-that die, restarts them when asked to (``respawn``, as ``mjopd sim`` does),
-and stops them all (SIGINT, then SIGTERM, then SIGKILL). Every child gets
-``MJOPD_PARENT_PID`` so that it dies with its starter even when that is killed
-(:mod:`mjopd_ros.ros.lifetime`). The ``mjopd sim`` command line is
-:mod:`mjopd_ros.cli.sim`.
+each with its own clock (``-r /clock:=/wI/clock``); with a ``prefix`` (``mjopd sim
+--prefix hostA``) under ``/hostA`` or ``/hostA/w0`` .., clock ``<namespace>/clock``.
+It waits until every node answers its services and the worker topics are
+connected, reports children that die, restarts them when asked to (``respawn``,
+as ``mjopd sim`` does), and stops them all (SIGINT, then SIGTERM, then SIGKILL).
+Every child gets ``MJOPD_PARENT_PID`` so that it dies with its starter even when
+that is killed (:mod:`mjopd_ros.ros.lifetime`). The command line is :mod:`mjopd_ros.cli.sim`.
 """
 
 import os
@@ -87,11 +87,12 @@ def node_processes(root=None):
     return found
 
 
-def worker_namespaces(workers):
-    """Return the namespaces of ``workers`` worker graphs ('' for a single one)."""
+def worker_namespaces(workers, prefix=''):
+    """Return the namespaces of N workers: '' or '/w0'..; '/hostA' or '/hostA/w0'.. (prefix)."""
     if workers < 1:
         raise ValueError(f'workers must be >= 1, got {workers}')
-    return [''] if workers == 1 else [f'/w{i}' for i in range(workers)]
+    base = names.check_namespace(prefix)
+    return [base] if workers == 1 else [f'{base}/w{i}' for i in range(workers)]
 
 
 def default_params_file():
@@ -119,7 +120,7 @@ def node_command(node, namespace, *, params_file=None, free_running=False, pytho
     node : str
         One of :data:`NODES`.
     namespace : str
-        '' (root namespace, clock on /clock) or '/wI' (clock on /wI/clock).
+        '' (root namespace, clock on /clock) or '/wI', '/hostA/wI' (<namespace>/clock).
     params_file : str, optional
         A ROS 2 parameters file passed with ``--params-file``.
     free_running : bool
@@ -195,6 +196,8 @@ class GraphBringup:
     report : callable, optional
         Called with one line for every exit and restart :meth:`supervise`
         sees (default: print to stderr).
+    prefix : str
+        Namespace of the workers (:func:`worker_namespaces`; default none).
 
     """
 
@@ -205,8 +208,9 @@ class GraphBringup:
     """Exits in a row, each soon after the start, after which a child stays down."""
 
     def __init__(self, workers=1, params_file=None, free_running=False, env=None, *,
-                 stdout=None, stderr=None, respawn=False, respawn_delay=1.0, report=None):
-        self.namespaces = worker_namespaces(int(workers))
+                 stdout=None, stderr=None, respawn=False, respawn_delay=1.0, report=None,
+                 prefix=''):
+        self.namespaces = worker_namespaces(int(workers), prefix)
         self.workers = len(self.namespaces)
         self.params_file = default_params_file() if params_file is None else params_file
         self.free_running = bool(free_running)
@@ -228,8 +232,7 @@ class GraphBringup:
 
     def __enter__(self):
         """Start the graph (see :meth:`start`)."""
-        self.start()
-        return self
+        return self.start() or self
 
     def __exit__(self, *exc):
         """Stop the graph (see :meth:`stop`)."""
@@ -430,10 +433,8 @@ class GraphBringup:
             rclpy.try_shutdown(context=context)
 
     ANSWER_TIMEOUT = 2.0
-    """Seconds one round of parameter requests may take before it is sent again.
-
-    A request can go to a node of the same name that just died (its endpoints
-    stay discovered for a while) and never be answered."""
+    """Seconds one round of parameter requests may take before it is sent again (a request
+    to a node of the same name that just died, still discovered, is never answered)."""
 
     @classmethod
     def _answers(cls, client, executor, deadline):

@@ -26,7 +26,7 @@ def test_description_builds():
     module = _load()
     description = module.generate_launch_description()
     names = {getattr(entity, 'name', None) for entity in description.entities}
-    assert {'workers', 'params_file', 'free_running'} <= names
+    assert {'workers', 'prefix', 'params_file', 'free_running'} <= names
 
 
 @pytest.mark.parametrize('workers, count', [(1, 3), (3, 9)])
@@ -34,3 +34,13 @@ def test_worker_nodes(workers, count):
     module = _load()
     nodes = module.worker_nodes(workers, '', False)
     assert len(nodes) == count
+
+
+def test_worker_nodes_under_a_prefix():
+    module = _load()
+    assert module.worker_namespaces(2, 'hostA') == ['/hostA/w0', '/hostA/w1']
+    assert module.worker_namespaces(1, 'hostA') == ['/hostA']
+    with pytest.raises(ValueError, match='not a valid ROS namespace'):
+        module.worker_namespaces(1, 'a b')
+    nodes = module.worker_nodes(2, '', False, 'hostA')
+    assert len(nodes) == 6

@@ -13,6 +13,7 @@ import time
 from mjopd_ros.bringup import BringupError, GraphBringup
 from mjopd_ros.cli.args import ArgumentParser, nonnegative_float, parse_args, PASS_THROUGH
 from mjopd_ros.cli.args import positive_count
+from mjopd_ros.interface.names import check_namespace
 from mjopd_ros.params_file import worker_params_file
 
 HELP = 'bring up worker graphs (mjopd sim --help)'
@@ -29,6 +30,14 @@ def main(args):
     return sim_main(args.rest)
 
 
+def namespace_prefix(text):
+    """Parse ``--prefix``: a ROS namespace ('hostA', 'site1/hostA'); '' for none."""
+    try:
+        return check_namespace(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def sim_parser():
     """Return the argument parser of ``mjopd sim``."""
     parser = ArgumentParser(
@@ -38,6 +47,9 @@ def sim_parser():
                     'exits is reported and restarted.')
     parser.add_argument('--workers', type=positive_count, default=1,
                         help='number of worker graphs (1: root namespace; N > 1: /w0..)')
+    parser.add_argument('--prefix', type=namespace_prefix, default='', metavar='NAME',
+                        help='put the workers under /NAME (one) or /NAME/w0.. (N), unique '
+                             'per machine when several run in one domain (default: none)')
     # worker_params_file checks the file before any process starts.
     parser.add_argument('--params-file', type=worker_params_file, default=None,
                         help='ROS 2 parameters file for every node (default config/sim.yaml)')
@@ -66,7 +78,8 @@ def sim_main(argv=None):
     signals = (signal.SIGINT, signal.SIGTERM)
     previous = {sig: signal.signal(sig, request_stop) for sig in signals}
     bringup = GraphBringup(args.workers, args.params_file, args.free_running,
-                           respawn=args.respawn, respawn_delay=args.respawn_delay)
+                           respawn=args.respawn, respawn_delay=args.respawn_delay,
+                           prefix=args.prefix)
     try:
         bringup.start()
         try:

@@ -26,8 +26,12 @@ def add_arguments(parser):
     p.add_argument('--backend', choices=('inprocess', 'graph'), default='inprocess',
                    help='where rollouts run: inprocess (core) or graph (the tuner node on '
                         'worker graphs it brings up), default inprocess')
-    p.add_argument('--workers', type=positive_int, default=2, metavar='N',
-                   help='worker graphs of --backend graph, default 2')
+    p.add_argument('--workers', type=positive_int, default=None, metavar='N',
+                   help='worker graphs of --backend graph, default 2 (with '
+                        '--workers-from-graph: the least to wait for, default 1)')
+    p.add_argument('--workers-from-graph', action='store_true',
+                   help='with --backend graph: start no graphs, use every worker graph in '
+                        'the domain (mjopd sim on this or other machines; workers: [auto])')
     p.add_argument('--params-file', metavar='FILE', type=worker_params_file,
                    help='parameters file of the worker nodes (default config/sim.yaml)')
     p.add_argument('--mode', choices=('ga', 'zn', 'zn+ga'), default='ga',
@@ -102,6 +106,8 @@ def main_node(args):
                       compare=bool(args.bag or args.resume))
     if args.rollout_timeout is not None:
         parameters['rollout_timeout'] = args.rollout_timeout
+    if args.workers_from_graph:
+        parameters.update(workers=['auto'], min_workers=args.workers or 1, backend='graph')
     log_level = None
     if args.quiet or args.json:
         from rclpy.logging import LoggingSeverity
@@ -114,9 +120,11 @@ def main_node(args):
         saved_stdout = os.dup(1)
         os.dup2(2, 1)
     try:
-        if args.backend == 'graph':
+        if args.workers_from_graph:
+            status, node = run_tuner(parameters, stop=stop, log_level=log_level)
+        elif args.backend == 'graph':
             import subprocess
-            status, node = run_with_graphs(parameters, workers=args.workers,
+            status, node = run_with_graphs(parameters, workers=args.workers or 2,
                                            params_file=args.params_file, stop=stop,
                                            log=subprocess.DEVNULL, log_level=log_level)
         else:
@@ -152,6 +160,8 @@ def main_node(args):
 
 def main(args):
     """Run the GA with the chosen backend."""
+    if args.workers_from_graph and args.backend != 'graph':
+        raise UsageError('argument --workers-from-graph: needs --backend graph')
     if args.backend == 'graph' or args.bag or args.resume:
         return main_node(args)
     if args.mode != 'ga':

@@ -60,6 +60,7 @@ PARAMETERS = {
     'record': 'best',
     'rollout_timeout': 30.0,
     'ready_timeout': 60.0,
+    'min_workers': 1,
     'backend': 'graph',
     'resume': False,
     'output': '',
@@ -69,7 +70,8 @@ PARAMETERS = {
 """Parameters of the tuner and their defaults (config/tuner.yaml lists them all)."""
 
 RESULT_PARAMETERS = tuple(name for name in PARAMETERS if name not in (
-    'workers', 'bag', 'record', 'rollout_timeout', 'ready_timeout', 'backend', 'resume',
+    'workers', 'min_workers', 'bag', 'record', 'rollout_timeout', 'ready_timeout', 'backend',
+    'resume',
     'output', 'apply', 'compare'))
 """Parameters that change the result; a resumed run must have the same values."""
 
@@ -97,6 +99,12 @@ STREAM_WAIT = 3.0
 RECORD_ATTEMPTS = 3
 """Runs of a recorded rollout before giving up on recording it (streams incomplete)."""
 
+AUTO = 'auto'
+"""The one entry of ``workers`` that finds the worker graphs in the domain."""
+
+RESCAN_PERIOD = 1.0
+"""Least seconds between two scans of the graph for new workers (``workers: [auto]``)."""
+
 INPROCESS_NAMESPACE = '/inprocess'
 """Namespace of the synthesized streams of the in-process backend."""
 
@@ -116,7 +124,11 @@ class TunerConfig:
     Attributes
     ----------
     workers : tuple of str
-        Worker namespaces ('' for the root namespace).
+        Worker namespaces ('' for the root namespace); empty with ``auto``.
+    auto : bool
+        ``workers: [auto]``: use every worker graph found in the domain.
+    min_workers : int
+        With ``auto``: the workers to wait for at start.
     settings : TuningSettings
         The GA settings.
     start, goal : tuple of float
@@ -149,6 +161,8 @@ class TunerConfig:
     """
 
     workers: tuple
+    auto: bool
+    min_workers: int
     settings: TuningSettings
     start: tuple
     goal: tuple
@@ -200,8 +214,14 @@ def _bounds(value, name):
 
 
 def _workers(value):
+    """Return (namespaces, auto) of the ``workers`` parameter."""
     if isinstance(value, str) or not hasattr(value, '__len__'):
         raise ParameterError(f'workers must be a list of namespaces, got {value!r}')
+    if AUTO in list(value):
+        if len(value) != 1:
+            raise ParameterError(f"workers: '{AUTO}' must be the only entry (it uses every "
+                                 f'worker graph in the domain), got {list(value)!r}')
+        return (), True
     out = []
     for entry in value:
         if not isinstance(entry, str):
@@ -212,7 +232,7 @@ def _workers(value):
         if namespace in out:
             raise ParameterError(f'workers: {entry!r} is listed twice')
         out.append(namespace)
-    return tuple(out)
+    return tuple(out), False
 
 
 def _optional_gains(values, kp_name, kd_name):
@@ -245,7 +265,8 @@ def tuner_config(values):
 
     """
     v = dict(values)
-    workers = _workers(v['workers'])
+    workers, auto = _workers(v['workers'])
+    min_workers = to_int(v['min_workers'], 'min_workers', minimum=1)
     joint_order = tuple(to_joints(v['joint_order'], 'joint_order'))
     if sorted(joint_order) != sorted(JOINT_NAMES):
         raise ParameterError(f'joint_order must name each of {list(JOINT_NAMES)} once, '
@@ -296,7 +317,7 @@ def tuner_config(values):
     compare = to_bool(v['compare'], 'compare')
     if resume and not bag_dir:
         raise ParameterError('resume: true needs the bag to resume from (parameter bag)')
-    if backend == 'graph' and not workers:
+    if backend == 'graph' and not workers and not auto:
         raise ParameterError('workers: the graph backend needs at least one namespace')
     try:
         settings = TuningSettings(
@@ -308,7 +329,8 @@ def tuner_config(values):
     except ValueError as error:
         raise ParameterError(str(error)) from None
     canonical = {
-        'workers': list(workers), 'joint_order': list(joint_order), 'population': population,
+        'workers': [AUTO] if auto else list(workers), 'min_workers': min_workers,
+        'joint_order': list(joint_order), 'population': population,
         'generations': generations, 'crossover_probability': pc, 'mutation_probability': pm,
         'sigma': sigma, 'elitism': elitism, 'seed': seed, 'kp_bounds': list(kp_bounds),
         'kd_bounds': list(kd_bounds), 'normalization': normalization,
@@ -324,7 +346,8 @@ def tuner_config(values):
         'compare': compare}
     canonical.update({f'weights.{key}': value for key, value in weights.items()})
     return TunerConfig(
-        workers=workers, settings=settings, start=start, goal=goal, duration=duration,
+        workers=workers, auto=auto, min_workers=min_workers,
+        settings=settings, start=start, goal=goal, duration=duration,
         control_period=period, substeps=substeps, friction=friction, mode=mode,
         zn_step=zn_step, zn_duration=zn_duration, zn_hold_gains=zn_hold, zn_gains=zn_gains,
         bag=bag_dir, record=record, rollout_timeout=rollout_timeout,

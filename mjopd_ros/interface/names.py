@@ -117,6 +117,27 @@ def namespace_name(namespace):
     return f'/{namespace}' if namespace else ''
 
 
+NAMESPACE_PATTERN = re.compile(r'(/[A-Za-z_][A-Za-z0-9_]*)+')
+"""A ROS namespace as :func:`namespace_name` gives it (tokens not starting with a digit)."""
+
+
+def check_namespace(namespace):
+    """
+    Return ``namespace`` as :func:`namespace_name` gives it; ValueError if it is no ROS name.
+
+    '' and '/' are the root namespace; 'hostA', '/hostA' and 'site1/hostA/' are fine;
+    'a b', '1host', 'a//b' and 'a-b' are not.
+    """
+    if not isinstance(namespace, str):
+        raise ValueError(f'{namespace!r} is not a valid ROS namespace')
+    name = namespace_name(namespace)
+    if name and (namespace.strip() != namespace or '//' in namespace
+                 or not NAMESPACE_PATTERN.fullmatch(name)):
+        raise ValueError(f'{namespace!r} is not a valid ROS namespace (tokens of letters, '
+                         f'digits and _, not starting with a digit, separated by /)')
+    return name
+
+
 def stream_topic(namespace, name):
     """Return the absolute topic of stream (or topic) ``name`` in worker ``namespace``."""
     return f'{namespace_name(namespace)}/{name}'

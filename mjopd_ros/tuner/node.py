@@ -265,6 +265,7 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
         if self.inprocess:
             self._run_inprocess(job)
             return job
+        self._rescan_workers()
         if front:
             self._queue.appendleft(job)
         else:

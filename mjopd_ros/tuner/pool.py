@@ -12,6 +12,7 @@ Worker states: ``new``, ``free``, ``busy``, ``probation``, ``down``.
 from dataclasses import dataclass, field, KW_ONLY
 
 from mjopd_ros.core.rollout import FAILED, RolloutRecord
+from mjopd_ros.interface import names
 import numpy as np
 
 ATTEMPTS = 2
@@ -262,3 +263,64 @@ def reinstate(worker):
     """Put a worker on probation back to work (its task is set again before its next job)."""
     worker.task = None
     worker.state = 'free'
+
+
+WORKER_SERVICES = (f'{names.PLANT}/{names.RESET}', f'{names.TRAJECTORY_PUBLISHER}/{names.START}',
+                   f'{names.PD_CONTROLLER}/set_parameters')
+"""The services (relative to a namespace) that make a namespace a worker graph."""
+
+
+def graph_workers(service_names):
+    """
+    Return the sorted namespaces that offer every one of :data:`WORKER_SERVICES`.
+
+    Parameters
+    ----------
+    service_names : iterable
+        Absolute service names, or ``(name, types)`` pairs as
+        ``Node.get_service_names_and_types()`` returns them.
+
+    Returns
+    -------
+    list of str
+        The namespaces ('' for the root namespace), e.g. ``['/hostA/w0', '/hostB']``.
+
+    """
+    offered = set()
+    for entry in service_names:
+        offered.add(entry if isinstance(entry, str) else entry[0])
+    found = set()
+    first = WORKER_SERVICES[0]
+    for name in offered:
+        if not name.endswith(f'/{first}'):
+            continue
+        namespace = name[:-len(first) - 1]
+        if all(f'{namespace}/{service}' in offered for service in WORKER_SERVICES[1:]):
+            found.add(namespace)
+    return sorted(found)
+
+
+def scan_changes(workers, found):
+    """
+    Return ``(new, vanished)``: namespaces in ``found`` without a worker; workers not found.
+
+    Parameters
+    ----------
+    workers : list of Worker
+        The workers the tuner has.
+    found : list of str
+        The namespaces :func:`graph_workers` found now.
+
+    Returns
+    -------
+    tuple
+        ``(list of str, list of Worker)``; a vanished worker counts only while it
+        is ``free`` (a busy one finds out by its rollout; one on probation or down
+        is handled already).
+
+    """
+    known = {w.namespace for w in workers}
+    here = set(found)
+    new = [ns for ns in found if ns not in known]
+    vanished = [w for w in workers if w.namespace not in here and w.state == 'free']
+    return new, vanished

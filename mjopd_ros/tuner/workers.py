@@ -9,7 +9,7 @@ import time
 
 from mjopd_ros.client.worker import RolloutError, WorkerClient
 from mjopd_ros.config import plant as plant_config_mod
-from mjopd_ros.config.tuner import PROBE_PERIOD, SERVICE_TIMEOUT, WORKER_GRACE
+from mjopd_ros.config.tuner import PROBE_PERIOD, RESCAN_PERIOD, SERVICE_TIMEOUT, WORKER_GRACE
 from mjopd_ros.config.values import ParameterError
 from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
 from mjopd_ros.tuner import pool
@@ -29,9 +29,56 @@ class Yield:
 class WorkerGraphs:
     """The worker side of the tuner node (a mixin of :class:`~mjopd_ros.tuner.node.Tuner`)."""
 
+    def _graph_workers(self):
+        """Return the namespaces of the worker graphs in the domain (``workers: [auto]``)."""
+        return pool.graph_workers(self.get_service_names_and_types())
+
+    async def _find_workers(self):
+        """Wait up to ready_timeout for ``min_workers`` worker graphs; return their namespaces."""
+        config = self.config
+        begin = time.monotonic()
+        found = []
+        while True:
+            self._check_stop()
+            found = self._graph_workers()
+            if len(found) >= config.min_workers:
+                break
+            if time.monotonic() - begin > config.ready_timeout:
+                raise TunerError(
+                    f'workers [auto]: found {len(found)} worker graph'
+                    f'{"" if len(found) == 1 else "s"} ({", ".join(n or "/" for n in found)}'
+                    f'{"" if found else "none"}) within {config.ready_timeout:g} s, '
+                    f'min_workers is {config.min_workers} (start them with mjopd sim '
+                    f'--prefix NAME, in the same ROS_DOMAIN_ID, with discovery that reaches '
+                    f'this host)')
+            await self._sleep(0.1)
+        self._info(f'workers [auto]: found {len(found)}: {", ".join(n or "/" for n in found)}')
+        self._last_scan = time.monotonic()
+        return found
+
+    def _rescan_workers(self):
+        """With ``workers: [auto]``, add worker graphs that appeared; probe those that left."""
+        now = time.monotonic()
+        if not self.config.auto or self.inprocess or not self.workers \
+                or now - getattr(self, '_last_scan', 0.0) < RESCAN_PERIOD:
+            return
+        self._last_scan = now
+        new, vanished = pool.scan_changes(self.workers, self._graph_workers())
+        for namespace in new:
+            worker = pool.Worker(namespace, WorkerClient(self, namespace), state='probation')
+            self.workers.append(worker)
+            self._info(f'{worker.name}: a new worker graph; it joins when it answers')
+            self.executor.create_task(self._probe, worker)
+        for worker in vanished:
+            self._warn(f'{worker.name}: gone from the graph; on probation (it rejoins when '
+                       f'it answers)')
+            worker.state = 'probation'
+            self.executor.create_task(self._probe, worker)
+
     async def _setup_workers(self):
         config = self.config
-        self.workers = [pool.Worker(ns, WorkerClient(self, ns)) for ns in config.workers]
+        namespaces = await self._find_workers() if config.auto else config.workers
+        self.workers = [pool.Worker(ns, WorkerClient(self, ns)) for ns in namespaces]
         names = ', '.join(w.name for w in self.workers)
         begin = time.monotonic()
         first_ready = None
