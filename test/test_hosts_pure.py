@@ -145,3 +145,13 @@ def test_workers_from_graph_runs_the_tuner_on_auto(monkeypatch):
     assert tune_cli.main(args) == 1
     assert seen['workers'] == ['auto'] and seen['min_workers'] == 2
     assert seen['backend'] == 'graph'
+
+
+def test_bench_hosts_says_why_it_cannot_run(monkeypatch, capsys):
+    from mjopd_ros import bench_hosts, netns
+
+    monkeypatch.setattr(netns, 'netns_hosts_available', lambda: 'not running as root')
+    assert bench_hosts.hosts_main(['--pings', '10']) == 1
+    assert capsys.readouterr().err == 'mjopd bench hosts: not running as root\n'
+    assert bench_hosts.hosts_main(['--pings', '0']) == 2
+    assert capsys.readouterr().err.count('\n') == 1

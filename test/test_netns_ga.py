@@ -103,8 +103,11 @@ def test_ga_on_two_worker_hosts_found_by_auto(netns_hosts, tmp_path):  # noqa: F
     os.killpg(sims[2][0].pid, signal.SIGKILL)
     sims[2][0].wait(10)
     assert tuner.wait(600) == 0, log.read_text()[-3000:]
-    status, summary, stats = _result(log.read_text())
+    text = log.read_text()
+    status, summary, stats = _result(text)
     assert status == 0
+    # The dead host's rollout went elsewhere (or it left while free).
+    assert '/hostB: ' in text[text.index('workers [auto]: found 2'):], text[-3000:]
     assert summary['gains'] == expected['gains'], log.read_text()[-3000:]
     assert summary == expected
     assert sims[1][0].poll() is None, sims[1][1].read_text()[-2000:]
