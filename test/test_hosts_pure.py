@@ -1,8 +1,9 @@
 """
-The pure parts of workers on many machines (issue 12), without DDS.
+The pure parts of workers on many machines (issue 12), without DDS (but the last test).
 
 Worker namespaces under a prefix (``mjopd sim --prefix``), the service-list
-selection of ``workers: [auto]``, its configuration and the bad-input texts.
+selection of ``workers: [auto]``, its configuration and the bad-input texts; and
+the tuner's message when ``workers: [auto]`` finds too few workers (one DDS node).
 """
 
 from mjopd_ros.bringup import GraphBringup, node_command, worker_namespaces
@@ -155,3 +156,15 @@ def test_bench_hosts_says_why_it_cannot_run(monkeypatch, capsys):
     assert capsys.readouterr().err == 'mjopd bench hosts: not running as root\n'
     assert bench_hosts.hosts_main(['--pings', '0']) == 2
     assert capsys.readouterr().err.count('\n') == 1
+
+
+@pytest.mark.ros
+def test_auto_without_workers_stops_after_ready_timeout(capfd):
+    from mjopd_ros.tuner.run import run_tuner
+
+    status, _ = run_tuner({'workers': ['auto'], 'min_workers': 3, 'ready_timeout': 1.0})
+    assert status == 1
+    err = capfd.readouterr().err
+    assert 'workers [auto]: found 0 worker graphs (none) within 1 s, min_workers is 3 (start ' \
+        'them with mjopd sim --prefix NAME, in the same ROS_DOMAIN_ID, with discovery that ' \
+        'reaches this host)' in err, err

@@ -71,8 +71,7 @@ PARAMETERS = {
 
 RESULT_PARAMETERS = tuple(name for name in PARAMETERS if name not in (
     'workers', 'min_workers', 'bag', 'record', 'rollout_timeout', 'ready_timeout', 'backend',
-    'resume',
-    'output', 'apply', 'compare'))
+    'resume', 'output', 'apply', 'compare'))
 """Parameters that change the result; a resumed run must have the same values."""
 
 TICK = 0.05
