@@ -1,8 +1,8 @@
 """
-``mjopd bench core|graph|soak``: the benchmarks.
+``mjopd bench core|graph|soak|hosts``: the benchmarks.
 
 Each parses its own arguments: :mod:`mjopd_ros.bench_core`,
-:mod:`mjopd_ros.bench_graph`, :mod:`mjopd_ros.bench_soak`.
+:mod:`mjopd_ros.bench_graph`, :mod:`mjopd_ros.bench_soak`, :mod:`mjopd_ros.bench_hosts`.
 """
 
 import argparse
@@ -13,11 +13,12 @@ BENCHMARKS = {
     'core': 'in-process rollouts and GA runs',
     'graph': 'lock-step rollouts through the node graph against a plain rclpy ping-pong',
     'soak': 'many rollouts on one graph: memory, entities, bit-identical records',
+    'hosts': 'the control step and rollouts across simulated hosts (network namespaces; root)',
 }
-HELP = ('benchmarks: core (in-process), graph or soak (many rollouts on one graph) '
-        '(mjopd bench core|graph|soak --help)')
+HELP = ('benchmarks: core (in-process), graph, soak (many rollouts on one graph) or hosts '
+        '(simulated hosts, root) (mjopd bench core|graph|soak|hosts --help)')
 PARSER_OPTIONS = PASS_THROUGH
-USAGE = 'usage: mjopd bench {core,graph,soak} [--help] ...'
+USAGE = 'usage: mjopd bench {core,graph,soak,hosts} [--help] ...'
 
 
 def add_arguments(parser):
@@ -46,6 +47,9 @@ def main(args):
     if args.what == 'graph':
         from mjopd_ros.bench_graph import bench_main
         return bench_main(args.rest)
+    if args.what == 'hosts':
+        from mjopd_ros.bench_hosts import hosts_main
+        return hosts_main(args.rest)
     if args.what == 'soak':
         from mjopd_ros.bench_soak import soak_main
         return soak_main(args.rest)

@@ -68,6 +68,7 @@ PARAMETERS = {
     'record': 'best',
     'rollout_timeout': 30.0,
     'ready_timeout': 60.0,
+    'min_workers': 1,
     'backend': 'graph',
     'resume': False,
     'output': '',
@@ -77,8 +78,8 @@ PARAMETERS = {
 """Parameters of the tuner and their defaults (config/tuner.yaml lists them all)."""
 
 RESULT_PARAMETERS = tuple(name for name in PARAMETERS if name not in (
-    'workers', 'bag', 'record', 'rollout_timeout', 'ready_timeout', 'backend', 'resume',
-    'output', 'apply', 'compare'))
+    'workers', 'min_workers', 'bag', 'record', 'rollout_timeout', 'ready_timeout', 'backend',
+    'resume', 'output', 'apply', 'compare'))
 """Parameters that change the result; a resumed run must have the same values."""
 
 TICK = 0.05
@@ -105,6 +106,12 @@ STREAM_WAIT = 3.0
 RECORD_ATTEMPTS = 3
 """Runs of a recorded rollout before giving up on recording it (streams incomplete)."""
 
+AUTO = 'auto'
+"""The one entry of ``workers`` that finds the worker graphs in the domain."""
+
+RESCAN_PERIOD = 1.0
+"""Least seconds between two scans of the graph for new workers (``workers: [auto]``)."""
+
 INPROCESS_NAMESPACE = '/inprocess'
 """Namespace of the synthesized streams of the in-process backend."""
 
@@ -124,7 +131,11 @@ class TunerConfig:
     Attributes
     ----------
     workers : tuple of str
-        Worker namespaces ('' for the root namespace).
+        Worker namespaces ('' for the root namespace); empty with ``auto``.
+    auto : bool
+        ``workers: [auto]``: use every worker graph found in the domain.
+    min_workers : int
+        With ``auto``: the workers to wait for at start.
     settings : TuningSettings
         The GA settings.
     start, goal : tuple of float
@@ -166,6 +177,8 @@ class TunerConfig:
     """
 
     workers: tuple
+    auto: bool
+    min_workers: int
     settings: TuningSettings
     start: tuple
     goal: tuple
@@ -255,8 +268,14 @@ def zn_search_bounds(config, zn=None):
 
 
 def _workers(value):
+    """Return (namespaces, auto) of the ``workers`` parameter."""
     if isinstance(value, str) or not hasattr(value, '__len__'):
         raise ParameterError(f'workers must be a list of namespaces, got {value!r}')
+    if AUTO in list(value):
+        if len(value) != 1:
+            raise ParameterError(f"workers: '{AUTO}' must be the only entry (it uses every "
+                                 f'worker graph in the domain), got {list(value)!r}')
+        return (), True
     out = []
     for entry in value:
         if not isinstance(entry, str):
@@ -267,7 +286,7 @@ def _workers(value):
         if namespace in out:
             raise ParameterError(f'workers: {entry!r} is listed twice')
         out.append(namespace)
-    return tuple(out)
+    return tuple(out), False
 
 
 def _optional_gains(values, kp_name, kd_name):
@@ -300,7 +319,8 @@ def tuner_config(values):
 
     """
     v = dict(values)
-    workers = _workers(v['workers'])
+    workers, auto = _workers(v['workers'])
+    min_workers = to_int(v['min_workers'], 'min_workers', minimum=1)
     joint_order = tuple(to_joints(v['joint_order'], 'joint_order'))
     if sorted(joint_order) != sorted(JOINT_NAMES):
         raise ParameterError(f'joint_order must name each of {list(JOINT_NAMES)} once, '
@@ -355,7 +375,7 @@ def tuner_config(values):
     compare = to_bool(v['compare'], 'compare')
     if resume and not bag_dir:
         raise ParameterError('resume: true needs the bag to resume from (parameter bag)')
-    if backend == 'graph' and not workers:
+    if backend == 'graph' and not workers and not auto:
         raise ParameterError('workers: the graph backend needs at least one namespace')
     if bounds_kind == 'zn' and zn_source == 'ours' and mode != 'zn+ga':
         raise ParameterError(f'zn_source: ours takes the intervals of bounds: zn from '
@@ -374,7 +394,8 @@ def tuner_config(values):
     except ValueError as error:
         raise ParameterError(str(error)) from None
     canonical = {
-        'workers': list(workers), 'joint_order': list(joint_order), 'population': population,
+        'workers': [AUTO] if auto else list(workers), 'min_workers': min_workers,
+        'joint_order': list(joint_order), 'population': population,
         'generations': generations, 'crossover_probability': pc, 'mutation_probability': pm,
         'sigma': sigma, 'elitism': elitism, 'seed': seed, 'kp_bounds': list(kp_bounds),
         'kd_bounds': list(kd_bounds), 'bounds': bounds_kind, 'kp_factors': list(kp_factors),
@@ -391,7 +412,8 @@ def tuner_config(values):
         'compare': compare}
     canonical.update({f'weights.{key}': value for key, value in weights.items()})
     return TunerConfig(
-        workers=workers, settings=settings, start=start, goal=goal, duration=duration,
+        workers=workers, auto=auto, min_workers=min_workers,
+        settings=settings, start=start, goal=goal, duration=duration,
         control_period=period, substeps=substeps, friction=friction, mode=mode,
         zn_step=zn_step, zn_duration=zn_duration, zn_hold_gains=zn_hold, zn_gains=zn_gains,
         bounds=bounds_kind, kp_factors=kp_factors, kd_factors=kd_factors, zn_source=zn_source,
