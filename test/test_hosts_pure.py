@@ -124,7 +124,8 @@ def _tune_args(argv):
 
 
 def test_workers_from_graph_needs_the_graph_backend():
-    with pytest.raises(UsageError, match='--workers-from-graph: not allowed here; expected --backend graph'):
+    with pytest.raises(UsageError,
+                       match='--workers-from-graph: not allowed here; expected --backend graph'):
         tune_cli.main(_tune_args(['--workers-from-graph']))
 
 
