@@ -9,6 +9,8 @@ QoS and executor, and their ratio, (c) the real-time factor of a rollout, and
 (d) rollouts per second with one and with two workers running concurrently.
 """
 
+import json
+import os
 import statistics
 import subprocess
 import sys
@@ -33,6 +35,8 @@ def bench_parser():
                         help='rollouts per measurement (default 5)')
     parser.add_argument('--pings', type=positive_count, default=2000,
                         help='ping-pong round trips (default 2000)')
+    parser.add_argument('--json', action='store_true',
+                        help='print one JSON object of the figures instead of text')
     parser.add_argument('--echo', action='store_true', help=argparse_suppress())
     return parser
 
@@ -123,6 +127,19 @@ def ping_pong(context, count):
             echo.wait()
 
 
+def cpu_seconds(pids):
+    """Return the user + system CPU seconds used so far by the processes ``pids``."""
+    total = 0
+    for pid in pids:
+        try:
+            with open(f'/proc/{pid}/stat') as handle:
+                fields = handle.read().rpartition(')')[2].split()
+        except OSError:
+            continue
+        total += int(fields[11]) + int(fields[12])  # utime, stime (clock ticks)
+    return total / os.sysconf('SC_CLK_TCK')
+
+
 def _run_rollouts(ros, clients, per_worker):
     """Run ``per_worker`` rollouts on every client concurrently; return (wall s, infos)."""
     left = {id(c): per_worker for c in clients}
@@ -170,10 +187,11 @@ def bench_main(argv=None):
     steps = task.trajectory.n_samples
     sim_seconds = task.duration
     try:
+        say = (lambda *a, **k: None) if args.json else print
         rtt = ping_pong(context, args.pings)
-        print(f'ping-pong round trip (JointState, 2 processes): {rtt * 1e6:.1f} us', flush=True)
+        say(f'ping-pong round trip (JointState, 2 processes): {rtt * 1e6:.1f} us', flush=True)
         rates = {}
-        step_times = []
+        step_times = {}
         for workers in (1, 2):
             ros = _Ros(context, f'mjopd_bench_{workers}')
             graph = GraphBringup(workers, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -183,24 +201,43 @@ def bench_main(argv=None):
                 clients = [WorkerClient(ros.node, ns, executor=ros.executor)
                            for ns in graph.namespaces]
                 _run_rollouts(ros, clients, 1)  # warm-up (JIT caches, discovery)
+                pids = [child.pid for child in graph.children.values()]
+                cpu = cpu_seconds(pids)
                 wall, infos = _run_rollouts(ros, clients, args.rollouts)
                 rates[workers] = len(infos) / wall
+                step_times[workers] = [int(info['wall_ns']) / steps * 1e-9 for info in infos]
                 if workers == 1:
-                    step_times = [int(info['wall_ns']) / steps * 1e-9 for info in infos]
                     end_to_end = wall / len(infos)
+                    # Outside the plant's step loop: gains, reset, start and plan, executed.
+                    overhead = end_to_end - statistics.mean(
+                        int(info['wall_ns']) * 1e-9 for info in infos)
+                    cpu_step = (cpu_seconds(pids) - cpu) / (len(infos) * steps)
                 for client in clients:
                     client.destroy()
             finally:
                 ros.close()
                 graph.stop()
-        step = statistics.median(step_times)
-        print(f'graph lock-step control step (1 worker, median of {len(step_times)} '
+        step = statistics.median(step_times[1])
+        step2 = statistics.median(step_times[2])
+        if args.json:
+            print(json.dumps({
+                'step_us': round(step * 1e6, 1), 'pingpong_us': round(rtt * 1e6, 1),
+                'ratio': round(step / rtt, 3), 'cpu_us_per_step': round(cpu_step * 1e6, 1),
+                'overhead_ms_per_rollout': round(overhead * 1e3, 1),
+                'rollouts_per_s': {str(k): round(v, 3) for k, v in rates.items()},
+                'step_us_2_workers': round(step2 * 1e6, 1),
+                'load': round(os.getloadavg()[0], 2)}))
+            return 0
+        print(f'graph lock-step control step (1 worker, median of {len(step_times[1])} '
               f'rollouts of {steps} steps): {step * 1e6:.1f} us', flush=True)
         print(f'ratio step / ping-pong: {step / rtt:.2f} (goal <= 1.2)')
         print(f'real-time factor: {sim_seconds / (step * steps):.2f} (step loop), '
               f'{sim_seconds / end_to_end:.2f} (whole rollout incl. reset, plan, record)')
         print(f'rollouts per second: {rates[1]:.2f} with 1 worker, {rates[2]:.2f} with 2 '
               f'workers concurrently')
+        print(f'control step with 2 workers busy: {step2 * 1e6:.1f} us; outside the step loop: '
+              f'{overhead * 1e3:.1f} ms per rollout; CPU of the worker processes: '
+              f'{cpu_step * 1e6:.1f} us per step')
     except Exception as error:  # noqa: B902 - one line, no traceback
         print(f'mjopd bench graph: {error}', file=sys.stderr)
         return 1
