@@ -21,8 +21,9 @@ from mjopd_ros.config import trajectory as task_config
 from mjopd_ros.core import rollout as core_rollout
 from mjopd_ros.core.record import reorder_joints
 from mjopd_ros.interface import names
+from mjopd_ros.interface import cdr
 from mjopd_ros.interface import qos
-import numpy as np
+from mjopd_ros.interface.messages import executed_arrays
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -62,8 +63,9 @@ def record_from_message(msg, trajectory, joints, status=core_rollout.COMPLETED, 
 
     Parameters
     ----------
-    msg : trajectory_msgs.msg.JointTrajectory
-        One point per valid sample: positions, velocities, effort (saturated).
+    msg : trajectory_msgs.msg.JointTrajectory or bytes
+        One point per valid sample: positions, velocities, effort (saturated);
+        or that message serialized.
     trajectory : SampledTrajectory
         The planned trajectory of that rollout.
     joints : sequence of str
@@ -73,20 +75,14 @@ def record_from_message(msg, trajectory, joints, status=core_rollout.COMPLETED, 
 
     """
     try:
-        order = reorder_joints(msg.joint_names, list(range(len(joints))), joints)
+        names_, q, qd, tau = executed_arrays(msg)
+        order = reorder_joints(names_, list(range(len(joints))), joints)
     except ValueError as error:
         raise RolloutError(f'executed_trajectory {error}') from None
-    count = len(msg.points)
+    count = q.shape[0]
     if count > trajectory.n_samples:
         raise RolloutError(f'executed_trajectory has {count} samples, the plan '
                            f'{trajectory.n_samples}')
-    q = np.empty((count, len(joints)))
-    qd = np.empty_like(q)
-    tau = np.empty_like(q)
-    for k, point in enumerate(msg.points):
-        q[k] = point.positions
-        qd[k] = point.velocities
-        tau[k] = point.effort
     if order != list(range(len(joints))):
         q, qd, tau = q[:, order], qd[:, order], tau[:, order]
     return core_rollout.RolloutRecord.from_arrays(trajectory, q, qd, tau, status=status,
@@ -128,7 +124,7 @@ class WorkerClient:
         self._clients = [c for c in node.clients if not any(c is b for b in before)]
         self._executed_sub = node.create_subscription(
             JointTrajectory, names.stream_topic(ns, names.EXECUTED_TRAJECTORY),
-            self._executed_callback, qos.latched())
+            self._executed_callback, qos.latched(), raw=True)
         self._status_sub = node.create_subscription(
             DiagnosticStatus, names.stream_topic(ns, names.ROLLOUT_STATUS),
             self._status_callback, qos.status())
@@ -150,9 +146,10 @@ class WorkerClient:
         for sub in (self._executed_sub, self._status_sub):
             self.node.destroy_subscription(sub)
 
-    def _executed_callback(self, msg):
-        start_ns = names.stamp_ns(msg.header.stamp)
-        self._executed[start_ns] = msg
+    def _executed_callback(self, data):
+        # Kept serialized: record_from_message decodes it with numpy (interface.cdr).
+        start_ns = cdr.header_stamp(data)
+        self._executed[start_ns] = data
         self._prune(self._executed)
         self._check_waiting(start_ns)
 

@@ -92,7 +92,11 @@ MATCH_SETTLE = 0.2
 """Extra seconds after the match, so that the publishers have matched us too."""
 
 STREAM_WAIT = 3.0
-"""Seconds after a recorded rollout's result within which all its stream messages arrive."""
+"""Seconds without a new stream message after which a recorded rollout is incomplete.
+
+The writers keep a whole rollout for a reliable reader (issue 10), so a capture
+that lags (a loaded machine) loses nothing: it is waited on while its messages
+keep coming."""
 
 RECORD_ATTEMPTS = 3
 """Runs of a recorded rollout before giving up on recording it (streams incomplete)."""

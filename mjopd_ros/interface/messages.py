@@ -9,8 +9,12 @@ to its message class; :func:`message_class` imports the class of any
 import importlib
 
 from builtin_interfaces.msg import Duration
+from mjopd_ros.interface import cdr
 from mjopd_ros.interface.names import NS_PER_S
 from mjopd_ros.interface.names import STREAMS
+import numpy as np
+from rclpy.serialization import deserialize_message
+from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 
@@ -33,3 +37,36 @@ def trajectory_point(positions, velocities, effort, offset_ns, accelerations=Non
         point.accelerations = accelerations
     point.time_from_start = Duration(sec=offset_ns // NS_PER_S, nanosec=offset_ns % NS_PER_S)
     return point
+
+
+def executed_arrays(msg):
+    """
+    Return (joint names, positions, velocities, efforts) of an ``executed_trajectory``.
+
+    ``msg`` is the message or its serialized bytes (decoded with numpy by
+    :mod:`mjopd_ros.interface.cdr`; points of irregular sizes the slow way).
+    The arrays have one row per point; ValueError if the points' sizes differ
+    from the joint count.
+    """
+    if isinstance(msg, bytes):
+        try:
+            _, joints, arrays, _ = cdr.trajectory_arrays(
+                msg, ('positions', 'velocities', 'effort'))
+        except cdr.CdrError:
+            msg = deserialize_message(msg, JointTrajectory)
+        else:
+            count, n = arrays['positions'].shape[0], len(joints)
+            if count and not (arrays['positions'].shape[1] == arrays['velocities'].shape[1]
+                              == arrays['effort'].shape[1] == n):
+                raise ValueError(f'points need {n} positions, velocities and efforts')
+            return (joints, *(arrays[name].reshape(count, n)
+                              for name in ('positions', 'velocities', 'effort')))
+    joints = list(msg.joint_names)
+    q = np.empty((len(msg.points), len(joints)))
+    qd = np.empty_like(q)
+    tau = np.empty_like(q)
+    for k, point in enumerate(msg.points):
+        q[k] = point.positions
+        qd[k] = point.velocities
+        tau[k] = point.effort
+    return joints, q, qd, tau

@@ -14,12 +14,14 @@ import sys
 
 from mjopd_ros.config import controller
 from mjopd_ros.config.values import to_joints
+from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
 from mjopd_ros.ros import parameters
 from mjopd_ros.ros.inline import InlineServer
 from mjopd_ros.ros.runner import run_node
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 
@@ -48,18 +50,22 @@ class PdController(Node):
         self._n = len(self.joints)
         self._desired = {}
         self._pending = None
-        self._command = JointState()
-        self._command.name = list(self.joints)
-        self._command.effort = [0.0] * self._n
-        self._effort = self._command.effort
+        # Serialized in and out (interface.cdr: the bytes of serialize_message); a message
+        # in another layout (other joint order, a frame_id) is decoded the usual way.
+        self._command = cdr.JointStateTemplate(self.joints, position=False, velocity=False)
+        self._state_cdr = cdr.JointStateTemplate(self.joints)
+        self._desired_cdr = cdr.JointStateTemplate(self.joints, effort=False)
+        self._effort = [0.0] * self._n
         self._q = [0.0] * self._n
         self._qd = [0.0] * self._n
 
-        self._publisher = self.create_publisher(JointState, names.JOINT_COMMANDS, qos.step())
+        # A whole rollout deep, like joint_states: a reliable recorder in another process
+        # (the tuner's capture, the evaluator) may lag behind by that much (issue 10).
+        self._publisher = self.create_publisher(JointState, names.JOINT_COMMANDS, qos.burst())
         desired_sub = self.create_subscription(JointState, names.DESIRED_JOINT_STATES,
-                                               self.desired_callback, qos.burst())
+                                               self.desired_callback, qos.burst(), raw=True)
         state_sub = self.create_subscription(JointState, names.JOINT_STATES,
-                                             self.state_callback, qos.step())
+                                             self.state_callback, qos.step(), raw=True)
         self._inline = InlineServer(self, [state_sub, desired_sub])
 
     def _declare_gain(self, name, default):
@@ -75,6 +81,27 @@ class PdController(Node):
                 index, kind = self._gain_names[name]
                 (self.kp if kind == 'p' else self.kd)[index] = value
         return result
+
+    def _read_raw(self, data, template, what):
+        """Return the stamp of a raw JointState read into self._q/_qd, or None if bad."""
+        if template.matches(data):
+            position = template.values(data, 'position')
+            velocity = template.values(data, 'velocity')
+            q = self._q
+            qd = self._qd
+            for i in range(self._n):
+                p = position[i]
+                v = velocity[i]
+                if not (math.isfinite(p) and math.isfinite(v)):
+                    self._warn(f'dropped {what}: non-finite value for {self.joints[i]}')
+                    return None
+                q[i] = p
+                qd[i] = v
+            return template.stamp(data)
+        msg = deserialize_message(data, JointState)
+        if not self._read(msg, what, True):
+            return None
+        return names.stamp_ns(msg.header.stamp)
 
     def _read(self, msg, what, need_velocity):
         """Map a JointState's position/velocity by name into self._q/_qd; False if bad."""
@@ -109,11 +136,11 @@ class PdController(Node):
     def _warn(self, text):
         self.get_logger().warning(text, throttle_duration_sec=1.0)
 
-    def desired_callback(self, msg):
-        """Store a desired point by stamp; answer a pending state that waited for it."""
-        if not self._read(msg, 'desired point', True):
+    def desired_callback(self, data):
+        """Store a (raw) desired point by stamp; answer a pending state that waited for it."""
+        stamp = self._read_raw(data, self._desired_cdr, 'desired point')
+        if stamp is None:
             return
-        stamp = names.stamp_ns(msg.header.stamp)
         desired = self._desired
         desired[stamp] = (tuple(self._q), tuple(self._qd))
         if len(desired) > names.BURST_DEPTH:  # Bounded: forget the oldest rollout's points.
@@ -124,11 +151,11 @@ class PdController(Node):
             self._answer(stamp, pending[1], pending[2])
         self._inline.serve()
 
-    def state_callback(self, msg):
-        """Answer a state with the PD torque, or keep it pending until its desired point."""
-        if not self._read(msg, 'joint state', True):
+    def state_callback(self, data):
+        """Answer a (raw) state with the PD torque, or keep it pending until its desired."""
+        stamp = self._read_raw(data, self._state_cdr, 'joint state')
+        if stamp is None:
             return
-        stamp = names.stamp_ns(msg.header.stamp)
         # No pruning or high-water mark by stamp: one stray future-stamped state must not
         # discard the desired points the plant still needs (the plant ignores off-time
         # commands).
@@ -145,9 +172,7 @@ class PdController(Node):
         effort = self._effort
         for j in range(self._n):
             effort[j] = kp[j] * (q_des[j] - q[j]) + kd[j] * (qd_des[j] - qd[j])
-        command = self._command
-        names.set_stamp(command.header.stamp, stamp)
-        self._publisher.publish(command)
+        self._publisher.publish(self._command.pack(stamp, effort=effort))
 
 
 def main(args=None):

@@ -21,9 +21,9 @@ from mjopd_ros.config.plant import PARAMETERS, plant_config
 from mjopd_ros.config.values import to_bool
 from mjopd_ros.core import robot as robot_model
 from mjopd_ros.core import rollout
+from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
-from mjopd_ros.interface.messages import trajectory_point
 from mjopd_ros.interface.names import ABORTED, ARMED, COMPLETED, DIVERGED, FAILED, IDLE, \
     RUNNING
 from mjopd_ros.ros import parameters
@@ -31,6 +31,7 @@ from mjopd_ros.ros.inline import InlineServer
 from mjopd_ros.ros.runner import run_node
 import numpy as np
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -76,28 +77,25 @@ class Plant(Node):
         self._apply_config()
         self._set_initial_state()
 
-        self._state = JointState()
-        self._state.name = list(self.config.joints)
-        self._state.position = [0.0, 0.0]
-        self._state.velocity = [0.0, 0.0]
-        self._state.effort = [0.0, 0.0]
-        self._position = self._state.position
-        self._velocity = self._state.velocity
-        self._effort = self._state.effort
+        # The per-step messages go serialized (interface.cdr: the bytes of serialize_message;
+        # subscribers still get sensor_msgs/JointState): no message objects on the hot path.
+        self._state = cdr.JointStateTemplate(self.config.joints)
+        self._command = cdr.JointStateTemplate(self.config.joints, position=False,
+                                               velocity=False)
         self._clock_msg = Clock()
 
         # Deep writer histories: a slow reliable reader (a recorder, ros2 topic echo) must
         # not lose samples of a rollout that runs faster than it can take them.
         self._state_pub = self.create_publisher(JointState, names.JOINT_STATES, qos.burst())
-        self._clock_pub = self.create_publisher(Clock, names.CLOCK, qos.clock())
+        self._clock_pub = self.create_publisher(Clock, names.CLOCK, qos.burst())
         self._executed_pub = self.create_publisher(JointTrajectory, names.EXECUTED_TRAJECTORY,
                                                    qos.latched())
         self._status_pub = self.create_publisher(DiagnosticStatus, names.ROLLOUT_STATUS,
                                                  qos.status())
         self.create_subscription(JointTrajectory, names.PLANNED_TRAJECTORY, self.plan_callback,
-                                 qos.latched())
+                                 qos.latched(), raw=True)
         command_sub = self.create_subscription(JointState, names.JOINT_COMMANDS,
-                                               self.command_callback, qos.step())
+                                               self.command_callback, qos.step(), raw=True)
         self._inline = InlineServer(self, [command_sub])
         self._inline.enabled = self.lockstep
         self.create_service(Trigger, f'~/{names.RESET}', self.reset_callback)
@@ -142,15 +140,8 @@ class Plant(Node):
     # -- publishing --------------------------------------------------------------------
 
     def _publish_state(self, tau1, tau2):
-        state = self._state
-        names.set_stamp(state.header.stamp, self._time_ns)
-        self._position[0] = self._q1
-        self._position[1] = self._q2
-        self._velocity[0] = self._v1
-        self._velocity[1] = self._v2
-        self._effort[0] = tau1
-        self._effort[1] = tau2
-        self._state_pub.publish(state)
+        self._state_pub.publish(self._state.pack(self._time_ns, (self._q1, self._q2),
+                                                 (self._v1, self._v2), (tau1, tau2)))
 
     def _publish_clock(self):
         names.set_stamp(self._clock_msg.clock, self._time_ns)
@@ -170,15 +161,9 @@ class Plant(Node):
 
     def _publish_executed(self):
         count = self._recorded
-        msg = JointTrajectory()
-        names.set_stamp(msg.header.stamp, self._start_ns)
-        msg.joint_names = list(self.config.joints)
-        q = self._record_q[:count].tolist()
-        qd = self._record_qd[:count].tolist()
-        tau = self._record_tau[:count].tolist()
-        dt_ns = self._dt_ns
-        msg.points = [trajectory_point(q[k], qd[k], tau[k], k * dt_ns) for k in range(count)]
-        self._executed_pub.publish(msg)
+        self._executed_pub.publish(cdr.joint_trajectory(
+            self._start_ns, self.config.joints, self._dt_ns, self._record_q[:count],
+            self._record_qd[:count], effort=self._record_tau[:count]))
 
     # -- rollout state machine ---------------------------------------------------------
 
@@ -223,23 +208,33 @@ class Plant(Node):
         tau[k, 1] = tau2
         self._recorded = k + 1
 
-    def _check_plan(self, msg):
-        """Return (start_ns, samples) of a plan or raise ValueError with the reason."""
-        points = msg.points
-        if len(points) < 2:
-            raise ValueError(f'planned_trajectory has {len(points)} points, need at least 2')
-        if sorted(msg.joint_names) != sorted(self.config.joints):
-            raise ValueError(f'planned_trajectory joints {list(msg.joint_names)} differ '
-                             f'from the plant joints {list(self.config.joints)}')
-        last_ns = names.stamp_ns(points[-1].time_from_start)
-        if last_ns != (len(points) - 1) * self._dt_ns:
-            raise ValueError(f'planned_trajectory samples every {last_ns / (len(points) - 1)}'
-                             f' ns, the plant control_period is {self._dt_ns} ns')
-        return names.stamp_ns(msg.header.stamp), len(points)
+    @staticmethod
+    def _plan_summary(data):
+        """Return (stamp ns, joint names, points, last time_from_start ns) of a raw plan."""
+        try:
+            return cdr.trajectory_summary(data)
+        except cdr.CdrError:  # Points of different sizes: decode it the slow way.
+            msg = deserialize_message(data, JointTrajectory)
+            last = names.stamp_ns(msg.points[-1].time_from_start) if msg.points else 0
+            return names.stamp_ns(msg.header.stamp), list(msg.joint_names), len(msg.points), last
 
-    def plan_callback(self, msg):
-        """Start a lock-step rollout (or arm a free-running one) from a new plan."""
-        start_ns = names.stamp_ns(msg.header.stamp)
+    def _check_plan(self, summary):
+        """Return (start_ns, samples) of a plan summary or raise ValueError with the reason."""
+        start_ns, joint_names, points, last_ns = summary
+        if points < 2:
+            raise ValueError(f'planned_trajectory has {points} points, need at least 2')
+        if sorted(joint_names) != sorted(self.config.joints):
+            raise ValueError(f'planned_trajectory joints {list(joint_names)} differ '
+                             f'from the plant joints {list(self.config.joints)}')
+        if last_ns != (points - 1) * self._dt_ns:
+            raise ValueError(f'planned_trajectory samples every {last_ns / (points - 1)}'
+                             f' ns, the plant control_period is {self._dt_ns} ns')
+        return start_ns, points
+
+    def plan_callback(self, data):
+        """Start a lock-step rollout (or arm a free-running one) from a new (raw) plan."""
+        summary = self._plan_summary(data)
+        start_ns = summary[0]
         if start_ns <= self._time_ns:
             self.get_logger().debug(f'ignoring stale plan t={names.format_ns(start_ns)} s')
             return
@@ -255,7 +250,7 @@ class Plant(Node):
             return
         self._apply_config()
         try:
-            start_ns, samples = self._check_plan(msg)
+            start_ns, samples = self._check_plan(summary)
         except ValueError as error:
             self._start_ns = start_ns
             self._recorded = 0
@@ -298,10 +293,19 @@ class Plant(Node):
             return f'non-finite effort {[e1, e2]}'
         return e1, e2
 
-    def command_callback(self, msg):
-        """Apply the command stamped at the current sample; step the lock-step plant."""
-        if not self.lockstep:
+    def command_callback(self, data):
+        """Apply the (raw) command stamped at the current sample; step the lock-step plant."""
+        command = self._command
+        if command.matches(data):  # Our joints in our order, efforts only: no decoding.
+            t = command.stamp(data)
+            e1, e2 = command.values(data, 'effort')
+            torques = (e1, e2) if e1 - e1 == 0.0 and e2 - e2 == 0.0 \
+                else f'non-finite effort {[e1, e2]}'
+        else:
+            msg = deserialize_message(data, JointState)
+            t = names.stamp_ns(msg.header.stamp)
             torques = self._command_torques(msg)
+        if not self.lockstep:
             if isinstance(torques, str):
                 self.get_logger().warning(f'dropped joint_commands: {torques}',
                                           throttle_duration_sec=1.0)
@@ -313,8 +317,6 @@ class Plant(Node):
             return
         if not self._running:
             return
-        stamp = msg.header.stamp
-        t = stamp.sec * 1_000_000_000 + stamp.nanosec
         if t != self._time_ns:
             if t < self._time_ns:
                 self.get_logger().debug(f'ignoring stale joint_commands t={names.format_ns(t)}')
@@ -323,7 +325,6 @@ class Plant(Node):
                     f'ignoring future joint_commands t={names.format_ns(t)} s (the plant is '
                     f'at t={names.format_ns(self._time_ns)} s)', throttle_duration_sec=1.0)
             return
-        torques = self._command_torques(msg)
         if isinstance(torques, str):
             self._fail_command(torques)
             return

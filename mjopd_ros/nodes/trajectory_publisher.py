@@ -16,9 +16,9 @@ import time
 from diagnostic_msgs.msg import DiagnosticStatus
 from mjopd_ros.config import trajectory as task
 from mjopd_ros.config.values import ParameterError, to_bool, to_float, to_joints
+from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
-from mjopd_ros.interface.messages import trajectory_point
 from mjopd_ros.interface.names import ARMED, IDLE, RUNNING, TERMINAL
 from mjopd_ros.ros import parameters
 from mjopd_ros.ros.runner import run_node
@@ -64,10 +64,8 @@ class TrajectoryPublisher(Node):
         self._previous_end_ns = 0
         self._free = None  # free-running: [trajectory lists, start_ns, dt_ns, next k]
 
-        self._desired = JointState()
-        self._desired.name = list(self.joints)
-        self._desired.position = [0.0] * len(self.joints)
-        self._desired.velocity = [0.0] * len(self.joints)
+        # Serialized JointState (position, velocity) with the stamp and values patched in.
+        self._desired = cdr.JointStateTemplate(self.joints, effort=False)
 
         self._desired_pub = self.create_publisher(JointState, names.DESIRED_JOINT_STATES,
                                                   qos.burst())
@@ -152,19 +150,18 @@ class TrajectoryPublisher(Node):
         self._outstanding = (start_ns, time.monotonic())
         self._seen_running = False
 
+        # Published serialized (interface.cdr: the bytes of serialize_message): building
+        # and converting thousands of message objects cost most of the rollout overhead.
+        self._plan_pub.publish(cdr.joint_trajectory(
+            start_ns, self.joints, dt_ns, trajectory.position, trajectory.velocity,
+            accelerations=trajectory.acceleration))
         position = trajectory.position.tolist()
         velocity = trajectory.velocity.tolist()
-        acceleration = trajectory.acceleration.tolist()
-        msg = JointTrajectory()
-        names.set_stamp(msg.header.stamp, start_ns)
-        msg.joint_names = list(self.joints)
-        msg.points = [trajectory_point(position[k], velocity[k], None, k * dt_ns,
-                                       accelerations=acceleration[k])
-                      for k in range(samples)]
-        self._plan_pub.publish(msg)
         if self.lockstep:
+            pack = self._desired.pack
+            publish = self._desired_pub.publish
             for k in range(samples):
-                self._publish_desired(start_ns + k * dt_ns, position[k], velocity[k])
+                publish(pack(start_ns + k * dt_ns, position[k], velocity[k]))
         else:
             self._free = [position, velocity, start_ns, dt_ns, 0]
         response.success = True
@@ -172,14 +169,7 @@ class TrajectoryPublisher(Node):
         return response
 
     def _publish_desired(self, stamp, position, velocity):
-        desired = self._desired
-        names.set_stamp(desired.header.stamp, stamp)
-        out_position = desired.position
-        out_velocity = desired.velocity
-        for j in range(len(position)):
-            out_position[j] = position[j]
-            out_velocity[j] = velocity[j]
-        self._desired_pub.publish(desired)
+        self._desired_pub.publish(self._desired.pack(stamp, position, velocity))
 
     def free_run_callback(self):
         """Free-running: publish the desired points up to LOOKAHEAD_NS past the sim clock."""

@@ -59,7 +59,7 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
         self.exit_status = None
         self.summary = None
         self.stats = {'rollouts': 0, 'retries': 0, 'failed': 0, 'recorded': 0,
-                      'mismatches': 0}
+                      'mismatches': 0, 'stream_retries': 0}
         self.zn = None
         self.task = None
         self.tuning = None
@@ -344,15 +344,23 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
                 if capture is None or record.status == FAILED:
                     return record
                 deadline = time.monotonic() + STREAM_WAIT
+                received = capture.received
                 while not capture.complete(start_ns, samples, self._dt_ns) \
                         and time.monotonic() < deadline:
                     await Yield()
-                if capture.complete(start_ns, samples, self._dt_ns):
+                    if capture.received != received:  # Still coming: it lags, wait on.
+                        received = capture.received
+                        deadline = time.monotonic() + STREAM_WAIT
+                missing = capture.missing(start_ns, samples, self._dt_ns)
+                if not missing:
                     self._store(job, worker.namespace, record, capture.window(start_ns, last_ns),
                                 start_ns)
                     return record
+                self.stats['stream_retries'] += 1
+                lost = ', '.join(f'{name} {count}' for name, count in missing.items())
                 self._warn(f'{worker.name}: {job.what}: streams incomplete (attempt '
-                           f'{attempt + 1} of {RECORD_ATTEMPTS}), running it again')
+                           f'{attempt + 1} of {RECORD_ATTEMPTS}; missing: {lost}), '
+                           f'running it again')
             self.get_logger().error(f'{worker.name}: {job.what}: could not record its streams '
                                     f'in {RECORD_ATTEMPTS} runs; not indexed')
             self._check_expected(job, record)

@@ -103,17 +103,19 @@ class StreamCapture:
         self.namespace = names.namespace_name(namespace)
         self.messages = {name: [] for name in names.STREAMS}
         self.stamps = {name: set() for name in names.STREAMS}
+        self.received = 0  # messages taken so far (progress while waiting for a rollout)
         self.subscriptions = []
         for name in names.STREAMS:
-            depth = 1000 if name == 'clock' else names.BURST_DEPTH
+            # As deep as the writers (a whole rollout): a lagging capture loses nothing.
             self.subscriptions.append(node.create_subscription(
                 STREAM_CLASSES[name], names.stream_topic(namespace, name),
-                partial(self._store, name), reliable(depth), raw=True))
+                partial(self._store, name), reliable(names.BURST_DEPTH), raw=True))
 
     def _store(self, name, data):
         stamp = header_stamp_ns(data)
         self.messages[name].append((stamp, data))
         self.stamps[name].add(stamp)
+        self.received += 1
 
     def matched(self):
         """Return True when every subscription has matched its publisher."""
@@ -127,11 +129,20 @@ class StreamCapture:
 
     def complete(self, start_ns, samples, dt_ns):
         """Return True when the streams hold every sample of the rollout at ``start_ns``."""
-        expected = set(range(start_ns, start_ns + samples * dt_ns, dt_ns))
-        return (all(expected <= self.stamps[name]
-                    for name in ('joint_states', 'desired_joint_states', 'joint_commands'))
-                and start_ns in self.stamps['planned_trajectory']
-                and start_ns in self.stamps['executed_trajectory'])
+        return not self.missing(start_ns, samples, dt_ns)
+
+    def missing(self, start_ns, samples, dt_ns):
+        """Return {stream: samples missing} of the rollout at ``start_ns`` (empty: complete)."""
+        expected = range(start_ns, start_ns + samples * dt_ns, dt_ns)
+        missing = {}
+        for name in ('joint_states', 'desired_joint_states', 'joint_commands'):
+            stamps = self.stamps[name]
+            if len(stamps) < samples or not stamps.issuperset(expected):
+                missing[name] = len(set(expected) - stamps)
+        for name in ('planned_trajectory', 'executed_trajectory'):
+            if start_ns not in self.stamps[name]:
+                missing[name] = 1
+        return missing
 
     def window(self, start_ns, last_ns):
         """Yield ``(topic, msgtype, data, stamp)`` of the messages stamped in [start, last]."""

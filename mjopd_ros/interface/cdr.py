@@ -1,0 +1,364 @@
+"""
+CDR (XCDR1, little endian) encoding of the per-step and per-rollout messages, without rclpy.
+
+The hot path of the node graph publishes and takes serialized messages: these
+functions produce the very bytes rclpy's ``serialize_message`` gives for the
+same ``sensor_msgs/JointState`` and ``trajectory_msgs/JointTrajectory`` (except
+the alignment padding, which rmw leaves uninitialized and we zero), so every
+other subscriber still receives standard messages. Alignment is relative to
+the CDR body, after the 4-byte encapsulation header.
+"""
+
+import struct
+
+from mjopd_ros.interface.names import NS_PER_S
+import numpy as np
+
+HEADER = b'\x00\x01\x00\x00'
+"""Encapsulation header of little-endian plain CDR."""
+
+_U32 = struct.Struct('<I')
+_STAMP = struct.Struct('<iI')
+
+
+class CdrError(ValueError):
+    """Serialized bytes that are not the expected message."""
+
+
+def _pad(size, align):
+    return -size % align
+
+
+class _Writer:
+    """Append CDR fields to a list of byte strings (offsets relative to the body)."""
+
+    def __init__(self):
+        self.parts = [HEADER]
+        self.size = 0
+
+    def raw(self, data):
+        self.parts.append(data)
+        self.size += len(data)
+
+    def align(self, align):
+        pad = _pad(self.size, align)
+        if pad:
+            self.raw(b'\x00' * pad)
+
+    def u32(self, value):
+        self.align(4)
+        self.raw(_U32.pack(value))
+
+    def stamp(self, ns):
+        self.align(4)
+        self.raw(_STAMP.pack(ns // NS_PER_S, ns % NS_PER_S))
+
+    def string(self, text):
+        data = text.encode() + b'\x00'
+        self.u32(len(data))
+        self.raw(data)
+
+    def strings(self, texts):
+        self.u32(len(texts))
+        for text in texts:
+            self.string(text)
+
+    def doubles(self, values):
+        self.u32(len(values))
+        if len(values):
+            self.align(8)
+            self.raw(struct.pack(f'<{len(values)}d', *values))
+
+    def data(self):
+        return b''.join(self.parts)
+
+
+def _header(writer, stamp_ns, frame_id=''):
+    writer.stamp(stamp_ns)
+    writer.string(frame_id)
+
+
+class JointStateTemplate:
+    """
+    Serialized JointState with fixed names and sizes; stamps and values patched in place.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Joint names.
+    position, velocity, effort : bool
+        Which of the three arrays hold one value per joint (the others are empty).
+
+    """
+
+    def __init__(self, names, *, position=True, velocity=True, effort=True):
+        n = len(names)
+        writer = _Writer()
+        _header(writer, 0)
+        writer.strings(list(names))
+        self.offsets = {}
+        for field, present in (('position', position), ('velocity', velocity),
+                               ('effort', effort)):
+            writer.u32(n if present else 0)
+            if present and n:
+                writer.align(8)
+                self.offsets[field] = 4 + writer.size
+                writer.raw(b'\x00' * (8 * n))
+        self.buffer = bytearray(writer.data())
+        self.n = n
+        self._values = struct.Struct(f'<{n}d')
+        # Everything from the end of the stamp to the first value: names and counts.
+        first = min(self.offsets.values()) if self.offsets else len(self.buffer)
+        self.prefix = bytes(self.buffer[12:first])
+        self.size = len(self.buffer)
+
+    def pack(self, stamp_ns, position=None, velocity=None, effort=None):
+        """Return the message bytes with this stamp and these values."""
+        buffer = self.buffer
+        _STAMP.pack_into(buffer, 4, stamp_ns // NS_PER_S, stamp_ns % NS_PER_S)
+        values = self._values
+        offsets = self.offsets
+        for field, given in (('position', position), ('velocity', velocity),
+                             ('effort', effort)):
+            if given is not None and field in offsets:
+                values.pack_into(buffer, offsets[field], *given)
+        return bytes(buffer)
+
+    def matches(self, data):
+        """Return True if ``data`` has exactly this layout (names, frame, counts)."""
+        return len(data) == self.size and data[12:12 + len(self.prefix)] == self.prefix \
+            and data[:4] == HEADER
+
+    def stamp(self, data):
+        """Return the header stamp in ns of matching bytes."""
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+        return sec * NS_PER_S + nanosec
+
+    def values(self, data, field):
+        """Return the tuple of one field's values of matching bytes."""
+        return self._values.unpack_from(data, self.offsets[field])
+
+
+def header_stamp(data):
+    """Return the header stamp (ns) of a serialized message that starts with a Header."""
+    sec, nanosec = _STAMP.unpack_from(data, 4)
+    return sec * NS_PER_S + nanosec
+
+
+def joint_state(stamp_ns, names, position=(), velocity=(), effort=(), frame_id=''):
+    """Return the serialized sensor_msgs/JointState."""
+    writer = _Writer()
+    _header(writer, stamp_ns, frame_id)
+    writer.strings(list(names))
+    writer.doubles(position)
+    writer.doubles(velocity)
+    writer.doubles(effort)
+    return writer.data()
+
+
+def joint_trajectory(stamp_ns, names, dt_ns, positions, velocities, accelerations=None,
+                     effort=None, frame_id=''):
+    """
+    Return a serialized trajectory_msgs/JointTrajectory of evenly spaced points.
+
+    Point k has ``time_from_start`` = k * dt_ns and the rows k of the given
+    (samples, joints) float arrays; ``accelerations`` and ``effort`` are empty
+    when None.
+    """
+    writer = _Writer()
+    _header(writer, stamp_ns, frame_id)
+    writer.strings(list(names))
+    positions = np.ascontiguousarray(positions, dtype=np.float64)
+    samples, n = positions.shape
+    fields = [positions, np.ascontiguousarray(velocities, dtype=np.float64)]
+    fields.append(None if accelerations is None
+                  else np.ascontiguousarray(accelerations, dtype=np.float64))
+    fields.append(None if effort is None else np.ascontiguousarray(effort, dtype=np.float64))
+    writer.u32(samples)
+    # A point's layout depends only on the body offset modulo 8 where it starts: build
+    # the struct of each of the two cases once, then pack every point with one call.
+    formats = {}
+    parts = writer.parts
+    size = writer.size
+    rows = [field.tolist() if field is not None else None for field in fields]
+    for k in range(samples):
+        phase = size % 8
+        layout = formats.get(phase)
+        if layout is None:
+            layout = formats[phase] = _point_struct(phase, n, [f is not None for f in fields])
+        args = []
+        for row in rows:
+            if row is None:
+                args.append(0)
+            else:
+                args.append(n)
+                args.extend(row[k])
+        offset_ns = k * dt_ns
+        args.append(offset_ns // NS_PER_S)
+        args.append(offset_ns % NS_PER_S)
+        data = layout.pack(*args)
+        parts.append(data)
+        size += len(data)
+    writer.size = size
+    return writer.data()
+
+
+def _point_struct(phase, n, present):
+    """Return the struct of one point starting at body offset = phase (mod 8)."""
+    fmt = '<'
+    size = phase
+    for has in present:
+        pad = _pad(size, 4)
+        fmt += f'{pad}x' if pad else ''
+        size += pad
+        fmt += 'I'
+        size += 4
+        if has and n:
+            pad = _pad(size, 8)
+            fmt += f'{pad}x' if pad else ''
+            size += pad + 8 * n
+            fmt += f'{n}d'
+    pad = _pad(size, 4)
+    fmt += (f'{pad}x' if pad else '') + 'iI'
+    return struct.Struct(fmt)
+
+
+class _Reader:
+    """Read CDR fields from bytes (offsets relative to the body)."""
+
+    def __init__(self, data):
+        if len(data) < 4 or data[:2] != HEADER[:2]:
+            raise CdrError('not little-endian plain CDR')
+        self.data = data
+        self.pos = 4
+
+    def align(self, align):
+        self.pos += _pad(self.pos - 4, align)
+
+    def u32(self):
+        self.align(4)
+        value, = _U32.unpack_from(self.data, self.pos)
+        self.pos += 4
+        return value
+
+    def stamp(self):
+        self.align(4)
+        sec, nanosec = _STAMP.unpack_from(self.data, self.pos)
+        self.pos += 8
+        return sec * NS_PER_S + nanosec
+
+    def string(self):
+        size = self.u32()
+        if size < 1 or self.pos + size > len(self.data):
+            raise CdrError('bad string')
+        text = self.data[self.pos:self.pos + size - 1].decode()
+        self.pos += size
+        return text
+
+    def strings(self):
+        return [self.string() for _ in range(self.u32())]
+
+    def doubles_at(self):
+        """Return (count, body offset of the first value) and skip the doubles."""
+        count = self.u32()
+        if count:
+            self.align(8)
+        where = self.pos
+        self.pos += 8 * count
+        if self.pos > len(self.data):
+            raise CdrError('truncated sequence')
+        return count, where
+
+
+_FIELDS = ('positions', 'velocities', 'accelerations', 'effort')
+
+
+def _point_layout(phase, counts):
+    """Return (size, [(count offset, values offset)], time offset) of a point at a phase."""
+    size = phase
+    fields = []
+    for count in counts:
+        size += _pad(size, 4)
+        where = size
+        size += 4
+        if count:
+            size += _pad(size, 8)
+        fields.append((where - phase, size - phase))
+        size += 8 * count
+    size += _pad(size, 4)
+    return size + 8 - phase, fields, size - phase
+
+
+def _decode(data):
+    """Return (stamp, names, count, {field: (width, body offsets)}, times) of a trajectory."""
+    try:
+        reader = _Reader(data)
+        stamp = reader.stamp()
+        reader.string()
+        names = reader.strings()
+        count = reader.u32()
+        first = reader.pos
+        counts = [reader.doubles_at()[0] for _ in _FIELDS] if count else [0] * 4
+    except (struct.error, UnicodeDecodeError) as error:
+        raise CdrError(f'bad JointTrajectory: {error}') from None
+    layouts = {phase: _point_layout(phase, counts) for phase in (0, 4)}
+    starts = np.empty(count, dtype=np.int64)
+    phases = np.empty(count, dtype=np.int64)
+    pos = first
+    for k in range(count):  # Every point with point 0's counts: the layout repeats.
+        phase = (pos - 4) % 8
+        starts[k] = pos
+        phases[k] = phase
+        pos += layouts[phase][0]
+    if pos > len(data):
+        raise CdrError(f'bad JointTrajectory: {count} points need {pos} bytes, '
+                        f'got {len(data)}')
+    raw = np.frombuffer(data, dtype=np.uint8)
+    fields = {}
+    for index, name in enumerate(_FIELDS):
+        count_at = starts + np.where(phases == 0, layouts[0][1][index][0],
+                                     layouts[4][1][index][0])
+        found = raw[count_at[:, None] + np.arange(4)].view('<u4').ravel()
+        if count and not np.all(found == counts[index]):
+            raise CdrError(f'bad JointTrajectory: the points differ in their {name} count')
+        values_at = starts + np.where(phases == 0, layouts[0][1][index][1],
+                                      layouts[4][1][index][1])
+        fields[name] = (counts[index], values_at)
+    time_at = starts + np.where(phases == 0, layouts[0][2], layouts[4][2])
+    pair = raw[time_at[:, None] + np.arange(8)].view('<i4').reshape(count, 2).astype(np.int64)
+    times = pair[:, 0] * NS_PER_S + (pair[:, 1] & 0xFFFFFFFF)
+    return stamp, names, count, fields, times, raw
+
+
+def trajectory_summary(data):
+    """
+    Return (stamp_ns, joint names, points, last time_from_start ns) of a JointTrajectory.
+
+    Raises
+    ------
+    CdrError
+        If the bytes do not hold a JointTrajectory whose points all have the
+        sizes of point 0.
+
+    """
+    stamp, names, count, _, times, _ = _decode(data)
+    return stamp, names, count, int(times[-1]) if count else 0
+
+
+def trajectory_arrays(data, fields=_FIELDS):
+    """
+    Decode a JointTrajectory into (stamp_ns, names, {field: array}, time_from_start ns).
+
+    Each array has one row per point; points whose sizes differ from point 0's
+    raise CdrError.
+    """
+    stamp, names, count, where, times, raw = _decode(data)
+    arrays = {}
+    for name in fields:
+        n, offsets = where[name]
+        if n == 0 or count == 0:
+            arrays[name] = np.empty((count, n))
+            continue
+        index = offsets[:, None] + np.arange(8 * n)[None, :]
+        arrays[name] = raw[index].view('<f8').reshape(count, n).copy()
+    return stamp, names, arrays, times
