@@ -66,7 +66,7 @@ def test_joint_state_template_rejects_other_layouts():
                         effort=[0.0, 0.0])
     framed.header.frame_id = 'x'
     assert not template.matches(cdr.joint_state(0, ['joint1', 'joint2'], *([0.0, 0.0],) * 3,
-                                                 frame_id='x'))
+                                                frame_id='x'))
 
 
 def trajectory(ns, names, dt_ns, q, qd, acc=None, effort=None):

@@ -312,7 +312,7 @@ def _decode(data):
         pos += layouts[phase][0]
     if pos > len(data):
         raise CdrError(f'bad JointTrajectory: {count} points need {pos} bytes, '
-                        f'got {len(data)}')
+                       f'got {len(data)}')
     raw = np.frombuffer(data, dtype=np.uint8)
     fields = {}
     for index, name in enumerate(_FIELDS):
