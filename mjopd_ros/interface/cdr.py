@@ -175,52 +175,34 @@ def joint_trajectory(stamp_ns, names, dt_ns, positions, velocities, acceleration
                   else np.ascontiguousarray(accelerations, dtype=np.float64))
     fields.append(None if effort is None else np.ascontiguousarray(effort, dtype=np.float64))
     writer.u32(samples)
-    # A point's layout depends only on the body offset modulo 8 where it starts: build
-    # the struct of each of the two cases once, then pack every point with one call.
-    formats = {}
-    parts = writer.parts
-    size = writer.size
-    rows = [field.tolist() if field is not None else None for field in fields]
-    for k in range(samples):
-        phase = size % 8
-        layout = formats.get(phase)
-        if layout is None:
-            layout = formats[phase] = _point_struct(phase, n, [f is not None for f in fields])
-        args = []
-        for row in rows:
-            if row is None:
-                args.append(0)
-            else:
-                args.append(n)
-                args.extend(row[k])
-        offset_ns = k * dt_ns
-        args.append(offset_ns // NS_PER_S)
-        args.append(offset_ns % NS_PER_S)
-        data = layout.pack(*args)
-        parts.append(data)
-        size += len(data)
-    writer.size = size
+    counts = [0 if field is None else n for field in fields]
+    base = writer.size  # body offset of point 0
+    if samples == 0:
+        return writer.data()
+    # A point's layout depends only on its start (body offset) modulo 8, 0 or 4: place
+    # every point, then write each field of all points at once with numpy.
+    layouts = {phase: _point_layout(phase, counts) for phase in (0, 4)}
+    starts, pos = _point_starts(base, samples, layouts)
+    raw = np.zeros(pos - base, dtype=np.uint8)
+    phase0 = (starts % 8) == 0
+    local = starts - base
+    for index, field in enumerate(fields):
+        count_at = local + np.where(phase0, layouts[0][1][index][0], layouts[4][1][index][0])
+        raw[count_at[:, None] + np.arange(4)] = np.frombuffer(_U32.pack(counts[index]),
+                                                              dtype=np.uint8)
+        if counts[index]:
+            values_at = local + np.where(phase0, layouts[0][1][index][1],
+                                         layouts[4][1][index][1])
+            raw[values_at[:, None] + np.arange(8 * n)] = \
+                field.astype('<f8', copy=False).view(np.uint8).reshape(samples, 8 * n)
+    offsets = np.arange(samples, dtype=np.int64) * dt_ns
+    time_at = local + np.where(phase0, layouts[0][2], layouts[4][2])
+    pair = np.empty((samples, 2), dtype='<u4')
+    pair[:, 0] = (offsets // NS_PER_S).astype('<i4').view('<u4')
+    pair[:, 1] = offsets % NS_PER_S
+    raw[time_at[:, None] + np.arange(8)] = pair.view(np.uint8).reshape(samples, 8)
+    writer.raw(raw.tobytes())
     return writer.data()
-
-
-def _point_struct(phase, n, present):
-    """Return the struct of one point starting at body offset = phase (mod 8)."""
-    fmt = '<'
-    size = phase
-    for has in present:
-        pad = _pad(size, 4)
-        fmt += f'{pad}x' if pad else ''
-        size += pad
-        fmt += 'I'
-        size += 4
-        if has and n:
-            pad = _pad(size, 8)
-            fmt += f'{pad}x' if pad else ''
-            size += pad + 8 * n
-            fmt += f'{n}d'
-    pad = _pad(size, 4)
-    fmt += (f'{pad}x' if pad else '') + 'iI'
-    return struct.Struct(fmt)
 
 
 class _Reader:
@@ -273,6 +255,32 @@ class _Reader:
 _FIELDS = ('positions', 'velocities', 'accelerations', 'effort')
 
 
+def _point_starts(base, count, layouts):
+    """
+    Return (body offsets of ``count`` points from ``base``, body offset after the last).
+
+    A point at phase p (its offset modulo 8: 0 or 4) has the size of
+    ``layouts[p]``, so the phases repeat after point 1 with a period of 1 or 2.
+    """
+    sizes = {phase: layouts[phase][0] for phase in (0, 4)}
+    phases = [base % 8]
+    for _ in range(min(count, 3) - 1):
+        phases.append((phases[-1] + sizes[phases[-1]]) % 8)
+    size = np.empty(count, dtype=np.int64)
+    if count:
+        size[0] = sizes[phases[0]]
+    if count > 1:
+        size[1::2] = sizes[phases[1]]
+        if count > 2:
+            size[2::2] = sizes[phases[2]]
+    ends = base + np.cumsum(size)
+    starts = np.empty(count, dtype=np.int64)
+    if count:
+        starts[0] = base
+        starts[1:] = ends[:-1]
+    return starts, int(ends[-1]) if count else base
+
+
 def _point_layout(phase, counts):
     """Return (size, [(count offset, values offset)], time offset) of a point at a phase."""
     size = phase
@@ -302,14 +310,11 @@ def _decode(data):
     except (struct.error, UnicodeDecodeError) as error:
         raise CdrError(f'bad JointTrajectory: {error}') from None
     layouts = {phase: _point_layout(phase, counts) for phase in (0, 4)}
-    starts = np.empty(count, dtype=np.int64)
-    phases = np.empty(count, dtype=np.int64)
-    pos = first
-    for k in range(count):  # Every point with point 0's counts: the layout repeats.
-        phase = (pos - 4) % 8
-        starts[k] = pos
-        phases[k] = phase
-        pos += layouts[phase][0]
+    # Every point with point 0's counts: the layout repeats.
+    starts, pos = _point_starts(first - 4, count, layouts)
+    phases = starts % 8
+    starts += 4
+    pos += 4
     if pos > len(data):
         raise CdrError(f'bad JointTrajectory: {count} points need {pos} bytes, '
                        f'got {len(data)}')

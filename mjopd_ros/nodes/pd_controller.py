@@ -3,7 +3,8 @@ Per-joint PD controller node (Eq. 13).
 
 Subscribes ``joint_states`` and ``desired_joint_states``; for a state stamped
 t it publishes ``joint_commands`` (effort = unsaturated torque, stamp t) as
-soon as the desired point stamped t is there, with exactly the operations of
+soon as the desired point stamped t is there (read from ``desired_joint_states``
+or, all at once, from the points of ``planned_trajectory``), with exactly the operations of
 :func:`mjopd_ros.core.pd_law.pd_torques`. Gains ``gains.<joint>.p`` and
 ``gains.<joint>.d`` can be set at run time (integers accepted) and apply from
 the next control step; invalid values are rejected with a reason.
@@ -14,15 +15,18 @@ import sys
 
 from mjopd_ros.config import controller
 from mjopd_ros.config.values import to_joints
+from mjopd_ros.core.record import reorder_joints
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
 from mjopd_ros.ros import parameters
 from mjopd_ros.ros.inline import InlineServer
 from mjopd_ros.ros.runner import run_node
+import numpy as np
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
 
 class PdController(Node):
@@ -66,7 +70,11 @@ class PdController(Node):
                                                self.desired_callback, qos.burst(), raw=True)
         state_sub = self.create_subscription(JointState, names.JOINT_STATES,
                                              self.state_callback, qos.step(), raw=True)
-        self._inline = InlineServer(self, [state_sub, desired_sub])
+        # The plan holds every desired point of the rollout in one message: no need to wait
+        # for the 2001 desired_joint_states (still published, for the recorders).
+        plan_sub = self.create_subscription(JointTrajectory, names.PLANNED_TRAJECTORY,
+                                            self.plan_callback, qos.latched(), raw=True)
+        self._inline = InlineServer(self, [state_sub, desired_sub, plan_sub])
 
     def _declare_gain(self, name, default):
         value = parameters.declare(self, name, float(default))
@@ -136,19 +144,44 @@ class PdController(Node):
     def _warn(self, text):
         self.get_logger().warning(text, throttle_duration_sec=1.0)
 
-    def desired_callback(self, data):
-        """Store a (raw) desired point by stamp; answer a pending state that waited for it."""
-        stamp = self._read_raw(data, self._desired_cdr, 'desired point')
-        if stamp is None:
+    def plan_callback(self, data):
+        """Store every point of a (raw) plan as a desired point; answer a pending state."""
+        try:
+            start_ns, joints, arrays, times = cdr.trajectory_arrays(
+                data, ('positions', 'velocities'))
+            q, qd = (reorder_joints(joints, arrays[name], self.joints)
+                     for name in ('positions', 'velocities'))
+        except (cdr.CdrError, ValueError):  # Irregular: desired_joint_states will serve.
+            return
+        if q.shape[1:] != (self._n,) or qd.shape != q.shape \
+                or not (np.isfinite(q).all() and np.isfinite(qd).all()):
             return
         desired = self._desired
-        desired[stamp] = (tuple(self._q), tuple(self._qd))
-        if len(desired) > names.BURST_DEPTH:  # Bounded: forget the oldest rollout's points.
+        desired.update(zip((start_ns + times).tolist(),
+                           zip(map(tuple, q.tolist()), map(tuple, qd.tolist()))))
+        self._trim_and_answer(None)
+
+    def desired_callback(self, data):
+        """Store a (raw) desired point by stamp; answer a pending state that waited for it."""
+        template = self._desired_cdr
+        if template.matches(data) and template.stamp(data) in self._desired:
+            self._inline.serve()  # Known from the plan already.
+            return
+        stamp = self._read_raw(data, template, 'desired point')
+        if stamp is None:
+            return
+        self._desired[stamp] = (tuple(self._q), tuple(self._qd))
+        self._trim_and_answer(stamp)
+
+    def _trim_and_answer(self, stamp):
+        desired = self._desired
+        while len(desired) > names.BURST_DEPTH:  # Bounded: forget the oldest points.
             del desired[next(iter(desired))]
         pending = self._pending
-        if pending is not None and pending[0] == stamp:
+        if pending is not None and (pending[0] == stamp or stamp is None
+                                    and pending[0] in desired):
             self._pending = None
-            self._answer(stamp, pending[1], pending[2])
+            self._answer(pending[0], pending[1], pending[2])
         self._inline.serve()
 
     def state_callback(self, data):

@@ -57,6 +57,7 @@ class Plant(Node):
             parameters.declare(self, name, default)
         parameters.check_overrides(self)
         self.config = plant_config(self._parameter_values())
+        self._config_values = None  # the values self.config was applied from
         self._ready = True
 
         self._status = IDLE
@@ -122,7 +123,11 @@ class Plant(Node):
 
     def _apply_config(self):
         """Re-read the parameters (between rollouts only) into plain attributes."""
-        self.config = plant_config(self._parameter_values())
+        values = self._parameter_values()
+        if values == self._config_values:  # Unchanged since the last rollout: valid.
+            return
+        self.config = plant_config(values)
+        self._config_values = values
         config = self.config
         self._p = config.packed
         self._period = config.control_period

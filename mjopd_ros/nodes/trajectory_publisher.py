@@ -158,15 +158,24 @@ class TrajectoryPublisher(Node):
         position = trajectory.position.tolist()
         velocity = trajectory.velocity.tolist()
         if self.lockstep:
-            pack = self._desired.pack
-            publish = self._desired_pub.publish
-            for k in range(samples):
-                publish(pack(start_ns + k * dt_ns, position[k], velocity[k]))
+            # The controller reads the desired points from the plan: publish them for the
+            # recorders once the start is answered (the rollout runs meanwhile).
+            executor = self.executor
+            if executor is None:
+                self._publish_points(start_ns, dt_ns, position, velocity)
+            else:
+                executor.create_task(self._publish_points, start_ns, dt_ns, position, velocity)
         else:
             self._free = [position, velocity, start_ns, dt_ns, 0]
         response.success = True
         response.message = names.start_message(start_ns, samples)
         return response
+
+    def _publish_points(self, start_ns, dt_ns, position, velocity):
+        pack = self._desired.pack
+        publish = self._desired_pub.publish
+        for k in range(len(position)):
+            publish(pack(start_ns + k * dt_ns, position[k], velocity[k]))
 
     def _publish_desired(self, stamp, position, velocity):
         self._desired_pub.publish(self._desired.pack(stamp, position, velocity))
