@@ -93,7 +93,8 @@ def where_time_goes(info):
              f'plant step loop {loop:.1f} s: {1e3 * loop / samples:.3f} ms per control step '
              f'(plant -> controller -> plant over DDS)',
              f'outside the step loop (gains, reset, start and plan, executed_trajectory): '
-             f'{(busy - loop) / rollouts * 1e3:.0f} ms per rollout']
+             f'{(busy - loop) / rollouts * 1e3:.0f} ms per rollout (goal <= 20 ms, '
+             f'`mjopd bench graph`)']
     if phases > 0:
         lines.append(f'workers busy {100 * busy / (phases * info["workers"]):.0f} % of the '
                      f'ZN, GA and comparison phases ({info["workers"]} workers, '

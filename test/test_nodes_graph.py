@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState
 
 from mjopd_ros.core import gains  # noqa: I100
 from mjopd_ros.core.rollout import simulate, Task
-from mjopd_ros.interface.names import stamp_ns
+from mjopd_ros.interface.names import BURST_DEPTH, stamp_ns
 from mjopd_ros.interface.qos import reliable
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -53,7 +53,8 @@ class StateRecorder:
         self.ros = ros
         self.states = {}
         self.subscription = ros.node.create_subscription(
-            JointState, f'{namespace}/joint_states', self.callback, reliable(10000))
+            # As deep as the writer (a whole rollout): this slow reader may lag that much.
+            JointState, f'{namespace}/joint_states', self.callback, reliable(BURST_DEPTH))
         assert ros.spin_until(lambda: self.subscription.get_publisher_count() >= 1, 30)
 
     def callback(self, msg):
