@@ -15,7 +15,6 @@ import sys
 
 from mjopd_ros.config import controller
 from mjopd_ros.config.values import to_joints
-from mjopd_ros.core.record import reorder_joints
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
@@ -149,13 +148,18 @@ class PdController(Node):
         try:
             start_ns, joints, arrays, times = cdr.trajectory_arrays(
                 data, ('positions', 'velocities'))
-            q, qd = (reorder_joints(joints, arrays[name], self.joints)
-                     for name in ('positions', 'velocities'))
-        except (cdr.CdrError, ValueError):  # Irregular: desired_joint_states will serve.
+        except cdr.CdrError:  # Irregular: the desired_joint_states points will serve.
             return
+        if sorted(joints) != sorted(self.joints) or len(set(joints)) != self._n:
+            return
+        # (Not core.record.reorder_joints: core imports numba, 60 MB more per process.)
+        order = [joints.index(joint) for joint in self.joints]
+        q, qd = arrays['positions'], arrays['velocities']
         if q.shape[1:] != (self._n,) or qd.shape != q.shape \
                 or not (np.isfinite(q).all() and np.isfinite(qd).all()):
             return
+        if order != list(range(self._n)):
+            q, qd = q[:, order], qd[:, order]
         desired = self._desired
         desired.update(zip((start_ns + times).tolist(),
                            zip(map(tuple, q.tolist()), map(tuple, qd.tolist()))))
