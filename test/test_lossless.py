@@ -48,7 +48,7 @@ def rss_kib(pid):
 
 def node_rss(sim_pid):
     """Return {node command tail: RSS KiB} of the node processes under ``sim_pid``."""
-    out = subprocess.run(['ps', '-o', 'pid=,args=', '--ppid', str(sim_pid)],
+    out = subprocess.run(['ps', '-ww', '-o', 'pid=,args=', '--ppid', str(sim_pid)],
                          capture_output=True, text=True).stdout
     found = {}
     for line in out.splitlines():
