@@ -184,7 +184,8 @@ def demo_main(argv=None):
     info = {'workers': args.workers, 'seed': args.seed, 'population': args.population,
             'generations': args.generations, 'record': args.record,
             'rollouts': node.stats['rollouts'], 'retries': node.stats['retries'],
-            'failed': node.stats['failed'], 'timings': timings,
+            'failed': node.stats['failed'], 'stream_retries': node.stats['stream_retries'],
+            'timings': timings,
             'timing': node.stats.get('timing'), 'zn': summary.get('zn'),
             'gains': summary.get('gains'), 'history': summary.get('history'),
             'status': 'completed' if status == 0 and stop.reason is None else 'interrupted'}
