@@ -3,7 +3,8 @@ Per-joint PD controller node (Eq. 13).
 
 Subscribes ``joint_states`` and ``desired_joint_states``; for a state stamped
 t it publishes ``joint_commands`` (effort = unsaturated torque, stamp t) as
-soon as the desired point stamped t is there, with exactly the operations of
+soon as the desired point stamped t is there (read from ``desired_joint_states``
+or, all at once, from the points of ``planned_trajectory``), with exactly the operations of
 :func:`mjopd_ros.core.pd_law.pd_torques`. Gains ``gains.<joint>.p`` and
 ``gains.<joint>.d`` can be set at run time (integers accepted) and apply from
 the next control step; invalid values are rejected with a reason.
@@ -14,13 +15,17 @@ import sys
 
 from mjopd_ros.config import controller
 from mjopd_ros.config.values import to_joints
+from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
 from mjopd_ros.ros import parameters
 from mjopd_ros.ros.inline import InlineServer
 from mjopd_ros.ros.runner import run_node
+import numpy as np
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
 
 class PdController(Node):
@@ -48,19 +53,27 @@ class PdController(Node):
         self._n = len(self.joints)
         self._desired = {}
         self._pending = None
-        self._command = JointState()
-        self._command.name = list(self.joints)
-        self._command.effort = [0.0] * self._n
-        self._effort = self._command.effort
+        # Serialized in and out (interface.cdr: the bytes of serialize_message); a message
+        # in another layout (other joint order, a frame_id) is decoded the usual way.
+        self._command = cdr.JointStateTemplate(self.joints, position=False, velocity=False)
+        self._state_cdr = cdr.JointStateTemplate(self.joints)
+        self._desired_cdr = cdr.JointStateTemplate(self.joints, effort=False)
+        self._effort = [0.0] * self._n
         self._q = [0.0] * self._n
         self._qd = [0.0] * self._n
 
-        self._publisher = self.create_publisher(JointState, names.JOINT_COMMANDS, qos.step())
+        # A whole rollout deep, like joint_states: a reliable recorder in another process
+        # (the tuner's capture, the evaluator) may lag behind by that much (issue 10).
+        self._publisher = self.create_publisher(JointState, names.JOINT_COMMANDS, qos.burst())
         desired_sub = self.create_subscription(JointState, names.DESIRED_JOINT_STATES,
-                                               self.desired_callback, qos.burst())
+                                               self.desired_callback, qos.burst(), raw=True)
         state_sub = self.create_subscription(JointState, names.JOINT_STATES,
-                                             self.state_callback, qos.step())
-        self._inline = InlineServer(self, [state_sub, desired_sub])
+                                             self.state_callback, qos.step(), raw=True)
+        # The plan holds every desired point of the rollout in one message: no need to wait
+        # for the 2001 desired_joint_states (still published, for the recorders).
+        plan_sub = self.create_subscription(JointTrajectory, names.PLANNED_TRAJECTORY,
+                                            self.plan_callback, qos.latched(), raw=True)
+        self._inline = InlineServer(self, [state_sub, desired_sub, plan_sub])
 
     def _declare_gain(self, name, default):
         value = parameters.declare(self, name, float(default))
@@ -75,6 +88,27 @@ class PdController(Node):
                 index, kind = self._gain_names[name]
                 (self.kp if kind == 'p' else self.kd)[index] = value
         return result
+
+    def _read_raw(self, data, template, what):
+        """Return the stamp of a raw JointState read into self._q/_qd, or None if bad."""
+        if template.matches(data):
+            position = template.values(data, 'position')
+            velocity = template.values(data, 'velocity')
+            q = self._q
+            qd = self._qd
+            for i in range(self._n):
+                p = position[i]
+                v = velocity[i]
+                if not (math.isfinite(p) and math.isfinite(v)):
+                    self._warn(f'dropped {what}: non-finite value for {self.joints[i]}')
+                    return None
+                q[i] = p
+                qd[i] = v
+            return template.stamp(data)
+        msg = deserialize_message(data, JointState)
+        if not self._read(msg, what, True):
+            return None
+        return names.stamp_ns(msg.header.stamp)
 
     def _read(self, msg, what, need_velocity):
         """Map a JointState's position/velocity by name into self._q/_qd; False if bad."""
@@ -109,26 +143,56 @@ class PdController(Node):
     def _warn(self, text):
         self.get_logger().warning(text, throttle_duration_sec=1.0)
 
-    def desired_callback(self, msg):
-        """Store a desired point by stamp; answer a pending state that waited for it."""
-        if not self._read(msg, 'desired point', True):
+    def plan_callback(self, data):
+        """Store every point of a (raw) plan as a desired point; answer a pending state."""
+        try:
+            start_ns, joints, arrays, times = cdr.trajectory_arrays(
+                data, ('positions', 'velocities'))
+        except cdr.CdrError:  # Irregular: the desired_joint_states points will serve.
             return
-        stamp = names.stamp_ns(msg.header.stamp)
+        if sorted(joints) != sorted(self.joints) or len(set(joints)) != self._n:
+            return
+        # (Not core.record.reorder_joints: core imports numba, 60 MB more per process.)
+        order = [joints.index(joint) for joint in self.joints]
+        q, qd = arrays['positions'], arrays['velocities']
+        if q.shape[1:] != (self._n,) or qd.shape != q.shape \
+                or not (np.isfinite(q).all() and np.isfinite(qd).all()):
+            return
+        if order != list(range(self._n)):
+            q, qd = q[:, order], qd[:, order]
         desired = self._desired
-        desired[stamp] = (tuple(self._q), tuple(self._qd))
-        if len(desired) > names.BURST_DEPTH:  # Bounded: forget the oldest rollout's points.
+        desired.update(zip((start_ns + times).tolist(),
+                           zip(map(tuple, q.tolist()), map(tuple, qd.tolist()))))
+        self._trim_and_answer(None)
+
+    def desired_callback(self, data):
+        """Store a (raw) desired point by stamp; answer a pending state that waited for it."""
+        template = self._desired_cdr
+        if template.matches(data) and template.stamp(data) in self._desired:
+            self._inline.serve()  # Known from the plan already.
+            return
+        stamp = self._read_raw(data, template, 'desired point')
+        if stamp is None:
+            return
+        self._desired[stamp] = (tuple(self._q), tuple(self._qd))
+        self._trim_and_answer(stamp)
+
+    def _trim_and_answer(self, stamp):
+        desired = self._desired
+        while len(desired) > names.BURST_DEPTH:  # Bounded: forget the oldest points.
             del desired[next(iter(desired))]
         pending = self._pending
-        if pending is not None and pending[0] == stamp:
+        if pending is not None and (pending[0] == stamp or stamp is None
+                                    and pending[0] in desired):
             self._pending = None
-            self._answer(stamp, pending[1], pending[2])
+            self._answer(pending[0], pending[1], pending[2])
         self._inline.serve()
 
-    def state_callback(self, msg):
-        """Answer a state with the PD torque, or keep it pending until its desired point."""
-        if not self._read(msg, 'joint state', True):
+    def state_callback(self, data):
+        """Answer a (raw) state with the PD torque, or keep it pending until its desired."""
+        stamp = self._read_raw(data, self._state_cdr, 'joint state')
+        if stamp is None:
             return
-        stamp = names.stamp_ns(msg.header.stamp)
         # No pruning or high-water mark by stamp: one stray future-stamped state must not
         # discard the desired points the plant still needs (the plant ignores off-time
         # commands).
@@ -145,9 +209,7 @@ class PdController(Node):
         effort = self._effort
         for j in range(self._n):
             effort[j] = kp[j] * (q_des[j] - q[j]) + kd[j] * (qd_des[j] - qd[j])
-        command = self._command
-        names.set_stamp(command.header.stamp, stamp)
-        self._publisher.publish(command)
+        self._publisher.publish(self._command.pack(stamp, effort=effort))
 
 
 def main(args=None):
