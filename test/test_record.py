@@ -10,7 +10,8 @@ import dataclasses
 import itertools
 
 from mjopd_ros.core.gains import preset
-from mjopd_ros.core.record import build_record, reorder_joints
+from mjopd_ros.core.joints import reorder_joints
+from mjopd_ros.core.record import build_record
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.rollout import COMPLETED, DIVERGED, FAILED, simulate, Task
 import numpy as np

@@ -12,7 +12,8 @@ from mjopd_ros.bag.layout import namespace_name, NS_PER_S, OFFSET_KEY, PROGRESS_
 from mjopd_ros.bag.layout import ROLLOUTS_TOPIC, RUN_TOPICS, SETTINGS_TOPIC, STATUS_TOPIC
 from mjopd_ros.bag.layout import stream_topic, VALUES_TOPICS
 from mjopd_ros.bag.settings import dt_ns_of, task_from_settings
-from mjopd_ros.core.record import build_record, reorder_joints
+from mjopd_ros.core.joints import reorder_joints
+from mjopd_ros.core.record import build_record
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import COMPLETED, Task
 import numpy as np

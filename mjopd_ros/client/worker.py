@@ -19,7 +19,7 @@ from mjopd_ros.client.futures import chain
 from mjopd_ros.client.futures import retrying
 from mjopd_ros.config import trajectory as task_config
 from mjopd_ros.core import rollout as core_rollout
-from mjopd_ros.core.record import reorder_joints
+from mjopd_ros.core.joints import reorder_joints
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos

@@ -2,51 +2,13 @@
 A rollout record rebuilt from what went over the wire (DESIGN.md section 3).
 
 :func:`build_record` is the one definition the bag reader and the live
-evaluator share; :func:`reorder_joints` is the one way a message's per-joint
-values (named by its ``name`` / ``joint_names`` field) are put in a run's joint
-order. This module imports only the core and numpy.
+evaluator share (the one way to reorder a message's per-joint values is
+:func:`mjopd_ros.core.joints.reorder_joints`). This module imports only the core
+and numpy.
 """
 
 from mjopd_ros.core.rollout import COMPLETED, DIVERGED, FAILED, RolloutRecord
 import numpy as np
-
-
-def reorder_joints(names, values, joints):
-    """
-    Return ``values``, given in the order of ``names``, in the order of ``joints``.
-
-    Parameters
-    ----------
-    names : sequence of str
-        The joint of each value (a message's ``name`` or ``joint_names``).
-    values : sequence or numpy.ndarray
-        One value per name; of an array, the last axis is indexed by ``names``.
-    joints : sequence of str
-        The wanted order.
-
-    Returns
-    -------
-    sequence or numpy.ndarray
-        ``values`` itself when ``names`` already equals ``joints``; else a list
-        (an array for an array) of the values in the order of ``joints``.
-
-    Raises
-    ------
-    ValueError
-        If ``names`` are not the joints of ``joints`` (in any order); the
-        message reads ``joints [names] differ from [joints]``.
-
-    """
-    names = list(names)
-    joints = list(joints)
-    if names == joints:
-        return values
-    if sorted(names) != sorted(joints):
-        raise ValueError(f'joints {names} differ from {joints}')
-    order = [names.index(joint) for joint in joints]
-    if isinstance(values, np.ndarray):
-        return values[..., order]
-    return [values[i] for i in order]
 
 
 def build_record(trajectory, torque_limits, q, qd, q_des, qd_des, command, status):

@@ -36,9 +36,10 @@ from mjopd_ros import bag
 from mjopd_ros.config import trajectory as task
 from mjopd_ros.config.values import ParameterError, to_float, to_float_list, to_int, \
     to_joints
+from mjopd_ros.core.joints import reorder_joints
 from mjopd_ros.core.metrics import metrics
 from mjopd_ros.core.objective import TERMS
-from mjopd_ros.core.record import build_record, reorder_joints
+from mjopd_ros.core.record import build_record
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.interface import names

@@ -15,6 +15,7 @@ import sys
 
 from mjopd_ros.config import controller
 from mjopd_ros.config.values import to_joints
+from mjopd_ros.core.joints import reorder_joints
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
@@ -152,14 +153,11 @@ class PdController(Node):
             return
         if sorted(joints) != sorted(self.joints) or len(set(joints)) != self._n:
             return
-        # (Not core.record.reorder_joints: core imports numba, 60 MB more per process.)
-        order = [joints.index(joint) for joint in self.joints]
         q, qd = arrays['positions'], arrays['velocities']
         if q.shape[1:] != (self._n,) or qd.shape != q.shape \
                 or not (np.isfinite(q).all() and np.isfinite(qd).all()):
             return
-        if order != list(range(self._n)):
-            q, qd = q[:, order], qd[:, order]
+        q, qd = reorder_joints(joints, q, self.joints), reorder_joints(joints, qd, self.joints)
         desired = self._desired
         desired.update(zip((start_ns + times).tolist(),
                            zip(map(tuple, q.tolist()), map(tuple, qd.tolist()))))
