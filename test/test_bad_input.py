@@ -238,7 +238,7 @@ def test_help_exits_0(capsys):
 def test_bench_alone_lists_the_benchmarks(capsys):
     _, _, err = run_cli(['bench'], capsys)
     assert err == ('mjopd bench: error: argument BENCHMARK: missing; expected one of core, '
-                   'graph, soak (mjopd bench --help)\n')
+                   'graph, soak, hosts (mjopd bench --help)\n')
 
 
 def test_zn_without_ultimate_gain_is_one_line(capsys, monkeypatch):
