@@ -141,10 +141,12 @@ def test_tune_json_lists_the_bound_hits(capsys):
 @pytest.mark.ros
 def test_tuner_warns_once_per_bound_hit(capfd):
     from mjopd_ros.tuner.run import run_tuner
+    from rclpy.logging import LoggingSeverity
 
+    # INFO explicitly: an earlier test of the session may have set the tuner logger to WARN.
     status, node = run_tuner({'population': 6, 'generations': 6, 'task.duration': 0.5,
                               'backend': 'inprocess', 'compare': False, 'bounds': 'zn',
-                              'kp_factors': [0.001, 0.002]})
+                              'kp_factors': [0.001, 0.002]}, log_level=LoggingSeverity.INFO)
     assert status == 0
     expected = tune_inprocess(Task(duration=0.5), TINY_SETTINGS)
     assert node.summary == expected.summary() and node.summary['at_bound']
