@@ -48,7 +48,7 @@ def _wait_for(path, text, process, timeout):
     while text not in path.read_text(errors='replace'):
         assert process.poll() is None, path.read_text(errors='replace')[-3000:]
         assert time.monotonic() < deadline, path.read_text(errors='replace')[-3000:]
-        time.sleep(0.2)
+        time.sleep(0.05)
 
 
 def _grown(before, after, host):
@@ -97,8 +97,8 @@ def test_ga_on_two_worker_hosts_found_by_auto(netns_hosts, tmp_path):  # noqa: F
     with open(log, 'w') as output:
         tuner = netns_hosts.popen(0, [sys.executable, '-c', TUNER, json.dumps(values)],
                                   stdout=output, stderr=subprocess.STDOUT)
-    _wait_for(log, 'workers [auto]: found 2', tuner, 120.0)
-    time.sleep(3.0)
+    # Kill as soon as the GA runs (the 21 rollouts take only a few seconds on an idle machine).
+    _wait_for(log, 'reference rollout with the initial gains', tuner, 120.0)
     assert tuner.poll() is None, log.read_text()[-3000:]
     os.killpg(sims[2][0].pid, signal.SIGKILL)
     sims[2][0].wait(10)
