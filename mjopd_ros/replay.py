@@ -25,7 +25,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticStatus
 from diagnostic_msgs.msg import KeyValue
 from mjopd_ros import bag
-from mjopd_ros.config.values import ParameterError, to_float, to_int
+from mjopd_ros.config.values import ParameterError, to_float, to_int, to_string
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
 from mjopd_ros.interface.messages import message_class
@@ -78,10 +78,7 @@ class BagReplay(Node):
             raise ParameterError(f'bag must name a bag directory, got {self.path!r}')
         self.rate = to_float(declare(self, 'rate', 0.0), 'rate',
                              nonnegative=True)
-        self.namespace = declare(self, 'namespace', '', read_only=True)
-        if not isinstance(self.namespace, str):
-            raise ParameterError(f'namespace must be a string, got '
-                                 f'{self.namespace!r}')
+        self.namespace = to_string(declare(self, 'namespace', '', read_only=True), 'namespace')
         labels = declare(self, 'labels', [''], read_only=True)
         if isinstance(labels, str) or not all(isinstance(v, str) for v in labels):
             raise ParameterError(f'labels must be a list of strings, got {labels!r}')

@@ -132,3 +132,17 @@ def test_trajectory_validate_and_check_change():
         trajectory.check_change('goal_positions', [1.0], 2)
     with pytest.raises(ParameterError, match=r"^t0 must be a number, got 'x'$"):
         trajectory.check_change('t0', 'x', 2)
+
+
+def test_to_choice_and_to_string_name_the_parameter():
+    from mjopd_ros.config.values import ParameterError, to_choice, to_string
+
+    assert to_choice('zn', 'bounds', ('fixed', 'zn')) == 'zn'
+    with pytest.raises(ParameterError,
+                       match=r"bounds must be one of \['fixed', 'zn'\], got 'box'"):
+        to_choice('box', 'bounds', ('fixed', 'zn'))
+    with pytest.raises(ParameterError, match=r'bounds must be one of .*, got 3'):
+        to_choice(3, 'bounds', ('fixed', 'zn'))
+    assert to_string('', 'bag') == ''
+    with pytest.raises(ParameterError, match=r'bag must be a string, got 1'):
+        to_string(1, 'bag')

@@ -109,7 +109,7 @@ FACTORS_ALLOWED = 'LO,HI with 0 <= LO < HI <= 1e+06 (multiples of the ZN gain)'
 @pytest.mark.parametrize('verb', ['tune', 'compare'])
 def test_bad_bounds_flags_exit_2_with_one_line(verb, argv, message, capsys):
     if verb == 'compare' and 'ours' in argv:
-        return  # compare runs our ZN itself: ours is fine there.
+        pytest.skip('compare runs our ZN itself: --zn-source ours needs no --mode there')
     status, captured = _run([verb, *argv, *SMALL_FLAGS], capsys)
     assert status == 2 and captured.out == ''
     lines = captured.err.splitlines()

@@ -12,7 +12,7 @@ import math
 import re
 
 from mjopd_ros.config.values import ParameterError, to_bool, to_float, to_float_list
-from mjopd_ros.config.values import to_int, to_joints
+from mjopd_ros.config.values import to_choice, to_int, to_joints, to_string
 from mjopd_ros.core import gains as core_gains
 from mjopd_ros.core.bounds import (check_factors, KINDS, zn_bounds, ZN_KD_FACTORS,
                                    ZN_KP_FACTORS)
@@ -211,18 +211,6 @@ class TunerConfig:
     values: dict
 
 
-def _choice(value, name, choices):
-    if not isinstance(value, str) or value not in choices:
-        raise ParameterError(f'{name} must be one of {list(choices)}, got {value!r}')
-    return value
-
-
-def _string(value, name):
-    if not isinstance(value, str):
-        raise ParameterError(f'{name} must be a string, got {value!r}')
-    return value
-
-
 def _probability(value, name):
     value = to_float(value, name)
     if not 0.0 <= value <= 1.0:
@@ -309,7 +297,7 @@ def _optional_gains(values, kp_name, kd_name):
 
 
 def _preset(value, name):
-    return _choice(value, name, sorted(core_gains.PRESETS))
+    return to_choice(value, name, sorted(core_gains.PRESETS))
 
 
 def tuner_config(values):
@@ -338,13 +326,13 @@ def tuner_config(values):
     seed = to_int(v['seed'], 'seed', minimum=0)
     kp_bounds = _bounds(v['kp_bounds'], 'kp_bounds')
     kd_bounds = _bounds(v['kd_bounds'], 'kd_bounds')
-    bounds_kind = _choice(v['bounds'], 'bounds', KINDS)
+    bounds_kind = to_choice(v['bounds'], 'bounds', KINDS)
     kp_factors = _factors(v['kp_factors'], 'kp_factors')
     kd_factors = _factors(v['kd_factors'], 'kd_factors')
-    zn_source = _choice(v['zn_source'], 'zn_source', ZN_SOURCES)
+    zn_source = to_choice(v['zn_source'], 'zn_source', ZN_SOURCES)
     weights = {key: to_float(v[f'weights.{key}'], f'weights.{key}', nonnegative=True)
                for key in ('alpha', 'beta', 'gamma', 'delta')}
-    normalization = _choice(v['normalization'], 'normalization', NORMALIZATIONS)
+    normalization = to_choice(v['normalization'], 'normalization', NORMALIZATIONS)
     initial_preset = _preset(v['initial_gains'], 'initial_gains')
     initial = _optional_gains(v, 'initial_kp', 'initial_kd') or core_gains.preset(initial_preset)
     start = tuple(to_float_list(v['task.start_positions'], 'task.start_positions', 2))
@@ -352,15 +340,15 @@ def tuner_config(values):
     duration = to_float(v['task.duration'], 'task.duration', positive=True)
     period = to_float(v['task.control_period'], 'task.control_period', positive=True)
     substeps = to_int(v['task.substeps'], 'task.substeps', minimum=1)
-    friction = _string(v['task.friction'], 'task.friction')
+    friction = to_string(v['task.friction'], 'task.friction')
     if friction:
-        _choice(friction, 'task.friction', FRICTION_MODES)
+        to_choice(friction, 'task.friction', FRICTION_MODES)
     try:
         Task(start=start, goal=goal, duration=duration, control_period=period,
              substeps=substeps)
     except ValueError as error:
         raise ParameterError(f'task.duration/task.control_period: {error}') from None
-    mode = _choice(v['mode'], 'mode', MODES)
+    mode = to_choice(v['mode'], 'mode', MODES)
     zn_step = to_float(v['zn_step'], 'zn_step', positive=True)
     zn_duration = to_float(v['zn_duration'], 'zn_duration', positive=True)
     if zn_duration < 10 * period:
@@ -368,13 +356,13 @@ def tuner_config(values):
                              f'{zn_duration}')
     zn_hold = _preset(v['zn_hold_gains'], 'zn_hold_gains')
     zn_gains = _optional_gains(v, 'zn_kp', 'zn_kd')
-    bag_dir = _string(v['bag'], 'bag')
-    record = _choice(v['record'], 'record', RECORD_MODES)
+    bag_dir = to_string(v['bag'], 'bag')
+    record = to_choice(v['record'], 'record', RECORD_MODES)
     rollout_timeout = to_float(v['rollout_timeout'], 'rollout_timeout', positive=True)
     ready_timeout = to_float(v['ready_timeout'], 'ready_timeout', positive=True)
-    backend = _choice(v['backend'], 'backend', BACKENDS)
+    backend = to_choice(v['backend'], 'backend', BACKENDS)
     resume = to_bool(v['resume'], 'resume')
-    output = _string(v['output'], 'output')
+    output = to_string(v['output'], 'output')
     apply = to_bool(v['apply'], 'apply')
     compare = to_bool(v['compare'], 'compare')
     if resume and not bag_dir:

@@ -66,6 +66,20 @@ def to_int(value, name, *, minimum=None):
     return value
 
 
+def to_choice(value, name, choices):
+    """Return ``value`` if it is one of the strings ``choices``."""
+    if not isinstance(value, str) or value not in choices:
+        raise ParameterError(f'{name} must be one of {list(choices)}, got {value!r}')
+    return value
+
+
+def to_string(value, name):
+    """Return ``value`` if it is a string."""
+    if not isinstance(value, str):
+        raise ParameterError(f'{name} must be a string, got {value!r}')
+    return value
+
+
 def to_bool(value, name):
     """Return ``value`` if it is a bool."""
     if not isinstance(value, bool):

@@ -35,7 +35,7 @@ from diagnostic_msgs.msg import KeyValue
 from mjopd_ros import bag
 from mjopd_ros.config import trajectory as task
 from mjopd_ros.config.values import ParameterError, to_float, to_float_list, to_int, \
-    to_joints
+    to_joints, to_string
 from mjopd_ros.core.joints import reorder_joints
 from mjopd_ros.core.metrics import metrics
 from mjopd_ros.core.objective import TERMS
@@ -86,14 +86,10 @@ class Evaluator(Node):
 
     def __init__(self):
         super().__init__(self.NODE_NAME)
-        self.bag = declare(self, 'bag', '', read_only=True,
-                           description='bag directory to evaluate offline')
-        if not isinstance(self.bag, str):
-            raise ParameterError(f'bag must be a string, got {self.bag!r}')
-        self.out = declare(self, 'out', '', read_only=True,
-                           description='report directory (offline)')
-        if not isinstance(self.out, str):
-            raise ParameterError(f'out must be a string, got {self.out!r}')
+        self.bag = to_string(declare(self, 'bag', '', read_only=True,
+                                     description='bag directory to evaluate offline'), 'bag')
+        self.out = to_string(declare(self, 'out', '', read_only=True,
+                                     description='report directory (offline)'), 'out')
         self.count = to_int(declare(self, 'count', 0), 'count', minimum=0)
         self.timeout = to_float(declare(self, 'timeout', 10.0), 'timeout',
                                 positive=True)
