@@ -184,7 +184,7 @@ def hosts_main(argv=None):
     """Run ``mjopd bench hosts``; return the exit status."""
     import tempfile
 
-    from mjopd_ros.cli.args import ArgumentParser, parse_args, positive_count
+    from mjopd_ros.cli.args import ArgumentParser, integer, parse_args
     from mjopd_ros.netns import netns_hosts_available, NetnsHosts, ping_pong
 
     parser = ArgumentParser(
@@ -192,10 +192,11 @@ def hosts_main(argv=None):
         description='Control-step round trips across a veth link against loopback, and GA '
                     'rollouts per second with workers on one and two simulated hosts '
                     '(network namespaces on this machine; needs root).')
-    parser.add_argument('--pings', type=positive_count, default=2000,
-                        help='measured JointState round trips per case (default 2000)')
-    parser.add_argument('--population', type=positive_count, default=4)
-    parser.add_argument('--generations', type=positive_count, default=3)
+    parser.add_argument('--pings', type=integer(1, 1_000_000), default=2000,
+                        help='measured JointState round trips per case (1 to 1000000, '
+                             'default 2000)')
+    parser.add_argument('--population', type=integer(2, 1000), default=4)
+    parser.add_argument('--generations', type=integer(1, 1000), default=3)
     args, status = parse_args(parser, argv)
     if args is None:
         return status

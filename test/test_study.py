@@ -172,7 +172,7 @@ def _main(argv):
     (['--bounds', 'zn,zn'], 'argument --bounds: bounds lists an item twice'),
     (['--normalizations', 'max'], "argument --normalizations: normalizations: unknown 'max'"),
     (['--kd-factors', '3'], 'argument --kd-factors: kd factors needs two finite numbers'),
-    (['--workers', '0'], r'argument --workers: must be in \[1, 64\]'),
+    (['--workers', '0'], 'argument --workers: 0 is too small; expected an integer from 1 to 64'),
     (['--control-period', '0.001'], 'argument --control-period: mjopd study runs a grid'),
     (['--duration', '0.0004', '--control-periods', '0.001'],
      'argument --duration/--control-periods'),

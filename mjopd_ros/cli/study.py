@@ -13,6 +13,7 @@ import os
 import sys
 import time
 
+from mjopd_ros.cli.args import integer
 from mjopd_ros.cli.options import add_task_arguments
 from mjopd_ros.core.bounds import ZN_KD_FACTORS, ZN_KP_FACTORS
 from mjopd_ros.core.robot import RobotModel
@@ -55,7 +56,7 @@ def add_arguments(parser):
     group.add_argument('--kd-factors', default=_csv(ZN_KD_FACTORS), metavar='LO,HI',
                        help=f'Kd interval of the zn bounds, x ZN Kd, default '
                             f'{_csv(ZN_KD_FACTORS)}')
-    group.add_argument('--workers', type=int, default=None, metavar='N',
+    group.add_argument('--workers', type=integer(1, MAX_WORKERS), default=None, metavar='N',
                        help=f'processes (1 to {MAX_WORKERS}), default: every core')
     out = parser.add_argument_group('output')
     out.add_argument('--out', metavar='DIR',
@@ -106,9 +107,6 @@ def plan(args):
                            'normalizations', grid_mod.DEFAULT_NORMALIZATIONS)
     kp_factors = _flag('--kp-factors', grid_mod.parse_factors, args.kp_factors, 'kp factors')
     kd_factors = _flag('--kd-factors', grid_mod.parse_factors, args.kd_factors, 'kd factors')
-    if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
-        raise StudyUsageError(f'argument --workers: must be in [1, {MAX_WORKERS}], '
-                              f'got {args.workers}')
     if args.substeps is not None and args.substeps > grid_mod.MAX_SUBSTEPS:
         raise StudyUsageError(f'argument --substeps: at most {grid_mod.MAX_SUBSTEPS}, got '
                               f'{args.substeps}')
