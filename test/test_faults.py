@@ -38,8 +38,10 @@ from sensor_msgs.msg import JointState  # noqa: I100
 
 from mjopd_ros.bag import BagError, read_run, recover  # noqa: I100
 from mjopd_ros.bringup import child_environment, GraphBringup
+from mjopd_ros.client.worker import RolloutError
 from mjopd_ros.core import gains
 from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.interface.names import stamp_ns
 from mjopd_ros.interface.qos import reliable
 from mjopd_ros.tuner.run import run_tuner
 
@@ -186,6 +188,42 @@ def test_sigkill_of_a_worker_node_mid_rollout_gives_the_undisturbed_result(
     # The restarted node serves the next rollout exactly.
     kp, kd = gains.preset('zn-pd-paper')
     client = ros.client('/w0')
+    record = ros.wait(client.rollout_async(kp, kd, timeout=60.0), 90.0)
+    reference = simulate(Task(duration=0.5), kp, kd)
+    assert np.array_equal(record.q, reference.q)
+    assert np.array_equal(record.tau, reference.tau)
+
+
+def test_a_restarted_controller_does_not_join_the_rollout_in_progress(sim, ros):
+    # The plan is latched, but the gains of that rollout were set on the pd_controller that
+    # was killed: its successor must not finish the rollout with its own (default) gains.
+    # The plant waits at the sample it was at, and the rollout times out.
+    kp, kd = gains.preset('zn-pd-paper')
+    client = ros.client('/w0')
+    assert ros.spin_until(client.services_ready, 60)
+    client.set_task_parameters(duration=0.5)
+    client.set_gains(kp, kd)
+    states = []
+    subscription = ros.node.create_subscription(
+        JointState, '/w0/joint_states', lambda msg: states.append(stamp_ns(msg.header.stamp)),
+        reliable(10000))
+    pid = sim.child_pid('/w0', 'pd_controller')
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        future = client.rollout_async(timeout=8.0)  # Gains set: the controller is stopped.
+        assert ros.spin_until(lambda: client.last_start_ns is not None
+                              and client.last_start_ns in states, 30)
+        start_ns = client.last_start_ns
+    finally:
+        os.kill(pid, signal.SIGKILL)
+    restarts = sim.log().count('/w0/pd_controller restarted')
+    wait_until(lambda: sim.log().count('/w0/pd_controller restarted') > restarts, 30,
+               'the restart')
+    with pytest.raises(RolloutError, match='timed out'):
+        ros.wait(future, 30.0)
+    assert max(states) == start_ns, 'the restarted controller drove the old rollout'
+    ros.node.destroy_subscription(subscription)
+    # The restarted controller serves the next rollout exactly.
     record = ros.wait(client.rollout_async(kp, kd, timeout=60.0), 90.0)
     reference = simulate(Task(duration=0.5), kp, kd)
     assert np.array_equal(record.q, reference.q)

@@ -55,6 +55,17 @@ def latched(depth=1):
     return reliable(depth, transient_local=True)
 
 
+def live(depth=1):
+    """
+    Return the reader profile of a latched topic for a reader that wants no history.
+
+    VOLATILE: it gets only what is published after it matched. The pd_controller
+    reads ``planned_trajectory`` this way, so that one restarted in the middle of
+    a rollout does not serve that rollout with gains nobody set on it.
+    """
+    return reliable(depth)
+
+
 def status():
     """Return the profile of ``rollout_status``."""
     return latched(STATUS_DEPTH)

@@ -8,6 +8,11 @@ or, all at once, from the points of ``planned_trajectory``), with exactly the op
 :func:`mjopd_ros.core.pd_law.pd_torques`. Gains ``gains.<joint>.p`` and
 ``gains.<joint>.d`` can be set at run time (integers accepted) and apply from
 the next control step; invalid values are rejected with a reason.
+
+A controller never joins a rollout that was planned before it matched the
+plan: it reads ``planned_trajectory`` VOLATILE, so a plan latched from before a
+restart (whose gains were set on the controller that ran before) does not
+reach it. The plant then waits, and whoever started the rollout times it out.
 """
 
 import math
@@ -73,7 +78,7 @@ class PdController(Node):
         # The plan holds every desired point of the rollout in one message: no need to wait
         # for the 2001 desired_joint_states (still published, for the recorders).
         plan_sub = self.create_subscription(JointTrajectory, names.PLANNED_TRAJECTORY,
-                                            self.plan_callback, qos.latched(), raw=True)
+                                            self.plan_callback, qos.live(), raw=True)
         self._inline = InlineServer(self, [state_sub, desired_sub, plan_sub])
 
     def _declare_gain(self, name, default):

@@ -411,9 +411,11 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
     def _check_expected(self, job, record):
         if job.expected is not None and not pool.records_equal(job.expected, record):
             self.stats['mismatches'] += 1
-            self.get_logger().error(f'{job.what}: the re-run differs from the original record '
-                                    f'({record.status}, {record.q.shape[0]} samples vs '
-                                    f'{job.expected.status}, {job.expected.q.shape[0]})')
+            # A worker that computes another record for the same gains is suspect (e.g. a
+            # node restarted mid-rollout): run it again elsewhere, record nothing of this one.
+            raise RolloutError(f'the re-run differs from the original record '
+                               f'({record.status}, {record.q.shape[0]} samples vs '
+                               f'{job.expected.status}, {job.expected.q.shape[0]})')
 
     def _store(self, job, namespace, record, messages, start_ns):
         """Write a recorded rollout's streams and its index entry."""
