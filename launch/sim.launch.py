@@ -7,7 +7,9 @@ expect, exactly as ``mjopd sim`` (mjopd_ros.bringup) starts them. N > 2 workers
 run under /w0 .. /w{N-1}; ``workers:=1`` runs one worker in the root namespace
 with /clock. ``tune.launch.py`` brings up the workers and the tuner together.
 ``prefix:=hostA`` puts them under /hostA (one worker) or /hostA/w0 .. (N), as
-``mjopd sim --prefix hostA``.
+``mjopd sim --prefix hostA``. ``compose:=true`` (the default, as ``mjopd sim``)
+runs each worker's three nodes in one process (the ``worker`` executable);
+``compose:=false`` runs one process per node.
 """
 
 import os
@@ -41,11 +43,19 @@ def worker_namespaces(workers, prefix=''):
     return [base] if workers == 1 else [f'{base}/w{i}' for i in range(workers)]
 
 
-def worker_nodes(workers, params_file, free_running, prefix=''):
+def worker_nodes(workers, params_file, free_running, prefix='', compose=False):
     """Return the launch_ros Node actions of ``workers`` worker graphs under ``prefix``."""
     namespaces = worker_namespaces(workers, prefix)
     actions = []
     for ns in namespaces:
+        if compose:  # The worker sets use_sim_time and lockstep on the right nodes itself.
+            actions.append(Node(
+                package='mjopd_ros', executable='worker', namespace=ns or None,
+                arguments=['--free-running'] if free_running else [],
+                parameters=[params_file] if params_file else [],
+                remappings=[('/clock', f'{ns}/clock')] if ns else [],
+                output='screen'))
+            continue
         for name in NODES:
             parameters = [params_file] if params_file else []
             overrides = {}
@@ -69,7 +79,8 @@ def _expand(context):
     free_running = LaunchConfiguration('free_running').perform(context).lower() in (
         'true', '1', 'yes')
     prefix = LaunchConfiguration('prefix').perform(context)
-    return worker_nodes(workers, params_file, free_running, prefix)
+    compose = LaunchConfiguration('compose').perform(context).lower() in ('true', '1', 'yes')
+    return worker_nodes(workers, params_file, free_running, prefix, compose)
 
 
 def generate_launch_description():
@@ -89,5 +100,8 @@ def generate_launch_description():
                               description='ROS 2 parameters file for every node'),
         DeclareLaunchArgument('free_running', default_value='false',
                               description='plant on a wall timer instead of lock-step'),
+        DeclareLaunchArgument('compose', default_value='true',
+                              description="each worker's three nodes in one process (true) "
+                                          'or one process per node (false)'),
         OpaqueFunction(function=_expand),
     ])

@@ -62,7 +62,8 @@ def _expand(context):
     free_running = LaunchConfiguration('free_running').perform(context).lower() in (
         'true', '1', 'yes')
     tuner_params_file = LaunchConfiguration('tuner_params_file').perform(context)
-    return SIM.worker_nodes(workers, params_file, free_running) + [
+    compose = LaunchConfiguration('compose').perform(context).lower() in ('true', '1', 'yes')
+    return SIM.worker_nodes(workers, params_file, free_running, '', compose) + [
         tuner_node(workers, tuner_params_file)]
 
 
@@ -75,6 +76,9 @@ def generate_launch_description():
                               description='ROS 2 parameters file for every worker node'),
         DeclareLaunchArgument('free_running', default_value='false',
                               description='plant on a wall timer instead of lock-step'),
+        DeclareLaunchArgument('compose', default_value='true',
+                              description="each worker's three nodes in one process (true) "
+                                          'or one process per node (false)'),
         DeclareLaunchArgument('tuner_params_file', default_value=default_params('tuner.yaml'),
                               description='parameters file of the tuner (its workers are '
                                           'set to the graphs started here)'),

@@ -2,7 +2,9 @@
 Process bring-up of worker graphs (``mjopd sim``) without ``ros2 launch``.
 
 :class:`GraphBringup` starts every node of every worker as its own process
-(``python -m mjopd_ros.nodes.<node> --ros-args ...``): one worker lives in the
+(``python -m mjopd_ros.nodes.<node> --ros-args ...``), or with ``compose`` each
+worker's three nodes in one process (``python -m mjopd_ros.nodes.worker``, the
+default of ``mjopd sim``, ``tune`` and ``demo``): one worker lives in the
 root namespace with ``/clock``; N > 1 workers live under ``/w0`` .. ``/w{N-1}``,
 each with its own clock (``-r /clock:=/wI/clock``); with a ``prefix`` (``mjopd sim
 --prefix hostA``) under ``/hostA`` or ``/hostA/w0`` .., clock ``<namespace>/clock``.
@@ -14,7 +16,6 @@ Every child gets ``MJOPD_PARENT_PID`` so that it dies with its starter
 """
 
 import os
-import pathlib
 import signal
 import subprocess
 import sys
@@ -23,15 +24,16 @@ import time
 
 from mjopd_ros.interface import names
 from mjopd_ros.ros.lifetime import PARENT_PID_VARIABLE
+from mjopd_ros.worker_processes import child_environment
+from mjopd_ros.worker_processes import default_params_file
+from mjopd_ros.worker_processes import describe_status
+from mjopd_ros.worker_processes import node_command
+from mjopd_ros.worker_processes import node_processes  # noqa: F401 - used by the tests
+from mjopd_ros.worker_processes import PACKAGE_ROOT  # noqa: F401
+from mjopd_ros.worker_processes import worker_namespaces
 
 NODES = names.WORKER_NODES
 """The node modules of one worker graph (mjopd_ros.nodes.<name>)."""
-
-SIM_TIME_NODES = ('pd_controller', 'trajectory_publisher')
-"""Nodes that follow the worker's clock (use_sim_time)."""
-
-FREE_RUNNING_NODES = ('plant', 'trajectory_publisher')
-"""Nodes that take ``lockstep: false`` for a free-running graph."""
 
 _TOPICS = {  # topic: (publishers, subscribers) at least, per worker
     names.JOINT_STATES: (1, 1), names.JOINT_COMMANDS: (1, 1),
@@ -39,131 +41,9 @@ _TOPICS = {  # topic: (publishers, subscribers) at least, per worker
     names.ROLLOUT_STATUS: (1, 2),  # the trajectory publisher and wait_ready's own client
 }
 
-PACKAGE_ROOT = pathlib.Path(__file__).resolve().parent.parent
-"""The directory holding the mjopd_ros package (a source checkout or site-packages)."""
-
-
-NODE_MODULE_MARK = 'mjopd_ros.nodes.'
-"""Part of the command line of every node process (``python -m mjopd_ros.nodes.<node>``)."""
-
-
-def node_processes(root=None):
-    """
-    Return {pid: command line} of the running node processes descended from ``root``.
-
-    ``root`` defaults to this process. Zombies do not count. Reads /proc (Linux).
-    """
-    root = os.getpid() if root is None else root
-    parents = {}
-    for entry in os.listdir('/proc'):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f'/proc/{entry}/stat') as handle:
-                text = handle.read()
-        except OSError:  # The process ended while we looked.
-            continue
-        # "pid (comm) state ppid ...": comm may itself hold spaces and parentheses.
-        state, ppid = text[text.rindex(')') + 2:].split()[:2]
-        if state != 'Z':
-            parents[int(entry)] = int(ppid)
-    found = {}
-    for pid in parents:
-        ancestor = parents.get(pid)
-        while ancestor is not None and ancestor not in (root, 0, 1):
-            ancestor = parents.get(ancestor)
-        if ancestor != root:
-            continue
-        try:
-            with open(f'/proc/{pid}/cmdline', 'rb') as handle:
-                cmdline = handle.read().replace(b'\0', b' ').decode(errors='replace')
-        except OSError:
-            continue
-        if NODE_MODULE_MARK in cmdline:
-            found[pid] = cmdline
-    return found
-
-
-def worker_namespaces(workers, prefix=''):
-    """Return the namespaces of N workers: '' or '/w0'..; '/hostA' or '/hostA/w0'.. (prefix)."""
-    if workers < 1:
-        raise ValueError(f'workers must be >= 1, got {workers}')
-    base = names.check_namespace(prefix)
-    return [base] if workers == 1 else [f'{base}/w{i}' for i in range(workers)]
-
-
-def default_params_file(name='sim.yaml'):
-    """Return share/mjopd_ros/config/``name`` of the install prefix, else the source's."""
-    share = pathlib.Path('share') / 'mjopd_ros' / 'config' / name
-    here = pathlib.Path(__file__).resolve()  # <prefix>/lib/pythonX.Y/site-packages/mjopd_ros/
-    candidates = [here.parents[4] / share] if len(here.parents) > 4 else []
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        candidates.append(pathlib.Path(get_package_share_directory('mjopd_ros'))
-                          / 'config' / name)
-    except Exception:  # noqa: B902 - no ament index (plain venv) or package not installed
-        pass
-    candidates += [PACKAGE_ROOT / 'config' / name, pathlib.Path(sys.prefix) / share]
-    for candidate in candidates:
-        if candidate.is_file():
-            return str(candidate)
-    return None
-
-
-def node_command(node, namespace, *, params_file=None, free_running=False, python=None):
-    """
-    Return the argv that starts one node of a worker.
-
-    Parameters
-    ----------
-    node : str
-        One of :data:`NODES`.
-    namespace : str
-        '' (root namespace, clock on /clock) or '/wI', '/hostA/wI' (<namespace>/clock).
-    params_file : str, optional
-        A ROS 2 parameters file passed with ``--params-file``.
-    free_running : bool
-        Pass ``lockstep:=false`` to the plant and the trajectory publisher.
-    python : str, optional
-        The interpreter (``sys.executable`` by default).
-
-    """
-    argv = [python or sys.executable, '-m', f'mjopd_ros.nodes.{node}', '--ros-args']
-    if namespace:
-        argv += ['-r', f'__ns:={namespace}', '-r', f'/clock:={namespace}/clock']
-    if params_file:
-        argv += ['--params-file', str(params_file)]
-    if node in SIM_TIME_NODES:
-        argv += ['-p', 'use_sim_time:=true']
-    if free_running and node in FREE_RUNNING_NODES:
-        argv += ['-p', 'lockstep:=false']
-    return argv
-
-
-def child_environment(env=None):
-    """Return ``env`` (default os.environ) with the package's root first on PYTHONPATH."""
-    env = dict(os.environ if env is None else env)
-    paths = [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p]
-    root = str(PACKAGE_ROOT)
-    if root not in paths:
-        paths.insert(0, root)
-    env['PYTHONPATH'] = os.pathsep.join(paths)
-    env.setdefault('PYTHONUNBUFFERED', '1')
-    return env
-
 
 class BringupError(RuntimeError):
     """The graph did not come up (a child died or it was not ready in time)."""
-
-
-def describe_status(code):
-    """Return an exit status as text: ``1``, or ``-9 (SIGKILL)`` for a signal."""
-    if code is not None and code < 0:
-        try:
-            return f'{code} ({signal.Signals(-code).name})'
-        except ValueError:
-            pass
-    return f'{code}'
 
 
 class GraphBringup:
@@ -197,6 +77,10 @@ class GraphBringup:
         sees (default: print to stderr).
     prefix : str
         Namespace of the workers (:func:`worker_namespaces`; default none).
+    compose : bool
+        One process per worker (:mod:`mjopd_ros.nodes.worker`, child name
+        ``<namespace>/worker``) instead of one per node: the same nodes, topics
+        and services, several times faster per control step.
 
     """
 
@@ -208,15 +92,16 @@ class GraphBringup:
 
     def __init__(self, workers=1, params_file=None, free_running=False, env=None, *,
                  stdout=None, stderr=None, respawn=False, respawn_delay=1.0, report=None,
-                 prefix=''):
+                 prefix='', compose=False):
         self.namespaces = worker_namespaces(int(workers), prefix)
         self.workers = len(self.namespaces)
         self.params_file = default_params_file() if params_file is None else params_file
         self.free_running = bool(free_running)
+        self.compose = bool(compose)
         self.env = child_environment(env)
         self._stdout = stdout
         self._stderr = stderr
-        self.children = {}  # fully qualified node name -> Popen
+        self.children = {}  # fully qualified node (or <namespace>/worker) name -> Popen
         self._reported = set()
         self.respawn = bool(respawn)
         self.respawn_delay = float(respawn_delay)
@@ -247,7 +132,7 @@ class GraphBringup:
         if self.children:
             raise BringupError('the graph is already started')
         for ns in self.namespaces:
-            for node in NODES:
+            for node in (names.WORKER,) if self.compose else NODES:
                 self._spawn(ns, node)
 
     def _spawn(self, ns, node):
@@ -459,8 +344,10 @@ class GraphBringup:
         names = ', '.join(ns or '/' for ns in self.namespaces)
         mode = ', free-running' if self.free_running else ''
         plural = 's' if self.workers != 1 else ''
+        count = len(self.children)
+        processes = f' in {count} process{"es" if count != 1 else ""}' if self.compose else ''
         return (f'ready: {self.workers} worker{plural} ({names}), '
-                f'{len(self.children)} nodes{mode}')
+                f'{len(self.node_names)} nodes{processes}{mode}')
 
     def stop(self, timeout=5.0):
         """

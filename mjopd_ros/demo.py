@@ -55,6 +55,7 @@ def demo_parser():
                         help=f'worker graphs (1 to {options.MAX_WORKERS}), default 2')
     parser.add_argument('--params-file', metavar='FILE', type=worker_params_file,
                         help='parameters file of the worker nodes (default config/sim.yaml)')
+    options.add_compose_argument(parser)
     parser.add_argument('--seed', type=options.seed_type, default=0, metavar='N',
                         help=f'GA seed (0 to {options.MAX_SEED}), default 0')
     parser.add_argument('--population', type=options.population_type, default=20, metavar='M',
@@ -329,7 +330,8 @@ def demo_main(argv=None):
     try:
         with open(rundir / 'nodes.log', 'w', encoding='utf-8') as log:
             status, node = run_with_graphs(parameters, workers=args.workers,
-                                           params_file=args.params_file, stop=stop, log=log)
+                                           params_file=args.params_file, stop=stop, log=log,
+                                           compose=args.compose)
     except TunerError as error:
         print(f'{PROG}: error: {error}', file=sys.stderr)
         return 1

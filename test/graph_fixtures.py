@@ -3,7 +3,8 @@ Pytest fixtures and helpers for node-graph tests.
 
 Import the fixtures into a test module (``from graph_fixtures import graph,
 ros_node  # noqa: F401``); the module sets ``GRAPH_WORKERS`` (default 1) and
-optionally ``GRAPH_FREE_RUNNING``. One graph is started per module.
+optionally ``GRAPH_FREE_RUNNING`` and ``GRAPH_COMPOSE`` (one process per worker;
+default one per node). One graph is started per module.
 """
 
 import os
@@ -44,10 +45,11 @@ def graph(request, tmp_path_factory):
     """Yield a running GraphBringup (GRAPH_WORKERS workers) for the module; stop it after."""
     workers = getattr(request.module, 'GRAPH_WORKERS', 1)
     free_running = getattr(request.module, 'GRAPH_FREE_RUNNING', False)
+    compose = getattr(request.module, 'GRAPH_COMPOSE', False)
     log = tmp_path_factory.mktemp('graph') / 'nodes.log'
     with open(log, 'w') as output:
         bringup = GraphBringup(workers, free_running=free_running, stdout=output,
-                               stderr=subprocess.STDOUT)
+                               stderr=subprocess.STDOUT, compose=compose)
         bringup.start()
         try:
             bringup.wait_ready(120.0)

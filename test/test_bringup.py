@@ -81,6 +81,10 @@ def test_node_commands():
                     '-p', 'use_sim_time:=true']
     argv = bringup.node_command('plant', '', free_running=True, python='py')
     assert argv == ['py', '-m', 'mjopd_ros.nodes.plant', '--ros-args', '-p', 'lockstep:=false']
+    # The whole worker in one process: its own flag, no global -p (the nodes differ).
+    argv = bringup.node_command('worker', '/w0', free_running=True, python='py')
+    assert argv == ['py', '-m', 'mjopd_ros.nodes.worker', '--free-running', '--ros-args', '-r',
+                    '__ns:=/w0', '-r', '/clock:=/w0/clock']
     env = bringup.child_environment({'PYTHONPATH': '/x', 'ROS_DOMAIN_ID': '7'})
     assert env['PYTHONPATH'].split(os.pathsep) == [str(bringup.PACKAGE_ROOT), '/x']
     assert env['ROS_DOMAIN_ID'] == '7'
@@ -91,7 +95,7 @@ def test_sim_one_worker_root_namespace_sigint():
     process, line = start_sim('--workers', '1')
     ros = RosTestNode(f'mjopd_test_sim1_{os.getpid()}')
     try:
-        assert line.startswith('ready: 1 worker (/), 3 nodes')
+        assert line.startswith('ready: 1 worker (/), 3 nodes in 1 process')
         clocks = []
         ros.node.create_subscription(Clock, '/clock', clocks.append, reliable(100))
         client = ros.client('')
@@ -119,7 +123,7 @@ def _child_pid(parent, *words):
 
 @pytest.mark.slow
 def test_sim_two_workers_isolated_clocks_child_exit_sigterm():
-    process, line = start_sim('--workers', '2')
+    process, line = start_sim('--workers', '2', '--no-compose')
     ros = RosTestNode(f'mjopd_test_sim2_{os.getpid()}')
     try:
         assert line.startswith('ready: 2 workers (/w0, /w1), 6 nodes')
@@ -165,7 +169,7 @@ def test_sim_two_workers_isolated_clocks_child_exit_sigterm():
 
 @pytest.mark.slow
 def test_sim_no_respawn_reports_and_keeps_running():
-    process, line = start_sim('--workers', '1', '--no-respawn')
+    process, line = start_sim('--workers', '1', '--no-respawn', '--no-compose')
     try:
         pid = _child_pid(process.pid, 'mjopd_ros.nodes.plant')
         os.kill(pid, signal.SIGKILL)
@@ -250,10 +254,44 @@ def test_nodes_exit_0_on_signal(sig):
         assert 'Traceback' not in err, (module, err)
 
 
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_composed_worker_exits_0_on_signal(sig):
+    process = subprocess.Popen(node_command('worker'), env=bringup.child_environment(),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    ros = RosTestNode(f'mjopd_test_worker_signal_{os.getpid()}')
+    try:
+        client = WorkerClient(ros.node, '', executor=ros.executor)
+        assert client.wait_for_services(60.0)
+        client.destroy()
+        expected = {'plant', 'pd_controller', 'trajectory_publisher'}
+        assert ros.spin_until(lambda: expected <= {
+            name for name, _ in ros.node.get_node_names_and_namespaces()}, 30)
+    finally:
+        ros.close()
+        process.send_signal(sig)
+    try:
+        _, err = process.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.communicate()
+        pytest.fail(f'the worker did not exit on {sig!r}')
+    assert process.returncode == 0, err
+    assert 'Traceback' not in err, err
+
+
+def test_composed_worker_refuses_an_unknown_flag():
+    result = subprocess.run(node_command('worker')[:-1] + ['--lockstep'],
+                            env=bringup.child_environment(), capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 2
+    assert result.stderr == 'worker: error: unrecognized arguments: --lockstep\n'
+
+
 @pytest.mark.slow
-def test_free_running_graph_completes_a_rollout():
+@pytest.mark.parametrize('compose', [False, True], ids=['processes', 'composed'])
+def test_free_running_graph_completes_a_rollout(compose):
     graph = bringup.GraphBringup(1, free_running=True, stdout=subprocess.DEVNULL,
-                                 stderr=subprocess.DEVNULL)
+                                 stderr=subprocess.DEVNULL, compose=compose)
     graph.start()
     ros = None
     try:

@@ -14,6 +14,7 @@ ENTRY_POINTS = {
     'trajectory_publisher': 'mjopd_ros.nodes.trajectory_publisher:main',
     'pd_controller': 'mjopd_ros.nodes.pd_controller:main',
     'plant': 'mjopd_ros.nodes.plant:main',
+    'worker': 'mjopd_ros.nodes.worker:main',
     'tuner': 'mjopd_ros.nodes.tuner:main',
     'evaluator': 'mjopd_ros.nodes.evaluator:main',
     'bag_replay': 'mjopd_ros.nodes.bag_replay:main',

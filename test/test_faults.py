@@ -15,7 +15,8 @@ Faults during tuning, injected for real into running processes.
   SIGTERM to ``make demo``: bag closed, every child reaped, no traceback.
   (SIGINT to the tuner: test_tuner.py; to ``mjopd sim``: test_bringup.py.)
 
-One ``mjopd sim --workers 2`` (/w0, /w1, restarting dead nodes) serves the module.
+One ``mjopd sim --workers 2 --no-compose`` (/w0, /w1: one process per node, restarting
+dead nodes) serves the module.
 """
 
 import os
@@ -58,7 +59,7 @@ class Sim:
         self.log_path = log_path
         self._log = open(log_path, 'w')
         self.process = subprocess.Popen(
-            [sys.executable, '-m', 'mjopd_ros.cli', 'sim', '--workers', '2',
+            [sys.executable, '-m', 'mjopd_ros.cli', 'sim', '--workers', '2', '--no-compose',
              '--respawn-delay', '0.5'],
             env=child_environment(), stdout=subprocess.PIPE, stderr=self._log, text=True)
         self.ready_line = self.process.stdout.readline()

@@ -46,6 +46,16 @@ def test_worker_nodes_under_a_prefix():
     assert len(nodes) == 6
 
 
+def test_composed_worker_nodes_are_one_worker_executable_each():
+    module = _load()
+    nodes = module.worker_nodes(2, 'sim.yaml', True, '', compose=True)
+    assert [n.kwargs['executable'] for n in nodes] == ['worker', 'worker']
+    assert [n.kwargs['namespace'] for n in nodes] == ['/w0', '/w1']
+    assert all(n.kwargs['arguments'] == ['--free-running'] for n in nodes)
+    assert all(n.kwargs['parameters'] == ['sim.yaml'] for n in nodes)
+    assert 'name' not in nodes[0].kwargs  # One name would rename all three nodes.
+
+
 # -- tune.launch.py, and both files against stand-ins of launch/launch_ros ------------------
 TUNE_LAUNCH_FILE = LAUNCH_FILE.with_name('tune.launch.py')
 
@@ -136,13 +146,13 @@ def test_tune_launch_description_builds():
 
 
 def test_default_params_file_prefers_the_install_share(tmp_path, monkeypatch):
-    from mjopd_ros import bringup
+    from mjopd_ros import worker_processes as bringup
 
     assert bringup.default_params_file('tuner.yaml') == str(
         bringup.PACKAGE_ROOT / 'config' / 'tuner.yaml')
     assert bringup.default_params_file('nosuch.yaml') is None
     prefix = tmp_path / 'install'
-    module = prefix / 'lib' / 'python3.12' / 'site-packages' / 'mjopd_ros' / 'bringup.py'
+    module = prefix / 'lib' / 'python3.12' / 'site-packages' / 'mjopd_ros' / 'processes.py'
     module.parent.mkdir(parents=True)
     share = prefix / 'share' / 'mjopd_ros' / 'config'
     share.mkdir(parents=True)

@@ -3,8 +3,9 @@ Package layout rules (issue 11), checked on the source tree without DDS.
 
 Every import counts, at module level and inside functions: no import cycle
 between files, ``core/`` imports nothing outside ``core/`` and no rclpy,
-nothing imports a node module (``mjopd_ros.nodes.*``), and no module has more
-than :data:`MAX_LINES` lines.
+nothing outside ``nodes/`` imports a node module (``mjopd_ros.nodes.*``; the
+worker composition ``nodes.worker`` puts the three node classes in one process,
+like a component container), and no module has more than :data:`MAX_LINES` lines.
 """
 
 import ast
@@ -28,6 +29,7 @@ LAYERS = (
     ('params_file', 'figures', 'run_report'),
     ('ros',),
     ('client',),
+    ('worker_processes',),
     ('bringup', 'netns'),
     ('tuner', 'replay', 'evaluate', 'bench_core', 'bench_graph', 'bench_soak', 'bench_hosts'),
     ('cli', 'demo'),
@@ -172,11 +174,12 @@ def core_violations(root=ROOT):
 
 
 def node_imports(root=ROOT):
-    """Return ``importer -> node module`` for every import of a node module."""
+    """Return ``importer -> node module`` for every import of a node module from outside."""
+    nodes = f'{PACKAGE}.nodes.'
     return sorted(f'{importer} -> {target}'
                   for importer, targets in internal_graph(root).items()
                   for target in targets
-                  if target.startswith(f'{PACKAGE}.nodes.') and target != importer)
+                  if target.startswith(nodes) and not importer.startswith(nodes))
 
 
 def long_modules(root=ROOT, limit=MAX_LINES):
@@ -298,6 +301,7 @@ def test_node_imports_are_found(tmp_path):
         'nodes/plant.py': 'from mjopd_ros.core import robot\n',
         'core/robot.py': '',
         'client.py': 'def f():\n    from mjopd_ros.nodes.plant import X\n',
+        'nodes/worker.py': 'from mjopd_ros.nodes.plant import Plant\n',
     })
     assert node_imports(root) == ['mjopd_ros.client -> mjopd_ros.nodes.plant']
 

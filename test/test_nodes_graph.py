@@ -198,15 +198,16 @@ def test_back_to_back_and_reset_mid_rollout(ros_node, recorders):  # noqa: F811
         starts.append(client.last_start_ns)
     assert starts == sorted(starts) and len(set(starts)) == 3
 
-    # Abort a rollout half-way with plant/reset: a partial, failed record. A 10 s task
-    # (10001 steps) so the reset lands mid-way however fast the lock-step loop runs.
+    # Abort a rollout with plant/reset as soon as it runs: a partial, failed record. A 20 s
+    # task (20001 steps, the most) so the reset lands mid-way however fast the lock-step
+    # loop runs (a composed worker publishes the desired points, then runs it, in ~1.5 s).
     kp, kd = GAIN_CASES['zn-pd-paper']
-    ros_node.wait(client.set_task_parameters_async(duration=10.0), 10.0)
+    ros_node.wait(client.set_task_parameters_async(duration=20.0), 10.0)
     try:
         future = client.rollout_async(kp, kd, timeout=60.0)
         assert ros_node.spin_until(
             lambda: client.last_start_ns not in (None, starts[-1])
-            and client.last_start_ns + 800 * DT_NS in recorder.states, 60)
+            and client.last_start_ns in recorder.states, 60)
         reset = ros_node.wait(client.reset_async(), 10.0)
         assert reset.success and 'aborted' in reset.message
         aborted = ros_node.wait(future, 30.0)
@@ -214,8 +215,8 @@ def test_back_to_back_and_reset_mid_rollout(ros_node, recorders):  # noqa: F811
         ros_node.wait(client.set_task_parameters_async(duration=2.0), 10.0)
     assert aborted.status == 'failed' and 'aborted' in aborted.reason
     partial = aborted.q.shape[0]
-    assert 800 <= partial < 10001
-    reference = simulate(Task(duration=10.0), kp, kd)
+    assert 1 <= partial < 20001
+    reference = simulate(Task(duration=20.0), kp, kd)
     assert max_diff(aborted.q, reference.q[:partial]) <= TOLERANCE
     assert max_diff(aborted.tau, reference.tau[:partial]) <= TOLERANCE
 

@@ -12,7 +12,8 @@ import time
 
 from mjopd_ros.bringup import BringupError, GraphBringup
 from mjopd_ros.cli.args import ArgumentParser, number, parse_args, PASS_THROUGH
-from mjopd_ros.cli.options import MAX_TIMEOUT, MAX_WORKERS, timeout_type, workers_type
+from mjopd_ros.cli.options import add_compose_argument, MAX_TIMEOUT, MAX_WORKERS
+from mjopd_ros.cli.options import timeout_type, workers_type
 from mjopd_ros.interface.names import check_namespace
 from mjopd_ros.params_file import worker_params_file
 
@@ -57,6 +58,7 @@ def sim_parser():
                         help='ROS 2 parameters file for every node (default config/sim.yaml)')
     parser.add_argument('--free-running', action='store_true',
                         help='plant on a wall timer instead of lock-step')
+    add_compose_argument(parser)
     parser.add_argument('--ready-timeout', type=timeout_type, default=60.0, metavar='S',
                         help=f'seconds to wait for the graph (> 0 and <= {MAX_TIMEOUT:g}), '
                              'default 60')
@@ -84,7 +86,7 @@ def sim_main(argv=None):
     previous = {sig: signal.signal(sig, request_stop) for sig in signals}
     bringup = GraphBringup(args.workers, args.params_file, args.free_running,
                            respawn=args.respawn, respawn_delay=args.respawn_delay,
-                           prefix=args.prefix)
+                           prefix=args.prefix, compose=args.compose)
     try:
         bringup.start()
         try:

@@ -11,7 +11,8 @@ import os
 import sys
 
 from mjopd_ros.cli.args import new_directory, UsageError, writable_file
-from mjopd_ros.cli.options import add_ga_arguments, add_gains_arguments, add_task_arguments
+from mjopd_ros.cli.options import add_compose_argument, add_ga_arguments, add_gains_arguments
+from mjopd_ros.cli.options import add_task_arguments
 from mjopd_ros.cli.options import bounds_parameters, gains_from_args, MAX_WORKERS
 from mjopd_ros.cli.options import settings_from_args, task_from_args, timeout_type
 from mjopd_ros.cli.options import workers_type
@@ -38,6 +39,7 @@ def add_arguments(parser):
                         'the domain (mjopd sim on this or other machines; workers: [auto])')
     p.add_argument('--params-file', metavar='FILE', type=worker_params_file,
                    help='parameters file of the worker nodes (default config/sim.yaml)')
+    add_compose_argument(p)
     p.add_argument('--mode', choices=('ga', 'zn', 'zn+ga'), default='ga',
                    help='what the tuner node runs (zn+ga: Ziegler-Nichols first), default ga')
     p.add_argument('--bag', metavar='DIR', type=new_directory,
@@ -153,7 +155,8 @@ def main_node(args):
             import subprocess
             status, node = run_with_graphs(parameters, workers=args.workers or 2,
                                            params_file=args.params_file, stop=stop,
-                                           log=subprocess.DEVNULL, log_level=log_level)
+                                           log=subprocess.DEVNULL, log_level=log_level,
+                                           compose=args.compose)
         else:
             status, node = run_tuner(dict(parameters, backend='inprocess'), stop=stop,
                                      log_level=log_level)

@@ -22,6 +22,15 @@ TRAJECTORY_PUBLISHER = 'trajectory_publisher'
 WORKER_NODES = (PLANT, PD_CONTROLLER, TRAJECTORY_PUBLISHER)
 """The nodes of one worker graph."""
 
+SIM_TIME_NODES = (PD_CONTROLLER, TRAJECTORY_PUBLISHER)
+"""The nodes of a worker that follow its clock (use_sim_time); the plant owns it."""
+
+FREE_RUNNING_NODES = (PLANT, TRAJECTORY_PUBLISHER)
+"""The nodes of a worker that take ``lockstep:=false`` (free-running)."""
+
+WORKER = 'worker'
+"""The process (and executable) that runs the three nodes of one worker together."""
+
 JOINT_STATES = 'joint_states'
 DESIRED_JOINT_STATES = 'desired_joint_states'
 JOINT_COMMANDS = 'joint_commands'

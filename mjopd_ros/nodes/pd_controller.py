@@ -15,6 +15,7 @@ restart (whose gains were set on the controller that ran before) does not
 reach it. The plant then waits, and whoever started the rollout times it out.
 """
 
+from itertools import islice
 import math
 import sys
 
@@ -39,8 +40,8 @@ class PdController(Node):
 
     NODE_NAME = names.PD_CONTROLLER
 
-    def __init__(self):
-        super().__init__(self.NODE_NAME)
+    def __init__(self, **kwargs):
+        super().__init__(self.NODE_NAME, **kwargs)
         self._ready = False
         self._gain_names = {}
         self.kp = [0.0, 0.0]
@@ -182,8 +183,9 @@ class PdController(Node):
 
     def _trim_and_answer(self, stamp):
         desired = self._desired
-        while len(desired) > names.BURST_DEPTH:  # Bounded: forget the oldest points.
-            del desired[next(iter(desired))]
+        excess = len(desired) - names.BURST_DEPTH
+        if excess > 0:  # Bounded: forget the oldest points (in one pass, not one by one).
+            self._desired = desired = dict(islice(desired.items(), excess, None))
         pending = self._pending
         if pending is not None and (pending[0] == stamp or stamp is None
                                     and pending[0] in desired):

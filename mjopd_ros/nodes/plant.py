@@ -46,8 +46,8 @@ class Plant(Node):
 
     NODE_NAME = names.PLANT
 
-    def __init__(self):
-        super().__init__(self.NODE_NAME)
+    def __init__(self, **kwargs):
+        super().__init__(self.NODE_NAME, **kwargs)
         self._ready = False
         self.add_on_set_parameters_callback(self.parameters_callback)
         parameters.declare(self, 'joints', list(names.DEFAULT_JOINTS), read_only=True)

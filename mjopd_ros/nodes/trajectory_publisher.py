@@ -39,8 +39,8 @@ class TrajectoryPublisher(Node):
 
     NODE_NAME = names.TRAJECTORY_PUBLISHER
 
-    def __init__(self):
-        super().__init__(self.NODE_NAME)
+    def __init__(self, **kwargs):
+        super().__init__(self.NODE_NAME, **kwargs)
         self._ready = False
         self.add_on_set_parameters_callback(self.parameters_callback)
         self.joints = to_joints(

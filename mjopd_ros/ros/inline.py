@@ -10,11 +10,33 @@ subscriptions, takes each message and calls the subscription's own callback,
 until nothing arrives for ``idle`` seconds or ``budget`` seconds have passed.
 Then it returns to the executor, which handles services, parameters and
 timers as usual (so a gain set during a rollout applies within ``budget``).
+
+The servers of the nodes of one context (one process) share one loop: when a
+worker's nodes run in one process (``mjopd sim --compose``), the plant's
+state and the controller's command go to each other within the loop, without
+a thread switch (Fast DDS delivers within a participant directly).
 """
 
 import time
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+PAUSE = 0.002
+"""After a budget ran out, serve nothing inline for this long (s): the executor then
+takes the hot messages one by one and, between them, the services and timers that
+were waiting (a plant/reset in the middle of a rollout, a parameter change)."""
+
+
+class _Group:
+    """The inline servers of one context (one process) and their shared state."""
+
+    def __init__(self):
+        self.servers = []
+        self.active = False
+        self.paused_until = 0.0
+
+
+_GROUPS = {}  # id(context) -> _Group
 
 
 class InlineServer:
@@ -39,21 +61,25 @@ class InlineServer:
         self._subscriptions = list(subscriptions)
         self._budget = float(budget)
         self._idle_ns = int(idle * 1e9)
-        self._active = False
+        self._group = _GROUPS.setdefault(id(node.context), _Group())
+        self._group.servers.append(self)
         self.enabled = True
 
     def serve(self):
         """Serve messages inline until idle or out of budget (re-entrant calls return)."""
-        if self._active or not self.enabled:
+        group = self._group
+        if not self.enabled or group.active or time.monotonic() < group.paused_until:
             return
-        self._active = True
+        group.active = True
         try:
-            self._serve()
+            if self._serve([sub for server in group.servers if server.enabled
+                            for sub in server._subscriptions]):
+                group.paused_until = time.monotonic() + PAUSE
         finally:
-            self._active = False
+            group.active = False
 
-    def _serve(self):
-        subs = self._subscriptions
+    def _serve(self, subs):
+        """Serve ``subs``; return True if the budget ran out."""
         deadline = time.monotonic() + self._budget
         context = self._context
         with context.handle:
@@ -64,21 +90,26 @@ class InlineServer:
                     handle.__enter__()
                     entered.append(handle)
                 wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, context.handle)
+                pairs = list(zip(subs, handles))
                 while context.ok():
+                    # Take what is there first: within one process a publish is delivered
+                    # at once, so the next message of the loop is usually waiting already.
+                    taken_any = False
+                    for sub, handle in pairs:
+                        taken = handle.take_message(sub.msg_type, sub.raw)
+                        if taken is not None:
+                            taken_any = True
+                            sub.callback(taken[0])
+                    if time.monotonic() > deadline:
+                        return True  # Out of budget: let the executor have a turn.
+                    if taken_any:
+                        continue
                     wait_set.clear_entities()
                     for handle in handles:
                         wait_set.add_subscription(handle)
                     wait_set.wait(self._idle_ns)
-                    ready = wait_set.get_ready_entities('subscription')
-                    if not ready:
-                        return
-                    for sub, handle in zip(subs, handles):
-                        if handle.pointer in ready:
-                            taken = handle.take_message(sub.msg_type, sub.raw)
-                            if taken is not None:
-                                sub.callback(taken[0])
-                    if time.monotonic() > deadline:
-                        return
+                    if not wait_set.get_ready_entities('subscription'):
+                        return False
             finally:
                 for handle in reversed(entered):
                     handle.__exit__(None, None, None)

@@ -89,8 +89,9 @@ def run_node(node_class, args=None, *, executor=None, prog=None, build=None, wor
 
     Parameters
     ----------
-    node_class : type
-        The node's class; its ``NODE_NAME`` names the process in messages.
+    node_class : type or None
+        The node's class; its ``NODE_NAME`` names the process in messages
+        (None: give ``prog`` and ``build``).
     args : list of str, optional
         Command-line arguments for ``rclpy.init`` (``sys.argv`` if None).
     executor : rclpy.executors.Executor, optional
@@ -100,7 +101,8 @@ def run_node(node_class, args=None, *, executor=None, prog=None, build=None, wor
         The name in messages (default ``node_class.NODE_NAME``).
     build : callable, optional
         ``build()`` returns the node (default ``node_class()``), e.g. with
-        parameter overrides or a context.
+        parameter overrides or a context; or a list of nodes of one process
+        (built in order, destroyed in reverse, spun together).
     work : callable, optional
         ``work(node, stop, executor)`` does what the process is for and
         returns its exit status (None: 0); ``stop`` is the
@@ -171,8 +173,9 @@ def run_node(node_class, args=None, *, executor=None, prog=None, build=None, wor
                 f'{prog}: teardown still blocked after {teardown_timeout:g} s (in the '
                 f'middleware), exiting with status {status}')
         try:
-            if node is not None:
-                node.destroy_node()
+            for each in reversed(node if isinstance(node, list) else [node]):
+                if each is not None:
+                    each.destroy_node()
             rclpy.try_shutdown(context=context)
         finally:
             if deadline is not None:

@@ -110,8 +110,8 @@ def spin(node, stop, executor=None, until=None):
 
     Parameters
     ----------
-    node : rclpy.node.Node
-        The node to spin.
+    node : rclpy.node.Node or list of rclpy.node.Node
+        The node to spin, or the nodes of one context (one process) to spin together.
     stop : StopRequest
         True once the node must stop.
     executor : rclpy.executors.Executor, optional
@@ -124,20 +124,25 @@ def spin(node, stop, executor=None, until=None):
     from rclpy.clock import ClockType
     from rclpy.executors import SingleThreadedExecutor
 
+    nodes = list(node) if isinstance(node, (list, tuple)) else [node]
+    first = nodes[0]
     own = executor is None
     if own:
-        executor = SingleThreadedExecutor(context=node.context)
+        executor = SingleThreadedExecutor(context=first.context)
     # Steady, not the node's clock: a use_sim_time node's clock stands still without /clock.
-    timer = node.create_timer(POLL_PERIOD, _wake, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    timer = first.create_timer(POLL_PERIOD, _wake,
+                               clock=Clock(clock_type=ClockType.STEADY_TIME))
     try:
-        executor.add_node(node)
+        for each in nodes:
+            executor.add_node(each)
         stop.interruptible = True
-        while not stop and node.context.ok() and not (until is not None and until.done()):
+        while not stop and first.context.ok() and not (until is not None and until.done()):
             executor.spin_once()
     finally:
         stop.interruptible = False
-        executor.remove_node(node)
-        node.destroy_timer(timer)
+        for each in nodes:
+            executor.remove_node(each)
+        first.destroy_timer(timer)
         if own:
             executor.shutdown()
 

@@ -78,7 +78,7 @@ def run_tuner(overrides=None, *, args=None, stop=None, log_level=None):
 
 
 def run_with_graphs(overrides=None, *, workers=2, params_file=None, stop=None, log=None,
-                    log_level=None, ready_timeout=120.0):
+                    log_level=None, ready_timeout=120.0, compose=True):
     """
     Bring up ``workers`` worker graphs, run the tuner on them, stop them; as :func:`run_tuner`.
 
@@ -101,6 +101,8 @@ def run_with_graphs(overrides=None, *, workers=2, params_file=None, stop=None, l
         Level of the tuner's logger.
     ready_timeout : float
         Seconds for the graphs to come up.
+    compose : bool
+        One process per worker (default) instead of one per node.
 
     Raises
     ------
@@ -111,7 +113,8 @@ def run_with_graphs(overrides=None, *, workers=2, params_file=None, stop=None, l
     from mjopd_ros.bringup import BringupError, GraphBringup
 
     stop = RunStop() if stop is None else stop
-    bringup = GraphBringup(workers, params_file, stdout=log, stderr=log, respawn=True)
+    bringup = GraphBringup(workers, params_file, stdout=log, stderr=log, respawn=True,
+                           compose=compose)
     try:
         bringup.start()
         try:
