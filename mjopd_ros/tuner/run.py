@@ -5,11 +5,9 @@ Running the tuner node in this process: :func:`run_tuner`, :func:`run_with_graph
 :func:`mjopd_ros.nodes.tuner.main`.
 """
 
-import sys
-
 from mjopd_ros.config.tuner import override_values
-from mjopd_ros.ros.parameters import bad_parameter_errors, describe_bad_parameter
-from mjopd_ros.ros.runner import init_rclpy
+from mjopd_ros.ros.runner import CALLER
+from mjopd_ros.ros.runner import run_node
 from mjopd_ros.tuner.errors import TunerError
 from mjopd_ros.tuner.node import Tuner
 from mjopd_ros.tuner.stop import RunStop
@@ -24,6 +22,11 @@ def parameter_overrides(values):
 def run_tuner(overrides=None, *, args=None, stop=None, log_level=None):
     """
     Run the tuner node to the end in this process; return ``(exit status, node or None)``.
+
+    The node runs under the one node runner, :func:`mjopd_ros.ros.runner.run_node`
+    (its parameter errors, teardown and exit statuses), with the caller's signal
+    handling (``stop``) and an unbounded teardown: ``mjopd tune`` and ``mjopd demo``
+    go on in this process after it.
 
     Parameters
     ----------
@@ -40,41 +43,38 @@ def run_tuner(overrides=None, *, args=None, stop=None, log_level=None):
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
 
     context = rclpy.Context()
-    if not init_rclpy(Tuner.NODE_NAME, [] if args is None else args, context=context,
-                      signal_handler_options=SignalHandlerOptions.NO):
-        return 1, None
-    node = None
-    executor = None
-    try:
+    built = []
+
+    def build():
         node = Tuner(stop=stop, context=context,
                      parameter_overrides=parameter_overrides(overrides or {}),
                      use_global_arguments=args is not None)
+        built.append(node)
         if log_level is not None:
             node.get_logger().set_level(log_level)
+        return node
+
+    def work(node, _stop, _executor):
         executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        job = executor.create_task(node.run)
         try:
-            executor.spin_until_future_complete(job)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            node._close('interrupted', 'interrupted (forced)')
-            node.exit_status = 0
-        if job.done():
-            job.result()  # A bug in the job surfaces here.
-        return (0 if node.exit_status is None else node.exit_status), node
-    except bad_parameter_errors() as error:
-        print(f'{Tuner.NODE_NAME}: bad parameter {describe_bad_parameter(error)}',
-              file=sys.stderr)
-        return 1, node
-    finally:
-        if executor is not None:
+            executor.add_node(node)
+            job = executor.create_task(node.run)
+            try:
+                executor.spin_until_future_complete(job)
+            except (KeyboardInterrupt, ExternalShutdownException):
+                node._close('interrupted', 'interrupted (forced)')
+                node.exit_status = 0
+            if job.done():
+                job.result()  # A bug in the job surfaces here.
+            return 0 if node.exit_status is None else node.exit_status
+        finally:
             executor.shutdown(timeout_sec=1.0)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)
+
+    status = run_node(Tuner, [] if args is None else args, build=build, work=work,
+                      signals=CALLER, context=context, teardown_timeout=None)
+    return status, (built[0] if built else None)
 
 
 def run_with_graphs(overrides=None, *, workers=2, params_file=None, stop=None, log=None,
