@@ -18,6 +18,7 @@ import time
 
 from mjopd_ros.bringup import child_environment
 from mjopd_ros.bringup import GraphBringup
+from mjopd_ros.cli.args import add_compose_argument
 from mjopd_ros.cli.args import ArgumentParser
 from mjopd_ros.cli.args import integer
 from mjopd_ros.cli.args import parse_args
@@ -35,6 +36,7 @@ def bench_parser():
                         help='rollouts per measurement (1 to 10000), default 5')
     parser.add_argument('--pings', type=integer(1, 1_000_000), default=2000, metavar='N',
                         help='ping-pong round trips (1 to 1000000), default 2000')
+    add_compose_argument(parser)
     parser.add_argument('--json', action='store_true',
                         help='print one JSON object of the figures instead of text')
     parser.add_argument('--echo', action='store_true', help=argparse_suppress())
@@ -194,7 +196,8 @@ def bench_main(argv=None):
         step_times = {}
         for workers in (1, 2):
             ros = _Ros(context, f'mjopd_bench_{workers}')
-            graph = GraphBringup(workers, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            graph = GraphBringup(workers, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                 compose=args.compose)
             graph.start()
             try:
                 graph.wait_ready(120.0)
@@ -226,8 +229,10 @@ def bench_main(argv=None):
                 'overhead_ms_per_rollout': round(overhead * 1e3, 1),
                 'rollouts_per_s': {str(k): round(v, 3) for k, v in rates.items()},
                 'step_us_2_workers': round(step2 * 1e6, 1),
-                'load': round(os.getloadavg()[0], 2)}))
+                'compose': args.compose, 'load': round(os.getloadavg()[0], 2)}))
             return 0
+        layout = 'one process per worker' if args.compose else 'one process per node'
+        print(f'worker graphs: {layout}')
         print(f'graph lock-step control step (1 worker, median of {len(step_times[1])} '
               f'rollouts of {steps} steps): {step * 1e6:.1f} us', flush=True)
         print(f'ratio step / ping-pong: {step / rtt:.2f} (goal <= 1.2)')

@@ -41,7 +41,8 @@ PROG = 'mjopd demo'
 def demo_parser():
     """Return the argument parser of ``mjopd demo``."""
     from mjopd_ros.cli import options
-    from mjopd_ros.cli.args import ArgumentParser, choice, number, writable_directory
+    from mjopd_ros.cli.args import add_compose_argument, ArgumentParser, choice, number
+    from mjopd_ros.cli.args import writable_directory
     from mjopd_ros.config.tuner import ZN_SOURCES
     from mjopd_ros.core.bounds import KINDS, ZN_KD_FACTORS, ZN_KP_FACTORS
     from mjopd_ros.core.objective import NORMALIZATIONS
@@ -55,7 +56,7 @@ def demo_parser():
                         help=f'worker graphs (1 to {options.MAX_WORKERS}), default 2')
     parser.add_argument('--params-file', metavar='FILE', type=worker_params_file,
                         help='parameters file of the worker nodes (default config/sim.yaml)')
-    options.add_compose_argument(parser)
+    add_compose_argument(parser)
     parser.add_argument('--seed', type=options.seed_type, default=0, metavar='N',
                         help=f'GA seed (0 to {options.MAX_SEED}), default 0')
     parser.add_argument('--population', type=options.population_type, default=20, metavar='M',

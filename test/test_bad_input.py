@@ -92,6 +92,10 @@ OWN = [
     (['sim', '--params-file', '{tmp}/none.yaml'], '--params-file', []),
     (['sim', '--respawn-delay', '-1'], '--respawn-delay', []),
     (['sim', '--bogus'], None, []),
+    (['sim', '--compose=yes'], '--compose', []),
+    (['tune', '--backend', 'graph', '--no-compose=1'], '--compose', []),
+    (['demo', '--compose=0', '--out', '{tmp}/runs'], '--compose', ['{tmp}/runs']),
+    (['bench', 'graph', '--compose=no'], '--compose', []),
     # demo
     (['demo', '--workers', '0'], '--workers', ['runs']),
     (['demo', '--seed', '-1', '--out', '{tmp}/runs'], '--seed', ['{tmp}/runs']),

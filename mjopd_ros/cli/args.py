@@ -17,6 +17,7 @@ work starts.
 import argparse
 import math
 import os
+import re
 import tempfile
 
 
@@ -38,7 +39,13 @@ class ArgumentParser(argparse.ArgumentParser):
 
     def error(self, message):
         """Print ``prog: error: message`` (one line) and exit 2."""
-        self.exit(2, f'{self.prog}: error: {" ".join(message.split())}\n')
+        message = " ".join(message.split())
+        # A value given to a flag that takes none: in the one wording ("; expected ...").
+        match = re.fullmatch(r"argument (\S+): ignored explicit argument (.*)", message)
+        if match:
+            message = (f'argument {match.group(1)}: {match.group(2)} is not allowed; '
+                       f'expected the flag alone, without a value')
+        self.exit(2, f'{self.prog}: error: {message}\n')
 
     def _check_value(self, action, value):
         # The one wording of a bad choice (argparse's own says "invalid choice").
@@ -54,6 +61,15 @@ def parse_args(parser, argv):
         return parser.parse_args(argv), None
     except SystemExit as exit_request:  # a bad argument (2, reported) or --help (0)
         return None, exit_request.code or 0
+
+
+def add_compose_argument(parser):
+    """Add ``--compose`` / ``--no-compose``: one process per worker (default) or per node."""
+    parser.add_argument('--compose', action=argparse.BooleanOptionalAction, default=True,
+                        help="run each worker's plant, pd_controller and trajectory_publisher "
+                             'in one process (default: the same nodes and topics, several '
+                             'times less CPU per control step); --no-compose: one process per '
+                             'node')
 
 
 def bad(what, allowed):

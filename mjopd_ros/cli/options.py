@@ -47,15 +47,6 @@ preset_name = choice('gains preset', tuple(gains_mod.PRESETS))
 PRESETS_TEXT = ', '.join(sorted(gains_mod.PRESETS))
 
 
-def add_compose_argument(parser):
-    """Add ``--compose`` / ``--no-compose``: one process per worker (default) or per node."""
-    parser.add_argument('--compose', action=argparse.BooleanOptionalAction, default=True,
-                        help="run each worker's plant, pd_controller and trajectory_publisher "
-                             'in one process (default: the same nodes and topics, several '
-                             'times less CPU per control step); --no-compose: one process per '
-                             'node')
-
-
 def add_task_arguments(parser):
     """Add the flags that change the default task."""
     group = parser.add_argument_group('task')

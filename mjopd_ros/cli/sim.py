@@ -11,8 +11,9 @@ import sys
 import time
 
 from mjopd_ros.bringup import BringupError, GraphBringup
-from mjopd_ros.cli.args import ArgumentParser, number, parse_args, PASS_THROUGH
-from mjopd_ros.cli.options import add_compose_argument, MAX_TIMEOUT, MAX_WORKERS
+from mjopd_ros.cli.args import add_compose_argument, ArgumentParser, number, parse_args
+from mjopd_ros.cli.args import PASS_THROUGH
+from mjopd_ros.cli.options import MAX_TIMEOUT, MAX_WORKERS
 from mjopd_ros.cli.options import timeout_type, workers_type
 from mjopd_ros.interface.names import check_namespace
 from mjopd_ros.params_file import worker_params_file

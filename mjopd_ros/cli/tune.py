@@ -10,9 +10,8 @@ import json
 import os
 import sys
 
-from mjopd_ros.cli.args import new_directory, UsageError, writable_file
-from mjopd_ros.cli.options import add_compose_argument, add_ga_arguments, add_gains_arguments
-from mjopd_ros.cli.options import add_task_arguments
+from mjopd_ros.cli.args import add_compose_argument, new_directory, UsageError, writable_file
+from mjopd_ros.cli.options import add_ga_arguments, add_gains_arguments, add_task_arguments
 from mjopd_ros.cli.options import bounds_parameters, gains_from_args, MAX_WORKERS
 from mjopd_ros.cli.options import settings_from_args, task_from_args, timeout_type
 from mjopd_ros.cli.options import workers_type
