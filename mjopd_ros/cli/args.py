@@ -39,9 +39,9 @@ class ArgumentParser(argparse.ArgumentParser):
 
     def error(self, message):
         """Print ``prog: error: message`` (one line) and exit 2."""
-        message = " ".join(message.split())
+        message = ' '.join(message.split())
         # A value given to a flag that takes none: in the one wording ("; expected ...").
-        match = re.fullmatch(r"argument (\S+): ignored explicit argument (.*)", message)
+        match = re.fullmatch(r'argument (\S+): ignored explicit argument (.*)', message)
         if match:
             message = (f'argument {match.group(1)}: {match.group(2)} is not allowed; '
                        f'expected the flag alone, without a value')
