@@ -14,7 +14,7 @@ import sys
 import time
 
 from mjopd_ros.cli.args import integer
-from mjopd_ros.cli.options import add_task_arguments
+from mjopd_ros.cli.options import add_task_arguments, factors, MAX_FACTOR
 from mjopd_ros.core.bounds import ZN_KD_FACTORS, ZN_KP_FACTORS
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.rollout import Task
@@ -50,12 +50,15 @@ def add_arguments(parser):
                             "(multiples of the paper's ZN-PD gains), default fixed,zn")
     group.add_argument('--normalizations', default=_csv(grid_mod.DEFAULT_NORMALIZATIONS),
                        metavar='N,...', help='Eq. 14 normalizations, default reference,none')
-    group.add_argument('--kp-factors', default=_csv(ZN_KP_FACTORS), metavar='LO,HI',
-                       help=f'Kp interval of the zn bounds, x ZN Kp, default '
-                            f'{_csv(ZN_KP_FACTORS)}')
-    group.add_argument('--kd-factors', default=_csv(ZN_KD_FACTORS), metavar='LO,HI',
-                       help=f'Kd interval of the zn bounds, x ZN Kd, default '
-                            f'{_csv(ZN_KD_FACTORS)}')
+    # The one ZN-factor type of tune, compare and demo (cli.options.factors).
+    group.add_argument('--kp-factors', type=factors('kp_factors'), default=ZN_KP_FACTORS,
+                       metavar='LO,HI',
+                       help=f'Kp interval of the zn bounds, x ZN Kp (0 <= LO < HI <= '
+                            f'{MAX_FACTOR:g}), default {_csv(ZN_KP_FACTORS)}')
+    group.add_argument('--kd-factors', type=factors('kd_factors'), default=ZN_KD_FACTORS,
+                       metavar='LO,HI',
+                       help=f'Kd interval of the zn bounds, x ZN Kd (0 <= LO < HI <= '
+                            f'{MAX_FACTOR:g}), default {_csv(ZN_KD_FACTORS)}')
     group.add_argument('--workers', type=integer(1, MAX_WORKERS), default=None, metavar='N',
                        help=f'processes (1 to {MAX_WORKERS}), default: every core')
     out = parser.add_argument_group('output')
@@ -105,8 +108,7 @@ def plan(args):
                    grid_mod.DEFAULT_BOUNDS)
     normalizations = _flag('--normalizations', grid_mod.parse_choices, args.normalizations,
                            'normalizations', grid_mod.DEFAULT_NORMALIZATIONS)
-    kp_factors = _flag('--kp-factors', grid_mod.parse_factors, args.kp_factors, 'kp factors')
-    kd_factors = _flag('--kd-factors', grid_mod.parse_factors, args.kd_factors, 'kd factors')
+    kp_factors, kd_factors = tuple(args.kp_factors), tuple(args.kd_factors)
     if args.substeps is not None and args.substeps > grid_mod.MAX_SUBSTEPS:
         raise StudyUsageError(f'argument --substeps: at most {grid_mod.MAX_SUBSTEPS}, got '
                               f'{args.substeps}')

@@ -155,21 +155,6 @@ def parse_choices(text, name, choices):
     return tuple(parts)
 
 
-def parse_factors(text, name):
-    """Return ZN factors ``'lo,hi'`` with finite ``0 <= lo < hi <= 1000``."""
-    parts = [p.strip() for p in str(text).split(',')]
-    try:
-        values = [float(p) for p in parts]
-    except ValueError:
-        raise ValueError(f'{name} needs two numbers LO,HI, got {text!r}') from None
-    if len(values) != 2 or not all(math.isfinite(v) for v in values):
-        raise ValueError(f'{name} needs two finite numbers LO,HI, got {text!r}')
-    low, high = values
-    if not 0 <= low < high <= 1000:
-        raise ValueError(f'{name} needs 0 <= LO < HI <= 1000, got {text!r}')
-    return low, high
-
-
 def check_grid(grid, seeds, duration):
     """
     Refuse a grid too large to run (ValueError naming the limit); return the work.
