@@ -225,7 +225,10 @@ def test_a_restarted_controller_does_not_join_the_rollout_in_progress(sim, ros):
     assert max(states) == start_ns, 'the restarted controller drove the old rollout'
     ros.node.destroy_subscription(subscription)
     # The restarted controller serves the next rollout exactly.
-    record = ros.wait(client.rollout_async(kp, kd, timeout=60.0), 90.0)
+    future = client.rollout_async(kp, kd, timeout=60.0)
+    assert ros.spin_until(future.done, 90.0), sim.log()[-4000:]
+    assert future.exception() is None, (future.exception(), sim.log()[-4000:])
+    record = future.result()
     reference = simulate(Task(duration=0.5), kp, kd)
     assert np.array_equal(record.q, reference.q)
     assert np.array_equal(record.tau, reference.tau)
@@ -329,8 +332,9 @@ def test_signal_to_tune_with_its_own_graphs_reaps_every_child(tmp_path, sig):
     log = tmp_path / 'tune.log'
     with logged_process(argv, log) as process:
         wait_for_line(log, 'joint2 generation 1/3', process)
-        children = node_processes(process.pid)
-        assert len(children) == 3, children
+        children = node_processes(process.pid)  # One composed worker process.
+        assert len(children) == 1, children
+        assert 'mjopd_ros.nodes.worker' in next(iter(children.values())), children
         process.send_signal(sig)
         process.wait(60)
     text = log.read_text()
@@ -358,8 +362,8 @@ def test_signal_to_make_demo_reaps_every_child_and_closes_the_bag(tmp_path, sig,
     log = tmp_path / 'demo.log'
     with logged_process(argv, log, new_session=True) as process:
         wait_for_line(log, 'Ziegler-Nichols: Kd = 0', process)  # The tuner is running.
-        children = node_processes(process.pid)
-        assert len(children) == 3, children
+        children = node_processes(process.pid)  # One composed worker process.
+        assert len(children) == 1, children
         if to_group:  # What a terminal does on Ctrl-C.
             os.killpg(process.pid, sig)
         else:
@@ -382,7 +386,7 @@ def test_signal_to_make_demo_reaps_every_child_and_closes_the_bag(tmp_path, sig,
     assert (bags[0].parent / 'report.md').is_file()
 
 
-def test_tune_with_its_own_graphs_restarts_a_killed_node(tmp_path):
+def test_tune_with_its_own_graphs_restarts_a_killed_worker(tmp_path):
     bag = tmp_path / 'bag'
     argv = [sys.executable, '-m', 'mjopd_ros.cli', 'tune', '--backend', 'graph', '--workers',
             '2', '--population', '4', '--generations', '3', '--duration', '0.5',
@@ -393,13 +397,14 @@ def test_tune_with_its_own_graphs_restarts_a_killed_node(tmp_path):
     domain = reserve_domain(exclude={int(os.environ['ROS_DOMAIN_ID'])})
     with logged_process(argv, log, env={'ROS_DOMAIN_ID': str(domain)}) as process:
         wait_for_line(log, 'joint2 generation 1/3', process)
+        # The whole composed worker /w0 (its three nodes in one process).
         pid = next(pid for pid, cmdline in node_processes(process.pid).items()
-                   if 'mjopd_ros.nodes.plant ' in cmdline and '__ns:=/w0' in cmdline)
+                   if 'mjopd_ros.nodes.worker ' in cmdline and '__ns:=/w0' in cmdline)
         os.kill(pid, signal.SIGKILL)
-        wait_for_line(log, '/w0/plant restarted (pid ', process)
+        wait_for_line(log, '/w0/worker restarted (pid ', process)
         assert process.wait(180) == 0, log.read_text()[-3000:]
     text = log.read_text()
-    assert '/w0/plant exited with status -9 (SIGKILL); restarting it in 1 s' in text, text
+    assert '/w0/worker exited with status -9 (SIGKILL); restarting it in 1 s' in text, text
     assert 'Traceback' not in text, text
     run = read_run(bag)
     assert run.status['state'] == 'completed'
