@@ -198,19 +198,26 @@ def test_back_to_back_and_reset_mid_rollout(ros_node, recorders):  # noqa: F811
         starts.append(client.last_start_ns)
     assert starts == sorted(starts) and len(set(starts)) == 3
 
-    # Abort a rollout with plant/reset as soon as it runs: a partial, failed record. A 20 s
-    # task (20001 steps, the most) so the reset lands mid-way however fast the lock-step
-    # loop runs (a composed worker publishes the desired points, then runs it, in ~1.5 s).
+    # Abort a rollout with plant/reset 30 ms after its start is answered: a partial, failed
+    # record. A 20 s task (20001 steps, the most) so that the reset lands mid-way however
+    # fast the lock-step loop runs. A reset that reaches the plant before the plan does
+    # aborts nothing (the rollout then runs to the end), one that comes with the first
+    # sample aborts an empty record: try again, at most 5 times.
     kp, kd = GAIN_CASES['zn-pd-paper']
     ros_node.wait(client.set_task_parameters_async(duration=20.0), 10.0)
     try:
-        future = client.rollout_async(kp, kd, timeout=60.0)
-        assert ros_node.spin_until(
-            lambda: client.last_start_ns not in (None, starts[-1])
-            and client.last_start_ns in recorder.states, 60)
-        reset = ros_node.wait(client.reset_async(), 10.0)
-        assert reset.success and 'aborted' in reset.message
-        aborted = ros_node.wait(future, 30.0)
+        for _ in range(5):
+            previous = client.last_start_ns
+            future = client.rollout_async(kp, kd, timeout=60.0)
+            assert ros_node.spin_until(lambda: client.last_start_ns != previous, 60)
+            ros_node.spin_until(lambda: False, 0.03)  # A few (or a thousand) steps in.
+            reset = ros_node.wait(client.reset_async(), 10.0)
+            assert reset.success, reset.message
+            aborted = ros_node.wait(future, 60.0)
+            if 'aborted' in reset.message and aborted.q.shape[0] > 0:
+                break
+        else:
+            pytest.fail('no reset landed in the middle of a rollout in 5 tries')
     finally:
         ros_node.wait(client.set_task_parameters_async(duration=2.0), 10.0)
     assert aborted.status == 'failed' and 'aborted' in aborted.reason
@@ -230,8 +237,8 @@ def test_back_to_back_and_reset_mid_rollout(ros_node, recorders):  # noqa: F811
 
 def test_start_refused_while_running(ros_node):  # noqa: F811
     client = ros_node.client('/w1')
-    # A 10 s task so the second start surely comes while the first rollout runs.
-    ros_node.wait(client.set_task_parameters_async(duration=10.0), 10.0)
+    # A 20 s task so the second start surely comes while the first rollout runs.
+    ros_node.wait(client.set_task_parameters_async(duration=20.0), 10.0)
     try:
         future = client.rollout_async(*GAIN_CASES['zn-pd-paper'], timeout=60.0)
         previous = client.last_start_ns

@@ -35,6 +35,10 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 
+MAX_PLANS = 2
+"""Evenly spaced plans the controller keeps (the running rollout's and the next one's)."""
+
+
 class PdController(Node):
     """The PD controller of one worker graph."""
 
@@ -58,7 +62,8 @@ class PdController(Node):
 
         self._index = {joint: i for i, joint in enumerate(self.joints)}
         self._n = len(self.joints)
-        self._desired = {}
+        self._desired = {}  # stamp -> (q, qd): points of desired_joint_states, irregular plans
+        self._plans = []  # (start, dt, end, q rows, qd rows) of the latest evenly spaced plans
         self._pending = None
         # Serialized in and out (interface.cdr: the bytes of serialize_message); a message
         # in another layout (other joint order, a frame_id) is decoded the usual way.
@@ -151,7 +156,7 @@ class PdController(Node):
         self.get_logger().warning(text, throttle_duration_sec=1.0)
 
     def plan_callback(self, data):
-        """Store every point of a (raw) plan as a desired point; answer a pending state."""
+        """Keep the desired points of a (raw) plan; answer a pending state."""
         try:
             start_ns, joints, arrays, times = cdr.trajectory_arrays(
                 data, ('positions', 'velocities'))
@@ -164,15 +169,37 @@ class PdController(Node):
                 or not (np.isfinite(q).all() and np.isfinite(qd).all()):
             return
         q, qd = reorder_joints(joints, q, self.joints), reorder_joints(joints, qd, self.joints)
-        desired = self._desired
-        desired.update(zip((start_ns + times).tolist(),
-                           zip(map(tuple, q.tolist()), map(tuple, qd.tolist()))))
+        start_ns = int(start_ns)
+        steps = np.diff(times)
+        if len(times) and times[0] == 0 and (len(steps) == 0 or (
+                steps[0] > 0 and (steps == steps[0]).all())):
+            # Evenly spaced (as the trajectory_publisher plans): looked up by index, no
+            # dict of thousands of points to build per rollout.
+            dt_ns = int(steps[0]) if len(steps) else 1
+            self._plans.append((start_ns, dt_ns, start_ns + int(times[-1]), q.tolist(),
+                                qd.tolist()))
+            del self._plans[:-MAX_PLANS]
+        else:
+            self._desired.update(zip((start_ns + times).tolist(),
+                                     zip(map(tuple, q.tolist()), map(tuple, qd.tolist()))))
         self._trim_and_answer(None)
+
+    def _lookup(self, stamp):
+        """Return the desired point ``(q, qd)`` stamped ``stamp``, or None."""
+        point = self._desired.get(stamp)
+        if point is not None:
+            return point
+        for start_ns, dt_ns, end_ns, q, qd in reversed(self._plans):
+            if start_ns <= stamp <= end_ns:
+                k, off = divmod(stamp - start_ns, dt_ns)
+                if off == 0:
+                    return q[k], qd[k]
+        return None
 
     def desired_callback(self, data):
         """Store a (raw) desired point by stamp; answer a pending state that waited for it."""
         template = self._desired_cdr
-        if template.matches(data) and template.stamp(data) in self._desired:
+        if template.matches(data) and self._lookup(template.stamp(data)) is not None:
             self._inline.serve()  # Known from the plan already.
             return
         stamp = self._read_raw(data, template, 'desired point')
@@ -185,12 +212,13 @@ class PdController(Node):
         desired = self._desired
         excess = len(desired) - names.BURST_DEPTH
         if excess > 0:  # Bounded: forget the oldest points (in one pass, not one by one).
-            self._desired = desired = dict(islice(desired.items(), excess, None))
+            self._desired = dict(islice(desired.items(), excess, None))
         pending = self._pending
-        if pending is not None and (pending[0] == stamp or stamp is None
-                                    and pending[0] in desired):
-            self._pending = None
-            self._answer(pending[0], pending[1], pending[2])
+        if pending is not None and (stamp is None or pending[0] == stamp):
+            point = self._lookup(pending[0])
+            if point is not None:
+                self._pending = None
+                self._answer(pending[0], point, pending[1], pending[2])
         self._inline.serve()
 
     def state_callback(self, data):
@@ -201,14 +229,15 @@ class PdController(Node):
         # No pruning or high-water mark by stamp: one stray future-stamped state must not
         # discard the desired points the plant still needs (the plant ignores off-time
         # commands).
-        if stamp in self._desired:
-            self._answer(stamp, self._q, self._qd)
+        point = self._lookup(stamp)
+        if point is not None:
+            self._answer(stamp, point, self._q, self._qd)
         else:
             self._pending = (stamp, tuple(self._q), tuple(self._qd))
         self._inline.serve()
 
-    def _answer(self, stamp, q, qd):
-        q_des, qd_des = self._desired[stamp]
+    def _answer(self, stamp, point, q, qd):
+        q_des, qd_des = point
         kp = self.kp
         kd = self.kd
         effort = self._effort

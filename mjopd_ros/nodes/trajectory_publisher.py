@@ -4,10 +4,12 @@ Minimum-jerk trajectory publisher node.
 On ``~/start`` (std_srvs/Trigger) it plans with :func:`mjopd_ros.core.trajectory.plan`
 from its current parameters, picks the rollout start T (the next whole sim
 second after everything seen so far), publishes the plan on
-``planned_trajectory`` (transient local) and, in lock-step mode, every desired
-point at once on ``desired_joint_states`` (stamps T + k dt), so the controller
-has each one before the plant needs it. Free-running, it publishes the desired
-points on a timer a little ahead of the sim clock.
+``planned_trajectory`` (transient local; the controller takes every desired
+point from it) and, in lock-step mode, every desired point at once on
+``desired_joint_states`` (stamps T + k dt) for the recorders: when anyone but
+the worker's own pd_controller subscribes it (the tuner's capture, the
+evaluator, ``ros2 bag record``, ``ros2 topic echo``). Free-running, it publishes
+the desired points on a timer a little ahead of the sim clock.
 """
 
 import sys
@@ -155,9 +157,12 @@ class TrajectoryPublisher(Node):
         self._plan_pub.publish(cdr.joint_trajectory(
             start_ns, self.joints, dt_ns, trajectory.position, trajectory.velocity,
             accelerations=trajectory.acceleration))
-        position = trajectory.position.tolist()
-        velocity = trajectory.velocity.tolist()
-        if self.lockstep:
+        if not self.lockstep:
+            self._free = [trajectory.position.tolist(), trajectory.velocity.tolist(),
+                          start_ns, dt_ns, 0]
+        elif self._recorders_listening():
+            position = trajectory.position.tolist()
+            velocity = trajectory.velocity.tolist()
             # The controller reads the desired points from the plan: publish them for the
             # recorders once the start is answered (the rollout runs meanwhile).
             executor = self.executor
@@ -165,11 +170,25 @@ class TrajectoryPublisher(Node):
                 self._publish_points(start_ns, dt_ns, position, velocity)
             else:
                 executor.create_task(self._publish_points, start_ns, dt_ns, position, velocity)
-        else:
-            self._free = [position, velocity, start_ns, dt_ns, 0]
         response.success = True
         response.message = names.start_message(start_ns, samples)
         return response
+
+    def _recorders_listening(self):
+        """
+        Return True if anyone but this worker's pd_controller subscribes desired_joint_states.
+
+        The controller takes every desired point from the plan; the points are for the
+        recorders (the tuner's capture, the evaluator, ``ros2 bag record``, ``ros2 topic
+        echo``). Counted on the DDS writer, which knows a new reader at once; a reader
+        whose node is not known yet counts as a recorder.
+        """
+        matched = self._desired_pub.get_subscription_count()
+        namespace = self.get_namespace()
+        controllers = sum(
+            1 for info in self.get_subscriptions_info_by_topic(self._desired_pub.topic_name)
+            if info.node_name == names.PD_CONTROLLER and info.node_namespace == namespace)
+        return matched > controllers
 
     def _publish_points(self, start_ns, dt_ns, position, velocity):
         pack = self._desired.pack
