@@ -147,7 +147,7 @@ def run_study(args, rundir):
     def estimate(dt):
         return study_demo.graph_tuning_seconds(
             dt, duration=args.duration, population=args.population,
-            generations=args.generations, workers=args.workers)
+            generations=args.generations, workers=args.workers, compose=args.compose)
 
     given = given_reading(args)
     out = {'data': None, 'details': None, 'mechanism': None, 'files': [], 'seconds': None,
@@ -248,7 +248,7 @@ def where_time_goes(info):
     lines = [f'{rollouts} rollouts, {samples} control steps: {busy:.1f} worker-seconds in '
              f'rollouts, {busy / rollouts:.3f} s per rollout',
              f'plant step loop {loop:.1f} s: {1e3 * loop / samples:.3f} ms per control step '
-             f'(plant -> controller -> plant over DDS)',
+             f'(plant -> controller -> plant)',
              f'outside the step loop (gains, reset, start and plan, executed_trajectory): '
              f'{(busy - loop) / rollouts * 1e3:.0f} ms per rollout (goal <= 20 ms, '
              f'`mjopd bench graph`)']

@@ -213,9 +213,15 @@ def test_choose_reading_within_the_budget_or_at_1_ms():
 def test_graph_tuning_estimate():
     # 607 rollouts of 2001 samples and 34 ZN rollouts of 1001, on 2 workers.
     expected = (607 * (2001 * 0.41e-3 + 0.15) + 34 * (1001 * 0.41e-3 + 0.15)) / 2
-    assert study_demo.graph_tuning_seconds(0.001) == pytest.approx(expected)
-    assert study_demo.graph_tuning_seconds(0.001) < study_demo.TUNING_BUDGET_S \
-        < study_demo.graph_tuning_seconds(0.0005)
+    assert study_demo.graph_tuning_seconds(0.001, compose=False) == pytest.approx(expected)
+    assert study_demo.graph_tuning_seconds(0.001, compose=False) < study_demo.TUNING_BUDGET_S \
+        < study_demo.graph_tuning_seconds(0.0005, compose=False)
+    # Composed workers (the default): several times faster per step.
+    step, overhead = study_demo.COMPOSED_STEP_S, study_demo.COMPOSED_OVERHEAD_S
+    expected = (607 * (10001 * step + overhead) + 34 * (5001 * step + overhead)) / 2
+    assert study_demo.graph_tuning_seconds(0.0002) == pytest.approx(expected)
+    assert study_demo.graph_tuning_seconds(0.001) < study_demo.graph_tuning_seconds(
+        0.001, compose=False) / 3
     assert study_demo.graph_rollouts(20, 15) == 573 + 30 + 4
 
 

@@ -8,7 +8,8 @@ the study's best, 1 ms / zn / reference); then it runs its graph GA at the
 reading where the most claims hold (:func:`choose_reading`) if the graph can
 tune it within :data:`TUNING_BUDGET_S`, estimated by :func:`graph_tuning_seconds`
 from the samples per rollout, the measured cost of a graph control step
-(:data:`STEP_S`) and the per-rollout overhead (:data:`OVERHEAD_S`); otherwise at
+(:data:`COMPOSED_STEP_S`, :data:`STEP_S` with ``--no-compose``) and the per-rollout
+overhead (:data:`COMPOSED_OVERHEAD_S`, :data:`OVERHEAD_S`); otherwise at
 the best reading at 1 ms, saying by how much the best would exceed the budget.
 :func:`reproduction_section` is the "Reproduction" section of the demo's
 report.md.
@@ -27,12 +28,17 @@ PERIODS = (0.001, 0.0005, 0.0002)
 TUNING_BUDGET_S = 360.0
 """Wall seconds of graph tuning the demo allows its reading."""
 STEP_S = 0.41e-3
-"""Wall seconds per graph control step (plant -> controller -> plant over DDS).
-
-Measured by ``make demo`` on this 2-core machine (README, Benchmarks).
-"""
+"""Wall seconds per graph control step with one process per node (``--no-compose``):
+plant -> controller -> plant over DDS, two workers busy. Measured by ``make demo`` on
+this 2-core machine (README, Measured)."""
 OVERHEAD_S = 0.15
-"""Wall seconds per graph rollout outside the step loop (gains, reset, plan, result)."""
+"""Wall seconds per graph rollout outside the step loop (gains, reset, plan, result),
+one process per node."""
+COMPOSED_STEP_S = 0.06e-3
+"""As :data:`STEP_S` for composed workers (the default): fitted to the paper's GA through
+two composed graphs at 1 ms and at 0.2 ms on this machine (README, Measured)."""
+COMPOSED_OVERHEAD_S = 0.03
+"""As :data:`OVERHEAD_S` for composed workers."""
 ZN_ROLLOUTS = 34
 """Rollouts of our ZN experiment (both joints; 33 at 1 ms on the default task)."""
 DEFAULT_PERIOD = 0.001
@@ -50,14 +56,21 @@ def graph_rollouts(population, generations, compare=True):
 
 
 def graph_tuning_seconds(control_period, *, duration=2.0, population=20, generations=15,
-                         workers=2, zn_duration=1.0, step_s=STEP_S, overhead_s=OVERHEAD_S):
+                         workers=2, zn_duration=1.0, compose=True, step_s=None,
+                         overhead_s=None):
     """
     Return the estimated wall seconds of the demo's tuner on ``workers`` graphs.
 
     Rollouts x (samples per rollout x seconds per control step + per-rollout
     overhead) / workers, for the GA (:func:`graph_rollouts`) and our ZN
-    (:data:`ZN_ROLLOUTS` rollouts of ``zn_duration``).
+    (:data:`ZN_ROLLOUTS` rollouts of ``zn_duration``). The step and overhead
+    default to the measured ones of composed workers (``compose``) or of one
+    process per node.
     """
+    if step_s is None:
+        step_s = COMPOSED_STEP_S if compose else STEP_S
+    if overhead_s is None:
+        overhead_s = COMPOSED_OVERHEAD_S if compose else OVERHEAD_S
     def rollout_s(seconds):
         return (seconds / control_period + 1) * step_s + overhead_s
 
