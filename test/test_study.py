@@ -146,7 +146,7 @@ def test_memoized_tune_equals_tune_inprocess():
     (lambda: grid.parse_periods('nan'), r'nan s is outside'),
     (lambda: grid.parse_periods('1e-3,0.001'), r'lists a period twice'),
     (lambda: grid.parse_choices('fixed,box', 'bounds', grid.DEFAULT_BOUNDS),
-     r"bounds: unknown 'box'; choose from fixed,zn"),
+     r"bounds: unknown 'box' \(known: fixed,zn\)"),
     (lambda: grid.check_grid(grid.readings((1e-5,)), (0,), 3.0),
      r'has 300001 samples, more than 200001'),
     (lambda: grid.check_grid(grid.readings((1e-5, 2e-5)), tuple(range(20)), 1.0),

@@ -14,7 +14,7 @@ import sys
 import time
 
 from mjopd_ros.cli.args import integer
-from mjopd_ros.cli.options import add_task_arguments, factors, MAX_FACTOR
+from mjopd_ros.cli.options import add_task_arguments, factors, MAX_FACTOR, MAX_SEED
 from mjopd_ros.core.bounds import ZN_KD_FACTORS, ZN_KP_FACTORS
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.rollout import Task
@@ -77,11 +77,26 @@ def add_arguments(parser):
                            'fewest keeping the step <= 0.25 ms')
 
 
+def _allowed():
+    """Return ``{flag: what it allows}``, the ``; expected ...`` part of its errors."""
+    return {
+        '--seeds': f'comma-separated distinct integers from 0 to {MAX_SEED}, at most '
+                   f'{grid_mod.MAX_SEEDS}',
+        '--control-periods': f'comma-separated distinct periods from {grid_mod.MIN_PERIOD:g} '
+                             f'to {grid_mod.MAX_PERIOD:g} s, at most {grid_mod.MAX_PERIODS}',
+        '--bounds': f'a comma-separated subset of {_csv(grid_mod.DEFAULT_BOUNDS)}',
+        '--normalizations': f'a comma-separated subset of '
+                            f'{_csv(grid_mod.DEFAULT_NORMALIZATIONS)}',
+        '--seeds/--control-periods': 'fewer seeds or coarser control periods',
+    }
+
+
 def _flag(name, call, *args):
     try:
         return call(*args)
     except ValueError as exc:
-        raise StudyUsageError(f'argument {name}: {exc}') from None
+        raise StudyUsageError(f'argument {name}: {exc}; expected {_allowed()[name]}') \
+            from None
 
 
 def check_out_dir(path):

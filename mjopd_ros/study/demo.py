@@ -72,6 +72,7 @@ def graph_tuning_seconds(control_period, *, duration=2.0, population=20, generat
         step_s = COMPOSED_STEP_S if compose else STEP_S
     if overhead_s is None:
         overhead_s = COMPOSED_OVERHEAD_S if compose else OVERHEAD_S
+
     def rollout_s(seconds):
         return (seconds / control_period + 1) * step_s + overhead_s
 

@@ -151,7 +151,7 @@ def parse_choices(text, name, choices):
     parts = _items(text, name)
     for p in parts:
         if p not in choices:
-            raise ValueError(f'{name}: unknown {p!r}; choose from {",".join(choices)}')
+            raise ValueError(f'{name}: unknown {p!r} (known: {",".join(choices)})')
     return tuple(parts)
 
 
@@ -185,5 +185,5 @@ def check_grid(grid, seeds, duration):
         work += GA_ROLLOUTS * len(seeds) * samples * max(1.0, r.substeps / 4)
     if work > MAX_WORK:
         raise ValueError(f'the grid needs {work:.3g} rollout samples, more than the limit '
-                         f'{MAX_WORK:.3g}: use fewer seeds or control periods')
+                         f'{MAX_WORK:.3g}')
     return work
