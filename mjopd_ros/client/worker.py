@@ -367,22 +367,18 @@ class WorkerClient:
             chain(request(self.task_async), lambda f: step_gains(f.result()), result)
 
         def step_gains(task):
+            # The gains (controller) and the reset (plant) go to different nodes: both at
+            # once, then the start once both are answered.
+            steps = []
             if kp is not None:
-                chain(request(lambda: self.set_gains_async(kp, kd, task[0])),
-                      lambda _: step_reset(), result)
-            else:
-                step_reset()
-
-        def step_reset():
+                steps.append(request(lambda: self.set_gains_async(kp, kd, task[0])))
             if reset:
-                chain(request(self.reset_async, RESET_RETRY_PERIOD), check_reset, result)
-            else:
-                step_start()
+                steps.append(request(self.reset_async, RESET_RETRY_PERIOD))
+            chain(all_of(steps), lambda done: check_reset(done.result()), result)
 
-        def check_reset(future):
-            response = future.result()
-            if not response.success:
-                raise RolloutError(f'plant/reset refused: {response.message}')
+        def check_reset(answers):
+            if reset and not answers[-1].success:
+                raise RolloutError(f'plant/reset refused: {answers[-1].message}')
             step_start()
 
         def step_start():
