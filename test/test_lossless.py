@@ -24,9 +24,10 @@ from tuner_fixtures import logged_process, tuner_command
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-SETTINGS = {'population': 6, 'generations': 3, 'task.duration': 0.5, 'record': 'all',
+SETTINGS = {'population': 8, 'generations': 5, 'task.duration': 0.5, 'record': 'all',
             'compare': False}
-"""Per run: 1 reference + 2 x (6 + 3 x 3) = 31 recorded rollouts of 501 samples."""
+"""Per run at least 60 recorded rollouts of 501 samples (the reference, then 8 + 4 x 7
+per joint)."""
 
 BURN = 'while True:\n    pass\n'
 """The program of a CPU-burning process."""
@@ -119,7 +120,7 @@ def test_tuner_process_records_every_sample_under_load(workers, tmp_path, record
     run, counts = count_samples(bag)
     assert run.status['state'] == 'completed', run.status
     assert run.status['stats']['stream_retries'] == 0, run.status['stats']
-    assert len(counts) >= 30, sorted(counts)
+    assert len(counts) >= 60, sorted(counts)
     for label, found in counts.items():
         samples = found.pop('expected')
         assert found == {'joint_states': samples, 'desired_joint_states': samples,
