@@ -36,9 +36,9 @@ OVERHEAD_S = 0.15
 one process per node."""
 COMPOSED_STEP_S = 0.029e-3
 """As :data:`STEP_S` for composed workers (the default): fitted to the paper's GA through
-two composed graphs at 1 ms (41 s) and at 0.2 ms (110 s) on this machine, idle (README,
+two composed graphs at 1 ms (31 s) and at 0.2 ms (100 s) on this machine, idle (README,
 Measured)."""
-COMPOSED_OVERHEAD_S = 0.065
+COMPOSED_OVERHEAD_S = 0.035
 """As :data:`OVERHEAD_S` for composed workers."""
 ZN_ROLLOUTS = 34
 """Rollouts of our ZN experiment (both joints; 33 at 1 ms on the default task)."""
