@@ -237,8 +237,8 @@ def test_back_to_back_and_reset_mid_rollout(ros_node, recorders):  # noqa: F811
 
 def test_start_refused_while_running(ros_node):  # noqa: F811
     client = ros_node.client('/w1')
-    # A 20 s task so the second start surely comes while the first rollout runs.
-    ros_node.wait(client.set_task_parameters_async(duration=20.0), 10.0)
+    # A 10 s task so the second start surely comes while the first rollout runs.
+    ros_node.wait(client.set_task_parameters_async(duration=10.0), 10.0)
     try:
         future = client.rollout_async(*GAIN_CASES['zn-pd-paper'], timeout=60.0)
         previous = client.last_start_ns
