@@ -198,19 +198,19 @@ def test_back_to_back_and_reset_mid_rollout(ros_node, recorders):  # noqa: F811
         starts.append(client.last_start_ns)
     assert starts == sorted(starts) and len(set(starts)) == 3
 
-    # Abort a rollout with plant/reset 30 ms after its start is answered: a partial, failed
-    # record. A 20 s task (20001 steps, the most) so that the reset lands mid-way however
+    # Abort a rollout with plant/reset 30 ms to 2 s after its start is answered: a partial,
+    # failed record. A 20 s task (20001 steps, the most) so that the reset lands mid-way however
     # fast the lock-step loop runs. A reset that reaches the plant before the plan does
     # aborts nothing (the rollout then runs to the end), one that comes with the first
-    # sample aborts an empty record: try again, at most 5 times.
+    # sample aborts an empty record: try again later in the rollout, at most 5 times.
     kp, kd = GAIN_CASES['zn-pd-paper']
     ros_node.wait(client.set_task_parameters_async(duration=20.0), 10.0)
     try:
-        for _ in range(5):
+        for delay in (0.03, 0.1, 0.3, 1.0, 2.0):
             previous = client.last_start_ns
             future = client.rollout_async(kp, kd, timeout=60.0)
             assert ros_node.spin_until(lambda: client.last_start_ns != previous, 60)
-            ros_node.spin_until(lambda: False, 0.03)  # A few (or a thousand) steps in.
+            ros_node.spin_until(lambda: False, delay)  # Some steps in, however fast.
             reset = ros_node.wait(client.reset_async(), 10.0)
             assert reset.success, reset.message
             aborted = ros_node.wait(future, 60.0)
