@@ -34,7 +34,7 @@ NODE_CLASSES = (Plant, PdController, TrajectoryPublisher)
 def parser():
     """Return the parser of the worker's own (non-ROS) arguments."""
     result = ArgumentParser(
-        prog=names.WORKER, allow_abbrev=False,
+        prog=names.WORKER,
         description='Run the plant, pd_controller and trajectory_publisher of one worker '
                     'graph in one process.')
     result.add_argument('--free-running', action='store_true',

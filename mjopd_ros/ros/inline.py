@@ -18,6 +18,7 @@ a thread switch (Fast DDS delivers within a participant directly).
 """
 
 import time
+import weakref
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
@@ -36,7 +37,7 @@ class _Group:
         self.paused_until = 0.0
 
 
-_GROUPS = {}  # id(context) -> _Group
+_GROUPS = weakref.WeakKeyDictionary()  # context -> _Group (gone with its context)
 
 
 class InlineServer:
@@ -61,7 +62,7 @@ class InlineServer:
         self._subscriptions = list(subscriptions)
         self._budget = float(budget)
         self._idle_ns = int(idle * 1e9)
-        self._group = _GROUPS.setdefault(id(node.context), _Group())
+        self._group = _GROUPS.setdefault(node.context, _Group())
         self._group.servers.append(self)
         self.enabled = True
 
