@@ -20,7 +20,7 @@ import time
 
 from mjopd_ros.bringup import GraphBringup
 from mjopd_ros.bringup import node_processes
-from mjopd_ros.cli.args import ArgumentParser
+from mjopd_ros.cli.args import add_compose_argument, ArgumentParser
 from mjopd_ros.cli.args import integer, number
 from mjopd_ros.cli.args import parse_args
 from mjopd_ros.core.gains import preset
@@ -198,7 +198,7 @@ def _snapshot(bringup, node, client):
 
 
 def soak(rollouts=300, duration=None, *, baseline=20, gain_sets=None, timeout=60.0,
-         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, progress=None):
+         compose=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, progress=None):
     """
     Run the soak and return its figures.
 
@@ -214,6 +214,9 @@ def soak(rollouts=300, duration=None, *, baseline=20, gain_sets=None, timeout=60
         {name: (kp, kd)} alternated in order (default :data:`GAIN_SETS`).
     timeout : float
         Wall seconds per rollout.
+    compose : bool
+        One process for the worker's three nodes (the default of ``mjopd sim``), or one
+        process per node.
     stdout, stderr : optional
         Where the node processes' output goes.
     progress : callable, optional
@@ -224,7 +227,7 @@ def soak(rollouts=300, duration=None, *, baseline=20, gain_sets=None, timeout=60
     dict
         ``rollouts``, ``duration``, ``baseline``, ``wall_s``, ``rollouts_per_s``,
         ``baseline_figures`` and ``end_figures`` (see :func:`_snapshot`),
-        ``rss`` ({node: {baseline_kib, end_kib, growth_pct}}), ``gain_sets``
+        ``rss`` ({node process: {baseline_kib, end_kib, growth_pct}}), ``gain_sets``
         ({name: {kp, kd, rollouts, identical, matches_inprocess}}),
         ``rss_trace`` ([(rollout, {node: kib})] at the baseline, every
         :data:`TRACE_EVERY` rollouts and the end), ``mismatches`` ([(rollout,
@@ -246,6 +249,7 @@ def soak(rollouts=300, duration=None, *, baseline=20, gain_sets=None, timeout=60
     task = Task() if duration is None else Task(duration=float(duration))
     references = {name: simulate(task, *gain_sets[name]) for name in names}
     result = {'rollouts': int(rollouts), 'duration': task.duration, 'baseline': baseline,
+              'compose': bool(compose),
               'gain_sets': {name: {'kp': list(gain_sets[name][0]),
                                    'kd': list(gain_sets[name][1]),
                                    'rollouts': 0, 'identical': True,
@@ -254,7 +258,7 @@ def soak(rollouts=300, duration=None, *, baseline=20, gain_sets=None, timeout=60
     firsts = {}
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    bringup = GraphBringup(1, stdout=stdout, stderr=stderr)
+    bringup = GraphBringup(1, stdout=stdout, stderr=stderr, compose=compose)
     node = executor = client = None
     try:
         bringup.start()
@@ -319,7 +323,7 @@ def soak(rollouts=300, duration=None, *, baseline=20, gain_sets=None, timeout=60
     result['rollouts_per_s'] = result['completed'] / result['wall_s'] if result['wall_s'] \
         else 0.0
     result['rss'] = {}
-    for name in bringup.node_names:
+    for name in bringup.children:
         before = (result['baseline_figures']['processes'].get(name) or {}).get('rss_kib')
         after = (result['end_figures']['processes'].get(name) or {}).get('rss_kib')
         growth = 100.0 * (after - before) / before if before and after else None
@@ -369,19 +373,26 @@ def format_figures(result):
              f'{result["duration"]:g} s on one worker graph in {result["wall_s"]:.1f} s '
              f'({result["rollouts_per_s"]:.2f} rollouts/s); baseline after rollout '
              f'{result["baseline"]}, end after rollout {result["rollouts"]}',
-             f'{"node":<22} {"RSS base":>9} {"RSS end":>8} {"growth":>7} {"pubs":>5} '
+             f'{"node (process)":<22} {"RSS base":>9} {"RSS end":>8} {"growth":>7} {"pubs":>5} '
              f'{"subs":>5} {"srvs":>5} {"clis":>5} {"threads":>7} {"fds":>7}']
-    for name, rss in result['rss'].items():
-        growth = '-' if rss['growth_pct'] is None else f'{rss["growth_pct"]:+.1f}%'
+    # One row per node process (RSS, threads, fds) and per node (entities): the same rows
+    # with one process per node; a composed worker's process row, then its nodes' rows.
+    for name in dict.fromkeys([*result['rss'], *after['entities']]):
+        rss = result['rss'].get(name, {})
+        growth = '-' if rss.get('growth_pct') is None else f'{rss["growth_pct"]:+.1f}%'
         entities = [_pair(before['entities'][name][kind], after['entities'][name][kind])
+                    if name in after['entities'] else '-'
                     for kind in ('publishers', 'subscribers', 'services', 'clients')]
         process_before = before['processes'].get(name) or {}
         process_after = after['processes'].get(name) or {}
         threads = _pair(process_before.get('threads'), process_after.get('threads'))
         fds = _pair(process_before.get('fds'), process_after.get('fds'))
-        lines.append(f'{name:<22} {_mib(rss["baseline_kib"]):>6} MiB {_mib(rss["end_kib"]):>4} '
-                     f'MiB {growth:>7} {entities[0]:>5} {entities[1]:>5} {entities[2]:>5} '
-                     f'{entities[3]:>5} {threads:>7} {fds:>7}')
+        if name not in result['rss']:
+            threads = fds = '-'
+        lines.append(f'{name:<22} {_mib(rss.get("baseline_kib")):>6} MiB '
+                     f'{_mib(rss.get("end_kib")):>4} MiB {growth:>7} {entities[0]:>5} '
+                     f'{entities[1]:>5} {entities[2]:>5} {entities[3]:>5} {threads:>7} '
+                     f'{fds:>7}')
     trace = result.get('rss_trace') or []
     if trace:
         lines.append(f'RSS (MiB) after rollouts {", ".join(str(n) for n, _ in trace)}: '
@@ -428,7 +439,9 @@ def soak_parser():
                              'at --rollouts), default 20')
     parser.add_argument('--max-growth', type=number(0.0, 1000.0, low_open=True),
                         default=MAX_RSS_GROWTH_PCT, metavar='PCT',
-                        help='allowed RSS growth per node in %% (> 0 and <= 1000), default 10')
+                        help='allowed RSS growth per node process in %% (> 0 and <= 1000), '
+                             'default 10')
+    add_compose_argument(parser)
     return parser
 
 
@@ -439,7 +452,7 @@ def soak_main(argv=None):
         return status
     try:
         result = soak(args.rollouts, args.duration, baseline=args.baseline,
-                      progress=lambda line: print(line, flush=True))
+                      compose=args.compose, progress=lambda line: print(line, flush=True))
     except Exception as error:  # noqa: B902 - one line, no traceback
         print(f'mjopd bench soak: {error}', file=sys.stderr)
         return 1
@@ -448,8 +461,8 @@ def soak_main(argv=None):
     for line in found:
         print(f'FAIL: {line}')
     if not found:
-        print(f'PASS: RSS growth <= {args.max_growth:g} % per node, equal entity counts, '
-              f'identical records, no node process left')
+        print(f'PASS: RSS growth <= {args.max_growth:g} % per node process, equal entity '
+              f'counts, identical records, no node process left')
     return 1 if found else 0
 
 

@@ -156,45 +156,11 @@ def log_times(text, pattern):
     return times
 
 
-@pytest.mark.parametrize('node', ['plant', 'pd_controller'])
-def test_sigkill_of_a_worker_node_mid_rollout_gives_the_undisturbed_result(
-        sim, ros, tmp_path, node):
-    bag = tmp_path / 'bag'
-    log = tmp_path / 'tuner.log'
-    values = dict(SMALL, bag=str(bag), rollout_timeout=ROLLOUT_TIMEOUT)
-    with logged_process(tuner_command(values), log) as process:
-        wait_for_line(log, 'joint2 generation 1/3', process)
-        killed_at, pid = kill_during_rollout(ros, sim, '/w0', node, process)
-        assert process.wait(180) == 0, log.read_text()[-3000:]
-    text = log.read_text()
-    assert 'Traceback' not in text, text
-    # The tuner noticed within its rollout timeout and retried on /w1.
-    retries = [t for t in log_times(text, r'^/w0: .*retrying on another worker') if
-               t >= killed_at - 0.5]
-    assert retries, text
-    assert retries[0] - killed_at < ROLLOUT_TIMEOUT + 5.0, (retries[0] - killed_at, text)
-    # mjopd sim reported the death with the name and the status, and restarted the node.
-    wait_until(lambda: f'/w0/{node} restarted' in sim.log(), 30, 'the restart')
-    assert f'/w0/{node} exited with status -9 (SIGKILL); restarting it' in sim.log()
-    new_pid = sim.child_pid('/w0', node)
-    assert new_pid is not None and new_pid != pid
-    # Exactly the undisturbed result.
-    run = read_run(bag)
-    expected = inprocess_summary()
-    assert run.status['state'] == 'completed', run.status
-    assert run.status['summary'] == expected
-    assert run.status['stats']['retries'] >= 1
-    assert run.status['stats']['failed'] == 0
-    assert run.status['stats']['mismatches'] == 0
-    # The restarted node serves the next rollout exactly.
-    kp, kd = gains.preset('zn-pd-paper')
-    client = ros.client('/w0')
-    record = ros.wait(client.rollout_async(kp, kd, timeout=60.0), 90.0)
-    reference = simulate(Task(duration=0.5), kp, kd)
-    assert np.array_equal(record.q, reference.q)
-    assert np.array_equal(record.tau, reference.tau)
-
-
+# This test comes first in the module, on nodes that have not been killed yet. After the
+# SIGKILL tests below, the controller restarted here got no joint_states from the (itself
+# restarted) plant for about 50 s in 5 of 6 runs, until the killed participant left the
+# graph, and the next rollout took that long (within its 60 s timeout; with Fast DDS on
+# UDP only, 2 of 3 runs and one past the timeout).
 def test_a_restarted_controller_does_not_join_the_rollout_in_progress(sim, ros):
     # The plan is latched, but the gains of that rollout were set on the pd_controller that
     # was killed: its successor must not finish the rollout with its own (default) gains.
@@ -229,6 +195,45 @@ def test_a_restarted_controller_does_not_join_the_rollout_in_progress(sim, ros):
     assert ros.spin_until(future.done, 90.0), sim.log()[-4000:]
     assert future.exception() is None, (future.exception(), sim.log()[-4000:])
     record = future.result()
+    reference = simulate(Task(duration=0.5), kp, kd)
+    assert np.array_equal(record.q, reference.q)
+    assert np.array_equal(record.tau, reference.tau)
+
+
+@pytest.mark.parametrize('node', ['plant', 'pd_controller'])
+def test_sigkill_of_a_worker_node_mid_rollout_gives_the_undisturbed_result(
+        sim, ros, tmp_path, node):
+    bag = tmp_path / 'bag'
+    log = tmp_path / 'tuner.log'
+    values = dict(SMALL, bag=str(bag), rollout_timeout=ROLLOUT_TIMEOUT)
+    with logged_process(tuner_command(values), log) as process:
+        wait_for_line(log, 'joint2 generation 1/3', process)
+        killed_at, pid = kill_during_rollout(ros, sim, '/w0', node, process)
+        assert process.wait(180) == 0, log.read_text()[-3000:]
+    text = log.read_text()
+    assert 'Traceback' not in text, text
+    # The tuner noticed within its rollout timeout and retried on /w1.
+    retries = [t for t in log_times(text, r'^/w0: .*retrying on another worker') if
+               t >= killed_at - 0.5]
+    assert retries, text
+    assert retries[0] - killed_at < ROLLOUT_TIMEOUT + 5.0, (retries[0] - killed_at, text)
+    # mjopd sim reported the death with the name and the status, and restarted the node.
+    wait_until(lambda: f'/w0/{node} restarted' in sim.log(), 30, 'the restart')
+    assert f'/w0/{node} exited with status -9 (SIGKILL); restarting it' in sim.log()
+    new_pid = sim.child_pid('/w0', node)
+    assert new_pid is not None and new_pid != pid
+    # Exactly the undisturbed result.
+    run = read_run(bag)
+    expected = inprocess_summary()
+    assert run.status['state'] == 'completed', run.status
+    assert run.status['summary'] == expected
+    assert run.status['stats']['retries'] >= 1
+    assert run.status['stats']['failed'] == 0
+    assert run.status['stats']['mismatches'] == 0
+    # The restarted node serves the next rollout exactly.
+    kp, kd = gains.preset('zn-pd-paper')
+    client = ros.client('/w0')
+    record = ros.wait(client.rollout_async(kp, kd, timeout=60.0), 90.0)
     reference = simulate(Task(duration=0.5), kp, kd)
     assert np.array_equal(record.q, reference.q)
     assert np.array_equal(record.tau, reference.tau)
@@ -284,7 +289,7 @@ def test_all_workers_gone_stops_with_one_error_then_resume_completes(tmp_path):
     values = dict(SMALL, bag=str(bag), workers="['/']", rollout_timeout=ROLLOUT_TIMEOUT,
                   ready_timeout=8.0)
     nodes_log = open(tmp_path / 'nodes.log', 'w')
-    graph = GraphBringup(1, stdout=nodes_log, stderr=subprocess.STDOUT)
+    graph = GraphBringup(1, stdout=nodes_log, stderr=subprocess.STDOUT, compose=True)
     try:
         graph.start()
         assert graph.wait_ready(120.0)
@@ -308,7 +313,7 @@ def test_all_workers_gone_stops_with_one_error_then_resume_completes(tmp_path):
     assert 'generations done: joint2 ' in run.status['reason']
     assert run.checkpoints
 
-    graph = GraphBringup(1, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    graph = GraphBringup(1, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, compose=True)
     try:
         graph.start()
         assert graph.wait_ready(120.0)

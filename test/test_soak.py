@@ -1,18 +1,18 @@
 """
 Soak test: 300 consecutive rollouts on one worker graph (``mjopd bench soak``).
 
-After the first 20 rollouts no node's resident memory grows by more than
-10 % up to rollout 300, the publishers, subscribers, services and clients of
-every node (ROS graph API), the worker topics' counts, the node processes and
-the client side's entities stay the same, every record is bit-identical to the
-first record of its gain set and to the in-process rollout, and no node
-process is left once the graph is stopped.
+The worker is composed (its three nodes in one process, the default of
+``mjopd sim``). After the first 20 rollouts the worker process's resident
+memory grows by no more than 10 % up to rollout 300; the publishers,
+subscribers, services and clients of every node (ROS graph API), the worker
+topics' counts, the node processes and the client side's entities stay the
+same; every record is bit-identical to the first record of its gain set and to
+the in-process rollout; and no node process is left once the graph is stopped.
 
-The task is 1 s long instead of the default 2 s: a rollout of the 2 s task
-took about 0.8 s on a lightly loaded 2-core machine, so 300 take more than the
-4 minutes this test may take (398 s with a load average of 10-17); 300 of the
-1 s task took 131 s and 193 s (load average 5-9 and 12). ``mjopd bench soak``
-runs the 2 s task by default. Run with ``pytest -s`` to see the figures.
+The task is the default 2 s one. One process per node (``--no-compose``) took
+about 0.6 s per rollout of a 1 s task on an idle 2-core machine (187 s for the
+300), a composed worker about a tenth of that. Run with ``pytest -s`` to see the
+figures.
 """
 
 import subprocess
@@ -27,7 +27,8 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 ROLLOUTS = 300
 BASELINE = 20
-DURATION = 1.0
+DURATION = None
+"""The graph's own task (2 s)."""
 
 
 @pytest.fixture(scope='module')
@@ -35,7 +36,7 @@ def result(tmp_path_factory):
     """Run the soak once for the module; return its figures."""
     log = tmp_path_factory.mktemp('soak') / 'nodes.log'
     with open(log, 'w') as output:
-        figures = soak(ROLLOUTS, DURATION, baseline=BASELINE, stdout=output,
+        figures = soak(ROLLOUTS, DURATION, baseline=BASELINE, compose=True, stdout=output,
                        stderr=subprocess.STDOUT, progress=print)
     figures['log'] = log
     print(f'\n{format_figures(figures)}')
@@ -49,6 +50,7 @@ def test_every_rollout_completed(result):
 
 
 def test_resident_memory_growth_after_the_first_20(result):
+    assert list(result['rss']) == ['/worker'], result['rss']
     for name, rss in result['rss'].items():
         assert rss['baseline_kib'] and rss['end_kib'], (name, rss)
         assert rss['growth_pct'] <= MAX_RSS_GROWTH_PCT, (name, rss)
@@ -63,8 +65,9 @@ def test_entity_counts_unchanged(result):
     assert after['nodes_in_graph'] == before['nodes_in_graph']
     assert after['client'] == before['client']
     assert after['client']['timers'] == 0 and after['client']['pending_rollouts'] == 0
-    assert before['node_processes'] == after['node_processes'] == 3
-    assert before['alive_children'] == after['alive_children'] == 3
+    assert before['node_processes'] == after['node_processes'] == 1  # the composed worker
+    assert before['alive_children'] == after['alive_children'] == 1
+    assert len(after['entities']) == 3  # the plant, pd_controller and trajectory_publisher
 
 
 def test_identical_records(result):

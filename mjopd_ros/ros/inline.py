@@ -66,6 +66,12 @@ class InlineServer:
         self._group.servers.append(self)
         self.enabled = True
 
+    def close(self):
+        """Leave the process's loop (call before the subscriptions are destroyed)."""
+        self.enabled = False
+        if self in self._group.servers:
+            self._group.servers.remove(self)
+
     def serve(self):
         """Serve messages inline until idle or out of budget (re-entrant calls return)."""
         group = self._group

@@ -14,11 +14,19 @@ from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.interface import names
 from mjopd_ros.interface.messages import STREAM_CLASSES
 from mjopd_ros.interface.qos import reliable
+from mjopd_ros.ros.inline import InlineServer
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
+
+
+PER_STEP_STREAMS = ('joint_states', 'desired_joint_states', 'joint_commands')
+"""The streams with one message per control step."""
+
+INLINE_IDLE = 0.001
+"""A capture takes messages inline until none arrives for this long (s)."""
 
 
 def header_stamp_ns(data):
@@ -110,12 +118,16 @@ class StreamCapture:
             self.subscriptions.append(node.create_subscription(
                 STREAM_CLASSES[name], names.stream_topic(namespace, name),
                 partial(self._store, name), reliable(names.BURST_DEPTH), raw=True))
+        # A rollout's streams come in bursts of thousands of messages: take what is waiting
+        # in one go rather than one executor turn (and one wake of every task) per message.
+        self._inline = InlineServer(node, self.subscriptions, idle=INLINE_IDLE)
 
     def _store(self, name, data):
         stamp = header_stamp_ns(data)
         self.messages[name].append((stamp, data))
         self.stamps[name].add(stamp)
         self.received += 1
+        self._inline.serve()
 
     def matched(self):
         """Return True when every subscription has matched its publisher."""
@@ -129,13 +141,21 @@ class StreamCapture:
 
     def complete(self, start_ns, samples, dt_ns):
         """Return True when the streams hold every sample of the rollout at ``start_ns``."""
-        return not self.missing(start_ns, samples, dt_ns)
+        for name in ('planned_trajectory', 'executed_trajectory'):
+            if start_ns not in self.stamps[name]:
+                return False
+        expected = range(start_ns, start_ns + samples * dt_ns, dt_ns)
+        for name in PER_STEP_STREAMS:
+            stamps = self.stamps[name]
+            if len(stamps) < samples or not stamps.issuperset(expected):
+                return False
+        return True
 
     def missing(self, start_ns, samples, dt_ns):
         """Return {stream: samples missing} of the rollout at ``start_ns`` (empty: complete)."""
         expected = range(start_ns, start_ns + samples * dt_ns, dt_ns)
         missing = {}
-        for name in ('joint_states', 'desired_joint_states', 'joint_commands'):
+        for name in PER_STEP_STREAMS:
             stamps = self.stamps[name]
             if len(stamps) < samples or not stamps.issuperset(expected):
                 missing[name] = len(set(expected) - stamps)
@@ -155,6 +175,7 @@ class StreamCapture:
 
     def destroy(self):
         """Destroy the subscriptions."""
+        self._inline.close()
         for sub in self.subscriptions:
             self.node.destroy_subscription(sub)
         self.subscriptions = []
