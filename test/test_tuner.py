@@ -36,6 +36,7 @@ from mjopd_ros.gains_file import read_gains
 from mjopd_ros.tuner.run import run_tuner
 
 GRAPH_WORKERS = 2
+GRAPH_COMPOSE = True  # One process per worker, as mjopd sim runs them (per node: test_faults).
 
 
 def check_recorded_rollouts(run, labels):
@@ -227,10 +228,10 @@ def test_timeout_is_retried_on_another_worker(graph, tmp_path):  # noqa: F811
     bag = tmp_path / 'bag'
     log = tmp_path / 'tuner.log'
     argv = tuner_command(dict(SMALL, bag=str(bag), rollout_timeout=2.0, compare=False))
-    controller = graph.children['/w1/pd_controller']
+    controller = graph.children['/w1/worker']  # Its pd_controller stops with it.
     try:
         with logged_process(argv, log) as process:
-            # Stop /w1's controller in the middle of the run: its rollout times out.
+            # Stop /w1 in the middle of the run: its rollout times out.
             wait_for_line(log, 'joint2 generation 1/3', process)
             controller.send_signal(signal.SIGSTOP)
             assert process.wait(120) == 0
@@ -243,5 +244,5 @@ def test_timeout_is_retried_on_another_worker(graph, tmp_path):  # noqa: F811
     assert run.status['summary'] == inprocess_summary()
     assert run.status['stats']['retries'] >= 1
     assert run.status['stats']['failed'] == 0
-    time.sleep(1.0)  # The controller answers what queued up while it was stopped.
+    time.sleep(1.0)  # The worker answers what queued up while it was stopped.
     assert os.kill(controller.pid, 0) is None
