@@ -39,7 +39,7 @@ from sensor_msgs.msg import JointState  # noqa: I100
 
 from mjopd_ros.bag import BagError, read_run, recover  # noqa: I100
 from mjopd_ros.bringup import child_environment, GraphBringup
-from mjopd_ros.client.worker import RolloutError
+from mjopd_ros.client.worker import RolloutError, WorkerClient
 from mjopd_ros.core import gains
 from mjopd_ros.core.rollout import simulate, Task
 from mjopd_ros.interface.names import stamp_ns
@@ -332,11 +332,11 @@ def test_all_workers_gone_stops_with_one_error_then_resume_completes(tmp_path):
 def test_signal_to_tune_with_its_own_graphs_reaps_every_child(tmp_path, sig):
     bag = tmp_path / 'bag'
     argv = [sys.executable, '-m', 'mjopd_ros.cli', 'tune', '--backend', 'graph', '--workers',
-            '1', '--population', '4', '--generations', '3', '--duration', '0.5', '--bag',
+            '1', '--population', '4', '--generations', '30', '--duration', '0.5', '--bag',
             str(bag)]
     log = tmp_path / 'tune.log'
     with logged_process(argv, log) as process:
-        wait_for_line(log, 'joint2 generation 1/3', process)
+        wait_for_line(log, 'joint2 generation 1/30', process)
         children = node_processes(process.pid)  # One composed worker process.
         assert len(children) == 1, children
         assert 'mjopd_ros.nodes.worker' in next(iter(children.values())), children
@@ -393,15 +393,17 @@ def test_signal_to_make_demo_reaps_every_child_and_closes_the_bag(tmp_path, sig,
 
 def test_tune_with_its_own_graphs_restarts_a_killed_worker(tmp_path):
     bag = tmp_path / 'bag'
+    # 30 generations (183 rollouts): the run goes on for seconds after the worker restarted
+    # (3 generations took the composed workers under a second, sometimes before the kill).
     argv = [sys.executable, '-m', 'mjopd_ros.cli', 'tune', '--backend', 'graph', '--workers',
-            '2', '--population', '4', '--generations', '3', '--duration', '0.5',
+            '2', '--population', '4', '--generations', '30', '--duration', '0.5',
             '--rollout-timeout', str(ROLLOUT_TIMEOUT), '--bag', str(bag)]
     log = tmp_path / 'tune.log'
     # Its graphs are /w0 and /w1, like the module's sim: a domain of their own, or the two
     # graphs would answer each other's requests.
     domain = reserve_domain(exclude={int(os.environ['ROS_DOMAIN_ID'])})
     with logged_process(argv, log, env={'ROS_DOMAIN_ID': str(domain)}) as process:
-        wait_for_line(log, 'joint2 generation 1/3', process)
+        wait_for_line(log, 'joint2 generation 1/30', process)
         # The whole composed worker /w0 (its three nodes in one process).
         pid = next(pid for pid, cmdline in node_processes(process.pid).items()
                    if 'mjopd_ros.nodes.worker ' in cmdline and '__ns:=/w0' in cmdline)
@@ -413,5 +415,38 @@ def test_tune_with_its_own_graphs_restarts_a_killed_worker(tmp_path):
     assert 'Traceback' not in text, text
     run = read_run(bag)
     assert run.status['state'] == 'completed'
-    assert run.status['summary'] == inprocess_summary()
+    assert run.status['summary'] == inprocess_summary(generations=30)
     assert run.status['stats']['failed'] == 0
+
+
+def test_a_restarted_worker_repeating_a_start_stamp_gets_its_own_record(ros, tmp_path):
+    # A restarted worker's sim time starts again from 0, so its first rollout has the start
+    # stamp of the dead worker's first rollout: the client must answer with the new
+    # rollout's record, not with what the old worker published under that stamp.
+    nodes_log = open(tmp_path / 'nodes.log', 'w')
+    graph = GraphBringup(1, stdout=nodes_log, stderr=subprocess.STDOUT, compose=True)
+    client = None
+    try:
+        graph.start()
+        assert graph.wait_ready(120.0)
+        client = WorkerClient(ros.node, '', executor=ros.executor)
+        assert ros.spin_until(client.services_ready, 60)
+        first_gains = gains.preset('zn-pd-paper')
+        first = ros.wait(client.rollout_async(*first_gains, timeout=60.0), 70.0)
+        first_start = client.last_start_ns
+        graph.children['/worker'].kill()
+        graph.children['/worker'].wait()
+        graph.restart('/worker')
+        second_gains = gains.preset('mj-opd-paper')
+        second = ros.wait(client.rollout_async(*second_gains, timeout=60.0), 70.0)
+        assert client.last_start_ns == first_start  # The stamp repeats ...
+        reference = simulate(Task(), *second_gains)  # ... the record does not.
+        assert np.array_equal(second.q, reference.q)
+        assert np.array_equal(second.tau, reference.tau)
+        assert not np.array_equal(second.tau, first.tau)
+    finally:
+        if client is not None:
+            client.destroy()
+        codes = graph.stop()
+        nodes_log.close()
+    assert set(codes.values()) <= {0}, codes

@@ -38,6 +38,10 @@ from mjopd_ros.tuner.run import run_tuner
 GRAPH_WORKERS = 2
 GRAPH_COMPOSE = True  # One process per worker, as mjopd sim runs them (per node: test_faults).
 
+LONG_GENERATIONS = 10
+"""Generations of the runs interrupted mid-way: enough left to run after the interruption
+lands (3 generations of 0.5 s rollouts take the composed workers well under a second)."""
+
 
 def check_recorded_rollouts(run, labels):
     """Every rollout of ``labels`` is indexed, rebuilt from the wire and equals core simulate."""
@@ -177,9 +181,12 @@ def test_zn_through_the_graph_equals_inprocess(graph):  # noqa: F811
 def test_sigint_then_resume_gives_the_uninterrupted_result(graph, tmp_path):  # noqa: F811
     bag = tmp_path / 'bag'
     log = tmp_path / 'tuner.log'
-    argv = tuner_command(dict(SMALL, bag=str(bag)))
+    # 10 generations: the composed workers run the 24 rollouts left of joint2 in about a
+    # second, long after the SIGINT lands.
+    settings = dict(SMALL, generations=LONG_GENERATIONS)
+    argv = tuner_command(dict(settings, bag=str(bag)))
     with logged_process(argv, log) as process:
-        wait_for_line(log, 'joint2 generation 2/3', process)
+        wait_for_line(log, f'joint2 generation 2/{LONG_GENERATIONS}', process)
         process.send_signal(signal.SIGINT)
         assert process.wait(30) == 0
     text = log.read_text()
@@ -189,9 +196,9 @@ def test_sigint_then_resume_gives_the_uninterrupted_result(graph, tmp_path):  # 
     assert run.status['summary']['history'] == {}  # joint2 was not finished
     assert run.checkpoints
 
-    status, node = run_tuner(dict(SMALL, bag=str(bag), resume=True), log_level=QUIET)
+    status, node = run_tuner(dict(settings, bag=str(bag), resume=True), log_level=QUIET)
     assert status == 0
-    expected = inprocess_summary()
+    expected = inprocess_summary(generations=LONG_GENERATIONS)
     assert node.summary == expected
     resumed = tmp_path / 'bag-resumed-1'
     assert node.bag_path == resumed
@@ -199,8 +206,10 @@ def test_sigint_then_resume_gives_the_uninterrupted_result(graph, tmp_path):  # 
     assert run.status['state'] == 'completed'
     assert run.status['summary'] == expected
     assert run.settings['resumed_from'] == str(bag)
-    assert len(run.candidates) == 1 + 2 * (4 + 2 * 3)  # copied and new, no duplicate
-    labels = [f'best/{j}/{g}' for j in ('joint2', 'joint1') for g in (1, 2, 3)]
+    # Copied and new, no duplicate.
+    assert len(run.candidates) == 1 + 2 * (4 + (LONG_GENERATIONS - 1) * 3)
+    labels = [f'best/{j}/{g}' for j in ('joint2', 'joint1')
+              for g in range(1, LONG_GENERATIONS + 1)]
     check_recorded_rollouts(run, labels + ['zn-pd', 'mj-opd'])
     assert any(e['namespace'].startswith('/part0/') for e in run.rollouts)
 
@@ -227,12 +236,13 @@ def test_cli_tune_graph_json_equals_inprocess():
 def test_timeout_is_retried_on_another_worker(graph, tmp_path):  # noqa: F811
     bag = tmp_path / 'bag'
     log = tmp_path / 'tuner.log'
-    argv = tuner_command(dict(SMALL, bag=str(bag), rollout_timeout=2.0, compare=False))
+    argv = tuner_command(dict(SMALL, bag=str(bag), rollout_timeout=2.0, compare=False,
+                              generations=LONG_GENERATIONS))
     controller = graph.children['/w1/worker']  # Its pd_controller stops with it.
     try:
         with logged_process(argv, log) as process:
             # Stop /w1 in the middle of the run: its rollout times out.
-            wait_for_line(log, 'joint2 generation 1/3', process)
+            wait_for_line(log, f'joint2 generation 1/{LONG_GENERATIONS}', process)
             controller.send_signal(signal.SIGSTOP)
             assert process.wait(120) == 0
     finally:
@@ -241,7 +251,7 @@ def test_timeout_is_retried_on_another_worker(graph, tmp_path):  # noqa: F811
     assert 'retrying on another worker' in text, text
     run = read_run(bag)
     assert run.status['state'] == 'completed'
-    assert run.status['summary'] == inprocess_summary()
+    assert run.status['summary'] == inprocess_summary(generations=LONG_GENERATIONS)
     assert run.status['stats']['retries'] >= 1
     assert run.status['stats']['failed'] == 0
     time.sleep(1.0)  # The worker answers what queued up while it was stopped.

@@ -382,6 +382,11 @@ class WorkerClient:
             step_start()
 
         def step_start():
+            # Nothing kept so far belongs to the rollout this start begins: a worker that was
+            # restarted counts its sim time from 0 again, so an old record can carry the
+            # stamp the new rollout gets.
+            self._executed.clear()
+            self._terminal.clear()
             chain(request(self.start_async), check_start, result)
 
         def check_start(future):
