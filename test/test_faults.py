@@ -286,7 +286,9 @@ def test_sigterm_to_the_tuner_closes_the_bag(sim, tmp_path):
 def test_all_workers_gone_stops_with_one_error_then_resume_completes(tmp_path):
     bag = tmp_path / 'bag'
     log = tmp_path / 'tuner.log'
-    values = dict(SMALL, bag=str(bag), workers="['/']", rollout_timeout=ROLLOUT_TIMEOUT,
+    # 12 generations: a composed worker runs 3 in well under a second, maybe before the kill.
+    settings = dict(SMALL, generations=12)
+    values = dict(settings, bag=str(bag), workers="['/']", rollout_timeout=ROLLOUT_TIMEOUT,
                   ready_timeout=8.0)
     nodes_log = open(tmp_path / 'nodes.log', 'w')
     graph = GraphBringup(1, stdout=nodes_log, stderr=subprocess.STDOUT, compose=True)
@@ -294,7 +296,7 @@ def test_all_workers_gone_stops_with_one_error_then_resume_completes(tmp_path):
         graph.start()
         assert graph.wait_ready(120.0)
         with logged_process(tuner_command(values), log) as process:
-            wait_for_line(log, 'joint2 generation 1/3', process)
+            wait_for_line(log, 'joint2 generation 1/12', process)
             for child in graph.children.values():
                 child.kill()
             assert process.wait(120) == 1
@@ -317,13 +319,13 @@ def test_all_workers_gone_stops_with_one_error_then_resume_completes(tmp_path):
     try:
         graph.start()
         assert graph.wait_ready(120.0)
-        status, node = run_tuner(dict(SMALL, bag=str(bag), resume=True, workers=['/']),
+        status, node = run_tuner(dict(settings, bag=str(bag), resume=True, workers=['/']),
                                  log_level=QUIET)
     finally:
         codes = graph.stop()
     assert set(codes.values()) == {0}, codes
     assert status == 0
-    expected = inprocess_summary()
+    expected = inprocess_summary(generations=12)
     assert node.summary == expected
     assert read_run(tmp_path / 'bag-resumed-1').status['summary'] == expected
 
