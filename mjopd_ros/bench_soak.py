@@ -225,7 +225,7 @@ def soak(rollouts=300, duration=None, *, baseline=20, gain_sets=None, timeout=60
     Returns
     -------
     dict
-        ``rollouts``, ``duration``, ``baseline``, ``wall_s``, ``rollouts_per_s``,
+        ``rollouts``, ``duration``, ``baseline``, ``compose``, ``wall_s``, ``rollouts_per_s``,
         ``baseline_figures`` and ``end_figures`` (see :func:`_snapshot`),
         ``rss`` ({node process: {baseline_kib, end_kib, growth_pct}}), ``gain_sets``
         ({name: {kp, kd, rollouts, identical, matches_inprocess}}),
@@ -370,7 +370,9 @@ def format_figures(result):
     """Return the soak figures as a short text table."""
     before, after = result['baseline_figures'], result['end_figures']
     lines = [f'soak: {result["completed"]}/{result["rollouts"]} rollouts of '
-             f'{result["duration"]:g} s on one worker graph in {result["wall_s"]:.1f} s '
+             f'{result["duration"]:g} s on one worker graph '
+             f'({"one process" if result["compose"] else "one process per node"}) in '
+             f'{result["wall_s"]:.1f} s '
              f'({result["rollouts_per_s"]:.2f} rollouts/s); baseline after rollout '
              f'{result["baseline"]}, end after rollout {result["rollouts"]}',
              f'{"node (process)":<22} {"RSS base":>9} {"RSS end":>8} {"growth":>7} {"pubs":>5} '
@@ -383,12 +385,12 @@ def format_figures(result):
         entities = [_pair(before['entities'][name][kind], after['entities'][name][kind])
                     if name in after['entities'] else '-'
                     for kind in ('publishers', 'subscribers', 'services', 'clients')]
-        process_before = before['processes'].get(name) or {}
-        process_after = after['processes'].get(name) or {}
-        threads = _pair(process_before.get('threads'), process_after.get('threads'))
-        fds = _pair(process_before.get('fds'), process_after.get('fds'))
-        if name not in result['rss']:
-            threads = fds = '-'
+        threads = fds = '-'
+        if name in result['rss']:
+            process_before = before['processes'].get(name) or {}
+            process_after = after['processes'].get(name) or {}
+            threads = _pair(process_before.get('threads'), process_after.get('threads'))
+            fds = _pair(process_before.get('fds'), process_after.get('fds'))
         lines.append(f'{name:<22} {_mib(rss.get("baseline_kib")):>6} MiB '
                      f'{_mib(rss.get("end_kib")):>4} MiB {growth:>7} {entities[0]:>5} '
                      f'{entities[1]:>5} {entities[2]:>5} {entities[3]:>5} {threads:>7} '

@@ -96,6 +96,7 @@ OWN = [
     (['tune', '--backend', 'graph', '--no-compose=1'], '--compose', []),
     (['demo', '--compose=0', '--out', '{tmp}/runs'], '--compose', ['{tmp}/runs']),
     (['bench', 'graph', '--compose=no'], '--compose', []),
+    (['bench', 'soak', '--compose=1'], '--compose', []),
     # demo
     (['demo', '--workers', '0'], '--workers', ['runs']),
     (['demo', '--seed', '-1', '--out', '{tmp}/runs'], '--seed', ['{tmp}/runs']),

@@ -451,4 +451,4 @@ def test_a_restarted_worker_repeating_a_start_stamp_gets_its_own_record(ros, tmp
             client.destroy()
         codes = graph.stop()
         nodes_log.close()
-    assert set(codes.values()) <= {0}, codes
+    assert codes == {'/worker': 0}, codes

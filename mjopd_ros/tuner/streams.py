@@ -139,30 +139,26 @@ class StreamCapture:
             self.messages[name] = []
             self.stamps[name] = set()
 
-    def complete(self, start_ns, samples, dt_ns):
-        """Return True when the streams hold every sample of the rollout at ``start_ns``."""
-        for name in ('planned_trajectory', 'executed_trajectory'):
-            if start_ns not in self.stamps[name]:
-                return False
+    def _incomplete(self, start_ns, samples, dt_ns):
+        """Yield the streams that lack a sample of the rollout at ``start_ns`` (no set built)."""
         expected = range(start_ns, start_ns + samples * dt_ns, dt_ns)
         for name in PER_STEP_STREAMS:
             stamps = self.stamps[name]
             if len(stamps) < samples or not stamps.issuperset(expected):
-                return False
-        return True
+                yield name
+        for name in ('planned_trajectory', 'executed_trajectory'):
+            if start_ns not in self.stamps[name]:
+                yield name
+
+    def complete(self, start_ns, samples, dt_ns):
+        """Return True when the streams hold every sample of the rollout at ``start_ns``."""
+        return next(self._incomplete(start_ns, samples, dt_ns), None) is None
 
     def missing(self, start_ns, samples, dt_ns):
         """Return {stream: samples missing} of the rollout at ``start_ns`` (empty: complete)."""
-        expected = range(start_ns, start_ns + samples * dt_ns, dt_ns)
-        missing = {}
-        for name in PER_STEP_STREAMS:
-            stamps = self.stamps[name]
-            if len(stamps) < samples or not stamps.issuperset(expected):
-                missing[name] = len(set(expected) - stamps)
-        for name in ('planned_trajectory', 'executed_trajectory'):
-            if start_ns not in self.stamps[name]:
-                missing[name] = 1
-        return missing
+        expected = set(range(start_ns, start_ns + samples * dt_ns, dt_ns))
+        return {name: len(expected - self.stamps[name]) if name in PER_STEP_STREAMS else 1
+                for name in self._incomplete(start_ns, samples, dt_ns)}
 
     def window(self, start_ns, last_ns):
         """Yield ``(topic, msgtype, data, stamp)`` of the messages stamped in [start, last]."""
