@@ -3,7 +3,7 @@ Launch N worker graphs: ``ros2 launch mjopd_ros sim.launch.py [workers:=N]``.
 
 The default is 2 workers, /w0 and /w1, each with its clock remapped to
 /wI/clock: the workers ``config/tuner.yaml``, ``mjopd tune`` and ``mjopd demo``
-expect, exactly as ``mjopd sim`` (mjopd_ros.bringup) starts them. N > 2 workers
+expect, exactly as ``mjopd sim`` (mjopd_ros.graph.bringup) starts them. N > 2 workers
 run under /w0 .. /w{N-1}; ``workers:=1`` runs one worker in the root namespace
 with /clock. ``tune.launch.py`` brings up the workers and the tuner together.
 ``prefix:=hostA`` puts them under /hostA (one worker) or /hostA/w0 .. (N), as
@@ -34,7 +34,7 @@ NAMESPACE = re.compile(r'(/[A-Za-z_][A-Za-z0-9_]*)+')
 
 
 def worker_namespaces(workers, prefix=''):
-    """Return the worker namespaces as mjopd_ros.bringup.worker_namespaces gives them."""
+    """Return the worker namespaces as mjopd_ros.graph.bringup.worker_namespaces gives them."""
     if workers < 1:
         raise ValueError(f'workers must be >= 1, got {workers}')
     base = '/' + prefix.strip('/') if prefix.strip('/') else ''

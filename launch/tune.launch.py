@@ -41,7 +41,7 @@ def default_params(name):
     except Exception:  # noqa: B902 - no ament index or package not installed
         pass
     try:
-        from mjopd_ros.bringup import default_params_file
+        from mjopd_ros.graph.bringup import default_params_file
         return default_params_file(name) or ''
     except ImportError:
         return ''

@@ -10,7 +10,7 @@ node on them with ``mode: zn+ga`` -- our Ziegler-Nichols experiment through the
 graph, then the paper's GA (M = 20, N = 15, joint2 then joint1) through the
 graph -- and the comparison rollouts ``zn-pd`` (our ZN gains), ``mj-opd`` (the
 tuned gains), ``zn-pd-paper`` and ``mj-opd-paper``, recording everything into
-a bag; stops the graphs; evaluates the bag (:func:`mjopd_ros.evaluate.evaluate_bag`);
+a bag; stops the graphs; evaluates the bag (:func:`mjopd_ros.report.evaluate.evaluate_bag`);
 and prints Tables I-V. It leaves ``runs/<timestamp>/`` with
 
 - ``bag/``: the rosbag2 bag of the run (``mjopd evaluate``, ``mjopd replay`` take it);
@@ -46,7 +46,7 @@ def demo_parser():
     from mjopd_ros.config.tuner import ZN_SOURCES
     from mjopd_ros.core.bounds import KINDS, ZN_KD_FACTORS, ZN_KP_FACTORS
     from mjopd_ros.core.objective import NORMALIZATIONS
-    from mjopd_ros.params_file import worker_params_file
+    from mjopd_ros.params.files import worker_params_file
     from mjopd_ros.study.grid import parse_seeds
 
     parser = ArgumentParser(prog=PROG, description=__doc__.split('\n\n')[0].strip())
@@ -289,7 +289,7 @@ def demo_section(info):
 def demo_main(argv=None):
     """Run ``mjopd demo``; return the exit status."""
     from mjopd_ros.bag import BagError
-    from mjopd_ros.evaluate import evaluate_bag
+    from mjopd_ros.report.evaluate import evaluate_bag
     from mjopd_ros.tuner.errors import TunerError
     from mjopd_ros.tuner.run import run_with_graphs
     from mjopd_ros.tuner.stop import RunStop

@@ -20,9 +20,9 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
-from mjopd_ros.bringup import GraphBringup  # noqa: E402, I100
-from mjopd_ros.bringup import node_processes  # noqa: E402, F401
-from mjopd_ros.client.worker import WorkerClient  # noqa: E402
+from mjopd_ros.client.worker import WorkerClient  # noqa: E402, I100
+from mjopd_ros.graph.bringup import GraphBringup  # noqa: E402
+from mjopd_ros.graph.bringup import node_processes  # noqa: E402, F401
 
 
 def wait_no_node_processes(timeout=10.0, root=None):

@@ -1,14 +1,14 @@
 """
-The ``netns_hosts`` fixture: simulated hosts (:class:`mjopd_ros.netns.NetnsHosts`).
+The ``netns_hosts`` fixture: simulated hosts (:class:`mjopd_ros.graph.netns.NetnsHosts`).
 
-The harness itself lives in :mod:`mjopd_ros.netns` (``mjopd bench hosts`` uses it
+The harness itself lives in :mod:`mjopd_ros.graph.netns` (``mjopd bench hosts`` uses it
 too); this module re-exports it for the tests and adds the fixture.
 """
 
 import os
 
-from mjopd_ros.netns import HOST_INTERFACE, netns_hosts_available, NetnsHosts  # noqa: F401
-from mjopd_ros.netns import ping_pong, PREFIX, SUBNET, sweep_stale  # noqa: F401
+from mjopd_ros.graph.netns import HOST_INTERFACE, netns_hosts_available, NetnsHosts  # noqa: F401
+from mjopd_ros.graph.netns import ping_pong, PREFIX, SUBNET, sweep_stale  # noqa: F401
 import pytest
 
 

@@ -13,10 +13,10 @@ import sys
 
 from hypothesis import given, HealthCheck, settings
 from hypothesis import strategies as st
-from mjopd_ros import bringup
 from mjopd_ros import cli
 from mjopd_ros.cli import args as cli_args
 from mjopd_ros.cli import options
+from mjopd_ros.graph import bringup
 import pytest
 from test_bag import write_run_bag
 
@@ -142,7 +142,8 @@ def _no_work(*args, **kwargs):
 @pytest.fixture(autouse=True)
 def no_work(monkeypatch):
     """Make every kind of work fail the test."""
-    from mjopd_ros import evaluate, replay
+    from mjopd_ros import replay
+    from mjopd_ros.report import evaluate
     from mjopd_ros.cli import compare, rollout, tune, zn
     from mjopd_ros.tuner import run
 

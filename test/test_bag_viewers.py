@@ -20,8 +20,8 @@ from mjopd_ros import bag  # noqa: I100 - the test helpers first
 from mjopd_ros.bag import writer as bag_writer
 from mjopd_ros.core.metrics import metrics
 from mjopd_ros.core.robot import JOINT_NAMES
-from mjopd_ros.evaluate import evaluate_bag
 from mjopd_ros.interface.messages import metrics_labels, metrics_values
+from mjopd_ros.report.evaluate import evaluate_bag
 import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer

@@ -1,5 +1,5 @@
 """
-End-to-end tests of ``mjopd sim`` (mjopd_ros.bringup) and of the nodes' signal handling.
+End-to-end tests of ``mjopd sim`` (mjopd_ros.graph.bringup) and of the nodes' signal handling.
 
 Each test starts its own processes with sys.executable and ends every one.
 """
@@ -17,11 +17,11 @@ import pytest
 
 from rosgraph_msgs.msg import Clock  # noqa: I100
 
-from mjopd_ros import bringup  # noqa: I100
-from mjopd_ros.cli import sim
+from mjopd_ros.cli import sim  # noqa: I100
 from mjopd_ros.client.worker import WorkerClient
 from mjopd_ros.core import gains
 from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.graph import bringup
 from mjopd_ros.interface.qos import reliable
 
 pytestmark = [pytest.mark.ros]

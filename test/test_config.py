@@ -14,7 +14,7 @@ import pytest
 
 def test_config_imports_no_rclpy():
     code = ('import sys; import mjopd_ros.config.controller, mjopd_ros.config.plant, '
-            'mjopd_ros.config.trajectory, mjopd_ros.params_file; '
+            'mjopd_ros.config.trajectory, mjopd_ros.params.files; '
             'print(sorted(m for m in sys.modules if m.split(".")[0] in '
             '("rclpy", "rcl_interfaces", "builtin_interfaces")))')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)

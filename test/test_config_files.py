@@ -1,7 +1,7 @@
 """
 Config and parameters files: the parent-side check and the nodes' own refusal.
 
-Pure tests of :func:`mjopd_ros.params_file.check_params_file` (unknown keys,
+Pure tests of :func:`mjopd_ros.params.files.check_params_file` (unknown keys,
 wrong types, YAML that is not a mapping, tags that would construct objects),
 of rcl's scalar typing against the real rcl parser, of ``mjopd sim``, ``tune``
 and ``demo`` refusing a bad ``--params-file`` before any process starts, and
@@ -22,12 +22,12 @@ import pytest
 from rcl_interfaces.srv import GetParameters  # noqa: I100
 from std_srvs.srv import Trigger
 
-from mjopd_ros import bringup  # noqa: I100
-from mjopd_ros import cli
+from mjopd_ros import cli  # noqa: I100
 from mjopd_ros import demo
-from mjopd_ros import params_file
 from mjopd_ros.cli import sim
-from mjopd_ros.params_file import check_params_file, ParamsFileError
+from mjopd_ros.graph import bringup
+from mjopd_ros.params import files as params_file
+from mjopd_ros.params.files import check_params_file, ParamsFileError
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 SIM_YAML = ROOT / 'config' / 'sim.yaml'

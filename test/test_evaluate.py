@@ -14,13 +14,13 @@ import subprocess
 import sys
 
 from mjopd_ros import cli
-from mjopd_ros import evaluate
 from mjopd_ros.bag import BagRecorder
 from mjopd_ros.core.metrics import metrics, UNITS
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import simulate, Task
-from mjopd_ros.figures import figure_names
-from mjopd_ros.report import PAPER
+from mjopd_ros.report import evaluate
+from mjopd_ros.report.figures import figure_names
+from mjopd_ros.report.tables import PAPER
 import pytest
 from test_bag import MJ, small_tuning, write_run_bag, ZN
 

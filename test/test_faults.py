@@ -38,10 +38,10 @@ from tuner_fixtures import wait_for_line
 from sensor_msgs.msg import JointState  # noqa: I100
 
 from mjopd_ros.bag import BagError, read_run, recover  # noqa: I100
-from mjopd_ros.bringup import child_environment, GraphBringup
 from mjopd_ros.client.worker import RolloutError, WorkerClient
 from mjopd_ros.core import gains
 from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.graph.bringup import child_environment, GraphBringup
 from mjopd_ros.interface.names import stamp_ns
 from mjopd_ros.interface.qos import reliable
 from mjopd_ros.tuner.run import run_tuner

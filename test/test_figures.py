@@ -9,11 +9,11 @@ landscape every candidate, the search box and the marked gains.
 import math
 
 from matplotlib.image import imread
-from mjopd_ros import figures
 from mjopd_ros.core import gains
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import simulate, Task
-from mjopd_ros.report import LABELS
+from mjopd_ros.report import figures
+from mjopd_ros.report.tables import LABELS
 import numpy as np
 import pytest
 

@@ -6,12 +6,12 @@ selection of ``workers: [auto]``, its configuration and the bad-input texts; and
 the tuner's message when ``workers: [auto]`` finds too few workers (one DDS node).
 """
 
-from mjopd_ros.bringup import GraphBringup, node_command, worker_namespaces
 from mjopd_ros.cli import tune as tune_cli
 from mjopd_ros.cli.args import ArgumentParser, UsageError
 from mjopd_ros.cli.sim import sim_main
 from mjopd_ros.config.tuner import PARAMETERS, RESULT_PARAMETERS, tuner_config
 from mjopd_ros.config.values import ParameterError
+from mjopd_ros.graph.bringup import GraphBringup, node_command, worker_namespaces
 from mjopd_ros.interface.names import check_namespace
 from mjopd_ros.tuner import pool
 import pytest
@@ -150,7 +150,8 @@ def test_workers_from_graph_runs_the_tuner_on_auto(monkeypatch):
 
 
 def test_bench_hosts_says_why_it_cannot_run(monkeypatch, capsys):
-    from mjopd_ros import bench_hosts, netns
+    from mjopd_ros.bench import hosts as bench_hosts
+    from mjopd_ros.graph import netns
 
     monkeypatch.setattr(netns, 'netns_hosts_available', lambda: 'not running as root')
     assert bench_hosts.hosts_main(['--pings', '10']) == 1

@@ -29,11 +29,11 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
-from mjopd_ros.bench_soak import GAIN_SETS, record_differences  # noqa: I100
-from mjopd_ros.bench_soak import WORKER_TOPICS
-from mjopd_ros.bringup import GraphBringup
+from mjopd_ros.bench.soak import GAIN_SETS, record_differences  # noqa: I100
+from mjopd_ros.bench.soak import WORKER_TOPICS
 from mjopd_ros.client.worker import WorkerClient
 from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.graph.bringup import GraphBringup
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

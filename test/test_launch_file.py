@@ -126,7 +126,7 @@ def test_tune_launch_tuner_uses_the_launched_workers(monkeypatch, workers, names
 
 
 def test_tune_launch_defaults_find_the_config_files(monkeypatch):
-    from mjopd_ros import bringup
+    from mjopd_ros.graph import bringup
 
     module = _load_with_stand_ins(monkeypatch, TUNE_LAUNCH_FILE)
     defaults = _defaults(module.generate_launch_description())
@@ -146,13 +146,14 @@ def test_tune_launch_description_builds():
 
 
 def test_default_params_file_prefers_the_install_share(tmp_path, monkeypatch):
-    from mjopd_ros import worker_processes as bringup
+    from mjopd_ros.graph import processes as bringup
 
     assert bringup.default_params_file('tuner.yaml') == str(
         bringup.PACKAGE_ROOT / 'config' / 'tuner.yaml')
     assert bringup.default_params_file('nosuch.yaml') is None
     prefix = tmp_path / 'install'
-    module = prefix / 'lib' / 'python3.12' / 'site-packages' / 'mjopd_ros' / 'processes.py'
+    site = prefix / 'lib' / 'python3.12' / 'site-packages'
+    module = site / 'mjopd_ros' / 'graph' / 'processes.py'
     module.parent.mkdir(parents=True)
     share = prefix / 'share' / 'mjopd_ros' / 'config'
     share.mkdir(parents=True)

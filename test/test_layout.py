@@ -23,15 +23,16 @@ CORE_THIRD_PARTY = frozenset(('numpy', 'scipy', 'numba'))
 # may be imported from anywhere, and so may the package's __init__ (its version).
 LAYERS = (
     ('core',),
+    ('robots',),
     ('interface',),
     ('config',),
-    ('bag', 'params_yaml', 'gains_file', 'report', 'study'),
-    ('params_file', 'figures', 'run_report'),
+    ('bag', 'params.rcl_yaml', 'params.gains', 'report.tables', 'study'),
+    ('params.files', 'report.figures', 'report.run'),
     ('ros',),
     ('client',),
-    ('worker_processes',),
-    ('bringup', 'netns'),
-    ('tuner', 'replay', 'evaluate', 'bench_core', 'bench_graph', 'bench_soak', 'bench_hosts'),
+    ('graph.processes',),
+    ('graph.bringup', 'graph.netns'),
+    ('tuner', 'replay', 'report.evaluate', 'bench'),
     ('cli', 'demo'),
     ('nodes',),
 )
@@ -189,12 +190,21 @@ def long_modules(root=ROOT, limit=MAX_LINES):
 
 
 def layer_of(module):
-    """Return the index in :data:`LAYERS` of a package module (None: not listed)."""
-    part = module.split('.')[1] if '.' in module else None
-    for index, layer in enumerate(LAYERS):
-        if part in layer:
-            return index
-    return None
+    """
+    Return the index in :data:`LAYERS` of a package module (None: not listed).
+
+    A layer entry names a folder or top-level module (``tuner``) or one module of a
+    folder (``report.tables``); the more specific entry wins.
+    """
+    parts = module.split('.')[1:]
+    for key in ('.'.join(parts[:2]), parts[0] if parts else None):
+        for index, layer in enumerate(LAYERS):
+            if key in layer:
+                return index
+    # A folder split across layers (report/): its package __init__ sits lowest.
+    below = [i for i, layer in enumerate(LAYERS) for entry in layer
+             if parts and entry.startswith(parts[0] + '.')]
+    return min(below, default=None)
 
 
 def layer_violations(root=ROOT):

@@ -16,7 +16,7 @@ import sys
 
 from mjopd_ros.bag import read_run
 from mjopd_ros.bag.reader import BagReader
-from mjopd_ros.bringup import child_environment
+from mjopd_ros.graph.bringup import child_environment
 from mjopd_ros.interface import names
 from mjopd_ros.tuner.streams import header_stamp_ns
 import pytest

@@ -14,11 +14,11 @@ import pytest
 from rclpy.parameter import Parameter  # noqa: I100
 from std_msgs.msg import Header
 
-from mjopd_ros import bringup  # noqa: I100
-from mjopd_ros.config import controller
+from mjopd_ros.config import controller  # noqa: I100
 from mjopd_ros.config import plant
 from mjopd_ros.config import trajectory as trajectory_publisher
 from mjopd_ros.config import values
+from mjopd_ros.graph import bringup
 from mjopd_ros.interface import names
 from mjopd_ros.ros import parameters
 

@@ -7,10 +7,10 @@ without a rollout; the tables are parsed back from the Markdown.
 
 from types import SimpleNamespace
 
-from mjopd_ros import report
-from mjopd_ros import run_report
 from mjopd_ros.core.metrics import UNITS
 from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.report import run as run_report
+from mjopd_ros.report import tables as report
 import pytest
 
 

@@ -13,14 +13,14 @@ import json
 import re
 from types import SimpleNamespace
 
-from mjopd_ros import run_report
 from mjopd_ros.cli import main as cli_main
 from mjopd_ros.config.tuner import PARAMETERS, tuner_config, zn_search_bounds
 from mjopd_ros.config.values import ParameterError
 from mjopd_ros.core.bounds import fixed_bounds, zn_bounds
 from mjopd_ros.core.rollout import Task
 from mjopd_ros.core.tuning import tune_inprocess, TuningSettings
-from mjopd_ros.params_file import check_params_file, ParamsFileError
+from mjopd_ros.params.files import check_params_file, ParamsFileError
+from mjopd_ros.report import run as run_report
 from mjopd_ros.study import demo as study_demo
 from mjopd_ros.study.paper import CLAIMS, PAPER_RATIOS
 import pytest

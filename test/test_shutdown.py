@@ -15,8 +15,8 @@ import time
 from graph_fixtures import node_command, RosTestNode  # noqa: I100
 import pytest
 
-from mjopd_ros import bringup  # noqa: I100
-from mjopd_ros.client.worker import WorkerClient
+from mjopd_ros.client.worker import WorkerClient  # noqa: I100
+from mjopd_ros.graph import bringup
 from mjopd_ros.ros import shutdown
 
 linux_only = pytest.mark.skipif(not sys.platform.startswith('linux'),

@@ -20,8 +20,8 @@ import subprocess
 from graph_fixtures import wait_no_node_processes
 import pytest
 
-from mjopd_ros.bench_soak import failures, format_figures, GAIN_SETS  # noqa: I100
-from mjopd_ros.bench_soak import MAX_RSS_GROWTH_PCT, soak
+from mjopd_ros.bench.soak import failures, format_figures, GAIN_SETS  # noqa: I100
+from mjopd_ros.bench.soak import MAX_RSS_GROWTH_PCT, soak
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -24,7 +24,6 @@ from tuner_fixtures import inprocess_summary, logged_process, QUIET, SMALL, tune
 from tuner_fixtures import wait_for_line
 
 from mjopd_ros.bag import read_run  # noqa: I100
-from mjopd_ros.bringup import child_environment
 from mjopd_ros.config.tuner import PARAMETERS, tuner_config
 from mjopd_ros.config.values import ParameterError
 from mjopd_ros.core import gains
@@ -32,7 +31,8 @@ from mjopd_ros.core import ziegler_nichols
 from mjopd_ros.core.rollout import simulate, Task
 from mjopd_ros.core.tuning import TuningSettings
 from mjopd_ros.core.ziegler_nichols import zn_json
-from mjopd_ros.gains_file import read_gains
+from mjopd_ros.graph.bringup import child_environment
+from mjopd_ros.params.gains import read_gains
 from mjopd_ros.tuner.run import run_tuner
 
 GRAPH_WORKERS = 2

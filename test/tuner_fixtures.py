@@ -13,9 +13,9 @@ import time
 
 from rclpy.logging import LoggingSeverity
 
-from mjopd_ros.bringup import child_environment  # noqa: I100
-from mjopd_ros.core.rollout import Task
+from mjopd_ros.core.rollout import Task  # noqa: I100
 from mjopd_ros.core.tuning import tune_inprocess, TuningSettings
+from mjopd_ros.graph.bringup import child_environment
 
 SMALL = {'population': 4, 'generations': 3, 'task.duration': 0.5}
 """Small settings: 1 reference + 2 x (4 + 2 x 3) = 21 rollouts of 501 samples."""

@@ -1,8 +1,8 @@
 """
 ``mjopd bench core|graph|soak|hosts``: the benchmarks.
 
-Each parses its own arguments: :mod:`mjopd_ros.bench_core`,
-:mod:`mjopd_ros.bench_graph`, :mod:`mjopd_ros.bench_soak`, :mod:`mjopd_ros.bench_hosts`.
+Each parses its own arguments: :mod:`mjopd_ros.bench.core`,
+:mod:`mjopd_ros.bench.graph`, :mod:`mjopd_ros.bench.soak`, :mod:`mjopd_ros.bench.hosts`.
 """
 
 import argparse
@@ -45,13 +45,13 @@ def main(args):
     if args.what not in BENCHMARKS:
         raise UsageError(f'argument BENCHMARK: {args.what!r} is not a choice; {allowed}')
     if args.what == 'graph':
-        from mjopd_ros.bench_graph import bench_main
+        from mjopd_ros.bench.graph import bench_main
         return bench_main(args.rest)
     if args.what == 'hosts':
-        from mjopd_ros.bench_hosts import hosts_main
+        from mjopd_ros.bench.hosts import hosts_main
         return hosts_main(args.rest)
     if args.what == 'soak':
-        from mjopd_ros.bench_soak import soak_main
+        from mjopd_ros.bench.soak import soak_main
         return soak_main(args.rest)
-    from mjopd_ros.bench_core import bench_main
+    from mjopd_ros.bench.core import bench_main
     return bench_main(args.rest)

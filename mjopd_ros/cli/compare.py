@@ -12,8 +12,8 @@ from mjopd_ros.core.metrics import metrics
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import simulate
 from mjopd_ros.core.tuning import tune_inprocess
-from mjopd_ros.gains_file import GainsFileError, read_gains
-from mjopd_ros.report import column, markdown
+from mjopd_ros.params.gains import GainsFileError, read_gains
+from mjopd_ros.report.tables import column, markdown
 
 HELP = 'Tables I-V: ZN-PD against MJ-OPD'
 
@@ -64,7 +64,7 @@ def bounds_text(settings, args):
 
 def main(args):
     """Print Tables I-V for ZN-PD and MJ-OPD on the default task."""
-    from mjopd_ros.evaluate import tables_json
+    from mjopd_ros.report.evaluate import tables_json
 
     task = task_from_args(args)
     hold = gains_from_args(args, 'hold_gains')

@@ -1,4 +1,4 @@
-"""``mjopd evaluate``: report, tables and figures of a recorded run (:mod:`mjopd_ros.evaluate`)."""
+"""``mjopd evaluate``: a recorded run's report, tables and figures (``report.evaluate``)."""
 
 import argparse
 
@@ -9,11 +9,11 @@ PARSER_OPTIONS = PASS_THROUGH
 
 
 def add_arguments(parser):
-    """Add the pass-through arguments (:func:`mjopd_ros.evaluate.evaluate_main` parses them)."""
+    """Add the pass-through arguments (``report.evaluate.evaluate_main`` parses them)."""
     parser.add_argument('rest', nargs=argparse.REMAINDER)
 
 
 def main(args):
     """Evaluate a recorded run offline."""
-    from mjopd_ros.evaluate import evaluate_main
+    from mjopd_ros.report.evaluate import evaluate_main
     return evaluate_main(args.rest)

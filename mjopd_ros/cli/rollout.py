@@ -9,7 +9,7 @@ from mjopd_ros.cli.options import task_from_args
 from mjopd_ros.core.metrics import metrics, UNITS
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import simulate
-from mjopd_ros.gains_file import GainsFileError, read_gains
+from mjopd_ros.params.gains import GainsFileError, read_gains
 
 HELP = 'one in-process rollout of the task'
 

@@ -1,7 +1,7 @@
 """
 ``mjopd sim``: bring up worker graphs and keep them running.
 
-The process supervisor is :class:`mjopd_ros.bringup.GraphBringup`; this module
+The process supervisor is :class:`mjopd_ros.graph.bringup.GraphBringup`; this module
 is its command line.
 """
 
@@ -10,13 +10,13 @@ import signal
 import sys
 import time
 
-from mjopd_ros.bringup import BringupError, GraphBringup
 from mjopd_ros.cli.args import add_compose_argument, ArgumentParser, number, parse_args
 from mjopd_ros.cli.args import PASS_THROUGH
 from mjopd_ros.cli.options import MAX_TIMEOUT, MAX_WORKERS
 from mjopd_ros.cli.options import timeout_type, workers_type
+from mjopd_ros.graph.bringup import BringupError, GraphBringup
 from mjopd_ros.interface.names import check_namespace
-from mjopd_ros.params_file import worker_params_file
+from mjopd_ros.params.files import worker_params_file
 
 HELP = 'bring up worker graphs (mjopd sim --help)'
 PARSER_OPTIONS = PASS_THROUGH

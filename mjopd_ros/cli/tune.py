@@ -17,8 +17,8 @@ from mjopd_ros.cli.options import settings_from_args, task_from_args, timeout_ty
 from mjopd_ros.cli.options import workers_type
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.tuning import tune_inprocess
-from mjopd_ros.gains_file import write_gains
-from mjopd_ros.params_file import worker_params_file
+from mjopd_ros.params.files import worker_params_file
+from mjopd_ros.params.gains import write_gains
 
 HELP = "the paper's GA, joint2 then joint1"
 

@@ -355,7 +355,7 @@ class Evaluator(Node):
 
 def offline(node):
     """Run the offline evaluation of ``node.bag``; return the exit status."""
-    from mjopd_ros.evaluate import evaluate_bag
+    from mjopd_ros.report.evaluate import evaluate_bag
 
     try:
         outdir, files, result, _ = evaluate_bag(node.bag, node.out or None)

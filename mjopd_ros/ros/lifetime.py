@@ -1,7 +1,7 @@
 """
 Tie a node process's life to the process that started it (Linux).
 
-:class:`mjopd_ros.bringup.GraphBringup` starts every node with
+:class:`mjopd_ros.graph.bringup.GraphBringup` starts every node with
 ``MJOPD_PARENT_PID`` set to its own pid. :func:`die_with_parent` then asks the
 kernel (``prctl(PR_SET_PDEATHSIG, SIGTERM)``) to send the node SIGTERM when
 that parent dies, even by SIGKILL, so that a killed ``mjopd sim``, tuner or

@@ -27,12 +27,12 @@ def params_file_problem(args):
     Return one line on the first ``--params-file`` in ``args`` that ROS cannot read, or None.
 
     ``args`` are the node's command-line arguments (``sys.argv`` if None).
-    The files are checked with :func:`mjopd_ros.params_file.check_params_file`
+    The files are checked with :func:`mjopd_ros.params.files.check_params_file`
     for the layout and values rcl can read (a mapping of node names to
     ``ros__parameters``, no mixed lists, no missing values), so a bad file
     gives one line naming the key instead of rcl's parse error.
     """
-    from mjopd_ros import params_file
+    from mjopd_ros.params import files as params_file
 
     for path in params_file.ros_args_params_files(sys.argv if args is None else args):
         try:

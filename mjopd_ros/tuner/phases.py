@@ -18,7 +18,7 @@ from mjopd_ros.core import ziegler_nichols
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import FAILED
 from mjopd_ros.core.tuning import SequentialTuning
-from mjopd_ros.gains_file import write_gains
+from mjopd_ros.params.gains import write_gains
 from mjopd_ros.tuner import progress
 from mjopd_ros.tuner.errors import Interrupted, TunerError
 from mjopd_ros.tuner.pool import Alias, Job, PendingGeneration

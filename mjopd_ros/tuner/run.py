@@ -90,7 +90,7 @@ def run_with_graphs(overrides=None, *, workers=2, params_file=None, stop=None, l
     overrides : dict, optional
         Tuner parameters (``workers`` and ``backend`` are set here).
     workers : int
-        Worker graphs to start (:class:`mjopd_ros.bringup.GraphBringup`, as ``mjopd sim``).
+        Worker graphs to start (:class:`mjopd_ros.graph.bringup.GraphBringup`, as ``mjopd sim``).
     params_file : str, optional
         Parameters file of the worker nodes (default config/sim.yaml).
     stop : RunStop, optional
@@ -110,7 +110,7 @@ def run_with_graphs(overrides=None, *, workers=2, params_file=None, stop=None, l
         If the graphs do not come up.
 
     """
-    from mjopd_ros.bringup import BringupError, GraphBringup
+    from mjopd_ros.graph.bringup import BringupError, GraphBringup
 
     stop = RunStop() if stop is None else stop
     bringup = GraphBringup(workers, params_file, stdout=log, stderr=log, respawn=True,

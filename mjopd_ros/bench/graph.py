@@ -16,12 +16,12 @@ import subprocess
 import sys
 import time
 
-from mjopd_ros.bringup import child_environment
-from mjopd_ros.bringup import GraphBringup
 from mjopd_ros.cli.args import add_compose_argument
 from mjopd_ros.cli.args import ArgumentParser
 from mjopd_ros.cli.args import integer
 from mjopd_ros.cli.args import parse_args
+from mjopd_ros.graph.bringup import child_environment
+from mjopd_ros.graph.bringup import GraphBringup
 
 PING_TOPIC = 'mjopd_bench_ping'
 PONG_TOPIC = 'mjopd_bench_pong'
@@ -81,7 +81,7 @@ def ping_pong(context, count):
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
-    echo = subprocess.Popen([sys.executable, '-m', 'mjopd_ros.bench_graph', '--echo'],
+    echo = subprocess.Popen([sys.executable, '-m', 'mjopd_ros.bench.graph', '--echo'],
                             env=child_environment(), stdin=subprocess.DEVNULL)
     node = Node('mjopd_bench_ping', context=context)
     executor = SingleThreadedExecutor(context=context)

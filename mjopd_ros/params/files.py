@@ -2,7 +2,7 @@
 Check a ROS 2 parameters file before the nodes that will read it are started.
 
 :func:`check_params_file` loads the file safely and requires the layout ROS 2
-reads (:mod:`mjopd_ros.params_yaml`)::
+reads (:mod:`mjopd_ros.params.rcl_yaml`)::
 
     /**/plant:                # a node name or pattern (*, **), with or without a leading /
       ros__parameters:
@@ -40,12 +40,12 @@ from mjopd_ros.config.values import ParameterError
 from mjopd_ros.config.values import QOS_OVERRIDES_PREFIX
 from mjopd_ros.config.values import ROS_BUILTIN_PARAMETERS
 from mjopd_ros.interface import names
-from mjopd_ros.params_yaml import load_params_yaml
-from mjopd_ros.params_yaml import NO_VALUE  # noqa: F401 - part of this module's API
-from mjopd_ros.params_yaml import ParamsFileError
-from mjopd_ros.params_yaml import parse_params_file
-from mjopd_ros.params_yaml import rcl_scalar  # noqa: F401 - part of this module's API
-from mjopd_ros.params_yaml import ROS_PARAMETERS
+from mjopd_ros.params.rcl_yaml import load_params_yaml
+from mjopd_ros.params.rcl_yaml import NO_VALUE  # noqa: F401 - part of this module's API
+from mjopd_ros.params.rcl_yaml import ParamsFileError
+from mjopd_ros.params.rcl_yaml import parse_params_file
+from mjopd_ros.params.rcl_yaml import rcl_scalar  # noqa: F401 - part of this module's API
+from mjopd_ros.params.rcl_yaml import ROS_PARAMETERS
 
 WORKER_NODES = names.WORKER_NODES
 """The nodes of one worker graph (what ``mjopd sim``, ``tune`` and ``demo`` start)."""

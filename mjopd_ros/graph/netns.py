@@ -22,7 +22,7 @@ process is dead are swept when the next harness starts.
 
 ``netns_hosts_available()`` says why the harness cannot run (not root, no
 ``ip netns``); the tests' ``netns_hosts`` fixture (test/netns_hosts.py) skips
-with that reason, and ``mjopd bench hosts`` (:mod:`mjopd_ros.bench_hosts`)
+with that reason, and ``mjopd bench hosts`` (:mod:`mjopd_ros.bench.hosts`)
 stops with it.
 """
 
@@ -270,15 +270,15 @@ class NetnsHosts:
 
 def ping_pong(hosts, ping_host, echo_host, count=2000, env=None, timeout=120.0):
     """
-    Return the figures of ``mjopd_ros.bench_hosts`` ping (host ``ping_host``) against echo.
+    Return the figures of ``mjopd_ros.bench.hosts`` ping (host ``ping_host``) against echo.
 
     ``ping_host == echo_host`` runs both in one namespace (the same simulated host).
     """
-    echo = hosts.popen(echo_host, [sys.executable, '-m', 'mjopd_ros.bench_hosts', 'echo',
+    echo = hosts.popen(echo_host, [sys.executable, '-m', 'mjopd_ros.bench.hosts', 'echo',
                                    '--timeout', str(timeout + 10.0)], env=env,
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        result = hosts.run(ping_host, [sys.executable, '-m', 'mjopd_ros.bench_hosts', 'ping',
+        result = hosts.run(ping_host, [sys.executable, '-m', 'mjopd_ros.bench.hosts', 'ping',
                                        '--count', str(count), '--timeout', str(timeout)],
                            env=env, timeout=timeout + 30.0)
     finally:

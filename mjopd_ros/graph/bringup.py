@@ -22,15 +22,15 @@ import sys
 import threading
 import time
 
+from mjopd_ros.graph.processes import child_environment
+from mjopd_ros.graph.processes import default_params_file
+from mjopd_ros.graph.processes import describe_status
+from mjopd_ros.graph.processes import node_command
+from mjopd_ros.graph.processes import node_processes  # noqa: F401 - used by the tests
+from mjopd_ros.graph.processes import PACKAGE_ROOT  # noqa: F401
+from mjopd_ros.graph.processes import worker_namespaces
 from mjopd_ros.interface import names
 from mjopd_ros.ros.lifetime import PARENT_PID_VARIABLE
-from mjopd_ros.worker_processes import child_environment
-from mjopd_ros.worker_processes import default_params_file
-from mjopd_ros.worker_processes import describe_status
-from mjopd_ros.worker_processes import node_command
-from mjopd_ros.worker_processes import node_processes  # noqa: F401 - used by the tests
-from mjopd_ros.worker_processes import PACKAGE_ROOT  # noqa: F401
-from mjopd_ros.worker_processes import worker_namespaces
 
 NODES = names.WORKER_NODES
 """The node modules of one worker graph (mjopd_ros.nodes.<name>)."""

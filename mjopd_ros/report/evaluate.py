@@ -28,9 +28,9 @@ from pathlib import Path
 import sys
 
 from mjopd_ros.core.robot import JOINT_NAMES
-from mjopd_ros.report import column, csv_text, LABELS, markdown, PAPER, rows
-from mjopd_ros.run_report import (costs_markdown, landscape_data, reference_costs,
+from mjopd_ros.report.run import (costs_markdown, landscape_data, reference_costs,
                                   rollouts_lines, settings_lines, summary_markdown)
+from mjopd_ros.report.tables import column, csv_text, LABELS, markdown, PAPER, rows
 
 PROG = 'mjopd evaluate'
 
@@ -136,7 +136,7 @@ def report_markdown(run, columns, measured_rollouts, figures):
     else:
         lines += ['No comparison rollout (zn-pd, mj-opd, ...) was recorded with its '
                   'streams.', '']
-    from mjopd_ros.figures import CAPTIONS
+    from mjopd_ros.report.figures import CAPTIONS
     lines += ['## Figures', '']
     lines += [f'![{CAPTIONS.get(name, name)}]({name})' for name in figures]
     lines += [''] + rollouts_lines(run) + settings_lines(run.settings)
@@ -171,7 +171,7 @@ def write_report(run, outdir):
         (list of written file names, the --json summary).
 
     """
-    from mjopd_ros import figures
+    from mjopd_ros.report import figures
 
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)

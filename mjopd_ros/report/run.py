@@ -2,7 +2,7 @@
 The run-level sections of ``report.md``: summary, costs, rollouts, settings.
 
 From a bag's run (:class:`mjopd_ros.bag.RunData` as :func:`mjopd_ros.bag.read_run`
-returns it) and the report columns (:func:`mjopd_ros.report.column`): the tuned
+returns it) and the report columns (:func:`mjopd_ros.report.tables.column`): the tuned
 gains and whether they hit their search interval (within :data:`BOUND_TOLERANCE`
 of its width from an edge, using the per-joint intervals the run's settings
 record: :func:`search_intervals`), the
@@ -17,8 +17,8 @@ import textwrap
 from mjopd_ros.core.bounds import zn_bounds
 from mjopd_ros.core.objective import TERMS
 from mjopd_ros.core.robot import JOINT_NAMES
-from mjopd_ros.report import (changes_markdown, fmt_column, fmt_number, percent,
-                              WHY_VALUES_DIFFER)
+from mjopd_ros.report.tables import (changes_markdown, fmt_column, fmt_number, percent,
+                                     WHY_VALUES_DIFFER)
 
 BOUND_TOLERANCE = 0.01
 """A gain within this fraction of its interval's width from an edge hits the bound."""
@@ -413,7 +413,7 @@ def settings_lines(settings):
 
 
 def landscape_data(run, columns):
-    """Return what :func:`mjopd_ros.figures.landscape_figure` draws for each joint."""
+    """Return what :func:`mjopd_ros.report.figures.landscape_figure` draws for each joint."""
     marks = {}
     for c in columns:
         marks[c['label']] = {j: (c['kp'][i], c['kd'][i]) for i, j in enumerate(JOINT_NAMES)}

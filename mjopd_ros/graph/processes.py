@@ -4,7 +4,7 @@ The processes of a worker graph: their command lines, environment and discovery.
 :func:`node_command` is the argv of one node (``python -m mjopd_ros.nodes.<node>
 --ros-args ...``) or of a whole worker in one process (``mjopd_ros.nodes.worker``);
 :func:`node_processes` finds the running ones (Linux /proc). Used by
-:mod:`mjopd_ros.bringup`, the launch-free tests and the benches.
+:mod:`mjopd_ros.graph.bringup`, the launch-free tests and the benches.
 """
 
 import os
@@ -14,7 +14,7 @@ import sys
 
 from mjopd_ros.interface import names
 
-PACKAGE_ROOT = pathlib.Path(__file__).resolve().parent.parent
+PACKAGE_ROOT = pathlib.Path(__file__).resolve().parents[2]
 """The directory holding the mjopd_ros package (a source checkout or site-packages)."""
 
 
@@ -70,8 +70,9 @@ def worker_namespaces(workers, prefix=''):
 def default_params_file(name='sim.yaml'):
     """Return share/mjopd_ros/config/``name`` of the install prefix, else the source's."""
     share = pathlib.Path('share') / 'mjopd_ros' / 'config' / name
-    here = pathlib.Path(__file__).resolve()  # <prefix>/lib/pythonX.Y/site-packages/mjopd_ros/
-    candidates = [here.parents[4] / share] if len(here.parents) > 4 else []
+    # <prefix>/lib/pythonX.Y/site-packages/mjopd_ros/graph/processes.py
+    here = pathlib.Path(__file__).resolve()
+    candidates = [here.parents[5] / share] if len(here.parents) > 5 else []
     try:
         from ament_index_python.packages import get_package_share_directory
         candidates.append(pathlib.Path(get_package_share_directory('mjopd_ros'))

@@ -25,7 +25,7 @@ import math
 
 from mjopd_ros.core.objective import measured_acceleration_and_jerk
 from mjopd_ros.core.robot import JOINT_NAMES
-from mjopd_ros.report import LABELS
+from mjopd_ros.report.tables import LABELS
 import numpy as np
 
 SIGNALS = (

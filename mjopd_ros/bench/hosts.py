@@ -1,8 +1,8 @@
 """
 A JointState ping-pong between two processes, to time a control step's messages across hosts.
 
-``python -m mjopd_ros.bench_hosts echo`` republishes every message of
-:data:`PING_TOPIC` on :data:`PONG_TOPIC`; ``python -m mjopd_ros.bench_hosts ping
+``python -m mjopd_ros.bench.hosts echo`` republishes every message of
+:data:`PING_TOPIC` on :data:`PONG_TOPIC`; ``python -m mjopd_ros.bench.hosts ping
 --count N`` waits for the echo (the time it takes is the discovery time), sends
 a warm-up batch, then N pings one at a time, each sent when the previous pong
 came back, and prints one JSON line: ``discovery_s``, ``round_trips``, and the
@@ -15,7 +15,7 @@ environment chooses the DDS domain and discovery (``ROS_DOMAIN_ID``,
 ``ROS_AUTOMATIC_DISCOVERY_RANGE``, ``ROS_STATIC_PEERS``).
 
 ``mjopd bench hosts`` (:func:`hosts_main`) runs both on simulated hosts
-(:mod:`mjopd_ros.netns`; needs root): across a veth link and bridge against one
+(:mod:`mjopd_ros.graph.netns`; needs root): across a veth link and bridge against one
 host (UDP loopback, and shared memory), then a small GA with ``workers: [auto]``
 from a tuner host through worker graphs on one host and on two hosts.
 
@@ -185,7 +185,7 @@ def hosts_main(argv=None):
     import tempfile
 
     from mjopd_ros.cli.args import ArgumentParser, integer, parse_args
-    from mjopd_ros.netns import netns_hosts_available, NetnsHosts, ping_pong
+    from mjopd_ros.graph.netns import netns_hosts_available, NetnsHosts, ping_pong
 
     parser = ArgumentParser(
         prog='mjopd bench hosts',
@@ -230,8 +230,8 @@ def hosts_main(argv=None):
 
 
 def main(argv=None):
-    """Run ``python -m mjopd_ros.bench_hosts echo|ping``; return the exit status."""
-    parser = argparse.ArgumentParser(prog='python -m mjopd_ros.bench_hosts',
+    """Run ``python -m mjopd_ros.bench.hosts echo|ping``; return the exit status."""
+    parser = argparse.ArgumentParser(prog='python -m mjopd_ros.bench.hosts',
                                      description=__doc__.split('\n\n')[0].strip())
     parser.add_argument('role', choices=('echo', 'ping'))
     parser.add_argument('--count', type=int, default=2000, help='measured round trips')

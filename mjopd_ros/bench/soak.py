@@ -1,7 +1,7 @@
 """
 Soak test of one worker graph (``mjopd bench soak``).
 
-It brings up one worker graph (:class:`~mjopd_ros.bringup.GraphBringup`) and
+It brings up one worker graph (:class:`~mjopd_ros.graph.bringup.GraphBringup`) and
 runs N lock-step rollouts through it, alternating a few fixed gain sets
 (:data:`GAIN_SETS`). At a baseline (after rollout 20) and at the end it takes
 the resident memory (VmRSS), threads and open file descriptors of every node
@@ -18,12 +18,12 @@ import subprocess
 import sys
 import time
 
-from mjopd_ros.bringup import GraphBringup
-from mjopd_ros.bringup import node_processes
 from mjopd_ros.cli.args import add_compose_argument, ArgumentParser
 from mjopd_ros.cli.args import integer, number
 from mjopd_ros.cli.args import parse_args
 from mjopd_ros.core.gains import preset
+from mjopd_ros.graph.bringup import GraphBringup
+from mjopd_ros.graph.bringup import node_processes
 from mjopd_ros.interface.names import WORKER_TOPICS
 
 GAIN_SETS = {

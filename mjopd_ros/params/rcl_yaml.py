@@ -8,7 +8,7 @@ are strings, ``yes`` is true); aliases and duplicate keys are refused.
 :func:`parse_params_file` requires the layout ROS 2 reads (a mapping of node
 names or patterns to ``{ros__parameters: mapping}``) and returns each entry's
 parameters under their dotted names. Every error is one :class:`ParamsFileError`
-line naming the file and the key. :mod:`mjopd_ros.params_file` checks the values.
+line naming the file and the key. :mod:`mjopd_ros.params.files` checks the values.
 """
 
 import math

@@ -1,0 +1,1 @@
+"""Bench modules of mjopd_ros."""

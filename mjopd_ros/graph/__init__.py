@@ -1,0 +1,1 @@
+"""Graph modules of mjopd_ros."""

@@ -1,0 +1,1 @@
+"""Params modules of mjopd_ros."""

@@ -1,0 +1,1 @@
+"""Report modules of mjopd_ros."""
