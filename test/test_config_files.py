@@ -120,28 +120,31 @@ BAD_FILES = [
      r'^F: /\*\*/plant\.ros__parameters\.torque_limits: a list of plain values is needed'),
     (PLANT + '    substeps:\n', 'WORKERS',
      r'^F: /\*\*/plant\.ros__parameters\.substeps: no value$'),
-    (PLANT + '    link.m1: 1.0\n    link: {m1: 2.0}\n', 'WORKERS',
-     r'^F: /\*\*/plant\.ros__parameters\.link\.m1: given twice in this entry$'),
-    (PLANT + '    substeps: 4\n    substeps: 5\n', 'WORKERS',
-     r"^F: line 4: duplicate key 'substeps'$"),
+    (PLANT + '    link.m1: 1\n    link: {m1: 2.0}\n', 'WORKERS',
+     r'^F: /\*\*/plant\.ros__parameters\.link\.m1: given twice with two types \(int, then '
+     r'float\); rcl keeps both and the node gets one of them by type, not by order$'),
+    (PLANT + '    substeps: 4\n    substeps: [5]\n', 'WORKERS',
+     r'^F: /\*\*/plant\.ros__parameters\.substeps: given twice with two types \(int, then '
+     r'list of int\)'),
     (PLANT + '    a: &x 1.0\n    b: *x\n', 'WORKERS',
      r'^F: line 4: aliases \(\*name\) are not supported'),
     # layout
-    ('', 'WORKERS', r'^F: empty file: expected a mapping of node names to '
-                    r'\{ros__parameters: \.\.\.\}$'),
-    ('# nothing but a comment\n', 'WORKERS', r'^F: empty file: '),
     ('- plant\n- pd_controller\n', 'WORKERS',
-     r'^F: expected a mapping of node names to \{ros__parameters: \.\.\.\} at the top level, '
-     r'got a list$'),
-    ('42\n', 'WORKERS', r'^F: expected a mapping .* at the top level, got int 42$'),
-    ('just a string\n', 'WORKERS', r"^F: expected a mapping .* got str 'just a string'$"),
+     r'^F: line 1: expected a mapping of node names to \{ros__parameters: \.\.\.\} at the top '
+     r'level, got a list$'),
+    ('42\n', 'WORKERS', r"^F: line 1: expected a mapping .* top level, got the value '42'$"),
+    ('just a string\n', 'WORKERS',
+     r"^F: line 1: expected a mapping .* got the value 'just a string'$"),
     ('/**/plant:\n  params:\n    substeps: 4\n', 'WORKERS',
-     r"^F: /\*\*/plant: expected exactly the key ros__parameters, got the keys 'params'$"),
+     r'^F: line 3: /\*\*/plant/params/substeps: expected a mapping with the key '
+     r"ros__parameters, got the value '4' \(rcl: .Cannot have a value before "
+     r'ros__parameters.\)$'),
     (PLANT + '    substeps: 4\n  extra: 1\n', 'WORKERS',
-     r'^F: /\*\*/plant: expected exactly the key ros__parameters, got the keys '
+     r'^F: line 4: /\*\*/plant: expected exactly the key ros__parameters, got the keys '
      r"'ros__parameters', 'extra'$"),
     ('/**/plant:\n', 'WORKERS',
-     r'^F: /\*\*/plant: expected exactly the key ros__parameters, got no value$'),
+     r'^F: line \d: /\*\*/plant: expected a mapping with the key ros__parameters, got no '
+     r'value'),
     ('/**/plant:\n  ros__parameters: [1, 2]\n', 'WORKERS',
      r'^F: /\*\*/plant\.ros__parameters: expected a mapping of parameters, got a list$'),
     ('plant node:\n  ros__parameters: {}\n', 'WORKERS',
@@ -170,17 +173,18 @@ def test_missing_file(tmp_path):
 
 @pytest.mark.parametrize('text, match', [
     ('!!python/object/apply:os.system ["touch {marker}"]\n',
-     r'line 1: tag !!python/object/apply:os\.system refused'),
+     r'line 1: expected a mapping of node names .* got a list$'),
     (PLANT + '    substeps: !!python/object/apply:os.system ["touch {marker}"]\n',
-     r'line 3: tag !!python/object/apply:os\.system refused'),
+     r"/\*\*/plant\.ros__parameters\.substeps: must be an integer, got \['touch "),
     (PLANT + '    substeps: !!python/object/new:subprocess.Popen [["touch", "{marker}"]]\n',
-     r'line 3: tag !!python/object/new:subprocess\.Popen refused'),
+     r'/\*\*/plant\.ros__parameters\.substeps: a list of plain values is needed, got a list'),
     (PLANT + '    substeps: !!python/name:os.system\n',
-     r'line 3: tag !!python/name:os\.system refused'),
+     r'/\*\*/plant\.ros__parameters\.substeps: no value$'),
     (PLANT + '    substeps: !!binary aGVsbG8=\n',
-     r"/\*\*/plant\.ros__parameters\.substeps: bytes b'hello' is not a parameter value"),
+     r"/\*\*/plant\.ros__parameters\.substeps: must be an integer, got 'aGVsbG8='"),
 ])
-def test_python_tags_are_refused_and_not_constructed(tmp_path, monkeypatch, text, match):
+def test_python_tags_are_ignored_as_rcl_ignores_them(tmp_path, monkeypatch, text, match):
+    """Check a tag never constructs anything: rcl ignores it, the value checks still run."""
     marker = tmp_path / 'constructed'
     calls = []
     monkeypatch.setattr(os, 'system', lambda *args: calls.append(args))
@@ -332,7 +336,7 @@ def test_cli_parsers_check_before_any_start(tmp_path, monkeypatch, capsys):
 
     monkeypatch.setattr(subprocess, 'Popen', no_start)
     monkeypatch.setattr(bringup.GraphBringup, 'start', no_start)
-    for text in ('- a list\n', 'scalar\n', '', BAD_PLANT,
+    for text in ('- a list\n', 'scalar\n', BAD_PLANT,
                  '/**/trajectory_publisher:\n  ros__parameters:\n    duration: two\n'):
         path = write(tmp_path, text)
         assert sim.sim_main(['--params-file', path]) == 2
@@ -380,16 +384,17 @@ NODE_STARTS = [
     ('plant', None, ['-p', 'use_sim_time:=5'],
      "plant: bad parameter use_sim_time: Trying to set parameter 'use_sim_time' to '5'"),
     # Files rcl cannot parse: one line naming the key, not rcl's parse error.
-    ('plant', '- a\n- b\n', [], 'plant: cannot start: {path}: expected a mapping of node names'),
+    ('plant', '- a\n- b\n', [],
+     'plant: cannot start: {path}: line 1: expected a mapping of node names'),
     ('plant', PLANT + '    initial_positions: [0.0, a]\n', [],
      'plant: cannot start: {path}: /**/plant.ros__parameters.initial_positions: a list must '
      'hold one type'),
     ('tuner', '/**/tuner:\n  ros__parameters:\n    bag:\n', [],
      'tuner: cannot start: {path}: /**/tuner.ros__parameters.bag: no value'),
+    # A tag is ignored, as rcl ignores it: a list of one string, which the node refuses.
     ('pd_controller', '/**/pd_controller:\n  ros__parameters:\n'
      '    gains: !!python/object/apply:os.system ["true"]\n', [],
-     'pd_controller: cannot start: {path}: line 3: tag !!python/object/apply:os.system '
-     'refused'),
+     'pd_controller: bad parameter gains: unknown parameter'),
 ]
 
 

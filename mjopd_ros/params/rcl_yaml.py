@@ -1,14 +1,26 @@
 """
-Load a ROS 2 parameters file as rcl reads it, and check its layout.
+Read a ROS 2 parameters file as rcl reads it.
 
-:func:`load_params_yaml` loads safely (a SafeLoader: no Python objects are
-constructed, ``!!python/...`` tags are refused) and types every plain scalar
-as rcl types it (:func:`rcl_scalar`: ``1e3`` is a double, ``~`` and ``1_000``
-are strings, ``yes`` is true); aliases and duplicate keys are refused.
-:func:`parse_params_file` requires the layout ROS 2 reads (a mapping of node
-names or patterns to ``{ros__parameters: mapping}``) and returns each entry's
-parameters under their dotted names. Every error is one :class:`ParamsFileError`
-line naming the file and the key. :mod:`mjopd_ros.params.files` checks the values.
+:func:`parse_params_text` is the one loader of the package: it walks the
+YAML events as rcl_yaml_param_parser (rcl, Jazzy, ``src/parse.c``) does and
+returns each node entry's parameters under their dotted names. Accepted as
+rcl accepts them: nested and dotted parameter names, node names nested as
+namespaces (``w0: {plant: {ros__parameters: ...}}`` is ``w0/plant``),
+``/**``, ``/*``, namespaced and fully qualified names, several entries and
+documents (one name's entries merge, later values win), anchors, tags
+(ignored, as rcl ignores them, except ``!!str``, which makes a string:
+``!!python/tuple`` as ``yaml.dump`` writes a tuple is a list), block
+scalars, empty files. Refused as rcl refuses them: aliases, empty keys and
+values, mixed lists, values outside ``ros__parameters``, bad node names.
+Refused although rcl reads them, because rcl then gives other names or
+values than the file says: an empty mapping as a value, a list holding
+lists or mappings, one parameter given twice with two types, keys beside
+``ros__parameters``. Nothing is ever constructed from a tag. Scalars are
+typed as rcl types them (:func:`rcl_scalar`: ``1e3`` is a double, ``~`` and
+``1_000`` are strings, ``yes`` is true). Every error is one
+:class:`ParamsFileError` line naming the file and the key or line.
+:mod:`mjopd_ros.params.files` checks the values. docs/design.md, "Parameter
+files as rcl reads them", has the table of every form.
 """
 
 import math
@@ -109,117 +121,235 @@ def rcl_scalar(text):
     return text if value is None else value
 
 
-# -- safe loading -------------------------------------------------------------------------
-class _Loader(yaml.SafeLoader):
-    """A SafeLoader with rcl's scalar typing, string keys, no aliases or duplicate keys."""
-
-    yaml_implicit_resolvers = {}
-
-    def compose_node(self, parent, index):
-        """Refuse an alias (``*name``), which rcl refuses too."""
-        if self.check_event(yaml.AliasEvent):
-            raise yaml.composer.ComposerError(
-                None, None, 'aliases (*name) are not supported in ROS 2 parameter files',
-                self.peek_event().start_mark)
-        return super().compose_node(parent, index)
-
-    def construct_mapping(self, node, deep=False):
-        """Return a mapping whose keys are the keys' text; refuse duplicate and complex keys."""
-        if not isinstance(node, yaml.MappingNode):
-            raise yaml.constructor.ConstructorError(
-                None, None, f'expected a mapping, found {node.id}', node.start_mark)
-        mapping = {}
-        for key_node, value_node in node.value:
-            if not isinstance(key_node, yaml.ScalarNode):
-                raise yaml.constructor.ConstructorError(
-                    None, None, 'a key must be a name, not a list or mapping',
-                    key_node.start_mark)
-            if key_node.value in mapping:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f'duplicate key {key_node.value!r}', key_node.start_mark)
-            mapping[key_node.value] = self.construct_object(value_node, deep=deep)
-        return mapping
+# -- the event walk of rcl_yaml_param_parser ----------------------------------------------
+_STR_TAG = 'tag:yaml.org,2002:str'
+_QUOTED = ("'", '"')
 
 
-def _construct_plain(loader, node):
-    return NO_VALUE if node.value == '' else rcl_scalar(node.value)
+class Entries(list):
+    """The entries of a parameters file, as :func:`parse_params_text` returns them."""
 
 
-# Every plain scalar resolves to this tag (quoted ones stay strings); explicit tags keep the
-# safe constructors, and any other tag (e.g. !!python/object) has no constructor.
-_Loader.add_implicit_resolver('!rcl-plain', re.compile(r'.*', re.DOTALL), None)
-_Loader.add_constructor('!rcl-plain', _construct_plain)
+def _line(event):
+    return event.start_mark.line + 1
 
 
-def load_params_yaml(text, path='<string>'):
+def _kind(value):
+    if isinstance(value, list):
+        return f'list of {type(value[0]).__name__}'
+    return type(value).__name__
+
+
+class _Walk:
+    """rcl's walk over the YAML events of one file, into entries in order of first appearance."""
+
+    def __init__(self, events, path):
+        self.events = events
+        self.index = 0
+        self.path = path
+        self.entries = {}  # node name as rcl keeps it -> (values, key_of, first key)
+
+    def error(self, event, what):
+        """Return the error ``FILE: line N: what``."""
+        return ParamsFileError(f'{self.path}: line {_line(event)}: {what}')
+
+    def take(self):
+        event = self.events[self.index]
+        self.index += 1
+        if isinstance(event, yaml.AliasEvent):
+            raise self.error(event, 'aliases (*name) are not supported in ROS 2 parameter '
+                                    'files (rcl: "Will not support aliasing")')
+        return event
+
+    def peek(self):
+        return self.events[self.index]
+
+    def skip(self):
+        """Skip one node (a scalar, or a whole sequence or mapping)."""
+        depth = 0
+        while True:
+            event = self.take()
+            if isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+                depth += 1
+            elif isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+                depth -= 1
+            if depth == 0:
+                return
+
+    def key(self, where):
+        event = self.take()
+        if isinstance(event, yaml.SequenceStartEvent):
+            raise self.error(event, f'{where}a list cannot be a key (rcl: "Sequences cannot '
+                                    f'be key")')
+        if isinstance(event, yaml.MappingStartEvent):
+            raise self.error(event, f'{where}a mapping cannot be a key')
+        if event.value == '':
+            raise self.error(event, f'{where}empty key (rcl: "No key")')
+        return event.value
+
+    def run(self):
+        while not isinstance(self.peek(), yaml.StreamEndEvent):
+            event = self.take()
+            if isinstance(event, yaml.DocumentStartEvent):
+                if isinstance(self.peek(), yaml.DocumentEndEvent):
+                    continue
+                event = self.take()
+                if not isinstance(event, yaml.MappingStartEvent):
+                    self.index -= 1
+                    self.skip()
+                    what = 'a list' if isinstance(event, yaml.SequenceStartEvent) else (
+                        f'the value {event.value!r}')
+                    raise self.error(event, f'expected a mapping of node names to '
+                                            f'{{{ROS_PARAMETERS}: ...}} at the top level, got '
+                                            f'{what}')
+                self.nodes([])
+        entries = Entries()
+        for name, (values, key_of, key) in self.entries.items():
+            entries.append((key, _pattern(name, self.path), values, key_of))
+        return entries
+
+    def nodes(self, tokens):
+        """Walk a mapping of node names (or namespaces) whose start event has been read."""
+        seen = []
+        while not isinstance(self.peek(), yaml.MappingEndEvent):
+            start = self.peek()
+            key = self.key(f'{"/".join(tokens)}: ' if tokens else '')
+            seen.append(key)
+            params = [k for k in seen if k.startswith(ROS_PARAMETERS)]  # rcl: first 15 chars
+            if params and len(seen) > 1:
+                raise self.error(start, f'{"/".join(tokens)}: expected exactly the key '
+                                        f'{ROS_PARAMETERS}, got the keys '
+                                        f'{", ".join(map(repr, seen))}')
+            if params:
+                if not tokens:
+                    raise self.error(start, f'no node name before {ROS_PARAMETERS} (rcl: '
+                                            f'"There are no node names before '
+                                            f'{ROS_PARAMETERS}")')
+                self.parameters('/'.join(tokens))
+                continue
+            event = self.take()
+            if isinstance(event, yaml.MappingStartEvent):
+                self.nodes(tokens + [key])
+                continue
+            got = 'a list' if isinstance(event, yaml.SequenceStartEvent) else (
+                'no value' if event.value == '' else f'the value {event.value!r}')
+            raise self.error(event, f'{"/".join(tokens + [key])}: expected a mapping with the '
+                                    f'key {ROS_PARAMETERS}, got {got} (rcl: "Cannot have a '
+                                    f'value before {ROS_PARAMETERS}")')
+        self.take()
+
+    def parameters(self, name):
+        """Walk the value of ``ros__parameters`` of node ``name`` (as rcl joins it)."""
+        _pattern(name, self.path)  # rcl validates the name before reading its parameters.
+        event = self.take()
+        label = f'{name}.{ROS_PARAMETERS}'
+        if not isinstance(event, yaml.MappingStartEvent):
+            if isinstance(event, yaml.SequenceStartEvent):
+                self.index -= 1
+                self.skip()
+                got = 'a list'
+            else:
+                got = 'no value' if event.value == '' else f'the value {event.value!r}'
+            raise ParamsFileError(f'{self.path}: {label}: expected a mapping of parameters, '
+                                  f'got {got}')
+        values, key_of, _ = self.entries.setdefault(name, ({}, {}, name))
+        self.mapping('', values, key_of, label)
+
+    def mapping(self, prefix, values, key_of, label):
+        """Walk a mapping of parameters whose start event has been read."""
+        while not isinstance(self.peek(), yaml.MappingEndEvent):
+            key = self.key(f'{label}.{prefix}'.rstrip('.') + ': ')
+            name = f'{prefix}{key}'
+            at = f'{self.path}: {label}.{name}'
+            event = self.take()
+            if isinstance(event, yaml.MappingStartEvent):
+                if isinstance(self.peek(), yaml.MappingEndEvent):
+                    raise ParamsFileError(f'{at}: an empty mapping is not a parameter value '
+                                          f'(rcl then reads the names after it wrongly)')
+                self.mapping(f'{name}.', values, key_of, label)
+                continue
+            if isinstance(event, yaml.SequenceStartEvent):
+                value = self.sequence(at)
+            else:
+                value = self.scalar(event, at)
+            old = values.get(name)
+            if name in values and value is None:
+                continue  # rcl: an empty list sets nothing, the earlier value stays.
+            if old is not None and _kind(old) != _kind(value):
+                raise ParamsFileError(f'{at}: given twice with two types ({_kind(old)}, then '
+                                      f'{_kind(value)}); rcl keeps both and the node gets one '
+                                      f'of them by type, not by order')
+            values[name] = value  # Later wins, in the place of the first (as rcl).
+            key_of[name] = at
+        self.take()
+
+    def sequence(self, at):
+        items = []
+        while True:
+            event = self.take()
+            if isinstance(event, yaml.SequenceEndEvent):
+                break
+            if not isinstance(event, yaml.ScalarEvent):
+                inner = 'list' if isinstance(event, yaml.SequenceStartEvent) else 'mapping'
+                raise ParamsFileError(f'{at}: a list of plain values is needed, got a {inner} '
+                                      f'in it')
+            items.append(self.scalar(event, at))
+        return _list_value(items, at)
+
+    def scalar(self, event, at):
+        if event.style not in _QUOTED and event.value == '':
+            raise ParamsFileError(f'{at}: no value')
+        if event.tag == _STR_TAG or event.style in _QUOTED:
+            return event.value
+        return rcl_scalar(event.value)  # Plain and block scalars; any other tag is ignored.
+
+
+def parse_params_text(text, path='<string>'):
     """
-    Return the YAML document in ``text`` loaded safely, with rcl's scalar typing.
+    Return the entries of a parameters file's text, read as rcl reads it.
+
+    Parameters
+    ----------
+    text : str
+        The YAML text.
+    path : str
+        The file, for messages.
+
+    Returns
+    -------
+    Entries
+        A list of ``(key, regex, {dotted name: value}, {dotted name: location})``
+        in order of first appearance (entries of one node name merged), the
+        location being ``'FILE: KEY.ros__parameters.NAME'``; a value is None
+        where ROS sets nothing (an empty list).
 
     Raises
     ------
     ParamsFileError
-        For YAML syntax errors, tags outside the core schema (nothing is
-        constructed), aliases and duplicate keys; the message gives the line.
+        One line naming the file and the key or line.
 
     """
     try:
-        return yaml.load(text, Loader=_Loader)  # A SafeLoader: constructs no objects.
+        events = list(yaml.parse(text, Loader=yaml.SafeLoader))  # Events only: no objects.
     except yaml.MarkedYAMLError as error:
         mark = error.problem_mark or error.context_mark
         where = f'line {mark.line + 1}: ' if mark is not None else ''
-        problem = error.problem or error.context or 'not valid YAML'
-        if isinstance(error, yaml.constructor.ConstructorError) and ' for the tag ' in problem:
-            tag = problem.split(' for the tag ', 1)[1].strip("'")
-            tag = tag.replace('tag:yaml.org,2002:', '!!')
-            problem = f'tag {tag} refused (loaded safely: plain YAML values only)'
-        raise ParamsFileError(f'{path}: {where}{problem}') from None
+        raise ParamsFileError(f'{path}: {where}{error.problem or error.context}') from None
     except yaml.YAMLError as error:
         raise ParamsFileError(f'{path}: not valid YAML: {error}') from None
+    return _Walk(events, path).run()
+
+
+def load_params_yaml(text, path='<string>'):
+    """Return :func:`parse_params_text` of ``text`` (the name of the earlier API)."""
+    return parse_params_text(text, path)
 
 
 # -- layout ---------------------------------------------------------------------------------
-def _describe(value):
-    if value is NO_VALUE:
-        return 'no value'
-    if isinstance(value, dict):
-        return 'a mapping'
-    if isinstance(value, list):
-        return 'a list'
-    return f'{type(value).__name__} {value!r}'
-
-
-def _flatten(mapping, prefix, out, key_of, where):
-    for key, value in mapping.items():
-        name = f'{prefix}{key}'
-        at = f'{where}.{name}'
-        if not key:
-            raise ParamsFileError(f'{at}: empty parameter name')
-        if isinstance(value, dict):
-            if value:
-                _flatten(value, f'{name}.', out, key_of, where)
-                continue
-            value = None  # rcl: an empty mapping is a parameter that is NOT_SET.
-        elif isinstance(value, list):
-            value = _list_value(value, at)
-        elif value is NO_VALUE:
-            raise ParamsFileError(f'{at}: no value')
-        elif type(value) not in (bool, int, float, str):
-            raise ParamsFileError(f'{at}: {_describe(value)} is not a parameter value')
-        if name in out:
-            raise ParamsFileError(f'{at}: given twice in this entry')
-        out[name] = value
-        key_of[name] = at
-
-
 def _list_value(items, at):
     if not items:
         return None  # rcl: an empty list is a parameter that is NOT_SET.
-    kinds = []
-    for item in items:
-        if type(item) not in (bool, int, float, str):
-            raise ParamsFileError(f'{at}: a list of plain values is needed, got '
-                                  f'{_describe(item)} in it')
-        kinds.append(type(item))
+    kinds = [type(item) for item in items]
     if len(set(kinds)) > 1:
         names = sorted({kind.__name__ for kind in kinds})
         raise ParamsFileError(f'{at}: a list must hold one type (ROS has no mixed lists), '
@@ -238,47 +368,28 @@ def _pattern(key, path):
 
 def parse_params_file(data, path):
     """
-    Return the entries of a loaded parameters file, in file order.
+    Return the entries of a parameters file, in file order.
+
+    Parameters
+    ----------
+    data : Entries or dict
+        What :func:`parse_params_text` returned, or a Python dict as launch_ros
+        holds one, which is written with ``yaml.dump`` (as launch_ros writes
+        it, tuples as ``!!python/tuple``) and read back.
+    path : str
+        The file, for messages.
 
     Returns
     -------
-    list of tuple
-        ``(key, regex, {dotted name: value}, {dotted name: location})``, the
-        location being ``'FILE: KEY.ros__parameters.NAME'``; a value is None
-        where ROS sets nothing (an empty list or mapping).
+    Entries
+        As :func:`parse_params_text` returns them.
 
     Raises
     ------
     ParamsFileError
-        If ``data`` is not a mapping of node names to ``{ros__parameters: mapping}``
-        or holds a value ROS cannot read.
+        If the data is not a parameters file rcl reads.
 
     """
-    if data is None:
-        raise ParamsFileError(f'{path}: empty file: expected a mapping of node names to '
-                              f'{{{ROS_PARAMETERS}: ...}}')
-    if not isinstance(data, dict):
-        raise ParamsFileError(f'{path}: expected a mapping of node names to '
-                              f'{{{ROS_PARAMETERS}: ...}} at the top level, got '
-                              f'{_describe(data)}')
-    entries = []
-    for key, section in data.items():
-        regex = _pattern(key, path)
-        if not isinstance(section, dict) or set(section) != {ROS_PARAMETERS}:
-            if not isinstance(section, dict):
-                got = _describe(section)
-            elif not section:
-                got = 'an empty mapping'
-            else:
-                got = f'the keys {", ".join(map(repr, section))}'
-            raise ParamsFileError(f'{path}: {key}: expected exactly the key {ROS_PARAMETERS}, '
-                                  f'got {got}')
-        parameters = section[ROS_PARAMETERS]
-        where = f'{path}: {key}.{ROS_PARAMETERS}'
-        if not isinstance(parameters, dict):
-            raise ParamsFileError(f'{where}: expected a mapping of parameters, got '
-                                  f'{_describe(parameters)}')
-        values, key_of = {}, {}
-        _flatten(parameters, '', values, key_of, where)
-        entries.append((key, regex, values, key_of))
-    return entries
+    if isinstance(data, Entries):
+        return data
+    return parse_params_text(yaml.dump(data, default_flow_style=False), path)
