@@ -20,6 +20,9 @@ The comparison columns are the rollouts labelled ``zn-pd-paper``, ``zn-pd``,
 ``mj-opd`` and ``mj-opd-paper`` that the bag holds. ``--json`` prints
 ``{"rollouts": [{"label", "gains", "metrics", ...}], "candidates": n}``. A bad
 bag prints one line, ``mjopd evaluate: error: <path>: ...``, and exits 2.
+
+Any serial arm: a row (Tables) and a subplot row (Figures) per joint of the
+settings' ``task.joints`` in chain order; the paper's numbers only for its arm.
 """
 
 import json
@@ -27,10 +30,11 @@ import math
 from pathlib import Path
 import sys
 
-from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.report.run import (costs_markdown, landscape_data, reference_costs,
-                                  rollouts_lines, settings_lines, summary_markdown)
-from mjopd_ros.report.tables import column, csv_text, LABELS, markdown, PAPER, rows
+                                  rollouts_lines, run_joints, run_paper, settings_lines,
+                                  summary_markdown)
+from mjopd_ros.report.tables import (column, column_joints, csv_text, LABELS, markdown, PAPER,
+                                     paper_arm, rows)
 
 PROG = 'mjopd evaluate'
 
@@ -86,7 +90,8 @@ def comparison_columns(run, measured_rollouts=None):
     for label, _ in COMPARISON:
         if label in latest:
             entry, values = latest[label]
-            columns.append(column(label, entry['kp'], entry['kd'], values))
+            columns.append(column(label, entry['kp'], entry['kd'], values,
+                                  joints=run_joints(run)))
     return columns
 
 
@@ -126,12 +131,18 @@ def report_markdown(run, columns, measured_rollouts, figures):
              f'{run.settings.get("version", "?")}', '']
     lines += summary_markdown(run, columns)
     lines += ['## Tables I-V', '']
+    joints, paper = run_joints(run), run_paper(run)
     if columns:
-        lines += ['Ours from the recorded rollouts (rebuilt from `joint_states`, '
-                  "`desired_joint_states` and the saturated `joint_commands`), the paper's "
-                  'beside; "as paper": whether ours changes the same way (lower, the same '
-                  "within 1 %, higher) as the paper's MJ-OPD against its ZN-PD.", '',
-                  markdown(columns)]
+        source = ('Ours from the recorded rollouts (rebuilt from `joint_states`, '
+                  '`desired_joint_states` and the saturated `joint_commands`)')
+        if paper:
+            source += (", the paper's beside; \"as paper\": whether ours changes the same way "
+                       "(lower, the same within 1 %, higher) as the paper's MJ-OPD against "
+                       'its ZN-PD.')
+        else:
+            source += (f', a row per joint ({", ".join(joints)}); the paper gives numbers '
+                       'only for its own 2-DOF arm.')
+        lines += [source, '', markdown(columns, joints, paper)]
         lines += costs_markdown(run, columns)
     else:
         lines += ['No comparison rollout (zn-pd, mj-opd, ...) was recorded with its '
@@ -143,8 +154,15 @@ def report_markdown(run, columns, measured_rollouts, figures):
     return '\n'.join(lines)
 
 
-def tables_json(columns):
-    """Return the JSON document of ``tables.json``."""
+def tables_json(columns, joints=None, paper=None):
+    """
+    Return the JSON document of ``tables.json``.
+
+    ``joints`` and ``paper`` as :func:`mjopd_ros.report.tables.rows` takes
+    them; without the paper's numbers, ``paper`` is empty.
+    """
+    joints = column_joints(columns) if joints is None else tuple(joints)
+    paper = paper_arm(joints) if paper is None else paper
     table_rows = [{'table': r['table'], 'quantity': r['quantity'], 'unit': r['unit'],
                    'joint': r['joint'],
                    'values': dict(zip([c['label'] for c in columns], r['values'])),
@@ -152,13 +170,13 @@ def tables_json(columns):
                    'paper_ratio': r['paper_ratio'],
                    'ratios': {role: {'ratio': v[0], 'as_paper': v[1]}
                               for role, v in r['ratios'].items()}}
-                  for r in rows(columns)]
+                  for r in rows(columns, joints, paper)]
     return finite_or_none({'columns': [{'label': c['label'], 'role': c['role'],
                                         'kp': list(c['kp']), 'kd': list(c['kd']),
                                         'metrics': c['metrics']} for c in columns],
                            'rows': table_rows,
                            'paper': {k: {j: list(v) for j, v in per.items()}
-                                     for k, per in PAPER.items()}})
+                                     for k, per in PAPER.items()} if paper else {}})
 
 
 def write_report(run, outdir):
@@ -184,14 +202,16 @@ def write_report(run, outdir):
                 and entry['record'].q.shape[0] >= 2 and entry['status'] == 'completed':
             records[name] = entry['record']
     series = figures.cost_series(run.progress, run.candidates)
+    joints, paper = run_joints(run), run_paper(run)
     names = figures.write_figures(outdir, records, series,
                                   reference=reference_costs(run, columns),
-                                  landscape=landscape_data(run, columns))
+                                  landscape=landscape_data(run, columns), joints=joints)
     (outdir / 'report.md').write_text(report_markdown(run, columns, measured_rollouts, names),
                                       'utf-8')
-    (outdir / 'tables.csv').write_text(csv_text(columns) if columns else '', 'utf-8')
-    (outdir / 'tables.json').write_text(json.dumps(tables_json(columns), indent=1) + '\n',
-                                        'utf-8')
+    (outdir / 'tables.csv').write_text(csv_text(columns, joints, paper) if columns else '',
+                                       'utf-8')
+    (outdir / 'tables.json').write_text(
+        json.dumps(tables_json(columns, joints, paper), indent=1) + '\n', 'utf-8')
     return list(REPORT_FILES) + names, summary(run, measured_rollouts)
 
 
@@ -263,8 +283,8 @@ def run(args):
         values = entry['metrics']
         if values is None:
             continue
-        jerk = ', '.join(f'{j} {values[j]["jerk_max"]:.4g}' for j in JOINT_NAMES)
-        err = ', '.join(f'{j} {values[j]["pos_err_rms"]:.3g}' for j in JOINT_NAMES)
+        jerk = ', '.join(f'{j} {v["jerk_max"]:.4g}' for j, v in values.items())
+        err = ', '.join(f'{j} {v["pos_err_rms"]:.3g}' for j, v in values.items())
         print(f'{entry["label"]}: {entry["status"]}, {entry["samples"]} samples, '
               f'jerk max {jerk} rad/s^3, position RMS error {err} rad')
     return 0

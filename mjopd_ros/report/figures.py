@@ -19,13 +19,17 @@ filled contours of log10 L interpolated (Delaunay triangulation,
 ``tricontourf``) from the GA's own evaluated candidates, no extra rollouts;
 the candidates scattered on it, the search box drawn, and the gains of the
 comparison rollouts marked.
+
+Any serial arm: a row (landscape: a panel) per joint in chain order, from the data
+or ``joints=``; beyond two joints, shorter rows, shared x axes and small fonts.
 """
 
 import math
+import textwrap
 
 from mjopd_ros.core.objective import measured_acceleration_and_jerk
 from mjopd_ros.core.robot import JOINT_NAMES
-from mjopd_ros.report.tables import LABELS
+from mjopd_ros.report.tables import joints_of, LABELS
 import numpy as np
 
 SIGNALS = (
@@ -81,7 +85,7 @@ CAPTIONS = dict(zip(figure_names(), (
 
 def signals(record):
     """
-    Return ``{quantity: (actual, desired or None)}`` arrays of shape (K, 2) of a record.
+    Return ``{quantity: (actual, desired or None)}`` arrays of shape (K, n) of a record.
 
     Parameters
     ----------
@@ -99,19 +103,37 @@ def signals(record):
     }
 
 
-def cost_series(progress, candidates):
+def record_joints(records, joints=None):
+    """Return ``joints``, else the first record's ``joints``, else names by column count."""
+    if joints is None and records:
+        record = next(iter(records.values()))
+        n = record.q.shape[1]
+        joints = getattr(record, 'joints', None) or (
+            JOINT_NAMES if n == len(JOINT_NAMES) else [f'joint{i + 1}' for i in range(n)])
+    return tuple(JOINT_NAMES if joints is None else joints)
+
+
+def _compact(joints):
+    return len(joints) > len(JOINT_NAMES)  # Beyond the paper's arm: 7 joints must fit.
+
+
+def _tuned(joint, joints):
+    return isinstance(joint, str) and bool(joint) and (joints is None or joint in joints)
+
+
+def cost_series(progress, candidates, joints=None):
     """
-    Return ``{joint: (generations, best cost, mean cost)}`` for Figure 4.
+    Return ``{joint: (generations, best cost, mean cost)}`` for Figure 4, in tuning order.
 
     From ``/mjopd/progress`` when recorded (best cost so far and the mean of
     the generation), else from the candidates (running minimum of the finite
-    costs per generation, and their mean).
+    costs per generation, and their mean); the joints named (or ``joints``).
     """
     series = {}
     if progress:
         for entry in progress:
             joint = entry.get('joint')
-            if joint not in JOINT_NAMES:
+            if not _tuned(joint, joints):
                 continue
             g, best, mean = series.setdefault(joint, ([], [], []))
             g.append(int(entry['generation']))
@@ -121,7 +143,7 @@ def cost_series(progress, candidates):
     costs = {}
     for entry in candidates:
         joint = entry.get('joint')
-        if joint not in JOINT_NAMES:
+        if not _tuned(joint, joints):
             continue
         cost = entry.get('cost')
         if isinstance(cost, float) and math.isfinite(cost):
@@ -134,19 +156,31 @@ def cost_series(progress, candidates):
     return series
 
 
-def _figure(rows, cols, height=2.6):
+def _figure(rows, cols, height=2.6, compact=False, sharex=False):
     from matplotlib.figure import Figure
 
+    if compact:  # Shorter rows, shared x axes, small fonts: readable at 7 joints.
+        height = max(1.6, 0.7 * height)
     figure = Figure(figsize=(5.2 * cols if cols > 1 else 8.0, 1.2 + height * rows),
                     layout='constrained')
-    return figure, figure.subplots(rows, cols, squeeze=False)
+    axes = figure.subplots(rows, cols, squeeze=False, sharex=sharex if compact else False)
+    if compact:
+        for ax in axes.flat:
+            ax.tick_params(labelsize=7)
+    return figure, axes
+
+
+def ga_order(series, joints=()):
+    """Return the tuning order of ``series`` (else ``joints`` tip first): 'j2, then j1'."""
+    order = list(series) or list(joints)[::-1]
+    return ', '.join(order[:-1]) + ', then ' + order[-1] if len(order) > 1 else ''.join(order)
 
 
 def _message(axes, text):
     axes.text(0.5, 0.5, text, ha='center', va='center', transform=axes.transAxes)
 
 
-def cost_figure(path, series, reference=None):
+def cost_figure(path, series, reference=None, joints=None):
     """
     Write Figure 4 to ``path`` and return it: best and mean cost per generation per joint.
 
@@ -155,16 +189,22 @@ def cost_figure(path, series, reference=None):
     path : str or Path
         The PNG file.
     series : dict
-        :func:`cost_series`.
+        :func:`cost_series`, in tuning order (the title names that order).
     reference : dict, optional
         ``{joint: cost of the initial gains}``, drawn as a dotted line.
+    joints : sequence of str, optional
+        The joints in chain order, a row each when in ``series`` (default: the
+        series' joints, base to tip).
 
     """
     from matplotlib.ticker import MaxNLocator
 
     reference = reference or {}
-    joints = [j for j in JOINT_NAMES if j in series]
-    figure, axes = _figure(max(1, len(joints)), 1, 2.4)
+    chain = joints_of(joints, tip_first=series)
+    joints = [j for j in chain if j in series]
+    compact = _compact(joints)
+    small = {'fontsize': 8} if compact else {}
+    figure, axes = _figure(max(1, len(joints)), 1, 2.4, compact, sharex=True)
     for ax, joint in zip(axes[:, 0], joints):
         generations, best, mean = series[joint]
         ax.plot(generations, best, marker='o', color='tab:blue', label='best so far')
@@ -180,15 +220,16 @@ def cost_figure(path, series, reference=None):
         if values and all(v > 0 for v in values):
             ax.set_yscale('log')
         last = best[-1] if best else math.nan
-        ax.set_title(f'{joint}: final best cost {last:.4g}', fontsize=10)
-        ax.set_ylabel('cost L (Eq. 14)')
+        ax.set_title(f'{joint}: final best cost {last:.4g}', fontsize=8 if compact else 10)
+        ax.set_ylabel('cost L (Eq. 14)', **small)
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.grid(True, which='both', alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=6 if compact else 8)
     if not joints:
         _message(axes[0, 0], 'no GA progress recorded')
-    axes[-1, 0].set_xlabel('generation')
-    figure.suptitle('Fig. 4: best cost per generation (GA order: joint2, then joint1)')
+    axes[-1, 0].set_xlabel('generation', **small)
+    title = f'Fig. 4: best cost per generation (GA order: {ga_order(series, chain)})'
+    figure.suptitle(textwrap.fill(title, 90), **({'fontsize': 10} if compact else {}))
     figure.savefig(path, dpi=DPI)
     return figure
 
@@ -214,7 +255,23 @@ def _off_scale(curves):
     return out
 
 
-def _panel(ax, curves, ylabel, clipped):
+def _joints_text(joints):
+    if tuple(joints) == tuple(JOINT_NAMES):
+        return 'joints 1 and 2'
+    return f'the {len(joints)} joints, {joints[0]} to {joints[-1]}' if len(joints) > 1 \
+        else f'joint {joints[0]}'
+
+
+def _signal_titles(axes, quantity, title, unit, clipped):
+    """Title the columns of a compact signal figure (its rows are named by joint)."""
+    titles = [f'{title} ({unit})', f'error actual - desired ({unit})' if quantity != 'torque'
+              else f'{title}, first {ZOOM_S:g} s ({unit})',
+              f"{', '.join(sorted(clipped))}: own scale ({unit})"]
+    for ax, text in zip(axes[0], titles):
+        ax.set_title(text, fontsize=8)
+
+
+def _panel(ax, curves, ylabel, clipped, compact=False):
     """Draw ``curves`` on ``ax``, the ``clipped`` ones only in the legend; scale to the rest."""
     kept = [y for label, _, y in curves if label not in clipped and y.size]
     for label, t, y in curves:
@@ -225,11 +282,11 @@ def _panel(ax, curves, ylabel, clipped):
         high = max(float(np.nanmax(y)) for y in kept)
         pad = 0.1 * (high - low) or 1.0
         ax.set_ylim(low - pad, high + pad)
-    ax.set_ylabel(ylabel, fontsize=9)
+    ax.set_ylabel(ylabel, fontsize=8 if compact else 9)
     ax.grid(True, alpha=0.3)
 
 
-def signal_figure(path, number, quantity, title, unit, records):
+def signal_figure(path, number, quantity, title, unit, records, joints=None):
     """
     Write one of Figures 5-9 and return it: the signal and its tracking error per joint.
 
@@ -248,11 +305,16 @@ def signal_figure(path, number, quantity, title, unit, records):
         Axis labelling.
     records : dict
         ``{controller label: RolloutRecord}`` (desired curves from the first).
+    joints : sequence of str, optional
+        The names of the records' columns, in chain order (default:
+        :func:`record_joints`); a row each.
 
     """
+    joints = record_joints(records, joints)
+    compact = _compact(joints)
     panels = []
     clipped = set()
-    for j in range(len(JOINT_NAMES)):
+    for j in range(len(joints)):
         curves, right = [], []
         for label, record in records.items():
             actual, desired = signals(record)[quantity]
@@ -268,18 +330,19 @@ def signal_figure(path, number, quantity, title, unit, records):
         panels.append((curves, right))
         for group in (curves, right):
             clipped |= set(_off_scale([(label, y) for label, _, y in group]))
-    figure, axes = _figure(2, 3 if clipped else 2)
-    for j, (joint, (curves, right)) in enumerate(zip(JOINT_NAMES, panels)):
-        _panel(axes[j, 0], curves, f'{joint} {quantity} ({unit})', clipped)
+    figure, axes = _figure(len(joints), 3 if clipped else 2, compact=compact, sharex='col')
+    if compact:  # The joint names the row, the column titles the quantity.
+        _signal_titles(axes, quantity, title, unit, clipped)
+    texts = (f'{quantity} ({unit})', f'error actual - desired ({unit})' if quantity != 'torque'
+             else f'{quantity}, first {ZOOM_S:g} s ({unit})', f'{quantity} ({unit}), own scale')
+    for j, (joint, (curves, right)) in enumerate(zip(joints, panels)):
+        own = [c for c in curves if c[0] in clipped or c[0] == 'desired']
+        for col, group, text in zip(range(axes.shape[1]), (curves, right, own), texts):
+            _panel(axes[j, col], group, joint if compact else f'{joint} {text}',
+                   clipped if col < 2 else set(), compact)
         if quantity != 'torque':
-            _panel(axes[j, 1], right, f'{joint} error actual - desired ({unit})', clipped)
             axes[j, 1].axhline(0.0, color='black', linewidth=0.6)
-        else:
-            _panel(axes[j, 1], right, f'{joint} {quantity}, first {ZOOM_S:g} s ({unit})',
-                   clipped)
-        if clipped:
-            own = [c for c in curves if c[0] in clipped or c[0] == 'desired']
-            _panel(axes[j, 2], own, f'{joint} {quantity} ({unit}), own scale', set())
+        if clipped and not compact:
             axes[j, 2].set_title(', '.join(sorted(clipped)) + ": off the others' scale",
                                  fontsize=8)
     if records:
@@ -291,9 +354,10 @@ def signal_figure(path, number, quantity, title, unit, records):
     for ax in axes[-1]:
         ax.set_xlabel('time (s)')
     where = 'middle' if clipped else 'right'
-    figure.suptitle(f'Fig. {number}: {title} of joints 1 and 2'
+    figure.suptitle(f'Fig. {number}: {title} of {_joints_text(joints)}'
                     + (f' ({where}: actual - desired)' if quantity != 'torque'
-                       else f' ({where}: the first {ZOOM_S:g} s)'))
+                       else f' ({where}: the first {ZOOM_S:g} s)'),
+                    **({'fontsize': 10} if compact else {}))
     figure.savefig(path, dpi=DPI)
     return figure
 
@@ -312,7 +376,7 @@ def _candidate_points(candidates, joint):
     return points
 
 
-def landscape_figure(path, candidates, box, marks):
+def landscape_figure(path, candidates, box, marks, joints=None):
     """
     Write ``cost_landscape.png``: log10 cost over (Kp, Kd) per joint, candidates, box.
 
@@ -327,6 +391,8 @@ def landscape_figure(path, candidates, box, marks):
         ``{joint: {'kp': ..., 'kd': ...}}``, each joint's interval.
     marks : dict
         ``{label: {joint: (kp, kd)}}``: gains to mark (the comparison rollouts).
+    joints : sequence of str, optional
+        The joints in chain order, a panel each (default: those the data names).
 
     Returns
     -------
@@ -337,10 +403,18 @@ def landscape_figure(path, candidates, box, marks):
     from matplotlib.patches import Rectangle
     from matplotlib.tri import Triangulation
 
-    figure, axes = _figure(1, len(JOINT_NAMES), 5.2)
+    joints = joints_of(joints, [j for j in box if isinstance(box[j], dict)]
+                       + [j for gains in marks.values() for j in gains],
+                       [c.get('joint') for c in candidates])
+    cols = len(joints) if len(joints) <= 3 else 2 if len(joints) == 4 else 3
+    rows = -(-len(joints) // cols)  # Up to 3 panels a row.
+    figure, axes = _figure(rows, cols, 4.6 if rows > 1 else 5.2)
+    for ax in axes.flat[len(joints):]:
+        ax.remove()
+    small = {'fontsize': 8} if _compact(joints) else {}
     boxes = box
-    for ax, joint in zip(axes[0], JOINT_NAMES):
-        box = boxes.get(joint, {}) if any(j in boxes for j in JOINT_NAMES) else boxes
+    for ax, joint in zip(axes.flat, joints):
+        box = boxes.get(joint, {}) if any(j in boxes for j in joints) else boxes
         points = _candidate_points(candidates, joint)
         finite = [p for p in points if math.isfinite(p[2]) and p[2] > 0 and p[2] < 1e300]
         if len(finite) >= 3:
@@ -377,18 +451,13 @@ def landscape_figure(path, candidates, box, marks):
             style = STYLES.get(label, {})
             text = label.replace('ours: ', '') + ('' if inside else
                                                   f' (outside: Kp {x:.4g}, Kd {y:.4g})')
-            if inside:
-                ax.plot(x, y, linestyle='none', marker=MARKERS.get(label, 'o'),
-                        markersize=16 if label == LABELS['mj-opd'] else 10,
-                        markerfacecolor=style.get('color', 'white'), markeredgecolor='black',
-                        clip_on=False, label=text)
-            else:
-                ax.plot([], [], linestyle='none', marker=MARKERS.get(label, 'o'),
-                        markerfacecolor=style.get('color', 'white'), markeredgecolor='black',
-                        label=text)
-        ax.set_xlabel(f'{joint} Kp (N m/rad)')
-        ax.set_ylabel(f'{joint} Kd (N m s/rad)')
-        ax.set_title(f'{joint}: cost L of Eq. 14 over (Kp, Kd)', fontsize=10)
+            extra = {'clip_on': False, 'markersize': 16 if label == LABELS['mj-opd'] else 10}
+            ax.plot(*((x, y) if inside else ([], [])), linestyle='none',
+                    marker=MARKERS.get(label, 'o'), markerfacecolor=style.get('color', 'white'),
+                    markeredgecolor='black', label=text, **(extra if inside else {}))
+        ax.set_xlabel(f'{joint} Kp (N m/rad)', **small)
+        ax.set_ylabel(f'{joint} Kd (N m s/rad)', **small)
+        ax.set_title(f'{joint}: cost L of Eq. 14 over (Kp, Kd)', fontsize=8 if small else 10)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7, loc='upper center', bbox_to_anchor=(0.5, -0.12), ncol=2,
                       frameon=False)
@@ -398,7 +467,7 @@ def landscape_figure(path, candidates, box, marks):
     return figure
 
 
-def write_figures(outdir, records, series, reference=None, landscape=None):
+def write_figures(outdir, records, series, reference=None, landscape=None, joints=None):
     """
     Write Figures 4-9 and the cost landscape into ``outdir``; return their file names.
 
@@ -413,14 +482,18 @@ def write_figures(outdir, records, series, reference=None, landscape=None):
     reference : dict, optional
         ``{joint: reference cost}`` for Figure 4.
     landscape : dict, optional
-        ``{'candidates', 'box', 'marks'}``, the arguments of :func:`landscape_figure`.
+        ``{'candidates', 'box', 'marks'}``, the arguments of :func:`landscape_figure`
+        (and its ``joints``).
+    joints : sequence of str, optional
+        The joints in chain order (default: each figure's from its data).
 
     """
     names = figure_names()
-    cost_figure(outdir / names[0], series, reference)
+    cost_figure(outdir / names[0], series, reference, joints)
     for name, (number, quantity, title, unit) in zip(names[1:], SIGNALS):
-        signal_figure(outdir / name, number, quantity, title, unit, records)
+        signal_figure(outdir / name, number, quantity, title, unit, records, joints)
     landscape = landscape or {}
     landscape_figure(outdir / LANDSCAPE_FIGURE, landscape.get('candidates', []),
-                     landscape.get('box', {}), landscape.get('marks', {}))
+                     landscape.get('box', {}), landscape.get('marks', {}),
+                     landscape.get('joints', joints))
     return names

@@ -8,6 +8,10 @@ of its width from an edge, using the per-joint intervals the run's settings
 record: :func:`search_intervals`), the
 final cost against the reference cost, the Eq. 14 cost of every comparison
 rollout, each recorded rollout once, the settings without repeated keys.
+
+Any serial arm: the joints are the settings' ``task.joints`` (:func:`run_joints`;
+the paper's two for an older bag), in chain order, and the paper's numbers
+appear only for the paper's arm (:func:`run_paper`).
 """
 
 import json
@@ -17,7 +21,8 @@ import textwrap
 from mjopd_ros.core.bounds import zn_bounds
 from mjopd_ros.core.objective import TERMS
 from mjopd_ros.core.robot import JOINT_NAMES
-from mjopd_ros.report.tables import (changes_markdown, fmt_column, fmt_number, percent,
+from mjopd_ros.report.tables import (changes_markdown, entry_gains, fmt_column, fmt_number,
+                                     pair, paper_arm, per_joint, percent, robot_name, value,
                                      WHY_VALUES_DIFFER)
 
 BOUND_TOLERANCE = 0.01
@@ -26,16 +31,32 @@ BOUND_TOLERANCE = 0.01
 COST_UNITS = {'E': 'rad s', 'J': 'rad/s^2', 'T': 'N m s', 'dT': 'N m'}
 
 
+def run_joints(run):
+    """Return the run's joint names in chain order: ``task.joints`` of its settings."""
+    settings = run.settings if isinstance(run.settings, dict) else {}
+    task = settings.get('task')
+    joints = task.get('joints') if isinstance(task, dict) else None
+    if isinstance(joints, (list, tuple)) and joints \
+            and all(isinstance(j, str) and j for j in joints):
+        return tuple(joints)
+    return tuple(JOINT_NAMES)
+
+
+def run_paper(run):
+    """Return whether the paper's numbers apply to the run (the paper's arm)."""
+    return paper_arm(run_joints(run), robot_name(run.settings))
+
+
 def tuned_gains(run):
     """Return ``({joint: (kp, kd)}, source)`` of the run's tuned gains (empty if unknown)."""
+    joints = run_joints(run)
     entry = run.rollout('mj-opd')
     if entry is not None:
-        return ({name: (entry['kp'][j], entry['kd'][j]) for j, name in enumerate(JOINT_NAMES)},
-                'the mj-opd rollout')
+        return entry_gains(entry, joints), 'the mj-opd rollout'
     for state in reversed(run.checkpoints):
         tuned = state.get('tuned') if isinstance(state, dict) else None
         if tuned:
-            return ({name: tuple(tuned[name]) for name in JOINT_NAMES if name in tuned},
+            return ({name: pair(tuned[name]) for name in joints if name in tuned},
                     'the last checkpoint')
     return {}, None
 
@@ -68,12 +89,12 @@ def _interval(value):
     return None
 
 
-def _per_joint(entry):
+def _per_joint(entry, joints):
     """Return ``{joint: {'kp', 'kd'}}`` of a ``SearchBounds.as_dict()`` entry (None if not)."""
     if not isinstance(entry, dict):
         return None
     out = {}
-    for joint in JOINT_NAMES:
+    for joint in joints:
         item = entry.get(joint)
         if not isinstance(item, dict):
             return None
@@ -101,32 +122,34 @@ def search_intervals(run):
     ``tuning`` settings' ``bounds`` or ``kp_bounds``/``kd_bounds`` box; ``({}, None)``
     when none is recorded.
     """
+    joints = run_joints(run)
     entry = run.settings.get('bounds')
     status = run.status if isinstance(run.status, dict) else {}
     for candidate in (entry, status.get('bounds')):
-        per_joint = _per_joint(candidate)
-        if per_joint is not None:
-            return per_joint, candidate.get('kind', 'fixed')
+        intervals = _per_joint(candidate, joints)
+        if intervals is not None:
+            return intervals, candidate.get('kind', 'fixed')
     if isinstance(entry, dict) and entry.get('zn_source') == 'ours':
         zn = _zn_of(run)
         factors = [_interval(entry.get(k)) or (0.0, -1.0) for k in ('kp_factors', 'kd_factors')]
         try:
-            bounds = zn_bounds([zn[j]['kp'] for j in JOINT_NAMES],
-                               [zn[j]['kd'] for j in JOINT_NAMES], *factors)
+            bounds = zn_bounds([zn[j]['kp'] for j in joints],
+                               [zn[j]['kd'] for j in joints], *factors)
         except (KeyError, TypeError, ValueError):
             return {}, None
-        return _per_joint(bounds.as_dict()), 'zn'
+        return _per_joint({j: {'p': list(bounds.kp[i]), 'd': list(bounds.kd[i])}
+                           for i, j in enumerate(joints)}, joints), 'zn'
     tuning = tuning_settings(run).get('bounds')
     if isinstance(tuning, dict):
         kp, kd = tuning.get('kp'), tuning.get('kd')
-        if isinstance(kp, list) and isinstance(kd, list) and len(kp) == len(kd) == 2:
-            per_joint = _per_joint({j: {'p': kp[i], 'd': kd[i]}
-                                    for i, j in enumerate(JOINT_NAMES)})
-            if per_joint is not None:
-                return per_joint, tuning.get('kind', 'fixed')
+        if isinstance(kp, list) and isinstance(kd, list) and len(kp) == len(kd) == len(joints):
+            intervals = _per_joint({j: {'p': kp[i], 'd': kd[i]} for i, j in enumerate(joints)},
+                                   joints)
+            if intervals is not None:
+                return intervals, tuning.get('kind', 'fixed')
     box = search_box(run)
     if 'kp' in box and 'kd' in box:
-        return {joint: dict(box) for joint in JOINT_NAMES}, 'fixed'
+        return {joint: dict(box) for joint in joints}, 'fixed'
     return {}, None
 
 
@@ -146,7 +169,7 @@ def bound_hits(kp, kd, box):
 
 
 def objective_of(run):
-    """Return ``(weights {term: w}, reference terms {term: [j1, j2]} or None)`` of the run."""
+    """Return ``(weights {term: w}, reference terms {term: [per joint]} or None)`` of a run."""
     settings = tuning_settings(run)
     w = settings.get('weights')
     w = w if isinstance(w, dict) else {}
@@ -163,28 +186,49 @@ def objective_of(run):
     return weights, reference
 
 
-def rollout_cost(values, joint, objective):
-    """Return the Eq. 14 cost L of one joint of a measured rollout (None if unknown)."""
+def rollout_cost(values, joint, objective, joints=None):
+    """
+    Return the Eq. 14 cost L of one joint of a measured rollout (None if unknown).
+
+    Parameters
+    ----------
+    values : dict
+        The rollout's metrics, ``{joint: {..., 'cost_terms': {term: value}}}``.
+    joint : str
+        The joint.
+    objective : tuple
+        :func:`objective_of`: the reference terms are lists in joint order (or
+        ``{joint: value}`` dicts).
+    joints : sequence of str, optional
+        The joint order of the reference lists (default: the metrics' keys).
+
+    """
     weights, reference = objective
-    j = JOINT_NAMES.index(joint)
+    joints = list(values) if joints is None else list(joints)
     raw = values[joint]['cost_terms']
     try:
-        return sum(weights[t] * raw[t] / (reference[t][j] if reference else 1.0)
-                   for t in TERMS)
-    except (KeyError, IndexError, TypeError, ZeroDivisionError):
+        j = joints.index(joint)
+        return sum(weights[t] * raw[t] / (_reference_of(reference[t], joint, j)
+                                          if reference else 1.0) for t in TERMS)
+    except (KeyError, IndexError, TypeError, ValueError, ZeroDivisionError):
         return None
+
+
+def _reference_of(terms, joint, j):
+    return terms[joint] if isinstance(terms, dict) else terms[j]
 
 
 def final_costs(run):
     """Return ``{joint: best cost of the last generation}`` from progress or the checkpoint."""
+    joints = run_joints(run)
     out = {}
     for entry in run.progress:
-        if entry.get('joint') in JOINT_NAMES:
+        if entry.get('joint') in joints:
             out[entry['joint']] = _number(entry.get('best_cost'), math.nan)
     for state in run.checkpoints[-1:]:
         results = state.get('results') if isinstance(state, dict) else None
         for joint, result in (results.items() if isinstance(results, dict) else ()):
-            if joint in JOINT_NAMES and isinstance(result, dict) and 'fun' in result:
+            if joint in joints and isinstance(result, dict) and 'fun' in result:
                 out.setdefault(joint, _number(result['fun'], math.nan))
     return out
 
@@ -198,17 +242,24 @@ def _number(value, default):
 
 def reference_costs(run, columns):
     """Return ``{joint: cost of the initial gains}`` (the GA's starting point, Eq. 14)."""
+    joints = run_joints(run)
     weights, reference = objective_of(run)
     if reference is not None:  # Normalized by itself: every term is 1.
-        return {joint: sum(weights.values()) for joint in JOINT_NAMES}
+        return {joint: sum(weights.values()) for joint in joints}
     settings = tuning_settings(run)
-    initial = tuple(tuple(v) if isinstance(v, list) else None
-                    for v in (settings.get('initial_kp'), settings.get('initial_kd')))
+    initial = tuple(_gains_in(settings.get(key), joints) for key in ('initial_kp', 'initial_kd'))
     for c in columns:
         if (tuple(c['kp']), tuple(c['kd'])) == initial:
             return {joint: rollout_cost(c['metrics'], joint, (weights, None))
-                    for joint in JOINT_NAMES}
+                    for joint in joints}
     return {}
+
+
+def _gains_in(values, joints):
+    """Return gains (a list in joint order or ``{joint: gain}``) as a tuple, else None."""
+    if isinstance(values, dict) and all(j in values for j in joints):
+        return per_joint(values, joints)
+    return tuple(values) if isinstance(values, list) else None
 
 
 def _fmt(value):
@@ -259,7 +310,7 @@ def _cost_lines(run, columns):
              f'best of the last generation against the reference: the initial gains{start}, '
              'where the GA starts.', '',
              '| joint | reference cost | final best cost | change |', '|---|---|---|---|']
-    for joint in JOINT_NAMES:
+    for joint in run_joints(run):
         if joint in final:
             r = ref.get(joint)
             change = percent(final[joint] / r) if r else '-'
@@ -270,23 +321,23 @@ def _cost_lines(run, columns):
 
 def _notes(run, columns):
     by_role = {c['role']: c for c in columns}
+    joints = run_joints(run)
     notes = []
     intervals, _ = search_intervals(run)
     zn, tuned = by_role.get('zn-pd'), by_role.get('mj-opd')
     if zn is not None and intervals:
-        outside = [f'{joint} {name} {fmt_number(zn[key][j])}'
-                   for j, joint in enumerate(JOINT_NAMES)
-                   for name, key in (('Kp', 'kp'), ('Kd', 'kd'))
-                   if joint in intervals and not
-                   intervals[joint][key][0] <= zn[key][j] <= intervals[joint][key][1]]
+        outside = [f'{joint} {name} {fmt_number(value(zn, key, joint))}'
+                   for joint in joints for name, key in (('Kp', 'kp'), ('Kd', 'kd'))
+                   if joint in intervals and not intervals[joint][key][0]
+                   <= value(zn, key, joint) <= intervals[joint][key][1]]
         if outside:
             text = f'Our ZN gains lie outside the search intervals ({", ".join(outside)}).'
             better = [] if tuned is None else [
-                j for j in JOINT_NAMES
+                j for j in joints
                 if zn['metrics'][j]['pos_err_rms'] < tuned['metrics'][j]['pos_err_rms']]
             if better:
                 text += (f' They track the position better than the tuned gains on '
-                         f'{" and ".join(better)} (position RMS '
+                         f'{_and(better)} (position RMS '
                          + ', '.join(f'{fmt_number(zn["metrics"][j]["pos_err_rms"], 3)} '
                                      f'against {fmt_number(tuned["metrics"][j]["pos_err_rms"], 3)}'
                                      for j in better)
@@ -297,25 +348,33 @@ def _notes(run, columns):
     task = run.settings.get('task')
     robot = task.get('robot') if isinstance(task, dict) else None
     limits = robot.get('torque_limits') if isinstance(robot, dict) else None
-    if paper_mj is not None and isinstance(limits, list) and len(limits) == len(JOINT_NAMES) \
+    if paper_mj is not None and isinstance(limits, list) and len(limits) == len(joints) \
             and all(_number(x, None) is not None for x in limits):
-        pinned = [f'{joint} ({fmt_number(limits[j])} N m)' for j, joint in enumerate(JOINT_NAMES)
+        pinned = [f'{joint} ({fmt_number(limits[j])} N m)' for j, joint in enumerate(joints)
                   if paper_mj['metrics'][joint]['torque_max'] >= 0.999 * limits[j]]
         if pinned:
             notes.append("The paper's MJ-OPD gains drive the torque to its limit on "
                          f'{", ".join(pinned)} on this plant (jerk max '
                          + ', '.join(fmt_number(paper_mj['metrics'][j]['jerk_max'])
-                                     for j in JOINT_NAMES)
+                                     for j in joints)
                          + ' rad/s^3): the loop chatters (see docs/design.md of the package).')
     return [f'- {n}' for n in notes] + ([''] if notes else [])
 
 
+def _and(names):
+    """Return 'a', 'a and b', 'a, b and c'."""
+    return ' and '.join([', '.join(names[:-1]), names[-1]] if len(names) > 2 else names)
+
+
 def summary_markdown(run, columns):
-    """Return the lines of the report's Summary section."""
+    """Return the lines of the report's Summary section (the paper's only for its arm)."""
+    paper = run_paper(run)
     lines = ['## Summary', ''] + _gains_lines(run) + _cost_lines(run, columns)
-    lines += changes_markdown(columns)
-    if columns:
+    lines += changes_markdown(columns, run_joints(run), paper)
+    if columns and paper:
         lines += ['', WHY_VALUES_DIFFER, '']
+    elif columns:
+        lines += ['']
     return lines + _notes(run, columns)
 
 
@@ -335,7 +394,7 @@ def costs_markdown(run, columns):
                              lambda c, j: rollout_cost(c['metrics'], j, objective))] + [
             (t, COST_UNITS[t], lambda c, j, t=t: c['metrics'][j]['cost_terms'][t])
             for t in TERMS]:
-        for joint in JOINT_NAMES:
+        for joint in run_joints(run):
             cells = fmt_column([get(c, joint) for c in columns])
             lines.append(f'| {name} | {unit} | {joint} | ' + ' | '.join(cells) + ' |')
     return lines + ['']
@@ -353,7 +412,8 @@ def unique_rollouts(run):
 def rollouts_lines(run):
     """Return the lines of the Rollouts section: each recorded rollout once."""
     unique = unique_rollouts(run)
-    reference = sum(1 for c in run.candidates if c.get('joint') not in JOINT_NAMES)
+    joints = run_joints(run)
+    reference = sum(1 for c in run.candidates if c.get('joint') not in joints)
     ga = tuning_settings(run)
     m, n = ga.get('population'), ga.get('generations')
     per_joint = (f' = {m} + {n - 1} x {m - 1} = {m + (n - 1) * (m - 1)}'
@@ -372,9 +432,15 @@ def rollouts_lines(run):
     for labels, entry in unique:
         lines.append(f'| {", ".join(labels)} | {entry["namespace"] or "/"} | '
                      f'{entry["start_ns"] / 1e9:.3f} | {entry["samples"]} | '
-                     f'{entry["status"]} | {", ".join(_fmt(v) for v in entry["kp"])} | '
-                     f'{", ".join(_fmt(v) for v in entry["kd"])} | {entry["executed"]} |')
+                     f'{entry["status"]} | {_fmt_gains(entry["kp"], joints)} | '
+                     f'{_fmt_gains(entry["kd"], joints)} | {entry["executed"]} |')
     return lines + ['']
+
+
+def _fmt_gains(values, joints):
+    """Return gains (a list in joint order or ``{joint: gain}``) comma-separated."""
+    values = [values.get(j) for j in joints] if isinstance(values, dict) else values or ()
+    return ', '.join(_fmt(v) for v in values)
 
 
 def _flat(prefix, value, out):
@@ -414,8 +480,10 @@ def settings_lines(settings):
 
 def landscape_data(run, columns):
     """Return what :func:`mjopd_ros.report.figures.landscape_figure` draws for each joint."""
+    joints = run_joints(run)
     marks = {}
     for c in columns:
-        marks[c['label']] = {j: (c['kp'][i], c['kd'][i]) for i, j in enumerate(JOINT_NAMES)}
-    return {'candidates': [c for c in run.candidates if c.get('joint') in JOINT_NAMES],
-            'box': search_intervals(run)[0], 'marks': marks}
+        marks[c['label']] = {j: (value(c, 'kp', j), value(c, 'kd', j))
+                             for j in joints if j in c.get('joints', joints)}
+    return {'candidates': [c for c in run.candidates if c.get('joint') in joints],
+            'box': search_intervals(run)[0], 'marks': marks, 'joints': joints}

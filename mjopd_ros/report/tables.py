@@ -9,6 +9,10 @@ and ``mj-opd-paper`` (the paper's MJ-OPD gains). Every table puts, beside our
 values and the paper's, the ratio MJ-OPD / ZN-PD of the paper and ours
 (tuned / each ZN-PD baseline) and whether ours changes in the paper's
 direction: lower, the same (within :data:`SAME_WITHIN`) or higher.
+
+Any serial arm: a row per joint in chain order, the joints taken from the
+columns (their metrics' keys, or ``joints=``). The paper's columns appear only
+for the paper's arm (:func:`paper_arm`); ``paper=`` overrides that.
 """
 
 import csv
@@ -83,6 +87,105 @@ WHY_VALUES_DIFFER = (
 """The one sentence on why our absolute values differ from the paper's."""
 
 
+PAPER_ROBOT = 'paper_2dof'
+"""The shipped name of the paper's arm (a bag without a robot name is the paper's)."""
+
+
+def paper_arm(joints, robot=None):
+    """
+    Return whether the paper's numbers apply: the paper's joints on the paper's arm.
+
+    Parameters
+    ----------
+    joints : sequence of str
+        The joint names, in chain order.
+    robot : str, optional
+        The robot's name (None: not recorded, an older bag of the paper's arm).
+
+    """
+    return tuple(joints) == tuple(JOINT_NAMES) and robot in (None, PAPER_ROBOT)
+
+
+def joints_of(joints=None, chain=(), tip_first=()):
+    """
+    Return the joint names, in chain order, of what the data names.
+
+    Parameters
+    ----------
+    joints : sequence of str, optional
+        Explicit joint names; returned as they are.
+    chain : iterable of str
+        Joint names from data in chain order (metrics keys, per-joint intervals).
+    tip_first : iterable of str
+        Joint names from data in tuning order, tip to base (GA progress, candidates).
+
+    Returns
+    -------
+    tuple of str
+        ``joints``, else the paper's :data:`JOINT_NAMES` when the data names no
+        other joint, else the chain names and then the tuning names reversed.
+
+    """
+    if joints is not None:
+        return tuple(joints)
+    chain = [j for j in chain if isinstance(j, str) and j]
+    tip = [j for j in tip_first if isinstance(j, str) and j]
+    if set(chain + tip) <= set(JOINT_NAMES):
+        return tuple(JOINT_NAMES)
+    return tuple(dict.fromkeys(chain + tip[::-1]))
+
+
+def per_joint(values, joints):
+    """Return ``values`` (a ``{joint: value}`` dict or a sequence in joint order) as a tuple."""
+    if isinstance(values, dict):
+        return tuple(values[j] for j in joints)
+    return tuple(values)
+
+
+def robot_name(settings):
+    """
+    Return the robot's name a run's settings record, or None (an older bag).
+
+    Looked for in ``task.robot`` (a name or a dict with ``name``),
+    ``task.robot_name`` and the top-level or tuner ``robot``.
+    """
+    settings = settings if isinstance(settings, dict) else {}
+    task, tuner = settings.get('task'), settings.get('tuner')
+    for holder, key in ((task, 'robot'), (task, 'robot_name'), (settings, 'robot'),
+                        (tuner, 'robot')):
+        name = holder.get(key) if isinstance(holder, dict) else None
+        name = name.get('name') if isinstance(name, dict) else name
+        if isinstance(name, str) and name:
+            return name
+    return None
+
+
+def pair(gains):
+    """Return ``(kp, kd)`` of ``[kp, kd]`` or ``{'p', 'd'}`` (``{'kp', 'kd'}``)."""
+    if isinstance(gains, dict):
+        return (gains.get('p', gains.get('kp')), gains.get('d', gains.get('kd')))
+    return tuple(gains)
+
+
+def entry_gains(entry, joints):
+    """
+    Return ``{joint: (kp, kd)}`` of a rollout entry.
+
+    From its ``kp``/``kd`` (lists in joint order or per-joint dicts), else its
+    ``gains`` (``{joint: {'p', 'd'}}``).
+    """
+    kp, kd = entry.get('kp'), entry.get('kd')
+    try:
+        kp, kd = per_joint(kp, joints), per_joint(kd, joints)
+    except (KeyError, TypeError):
+        kp = kd = ()
+    if len(kp) == len(kd) == len(joints):
+        return {name: (kp[j], kd[j]) for j, name in enumerate(joints)}
+    gains = entry.get('gains')
+    gains = gains if isinstance(gains, dict) else {}
+    return {name: pair(gains[name]) for name in joints if isinstance(gains.get(name), dict)}
+
+
 def role_of(label):
     """Return the role of a column label (a role itself or an older column name), or None."""
     if label in LABELS:
@@ -90,7 +193,7 @@ def role_of(label):
     return _LEGACY.get(label)
 
 
-def column(label, kp, kd, metrics, role=None):
+def column(label, kp, kd, metrics, role=None, joints=None):
     """
     Return a report column.
 
@@ -99,23 +202,35 @@ def column(label, kp, kd, metrics, role=None):
     label : str
         A role (``zn-pd-paper``, ``zn-pd``, ``mj-opd``, ``mj-opd-paper``) or a
         column name; a known one is shown as its :data:`LABELS` name.
-    kp, kd : sequence of float
-        Gains of (joint1, joint2).
+    kp, kd : sequence of float or dict
+        Gains in joint order, or ``{joint: gain}``.
     metrics : dict
         ``{joint: {metric: value}}`` from :func:`mjopd_ros.core.metrics.metrics`.
     role : str, optional
         The role, when ``label`` does not name it.
+    joints : sequence of str, optional
+        The joint names in chain order (default: the metrics' keys, the paper's
+        joints when the metrics name no other joint).
 
     """
     role = role_of(label) if role is None else role
-    return {'label': LABELS.get(role, label), 'role': role, 'kp': tuple(kp),
-            'kd': tuple(kd), 'metrics': metrics}
+    joints = joints_of(joints, metrics if isinstance(metrics, dict) else ())
+    return {'label': LABELS.get(role, label), 'role': role, 'kp': per_joint(kp, joints),
+            'kd': per_joint(kd, joints), 'metrics': metrics, 'joints': joints}
+
+
+def column_joints(columns):
+    """Return the joint names of report columns, in chain order (the paper's if none)."""
+    for col in columns:
+        if col.get('joints'):
+            return tuple(col['joints'])
+    return tuple(JOINT_NAMES)
 
 
 def value(col, key, joint):
     """Return one column's value of ``key`` ('kp', 'kd' or a metric) for a joint."""
     if key in ('kp', 'kd'):
-        return col[key][JOINT_NAMES.index(joint)]
+        return col[key][tuple(col.get('joints') or JOINT_NAMES).index(joint)]
     return col['metrics'][joint][key]
 
 
@@ -192,20 +307,37 @@ def _by_role(columns):
     return {c['role']: c for c in columns if c.get('role')}
 
 
-def rows(columns):
+def _with_paper(columns, joints, paper):
+    joints = column_joints(columns) if joints is None else tuple(joints)
+    return joints, paper_arm(joints) if paper is None else bool(paper)
+
+
+def rows(columns, joints=None, paper=None):
     """
     Yield one dict per table row: the values of every column, the paper's, the ratios.
 
     Keys: ``table, key, quantity, unit, joint, values`` (one per column),
     ``paper`` ((ZN-PD, MJ-OPD) or (None, None)), ``paper_ratio`` and ``ratios``
     ({baseline role: (tuned / baseline, as-paper mark)} for the baselines present).
+
+    Parameters
+    ----------
+    columns : list
+        Report columns (:func:`column`).
+    joints : sequence of str, optional
+        The rows' joints in chain order (default: the columns').
+    paper : bool, optional
+        Whether to give the paper's numbers (default: :func:`paper_arm` of the joints).
+
     """
+    joints, paper_numbers = _with_paper(columns, joints, paper)
     by_role = _by_role(columns)
     tuned = by_role.get(TUNED)
     for title, quantities in TABLES:
         for key, name, unit in quantities:
-            for joint in JOINT_NAMES:
-                paper = PAPER.get(key, {}).get(joint, (None, None))
+            for joint in joints:
+                paper = (PAPER.get(key, {}).get(joint, (None, None)) if paper_numbers
+                         else (None, None))
                 paper_ratio = ratio(paper[1], paper[0])
                 ratios = {}
                 for role in BASELINES:
@@ -246,10 +378,15 @@ def _table(title, table_rows, columns):
     return out
 
 
-def markdown(columns):
-    """Return Tables I-V (and tracking errors) as Markdown, the paper's numbers and ratios."""
+def markdown(columns, joints=None, paper=None):
+    """
+    Return Tables I-V (and tracking errors) as Markdown, the paper's numbers and ratios.
+
+    ``joints`` and ``paper`` as :func:`rows` takes them; without the paper's
+    numbers, its columns and the 'as paper' marks are left out.
+    """
     out = []
-    all_rows = list(rows(columns))
+    all_rows = list(rows(columns, joints, paper))
     for title, _ in TABLES:
         table_rows = [r for r in all_rows if r['table'] == title]
         if out:
@@ -258,7 +395,7 @@ def markdown(columns):
     return '\n'.join(out) + '\n'
 
 
-def changes(columns, baseline=None):
+def changes(columns, baseline=None, joints=None, paper=None):
     """
     Return the change of every metric of Tables II-V, tuned against a ZN-PD baseline.
 
@@ -268,6 +405,8 @@ def changes(columns, baseline=None):
         Report columns; the tuned one has role ``mj-opd``.
     baseline : str, optional
         The baseline role; default the first of :data:`BASELINES` present.
+    joints, paper : optional
+        As :func:`rows` takes them.
 
     Returns
     -------
@@ -282,7 +421,7 @@ def changes(columns, baseline=None):
     if TUNED not in by_role or baseline not in by_role:
         return None, []
     out = []
-    for row in rows(columns):
+    for row in rows(columns, joints, paper):
         if row['table'].split(':')[0] in METRIC_TABLES:
             r, mark = row['ratios'][baseline]
             out.append(dict(row, ratio=r, mark=mark))
@@ -295,11 +434,28 @@ def verdict(changed):
     return sum(row['mark'].startswith('yes') for row in comparable), len(comparable)
 
 
-def changes_markdown(columns):
-    """Return the summary's '% change of every metric' table (empty list if not possible)."""
-    baseline, changed = changes(columns)
+def changes_markdown(columns, joints=None, paper=None):
+    """
+    Return the summary's '% change of every metric' table (empty list if not possible).
+
+    ``joints`` and ``paper`` as :func:`rows` takes them; without the paper's
+    numbers, the table has our change only and counts the rows that went lower.
+    """
+    joints, paper = _with_paper(columns, joints, paper)
+    baseline, changed = changes(columns, None, joints, paper)
     if not changed:
         return []
+    if not paper:
+        lower = sum(trend(row['ratio']) == 'lower' for row in changed)
+        known = sum(row['ratio'] is not None for row in changed)
+        lines = [f'MJ-OPD (tuned) against {LABELS[baseline]}: the change of every metric '
+                 f'of Tables II-V (lower is better). **Lower in {lower} of {known} rows.**',
+                 '', '| metric | unit | joint | ours: change |', '|---|---|---|---|']
+        for row in changed:
+            name = row['table'].split(':')[0] + ' ' + row['quantity'].lower()
+            lines.append(f'| {name} | {row["unit"]} | {row["joint"]} | '
+                         f'{percent(row["ratio"])} |')
+        return lines
     same, total = verdict(changed)
     lines = [f"MJ-OPD (tuned) against {LABELS[baseline]}, the paper's MJ-OPD against its "
              f'ZN-PD: the change of every metric of Tables II-V (lower is better). '
@@ -313,21 +469,30 @@ def changes_markdown(columns):
     return lines
 
 
-def csv_text(columns):
-    """Return the same rows as CSV text (full precision), with the paper's and the ratios."""
+def csv_text(columns, joints=None, paper=None):
+    """
+    Return the same rows as CSV text (full precision), with the paper's and the ratios.
+
+    ``joints`` and ``paper`` as :func:`rows` takes them; without the paper's
+    numbers, its columns and the 'as paper' marks are left out.
+    """
+    joints, paper = _with_paper(columns, joints, paper)
     buffer = io.StringIO()
     writer = csv.writer(buffer)
     baselines = [role for role in BASELINES if role in _by_role(columns)
                  and TUNED in _by_role(columns)]
+    marks = ('as paper',) if paper else ()
     writer.writerow(['table', 'quantity', 'unit', 'joint'] + [c['label'] for c in columns]
-                    + list(PAPER_LABELS) + [PAPER_RATIO]
-                    + [h for role in baselines for h in (BASELINES[role], 'as paper')])
-    for row in rows(columns):
+                    + (list(PAPER_LABELS) + [PAPER_RATIO] if paper else [])
+                    + [h for role in baselines for h in (BASELINES[role], *marks)])
+    for row in rows(columns, joints, paper):
         pz, pm = row['paper']
         writer.writerow([row['table'], row['quantity'], row['unit'], row['joint']]
                         + [repr(v) for v in row['values']]
-                        + ['' if v is None else repr(v) for v in (pz, pm, row['paper_ratio'])]
+                        + (['' if v is None else repr(v) for v in (pz, pm, row['paper_ratio'])]
+                           if paper else [])
                         + [x for role in baselines for x in (
                             '' if row['ratios'][role][0] is None
-                            else repr(row['ratios'][role][0]), row['ratios'][role][1])])
+                            else repr(row['ratios'][role][0]), row['ratios'][role][1])
+                           [:2 if paper else 1]])
     return buffer.getvalue()
