@@ -168,7 +168,7 @@ def test_no_oscillation_at_ku_raises_and_misuse():
 
 
 @pytest.mark.parametrize('kwargs, match', [
-    ({'joint': 2}, r'joint must be 0 or 1, got 2'),
+    ({'joint': 2}, r'joint must be an index from 0 to 1, got 2'),
     ({'step': 0.0}, r'step must be positive, got 0\.0'),
     ({'kp_guess': -1.0}, r'kp_guess must be positive, got -1\.0'),
     ({'kp_guess': math.inf}, r'kp_guess must be positive, got inf'),

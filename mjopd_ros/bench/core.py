@@ -1,31 +1,66 @@
 """
 ``mjopd bench core``: speed of the in-process backend.
 
-Measures, in one run, the wall time of one rollout of the default task
+Measures, in one run, the wall time of one rollout of a robot's default task
 (median of many, after the one-off numba compilation) and of the whole paper
-GA in-process (2 joints x 20 x 15), and prints them beside the goals
-(<= 5 ms and <= 5 s).
+GA in-process (M = 20, N = 15 for every joint), and prints them beside the
+goals (paper arm: <= 5 ms and <= 5 s; UR5e: <= 25 ms and <= 60 s; Panda
+rollout <= 30 ms). A URDF robot's GA starts from our ZN gains and searches the
+ZN intervals, as ``mjopd tune --robot NAME`` does (the ZN experiment is not timed).
 """
 
+import json
 import statistics
 import time
 
+from mjopd_ros.core import ziegler_nichols
+from mjopd_ros.core.bounds import zn_bounds, zn_gains_of
 from mjopd_ros.core.gains import preset
-from mjopd_ros.core.rollout import simulate, Task
-from mjopd_ros.core.tuning import tune_inprocess
+from mjopd_ros.core.robot import RobotModel
+from mjopd_ros.core.rollout import for_robot, simulate
+from mjopd_ros.core.tuning import tune_inprocess, TuningSettings
+from mjopd_ros.robots.catalog import SHIPPED
+from mjopd_ros.robots.models import PAPER, robot_model
+
+GOALS = {'paper_2dof': (5.0, 5.0), 'ur5e': (25.0, 60.0), 'panda': (30.0, None)}
+"""Goals per shipped robot: (rollout ms, GA s); None where no goal is set."""
+
+
+def tuning_settings(task):
+    """Return the GA settings of the benchmark: the paper's, or ZN-based for a URDF robot."""
+    if isinstance(task.robot, RobotModel):
+        return TuningSettings()
+    results = {name: ziegler_nichols.run(task, j, simulate)
+               for j, name in enumerate(task.joints)}
+    kp, kd = zn_gains_of(results, task.joints)
+    return TuningSettings(joints=task.joints, initial_kp=kp, initial_kd=kd,
+                          bounds=zn_bounds(kp, kd, joints=task.joints))
+
+
+def _goal(value, unit):
+    return f' (goal <= {value:g} {unit})' if value is not None else ''
 
 
 def bench_main(argv=None):
     """Run the benchmark; return the exit status."""
-    from mjopd_ros.cli.args import ArgumentParser, integer
+    from mjopd_ros.cli.args import ArgumentParser, choice, integer
     parser = ArgumentParser(prog='mjopd bench core', description=__doc__.split('\n\n')[0])
     parser.add_argument('--rollouts', type=integer(1, 100_000), default=200, metavar='N',
                         help='rollouts to time (1 to 100000), default 200')
     parser.add_argument('--ga-runs', type=integer(1, 100), default=3, metavar='N',
                         help='full GA runs to time (1 to 100), default 3')
+    parser.add_argument('--robot', type=choice('robot', SHIPPED), default=PAPER,
+                        metavar='NAME', help=f'a shipped robot ({", ".join(SHIPPED)}), '
+                                             f'default {PAPER}')
+    parser.add_argument('--json', action='store_true',
+                        help='print {"robot", "joints", "rollout_ms", "ga_s", '
+                             '"ga_evaluations"}')
     args = parser.parse_args(argv)
-    task = Task()
-    kp, kd = preset('zn-pd-paper')
+    task = for_robot(robot_model(args.robot))
+    if isinstance(task.robot, RobotModel):
+        kp, kd = preset('zn-pd-paper')
+    else:
+        kp, kd = ziegler_nichols.holding_gains(task)
     start = time.perf_counter()
     simulate(task, kp, kd)
     compile_s = time.perf_counter() - start
@@ -35,15 +70,23 @@ def bench_main(argv=None):
         simulate(task, kp, kd)
         times.append(time.perf_counter() - start)
     rollout_ms = statistics.median(times) * 1e3
+    settings = tuning_settings(task)
     ga_times = []
     for _ in range(args.ga_runs):
         start = time.perf_counter()
-        tuning = tune_inprocess(task)
+        tuning = tune_inprocess(task, settings)
         ga_times.append(time.perf_counter() - start)
     ga_s = statistics.median(ga_times)
+    if args.json:
+        print(json.dumps({'robot': task.robot.name, 'joints': list(task.joints),
+                          'rollout_ms': rollout_ms, 'ga_s': ga_s,
+                          'ga_evaluations': tuning.evaluations}))
+        return 0
+    rollout_goal, ga_goal = GOALS.get(task.robot.name, (None, None))
+    n = len(task.joints)
     print(f'first call (numba compile or cache load): {compile_s:.3f} s')
-    print(f'in-process rollout, default task: {rollout_ms:.3f} ms median of {args.rollouts} '
-          f'(goal <= 5 ms)')
-    print(f'in-process paper GA (2 joints x 20 x 15, {tuning.evaluations} evaluations): '
-          f'{ga_s:.3f} s median of {args.ga_runs} (goal <= 5 s)')
+    print(f'in-process rollout, {task.robot.name} default task: {rollout_ms:.3f} ms median of '
+          f'{args.rollouts}{_goal(rollout_goal, "ms")}')
+    print(f'in-process paper GA ({n} joints x 20 x 15, {tuning.evaluations} evaluations): '
+          f'{ga_s:.3f} s median of {args.ga_runs}{_goal(ga_goal, "s")}')
     return 0

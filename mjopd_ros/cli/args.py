@@ -153,13 +153,26 @@ population_int = integer(2)
 """A population size (>= 2; the commands bound it above with :func:`integer`)."""
 
 
+MAX_LIST = 64
+"""Most values of a per-joint list (``--start``, ``--kp``, ...)."""
+
+
 def number_list(count):
-    """Return an argparse type parsing ``count`` comma-separated finite numbers."""
-    allowed = f'{count} comma-separated finite numbers'
+    """
+    Return an argparse type parsing ``count`` comma-separated finite numbers.
+
+    ``count`` None takes 1 to :data:`MAX_LIST` numbers (one per joint: the robot,
+    known only after parsing, checks the count).
+    """
+    allowed = (f'{count} comma-separated finite numbers' if count is not None
+               else f'1 to {MAX_LIST} comma-separated finite numbers (one per joint)')
 
     def parse(text):
+        if len(text) > 64 * MAX_LIST:
+            raise bad(f'{len(text)} characters is too long', allowed)
         parts = [p.strip() for p in text.split(',')]
-        if len(parts) != count:
+        wrong = len(parts) > MAX_LIST if count is None else len(parts) != count
+        if wrong:
             raise bad(f'{len(parts)} values in {text!r}', allowed)
         try:
             values = [float(p) for p in parts]
@@ -168,15 +181,16 @@ def number_list(count):
         if not all(math.isfinite(v) for v in values):
             raise bad(f'{text!r} is not finite', allowed)
         return tuple(values)
-    parse.__name__ = f'{count} numbers'
+    parse.__name__ = f'{count} numbers' if count is not None else 'numbers'
     return parse
 
 
 def gain_pair(text):
-    """Parse two non-negative gains ``A,B``."""
-    values = number_list(2)(text)
+    """Parse non-negative gains ``A,B,...``, one per joint (the robot checks the count)."""
+    values = number_list(None)(text)
     if any(v < 0 for v in values):
-        raise bad(f'{text!r} has a negative gain', 'two comma-separated finite numbers >= 0')
+        raise bad(f'{text!r} has a negative gain',
+                  'comma-separated finite numbers >= 0, one per joint')
     return values
 
 

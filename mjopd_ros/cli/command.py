@@ -1,7 +1,8 @@
 """
 The ``mjopd`` command line.
 
-Subcommands: ``rollout`` (one in-process rollout), ``zn`` (Ziegler-Nichols
+Subcommands: ``robots`` (the shipped robots), ``rollout`` (one in-process
+rollout), ``zn`` (Ziegler-Nichols
 experiment), ``tune`` (the paper's GA), ``compare`` (Tables I-V, ZN-PD against
 MJ-OPD), ``sim`` (bring up worker graphs) and ``bench``. Bad input prints one
 line naming the argument and exits 2, never a traceback. A closed stdout (``mjopd
@@ -13,8 +14,8 @@ import os
 import sys
 
 from mjopd_ros import __version__
-from mjopd_ros.cli import bench, compare, demo, evaluate, replay, rollout, sim, study, tune
-from mjopd_ros.cli import zn
+from mjopd_ros.cli import bench, compare, demo, evaluate, replay, robots, rollout, sim, study
+from mjopd_ros.cli import tune, zn
 from mjopd_ros.cli.args import ArgumentParser, join_negative_values, UsageError
 
 #: The verbs in the order of ``mjopd --help``. Each module has ``HELP``,
@@ -22,6 +23,7 @@ from mjopd_ros.cli.args import ArgumentParser, join_negative_values, UsageError
 #: ``add_parser`` (:data:`~mjopd_ros.cli.args.PASS_THROUGH` for the verbs that parse
 #: their own arguments).
 VERBS = {
+    'robots': robots,
     'rollout': rollout,
     'zn': zn,
     'tune': tune,

@@ -8,18 +8,21 @@ Each ``add_*_arguments(parser)`` adds a group of flags; the matching
 """
 
 import argparse
-import math
+import pathlib
 
-from mjopd_ros.cli.args import bad, choice, gain_pair, integer, number, number_list
+from mjopd_ros.cli.args import bad, choice, gain_pair, integer, MAX_LIST, number, number_list
 from mjopd_ros.cli.args import UsageError
 from mjopd_ros.config.tuner import ZN_SOURCES
 from mjopd_ros.core import gains as gains_mod
-from mjopd_ros.core.bounds import (check_factors, KINDS, zn_bounds, ZN_KD_FACTORS,
-                                   ZN_KP_FACTORS)
+from mjopd_ros.core.bounds import (check_factors, fixed_bounds, KINDS, zn_bounds,
+                                   ZN_KD_FACTORS, ZN_KP_FACTORS)
 from mjopd_ros.core.objective import NORMALIZATIONS
-from mjopd_ros.core.robot import FRICTION_MODES, RobotModel
-from mjopd_ros.core.rollout import Task
+from mjopd_ros.core.robot import FRICTION_MODES, JOINT_NAMES, RobotModel
+from mjopd_ros.core.rollout import check_position_limits, for_robot, Task
 from mjopd_ros.core.tuning import TuningSettings
+from mjopd_ros.core.ziegler_nichols import holding_gains
+from mjopd_ros.robots.catalog import SHIPPED
+from mjopd_ros.robots.models import PAPER, robot_model
 
 MAX_DURATION = 60.0
 """Upper bound of ``--duration`` (s)."""
@@ -48,15 +51,24 @@ PRESETS_TEXT = ', '.join(sorted(gains_mod.PRESETS))
 
 
 def add_task_arguments(parser):
-    """Add the flags that change the default task."""
+    """Add the flags that choose the robot and change its default task."""
     group = parser.add_argument_group('task')
-    group.add_argument('--start', type=number_list(2), default=(0.0, 0.0), metavar='Q1,Q2',
-                       help='start positions (rad), default 0,0')
-    group.add_argument('--goal', type=number_list(2), default=(math.pi / 4, math.pi / 8),
-                       metavar='Q1,Q2', help='goal positions (rad), default pi/4,pi/8')
-    group.add_argument('--duration', type=duration_type, default=2.0, metavar='S',
+    robot = group.add_mutually_exclusive_group()
+    robot.add_argument('--robot', type=choice('robot', SHIPPED), default=None,
+                       metavar='NAME', help=f'a shipped robot ({", ".join(SHIPPED)}; mjopd '
+                       f'robots lists them), default {PAPER}')
+    robot.add_argument('--urdf', default=None, metavar='FILE',
+                       help='instead of --robot: your own serial arm as a URDF file')
+    group.add_argument('--start', type=number_list(None), default=None, metavar='Q1,Q2,...',
+                       help="start positions (rad), one per joint, default the robot's task "
+                            '(paper arm: 0,0)')
+    group.add_argument('--goal', type=number_list(None), default=None, metavar='Q1,Q2,...',
+                       help="goal positions (rad), one per joint, default the robot's task "
+                            '(paper arm: pi/4,pi/8)')
+    group.add_argument('--duration', type=duration_type, default=None, metavar='S',
                        help=f'trajectory duration (s, > 0 and <= {MAX_DURATION:g}; at most '
-                            f'{MAX_SAMPLES} samples = duration / control period), default 2')
+                            f'{MAX_SAMPLES} samples = duration / control period), default '
+                            "the robot's task (2)")
     group.add_argument('--control-period', type=number(0.0, MAX_CONTROL_PERIOD, low_open=True,
                                                        unit='seconds'),
                        default=0.001, metavar='S',
@@ -65,8 +77,10 @@ def add_task_arguments(parser):
     group.add_argument('--substeps', type=integer(1, MAX_SUBSTEPS), default=4, metavar='N',
                        help=f'RK4 steps per control period (1 to {MAX_SUBSTEPS}), default 4')
     group.add_argument('--friction', type=choice('friction model', FRICTION_MODES),
-                       default='viscous', metavar='{' + ','.join(FRICTION_MODES) + '}',
-                       help='friction model, default viscous')
+                       default=None, metavar='{' + ','.join(FRICTION_MODES) + '}',
+                       help="friction model: the paper arm's (default viscous); of a URDF "
+                            'robot which <dynamics> terms stay on (viscous = damping, coulomb '
+                            '= friction; default both, as the URDF says)')
 
 
 def check_samples(duration, control_period, flag='--duration'):
@@ -78,12 +92,52 @@ def check_samples(duration, control_period, flag='--duration'):
                          'samples (duration / control period)')
 
 
-def task_from_args(args):
-    """Build the :class:`Task` the flags describe (UsageError on inconsistent flags)."""
-    check_samples(args.duration, args.control_period)
+def robot_from_args(args):
+    """Return the robot of ``--robot`` / ``--urdf`` (UsageError naming a bad URDF)."""
+    urdf = getattr(args, 'urdf', None)
+    text = None
+    if urdf is not None:
+        try:
+            with open(urdf, encoding='utf-8') as f:
+                text = f.read()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise UsageError(f'argument --urdf: cannot read {urdf} '
+                             f'({getattr(exc, "strerror", None) or exc}); expected a URDF '
+                             'file') from None
     try:
-        robot = RobotModel().with_friction(args.friction)
-        return Task(start=tuple(args.start), goal=tuple(args.goal), duration=args.duration,
+        return robot_model(getattr(args, 'robot', None), text, getattr(args, 'friction', None),
+                           urdf_name=None if urdf is None else pathlib.Path(urdf).stem)
+    except ValueError as exc:
+        flag = '--urdf' if urdf is not None else '--robot'
+        raise UsageError(f'argument {flag}: {exc}') from None
+
+
+def joint_values(values, robot, flag):
+    """Return ``values`` as a tuple if there is one per joint of ``robot`` (else UsageError)."""
+    values = tuple(float(v) for v in values)
+    joints = tuple(robot.joints)
+    if len(values) != len(joints):
+        raise UsageError(f'argument {flag}: {len(values)} values given; expected '
+                         f'{len(joints)}, one per joint of {robot.name} ({", ".join(joints)})')
+    return values
+
+
+def task_from_args(args, robot=None):
+    """Build the :class:`Task` the flags describe (UsageError on inconsistent flags)."""
+    robot = robot_from_args(args) if robot is None else robot
+    default = for_robot(robot)
+    duration = default.duration if args.duration is None else args.duration
+    check_samples(duration, args.control_period)
+    start = default.start if args.start is None else joint_values(args.start, robot, '--start')
+    goal = default.goal if args.goal is None else joint_values(args.goal, robot, '--goal')
+    for flag, what, values in (('--start', 'start', start), ('--goal', 'goal', goal)):
+        try:
+            check_position_limits(robot, values, what)
+        except ValueError as exc:
+            raise UsageError(f'argument {flag}: {exc}; expected positions within the '
+                             "URDF's <limit lower upper>") from None
+    try:
+        return Task(start=start, goal=goal, duration=duration,
                     control_period=args.control_period, substeps=args.substeps, robot=robot)
     except ValueError as exc:
         raise UsageError(f'argument --control-period: {exc}; expected a control period '
@@ -102,7 +156,28 @@ def add_ga_arguments(parser):
     group.add_argument('--normalization', type=choice('normalization', NORMALIZATIONS),
                        default='reference', metavar='{' + ','.join(NORMALIZATIONS) + '}',
                        help='objective normalization, default reference')
+    group.add_argument('--joint-order', type=joint_names, default=None, metavar='J,J,...',
+                       help='the order the joints are tuned in (every joint once), default '
+                            'from the tip to the base (paper arm: joint2,joint1)')
     add_bounds_arguments(parser)
+
+
+def joint_names(text):
+    """Parse ``J,J,...``: comma-separated joint names (the robot checks them)."""
+    allowed = f'1 to {MAX_LIST} comma-separated joint names'
+    names = [name.strip() for name in text.split(',')]
+    if len(names) > MAX_LIST or not all(names):
+        raise bad(f'{text[:80]!r} is not a list of joint names', allowed)
+    return tuple(names)
+
+
+def joint_order_from_args(args, joints):
+    """Return ``--joint-order`` checked against the robot's ``joints`` (None: the default)."""
+    order = getattr(args, 'joint_order', None)
+    if order is not None and (sorted(order) != sorted(joints) or len(set(order)) != len(order)):
+        raise UsageError(f'argument --joint-order: {",".join(order)} does not name every '
+                         f'joint once; expected an order of {",".join(joints)}')
+    return order
 
 
 def add_gains_arguments(parser, what, default='zn-pd-paper', aliases=()):
@@ -117,46 +192,71 @@ def add_gains_arguments(parser, what, default='zn-pd-paper', aliases=()):
     for alias in aliases:
         group.add_argument(alias, type=preset_name, dest=alias.lstrip('-').replace('-', '_'),
                            help=argparse.SUPPRESS)
-    group.add_argument('--kp', type=gain_pair, metavar='A,B',
-                       help='instead of --gains: Kp of joint1,joint2 (N m/rad, >= 0)')
-    group.add_argument('--kd', type=gain_pair, metavar='C,D',
-                       help='instead of --gains: Kd of joint1,joint2 (N m s/rad, >= 0)')
+    group.add_argument('--kp', type=gain_pair, metavar='A,B,...',
+                       help='instead of --gains: Kp of every joint in chain order (N m/rad, '
+                            '>= 0; paper arm: joint1,joint2)')
+    group.add_argument('--kd', type=gain_pair, metavar='C,D,...',
+                       help='instead of --gains: Kd of every joint in chain order '
+                            '(N m s/rad, >= 0)')
     parser.set_defaults(gains_default=default)
 
 
-def gains_from_args(args, alias=None):
+def gains_from_args(args, alias=None, task=None):
     """
     Return ``(kp, kd)`` from ``--gains PRESET`` (or its hidden ``alias``) or ``--kp/--kd``.
 
-    The default is the preset of :func:`add_gains_arguments`.
+    The default is the preset of :func:`add_gains_arguments`. With ``task`` (a URDF
+    robot's), ``--kp/--kd`` need one value per joint, the paper's presets are refused
+    and the default is the robot's holding gains
+    (:func:`~mjopd_ros.core.ziegler_nichols.holding_gains`).
     """
+    paper = task is None or isinstance(task.robot, RobotModel)
     preset = getattr(args, alias, None) if alias else None
     preset = args.gains if preset is None else preset
     if preset is not None:
         if args.kp is not None or args.kd is not None:
             raise UsageError('argument --gains: not allowed with --kp/--kd; expected '
                              '--gains PRESET or --kp A,B --kd C,D')
+        if not paper:
+            raise UsageError(f"argument --gains: {preset} is the paper arm's; expected "
+                             f'--kp/--kd with one value per joint of {task.robot.name}')
         return gains_mod.preset(preset)
     if (args.kp is None) != (args.kd is None):
         raise UsageError(f'argument {"--kd" if args.kd is None else "--kp"}: missing; '
                          'expected both --kp A,B and --kd C,D')
     if args.kp is None:
-        return gains_mod.preset(args.gains_default)
+        return gains_mod.preset(args.gains_default) if paper else holding_gains(task)
+    if task is not None:
+        return (joint_values(args.kp, task.robot, '--kp'),
+                joint_values(args.kd, task.robot, '--kd'))
+    if len(args.kp) != 2 or len(args.kd) != 2:
+        raise UsageError(f'argument --kp: {len(args.kp)} and {len(args.kd)} values given; '
+                         'expected 2 each (joint1, joint2)')
     return tuple(args.kp), tuple(args.kd)
 
 
-def settings_from_args(args, initial=None, zn_gains=None):
+def settings_from_args(args, initial=None, zn_gains=None, task=None):
     """
     Build :class:`TuningSettings` from the GA and search-interval flags.
 
-    ``initial`` is the (kp, kd) of the initial gains (default: the gains flags);
-    ``zn_gains`` the (kp, kd) of our ZN experiment, needed by ``--zn-source ours``.
+    ``initial`` is the (kp, kd) of the initial gains (default: the gains flags; for a
+    URDF robot without ``--kp/--kd``: ``zn_gains``); ``zn_gains`` the (kp, kd) of our
+    ZN experiment, needed by ``--zn-source ours`` (a URDF robot's default); ``task``
+    the task (None: the paper arm's).
     """
-    kp, kd = gains_from_args(args, 'initial_gains') if initial is None else initial
-    bounds = bounds_from_args(args, zn_gains) if hasattr(args, 'bounds') else None
+    paper = task is None or isinstance(task.robot, RobotModel)
+    joints = JOINT_NAMES if task is None else task.joints
+    if initial is None:
+        if not paper and args.kp is None and zn_gains is not None:
+            initial = zn_gains
+        else:
+            initial = gains_from_args(args, 'initial_gains', task=task)
+    kp, kd = initial
+    bounds = bounds_from_args(args, zn_gains, joints) if hasattr(args, 'bounds') else None
     return TuningSettings(population=args.population, generations=args.generations,
                           seed=args.seed, normalization=args.normalization,
-                          initial_kp=kp, initial_kd=kd, bounds=bounds)
+                          initial_kp=kp, initial_kd=kd, bounds=bounds, joints=joints,
+                          joint_order=joint_order_from_args(args, joints))
 
 
 MAX_FACTOR = 1e6
@@ -183,42 +283,62 @@ def factors(name):
 def add_bounds_arguments(parser):
     """Add the search-interval flags (``--bounds``, ``--kp-factors``, ...)."""
     group = parser.add_argument_group('search intervals')
-    group.add_argument('--bounds', type=choice('bounds', KINDS), default='fixed',
+    group.add_argument('--bounds', type=choice('bounds', KINDS), default=None,
                        metavar='{' + ','.join(KINDS) + '}',
-                       help='fixed: the box 0<Kp<1e4, 0<Kd<1e3 for both joints; zn: '
-                            "multiples of each joint's ZN gains, default fixed")
+                       help='fixed: the box 0<Kp<1e4, 0<Kd<1e3 for every joint; zn: '
+                            "multiples of each joint's ZN gains; default fixed for the paper "
+                            'arm, zn (our own ZN experiment) for a URDF robot')
     group.add_argument('--kp-factors', type=factors('kp_factors'), default=ZN_KP_FACTORS,
                        metavar='LO,HI', help='Kp interval of --bounds zn in multiples of the '
                        f'ZN Kp, default {ZN_KP_FACTORS[0]:g},{ZN_KP_FACTORS[1]:g}')
     group.add_argument('--kd-factors', type=factors('kd_factors'), default=ZN_KD_FACTORS,
                        metavar='LO,HI', help='Kd interval of --bounds zn in multiples of the '
                        f'ZN Kd, default {ZN_KD_FACTORS[0]:g},{ZN_KD_FACTORS[1]:g}')
-    group.add_argument('--zn-source', type=choice('zn_source', ZN_SOURCES), default='paper',
+    group.add_argument('--zn-source', type=choice('zn_source', ZN_SOURCES), default=None,
                        metavar='{' + ','.join(ZN_SOURCES) + '}',
                        help="ZN gains of --bounds zn: the paper's ZN-PD gains or our own ZN "
-                            'experiment, default paper')
+                            'experiment; default paper for the paper arm, ours for a URDF '
+                            'robot (the only choice there)')
 
 
-def bounds_parameters(args):
+def bounds_choice(args, paper=True):
+    """
+    Return ``(bounds, zn_source)`` of the flags, with the robot's defaults filled in.
+
+    The paper arm: ``fixed`` and ``paper``; a URDF robot: ``zn`` and ``ours`` (the
+    paper's box and ZN gains are its arm's; they are refused for another robot).
+    """
+    bounds = args.bounds or ('fixed' if paper else 'zn')
+    source = args.zn_source or ('paper' if paper else 'ours')
+    if not paper and source == 'paper':
+        raise UsageError("argument --zn-source: paper is the paper arm's ZN gains; expected "
+                         'ours for a URDF robot')
+    return bounds, source
+
+
+def bounds_parameters(args, paper=True):
     """Return the tuner node parameters of the search-interval flags."""
-    return {'bounds': args.bounds, 'kp_factors': list(args.kp_factors),
-            'kd_factors': list(args.kd_factors), 'zn_source': args.zn_source}
+    bounds, source = bounds_choice(args, paper)
+    return {'bounds': bounds, 'kp_factors': list(args.kp_factors),
+            'kd_factors': list(args.kd_factors), 'zn_source': source}
 
 
-def bounds_from_args(args, zn_gains=None):
+def bounds_from_args(args, zn_gains=None, joints=JOINT_NAMES):
     """
     Return the :class:`~mjopd_ros.core.bounds.SearchBounds` of the flags (None: fixed box).
 
-    ``zn_gains`` is ``(kp, kd)`` of our ZN experiment, needed by ``--zn-source ours``.
+    ``zn_gains`` is ``(kp, kd)`` of our ZN experiment, needed by ``--zn-source ours``;
+    ``joints`` the robot's joints (default the paper arm's).
     """
-    if args.bounds != 'zn':
-        return None
-    if args.zn_source == 'ours':
+    bounds, source = bounds_choice(args, tuple(joints) == JOINT_NAMES)
+    if bounds != 'zn':
+        return None if tuple(joints) == JOINT_NAMES else fixed_bounds(joints=joints)
+    if source == 'ours':
         if zn_gains is None:
             raise UsageError('argument --zn-source: ours takes the intervals from our ZN '
                              'experiment, so it needs --mode zn+ga')
         try:
-            return zn_bounds(*zn_gains, args.kp_factors, args.kd_factors)
+            return zn_bounds(*zn_gains, args.kp_factors, args.kd_factors, joints=joints)
         except ValueError as exc:
             raise UsageError(f'argument --zn-source: {exc}') from None
     return zn_bounds(kp_factors=args.kp_factors, kd_factors=args.kd_factors)

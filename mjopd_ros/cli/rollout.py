@@ -9,12 +9,21 @@ from mjopd_ros.cli.options import task_from_args
 from mjopd_ros.core.metrics import metrics, UNITS
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import simulate
-from mjopd_ros.params.gains import GainsFileError, read_gains
+from mjopd_ros.params.gains import GainsFileError, read_gains_by_joint
 
 HELP = 'one in-process rollout of the task'
 
-CSV_COLUMNS = ['t', 'q_joint1', 'q_joint2', 'qd_joint1', 'qd_joint2', 'tau_joint1',
-               'tau_joint2', 'q_des_joint1', 'q_des_joint2', 'qd_des_joint1', 'qd_des_joint2']
+CSV_SIGNALS = ('q', 'qd', 'tau', 'q_des', 'qd_des')
+"""The per-joint signals of ``--csv``, in column order (each for every joint)."""
+
+
+def csv_columns(joints=JOINT_NAMES):
+    """Return the ``--csv`` header: ``t``, then each signal for every joint in chain order."""
+    return ['t'] + [f'{signal}_{joint}' for signal in CSV_SIGNALS for joint in joints]
+
+
+CSV_COLUMNS = csv_columns()
+"""The paper arm's ``--csv`` header."""
 
 GAIN_UNITS = {'kp': 'N m/rad', 'kd': 'N m s/rad'}
 """Units of the gains in every printout."""
@@ -24,7 +33,8 @@ COST_UNIT = 'unitless'
 
 def add_arguments(parser):
     """Add the ``mjopd rollout`` arguments."""
-    add_gains_arguments(parser, 'the gains of both joints')
+    add_gains_arguments(parser, "the gains of every joint (a URDF robot's default: its "
+                                'holding gains, mjopd zn --help)')
     parser.add_argument('--gains-file', metavar='FILE',
                         help='instead of --gains: the gains of a parameter file (mjopd tune '
                              '--out FILE) or of mjopd tune --json')
@@ -36,56 +46,71 @@ def add_arguments(parser):
     add_task_arguments(parser)
 
 
-def gains_or_file(args):
-    """Return ``(kp, kd)`` of ``--gains-file`` or of the gains flags."""
+def gains_or_file(args, task=None):
+    """Return ``(kp, kd)`` of ``--gains-file`` or of the gains flags, for ``task``'s joints."""
     if getattr(args, 'gains_file', None) is None:
-        return gains_from_args(args)
+        return gains_from_args(args, task=task)
     if args.gains is not None or args.kp is not None or args.kd is not None:
         raise UsageError('argument --gains-file: not allowed with --gains/--kp/--kd; '
                          'expected one source of gains')
+    return gains_of_file(args.gains_file, JOINT_NAMES if task is None else task.joints)
+
+
+def gains_of_file(path, joints):
+    """Return ``(kp, kd)`` of the gains file ``path`` for ``joints`` (UsageError if not)."""
     try:
-        return read_gains(args.gains_file)
+        gains = read_gains_by_joint(path)
     except GainsFileError as exc:
         raise UsageError(f'argument --gains-file: {exc}; expected a gains parameter file or '
                          'tune JSON') from None
+    missing = [j for j in joints if j not in gains]
+    if missing:
+        raise UsageError(f'argument --gains-file: {path} has no gains for '
+                         f'{", ".join(missing)}; expected p and d of every joint '
+                         f'({", ".join(joints)})')
+    return (tuple(float(gains[j]['p']) for j in joints),
+            tuple(float(gains[j]['d']) for j in joints))
 
 
 def write_record_csv(path, record):
-    """Write a rollout record with :data:`CSV_COLUMNS`."""
+    """Write a rollout record with the columns of :func:`csv_columns`."""
     with open(path, 'w', newline='', encoding='utf-8') as f:
         writer = csv.writer(f)
-        writer.writerow(CSV_COLUMNS)
+        writer.writerow(csv_columns(record.joint_names))
         for k in range(record.t.size):
             writer.writerow([repr(float(v)) for v in (
                 record.t[k], *record.q[k], *record.qd[k], *record.tau[k], *record.q_des[k],
                 *record.qd_des[k])])
 
 
-def gains_text(kp, kd):
+def gains_text(kp, kd, joints=JOINT_NAMES):
     """Return ``Kp [N m/rad]: joint1 A, joint2 B; Kd [N m s/rad]: ...``."""
     return '; '.join(
         f'{name} [{GAIN_UNITS[key]}]: '
-        + ', '.join(f'{j} {float(v):.6g}' for j, v in zip(JOINT_NAMES, values))
+        + ', '.join(f'{j} {float(v):.6g}' for j, v in zip(joints, values))
         for key, name, values in (('kp', 'Kp', kp), ('kd', 'Kd', kd)))
 
 
 def metrics_text(per_joint):
     """Return a plain-text table of per-joint metrics (one column per joint, with units)."""
-    lines = [f'{"metric":<16} {"unit":<12} ' + ' '.join(f'{j:>14}' for j in JOINT_NAMES)]
+    joints = list(per_joint)
+    width = max([14] + [len(j) for j in joints])
+    lines = [f'{"metric":<16} {"unit":<12} ' + ' '.join(f'{j:>{width}}' for j in joints)]
     for key, unit in UNITS.items():
         lines.append(f'{key:<16} {unit:<12} '
-                     + ' '.join(f'{per_joint[j][key]:>14.6g}' for j in JOINT_NAMES))
+                     + ' '.join(f'{per_joint[j][key]:>{width}.6g}' for j in joints))
     for term in ('E', 'J', 'T', 'dT'):
         lines.append(f'{"cost " + term:<16} {COST_UNIT:<12} '
-                     + ' '.join(f'{per_joint[j]["cost_terms"][term]:>14.6g}'
-                                for j in JOINT_NAMES))
+                     + ' '.join(f'{per_joint[j]["cost_terms"][term]:>{width}.6g}'
+                                for j in joints))
     return '\n'.join(lines)
 
 
 def main(args):
     """Run one rollout and print its metrics."""
     task = task_from_args(args)
-    kp, kd = gains_or_file(args)
+    joints = task.joints
+    kp, kd = gains_or_file(args, task)
     record = simulate(task, kp, kd)
     if args.csv:
         try:
@@ -98,15 +123,15 @@ def main(args):
         print(json.dumps({
             'status': record.status, 'diverged': record.diverged,
             'samples': int(record.q.shape[0]), 'planned_samples': int(record.n_planned),
-            'joints': list(JOINT_NAMES),
+            'robot': task.robot.name, 'joints': list(joints),
             'gains': {j: {'p': float(kp[i]), 'd': float(kd[i])}
-                      for i, j in enumerate(JOINT_NAMES)},
+                      for i, j in enumerate(joints)},
             'units': {'gains': {'p': GAIN_UNITS['kp'], 'd': GAIN_UNITS['kd']}, **UNITS,
                       'cost_terms': COST_UNIT},
             'metrics': per_joint}))
     else:
         print(f'rollout {record.status}: {record.q.shape[0]} of {record.n_planned} samples; '
-              f'{gains_text(kp, kd)}')
+              f'{gains_text(kp, kd, joints)}')
         if per_joint is not None:
             print(metrics_text(per_joint))
     return 0

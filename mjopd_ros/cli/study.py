@@ -18,6 +18,7 @@ from mjopd_ros.cli.options import add_task_arguments, factors, MAX_FACTOR, MAX_S
 from mjopd_ros.core.bounds import ZN_KD_FACTORS, ZN_KP_FACTORS
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.rollout import Task
+from mjopd_ros.robots.models import PAPER
 from mjopd_ros.study import grid as grid_mod
 from mjopd_ros.study import mechanism, report
 from mjopd_ros.study.run import run_study
@@ -127,14 +128,23 @@ def plan(args):
     if args.substeps is not None and args.substeps > grid_mod.MAX_SUBSTEPS:
         raise StudyUsageError(f'argument --substeps: at most {grid_mod.MAX_SUBSTEPS}, got '
                               f'{args.substeps}')
+    if args.urdf is not None or args.robot not in (None, PAPER):
+        raise StudyUsageError(f'argument --robot: mjopd study reproduces the paper on its arm; '
+                              f'expected {PAPER} (tune another robot with mjopd tune)')
+    for flag, values in (('--start', args.start), ('--goal', args.goal)):
+        if values is not None and len(values) != 2:
+            raise StudyUsageError(f'argument {flag}: {len(values)} values given; expected 2 '
+                                  '(joint1, joint2)')
     grid = grid_mod.readings(periods, bounds, normalizations, args.substeps)
-    _flag('--seeds/--control-periods', grid_mod.check_grid, grid, seeds, args.duration)
+    duration = Task().duration if args.duration is None else args.duration
+    _flag('--seeds/--control-periods', grid_mod.check_grid, grid, seeds, duration)
     try:
-        robot = RobotModel().with_friction(args.friction)
-        task = Task(start=tuple(args.start), goal=tuple(args.goal), duration=args.duration,
-                    robot=robot)
+        robot = RobotModel().with_friction(args.friction or 'viscous')
+        start = Task().start if args.start is None else tuple(args.start)
+        goal = Task().goal if args.goal is None else tuple(args.goal)
+        task = Task(start=start, goal=goal, duration=duration, robot=robot)
         for r in grid:  # Every period must fit the duration (the trajectory's check).
-            Task(duration=args.duration, control_period=r.control_period,
+            Task(duration=duration, control_period=r.control_period,
                  substeps=r.substeps, robot=robot).trajectory
     except ValueError as exc:
         raise StudyUsageError(f'argument --duration/--control-periods: {exc}') from None

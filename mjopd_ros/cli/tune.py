@@ -1,5 +1,5 @@
 """
-``mjopd tune``: the paper's GA, joint2 then joint1.
+``mjopd tune``: the paper's GA, one joint at a time from the tip to the base.
 
 In-process (the core) by default; through the tuner node with ``--backend
 graph``, ``--bag`` or ``--resume``.
@@ -15,12 +15,14 @@ from mjopd_ros.cli.options import add_ga_arguments, add_gains_arguments, add_tas
 from mjopd_ros.cli.options import bounds_parameters, gains_from_args, MAX_WORKERS
 from mjopd_ros.cli.options import settings_from_args, task_from_args, timeout_type
 from mjopd_ros.cli.options import workers_type
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.cli.zn import run_zn
+from mjopd_ros.core.bounds import zn_gains_of
+from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.tuning import tune_inprocess
 from mjopd_ros.params.files import worker_params_file
 from mjopd_ros.params.gains import write_gains
 
-HELP = "the paper's GA, joint2 then joint1"
+HELP = "the paper's GA, one joint at a time from the tip to the base"
 
 
 def add_arguments(parser):
@@ -78,20 +80,20 @@ def progress_line(tuning, results):
 
 def print_gains(summary):
     """Print the tuned gains of a tuning ``summary``, one joint a line, and the evaluations."""
-    for name in JOINT_NAMES:
-        g = summary['gains'][name]
+    for name, g in summary['gains'].items():
         print(f'{name}: Kp={g["p"]:.6g} N m/rad, Kd={g["d"]:.6g} N m s/rad')
     print(f'evaluations: {summary["evaluations"]}')
 
 
-def tuner_parameters(args):
-    """Return the tuner node parameters of the ``tune`` flags."""
+def tuner_parameters(args, task):
+    """Return the tuner node parameters of the ``tune`` flags and their ``task``."""
     parameters = {'population': args.population, 'generations': args.generations,
                   'seed': args.seed, 'normalization': args.normalization,
-                  'task.start_positions': list(args.start),
-                  'task.goal_positions': list(args.goal), 'task.duration': args.duration,
+                  'task.start_positions': list(task.start),
+                  'task.goal_positions': list(task.goal), 'task.duration': task.duration,
                   'task.control_period': args.control_period, 'task.substeps': args.substeps,
-                  'task.friction': args.friction, 'mode': args.mode, **bounds_parameters(args)}
+                  'task.friction': args.friction or 'viscous', 'mode': args.mode,
+                  **bounds_parameters(args)}
     kp, kd = gains_from_args(args, 'initial_gains')
     preset = args.initial_gains or args.gains
     if preset is not None or args.kp is None:
@@ -103,7 +105,7 @@ def tuner_parameters(args):
 
 def check_zn_source(args):
     """Refuse ``--bounds zn --zn-source ours`` without ``--mode zn+ga`` (UsageError)."""
-    if args.bounds == 'zn' and args.zn_source == 'ours' and args.mode != 'zn+ga':
+    if args.bounds == 'zn' and (args.zn_source or 'paper') == 'ours' and args.mode != 'zn+ga':
         raise UsageError('argument --zn-source: ours takes the intervals from our ZN '
                          'experiment; expected --mode zn+ga')
 
@@ -126,9 +128,13 @@ def main_node(args):
                              'tune run') from None
         parameters.update(bag=args.resume, resume=True)
     else:
-        task_from_args(args)  # Usage errors first.
+        task = task_from_args(args)  # Usage errors first.
+        if not isinstance(task.robot, RobotModel):
+            raise UsageError(f'argument --robot: {task.robot.name} runs in-process only '
+                             'for now; expected the paper arm with --backend graph, --bag '
+                             'or --resume')
         check_zn_source(args)
-        parameters = tuner_parameters(args)
+        parameters = tuner_parameters(args, task)
         parameters['bag'] = args.bag or ''
     parameters.update(record=args.record, output=args.out or '',
                       compare=bool(args.bag or args.resume))
@@ -194,12 +200,17 @@ def main(args):
                          '--backend graph')
     if args.backend == 'graph' or args.bag or args.resume:
         return main_node(args)
-    check_zn_source(args)
     if args.mode != 'ga':
         raise UsageError(f'argument --mode: {args.mode} needs the tuner node; expected --mode '
                          'ga in-process, or --bag DIR / --backend graph (or mjopd zn)')
     task = task_from_args(args)
-    settings = settings_from_args(args)
+    if isinstance(task.robot, RobotModel):
+        check_zn_source(args)
+    zn_gains = None
+    if not isinstance(task.robot, RobotModel) and (args.kp is None or args.bounds != 'fixed'):
+        # A URDF robot's default initial gains and intervals: our own ZN experiment.
+        zn_gains = zn_gains_of(run_zn(task, args), task.joints)
+    settings = settings_from_args(args, zn_gains=zn_gains, task=task)
 
     def report(tuning, results):
         if not args.json and not args.quiet:
@@ -208,10 +219,10 @@ def main(args):
     tuning = tune_inprocess(task, settings, callback=report)
     summary = tuning.summary()
     if args.out:
-        kp = [summary['gains'][j]['p'] for j in JOINT_NAMES]
-        kd = [summary['gains'][j]['d'] for j in JOINT_NAMES]
+        kp = [summary['gains'][j]['p'] for j in task.joints]
+        kd = [summary['gains'][j]['d'] for j in task.joints]
         try:
-            write_gains(args.out, kp, kd)
+            write_gains(args.out, kp, kd, joints=task.joints)
         except OSError as exc:
             raise UsageError(f'argument --out: cannot write {args.out} ({exc.strerror}); '
                              'expected a writable file') from None

@@ -109,60 +109,68 @@ class SearchBounds:
     Attributes
     ----------
     kp, kd : tuple
-        ``((low, high), (low, high))``: the Kp (Kd) interval of joint1 and joint2.
+        ``((low, high), ...)``: the Kp (Kd) interval of each joint, in chain order.
     kind : str
         'fixed' or 'zn' (what the intervals were made from; informative).
+    joints : tuple of str
+        The joint names (default the paper arm's joint1, joint2).
 
     """
 
     kp: tuple = (FIXED_KP, FIXED_KP)
     kd: tuple = (FIXED_KD, FIXED_KD)
     kind: str = 'fixed'
+    joints: tuple = JOINT_NAMES
 
     def __post_init__(self):
         """Validate every interval (ValueError naming the bad one)."""
         if self.kind not in KINDS:
             raise ValueError(f'bounds kind must be one of {list(KINDS)}, got {self.kind!r}')
+        object.__setattr__(self, 'joints', tuple(self.joints))
         for gain in ('kp', 'kd'):
             intervals = getattr(self, gain)
-            if len(intervals) != len(JOINT_NAMES):
+            if len(intervals) != len(self.joints):
                 raise ValueError(f'{gain} bounds need one interval per joint '
-                                 f'{list(JOINT_NAMES)}, got {len(intervals)}')
+                                 f'{list(self.joints)}, got {len(intervals)}')
             checked = tuple(check_interval(iv, f'{name} {gain} bounds')
-                            for name, iv in zip(JOINT_NAMES, intervals))
+                            for name, iv in zip(self.joints, intervals))
             object.__setattr__(self, gain, checked)
 
     def for_joint(self, joint):
         """Return ``((kp_low, kp_high), (kd_low, kd_high))`` of a joint name or index."""
-        j = JOINT_NAMES.index(joint) if isinstance(joint, str) else int(joint)
+        j = self.joints.index(joint) if isinstance(joint, str) else int(joint)
         return self.kp[j], self.kd[j]
 
     def as_dict(self):
         """Return ``{joint: {'p': [lo, hi], 'd': [lo, hi]}, 'kind': ...}`` (JSON-ready)."""
         out = {name: {'p': list(self.kp[j]), 'd': list(self.kd[j])}
-               for j, name in enumerate(JOINT_NAMES)}
+               for j, name in enumerate(self.joints)}
         out['kind'] = self.kind
         return out
 
 
-def fixed_bounds(kp_bounds=FIXED_KP, kd_bounds=FIXED_KD):
-    """Return :class:`SearchBounds` with the same box for every joint."""
+def fixed_bounds(kp_bounds=FIXED_KP, kd_bounds=FIXED_KD, joints=JOINT_NAMES):
+    """Return :class:`SearchBounds` with the same box for every joint of ``joints``."""
     kp = check_interval(kp_bounds, 'kp_bounds')
     kd = check_interval(kd_bounds, 'kd_bounds')
-    return SearchBounds(kp=(kp,) * len(JOINT_NAMES), kd=(kd,) * len(JOINT_NAMES))
+    joints = tuple(joints)
+    return SearchBounds(kp=(kp,) * len(joints), kd=(kd,) * len(joints), joints=joints)
 
 
-def zn_bounds(zn_kp=None, zn_kd=None, kp_factors=ZN_KP_FACTORS, kd_factors=ZN_KD_FACTORS):
+def zn_bounds(zn_kp=None, zn_kd=None, kp_factors=ZN_KP_FACTORS, kd_factors=ZN_KD_FACTORS,
+              joints=JOINT_NAMES):
     """
     Return :class:`SearchBounds` as multiples of each joint's ZN gains.
 
     Parameters
     ----------
     zn_kp, zn_kd : sequence of float or None
-        ZN Kp and Kd of (joint1, joint2), each > 0 (default: the paper's
-        ``zn-pd-paper`` preset).
+        ZN Kp and Kd of each joint in chain order, each > 0 (default: the paper's
+        ``zn-pd-paper`` preset, for the paper arm only).
     kp_factors, kd_factors : (float, float)
         ``[low, high]`` multiples, ``0 <= low < high``.
+    joints : sequence of str
+        The joint names (the paper's ZN gains are for its arm only).
 
     Raises
     ------
@@ -170,6 +178,10 @@ def zn_bounds(zn_kp=None, zn_kd=None, kp_factors=ZN_KP_FACTORS, kd_factors=ZN_KD
         Naming the bad gain or factor and what is allowed.
 
     """
+    joints = tuple(joints)
+    if (zn_kp is None or zn_kd is None) and joints != JOINT_NAMES:
+        raise ValueError(f"ZN gains are needed: the paper's are for its arm (joint1, joint2), "
+                         f'not for {", ".join(joints)}')
     paper_kp, paper_kd = preset('zn-pd-paper')
     zn_kp = paper_kp if zn_kp is None else zn_kp
     zn_kd = paper_kd if zn_kd is None else zn_kd
@@ -178,35 +190,37 @@ def zn_bounds(zn_kp=None, zn_kd=None, kp_factors=ZN_KP_FACTORS, kd_factors=ZN_KD
     intervals = {}
     for gain, values, factors in (('kp', zn_kp, kp_factors), ('kd', zn_kd, kd_factors)):
         values = list(values)
-        if len(values) != len(JOINT_NAMES):
-            raise ValueError(f'ZN {gain} needs one value per joint {list(JOINT_NAMES)}, '
+        if len(values) != len(joints):
+            raise ValueError(f'ZN {gain} needs one value per joint {list(joints)}, '
                              f'got {len(values)}')
         out = []
-        for name, v in zip(JOINT_NAMES, values):
+        for name, v in zip(joints, values):
             if isinstance(v, bool) or not isinstance(v, numbers.Real) \
                     or not (math.isfinite(v) and v > 0):
                 raise ValueError(f'ZN {gain} of {name} must be a finite number > 0 '
                                  f'(the interval is a multiple of it), got {v!r}')
             out.append((factors[0] * float(v), factors[1] * float(v)))
         intervals[gain] = tuple(out)
-    return SearchBounds(kp=intervals['kp'], kd=intervals['kd'], kind='zn')
+    return SearchBounds(kp=intervals['kp'], kd=intervals['kd'], kind='zn', joints=joints)
 
 
-def zn_gains_of(results):
+def zn_gains_of(results, joints=JOINT_NAMES):
     """
-    Return ``(kp, kd)`` tuples of our ZN experiment's results.
+    Return ``(kp, kd)`` tuples of our ZN experiment's results, in the order of ``joints``.
 
     Parameters
     ----------
     results : mapping
         ``{joint name: ZNResult}`` (``mjopd zn``), one per joint.
+    joints : sequence of str
+        The robot's joints in chain order.
 
     """
-    missing = [name for name in JOINT_NAMES if name not in results]
+    missing = [name for name in joints if name not in results]
     if missing:
         raise ValueError(f'ZN results needed for every joint, missing {missing}')
-    return (tuple(float(results[n].kp) for n in JOINT_NAMES),
-            tuple(float(results[n].kd) for n in JOINT_NAMES))
+    return (tuple(float(results[n].kp) for n in joints),
+            tuple(float(results[n].kd) for n in joints))
 
 
 def bound_hits(gains, bounds, tolerance=HIT_TOLERANCE):
@@ -227,14 +241,14 @@ def bound_hits(gains, bounds, tolerance=HIT_TOLERANCE):
     -------
     list of dict
         ``{'joint', 'gain': 'p'|'d', 'bound': 'lower'|'upper'}``, joints in
-        :data:`JOINT_NAMES` order, p before d.
+        the chain order of ``bounds``, p before d.
 
     """
     if isinstance(tolerance, bool) or not isinstance(tolerance, numbers.Real) \
             or not 0 <= tolerance < 0.5:
         raise ValueError(f'tolerance must be a number in [0, 0.5), got {tolerance!r}')
     hits = []
-    for name in JOINT_NAMES:
+    for name in bounds.joints:
         if name not in gains:
             continue
         intervals = dict(zip(GAINS, bounds.for_joint(name)))

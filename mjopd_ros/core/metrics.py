@@ -24,7 +24,6 @@ acceleration and jerk are exact from the polynomial.
 """
 
 from mjopd_ros.core.objective import cost_terms, measured_acceleration_and_jerk, TERMS
-from mjopd_ros.core.robot import JOINT_NAMES
 import numpy as np
 
 UNITS = {
@@ -74,7 +73,7 @@ def metrics(record):
         'vel_err_rms': np.sqrt(np.mean(ev ** 2, axis=0)),
     }
     out = {}
-    for j, name in enumerate(JOINT_NAMES[:record.q.shape[1]]):
+    for j, name in enumerate(record.joint_names):
         values = {key: float(per_joint[key][j]) for key in UNITS}
         values['cost_terms'] = {term: float(terms[term][j]) for term in TERMS}
         out[name] = values

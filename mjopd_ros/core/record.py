@@ -11,7 +11,8 @@ from mjopd_ros.core.rollout import COMPLETED, DIVERGED, FAILED, RolloutRecord
 import numpy as np
 
 
-def build_record(trajectory, torque_limits, q, qd, q_des, qd_des, command, status):
+def build_record(trajectory, torque_limits, q, qd, q_des, qd_des, command, status,
+                 joints=None):
     """
     Return the RolloutRecord of K samples rebuilt from what went over the wire.
 
@@ -28,9 +29,11 @@ def build_record(trajectory, torque_limits, q, qd, q_des, qd_des, command, statu
     torque_limits : sequence of float
         The plant's limits per joint.
     q, qd, q_des, qd_des, command : array_like
-        Shape (K, 2), in joint order.
+        Shape (K, n), in joint order.
     status : str
         The plant's status: completed, diverged, or anything else (failed, aborted).
+    joints : sequence of str or None
+        The joint names in that order (None: the paper arm's).
 
     """
     q = np.asarray(q, dtype=float)
@@ -43,4 +46,5 @@ def build_record(trajectory, torque_limits, q, qd, q_des, qd_des, command, statu
         q_des=np.asarray(q_des, dtype=float), qd_des=np.asarray(qd_des, dtype=float),
         qdd_des=trajectory.acceleration[:count], jerk_des=trajectory.jerk[:count],
         dt=trajectory.dt, status=core_status, n_planned=trajectory.n_samples,
-        reason='' if core_status != FAILED else str(status))
+        reason='' if core_status != FAILED else str(status),
+        joints=None if joints is None else tuple(joints))

@@ -77,6 +77,26 @@ class RobotModel:
             if getattr(self, name) <= 0:
                 raise ValueError(f'{name} must be positive, got {getattr(self, name)}')
 
+    @property
+    def name(self):
+        """Return the shipped name of this arm, ``paper_2dof``."""
+        return 'paper_2dof'
+
+    @property
+    def joints(self):
+        """Return the joint names, base to tip (``joint1``, ``joint2``)."""
+        return JOINT_NAMES
+
+    @property
+    def n_joints(self):
+        """Return the number of joints (2)."""
+        return len(JOINT_NAMES)
+
+    @property
+    def payload_kg(self):
+        """Return the rated payload (kg): none is published for this prototype, so 0."""
+        return 0.0
+
     def with_friction(self, mode):
         """
         Return a copy with friction ``mode`` in {'viscous', 'none', 'coulomb', 'both'}.

@@ -7,164 +7,33 @@ the desired point at ``t_k``, saturated, recorded, and (for ``k < N``) held over
 ``[t_k, t_k+1)`` while ``substeps`` classical RK4 steps integrate the arm.
 ``tau_N`` is recorded but not applied.
 
-The hot loop is compiled with numba when it is installed (plain float
-arithmetic, no fast-math, so the compiled and interpreted paths agree); the
-plant node calls the very same :func:`hold_interval` for each control step.
+The hot loops are compiled with numba (:mod:`~mjopd_ros.core.rollout_kernels` for
+the paper arm, :mod:`~mjopd_ros.core.chain_rollout` for a URDF chain, and
+:mod:`~mjopd_ros.core.closed_loop` when sensing or the integral term is on).
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 import math
 
 from mjopd_ros.core import robot as robot_model
+from mjopd_ros.core.chain import make_work
+from mjopd_ros.core.chain_rollout import chain_rollout_kernel, scratch
+from mjopd_ros.core.closed_loop import run_closed_loop
+from mjopd_ros.core.rollout_kernels import _rollout_kernel
+from mjopd_ros.core.rollout_kernels import accelerations, hold_interval  # noqa: F401
+from mjopd_ros.core.rollout_kernels import is_diverged, saturate  # noqa: F401
+from mjopd_ros.core.rollout_kernels import VELOCITY_LIMIT  # noqa: F401
+from mjopd_ros.core.sensing import Sensing
 from mjopd_ros.core.trajectory import plan
 import numpy as np
 
-try:
-    from numba import njit
-except ImportError:  # pragma: no cover - exercised only without numba
-    def njit(*args, **kwargs):
-        """Return the function unchanged (numba is not installed)."""
-        if args and callable(args[0]):
-            return args[0]
-        return lambda function: function
-
-VELOCITY_LIMIT = 100.0
-"""Divergence threshold on |qd| at a sample (rad/s)."""
+CHAIN_SUBSTEPS = 4
+"""Default RK4 substeps of a URDF robot's task (see docs/benchmarks.md: convergence)."""
 
 COMPLETED = 'completed'
 DIVERGED = 'diverged'
 FAILED = 'failed'
-
-
-@njit(cache=True)
-def accelerations(p, q1, q2, v1, v2, tau1, tau2):
-    """
-    Return (qdd1, qdd2) of the arm for one state and torque (scalar floats).
-
-    Parameters
-    ----------
-    p : numpy.ndarray
-        Packed model, see :func:`mjopd_ros.core.robot.pack`.
-    q1, q2, v1, v2 : float
-        Positions and velocities.
-    tau1, tau2 : float
-        Applied torques.
-
-    """
-    l1 = p[0]
-    lc1 = p[1]
-    lc2 = p[2]
-    m1 = p[3]
-    m2 = p[4]
-    g = p[7]
-    c2 = math.cos(q2)
-    m11 = m1 * lc1 ** 2 + m2 * (l1 ** 2 + lc2 ** 2 + 2.0 * l1 * lc2 * c2) + p[5] + p[6]
-    m12 = m2 * (lc2 ** 2 + l1 * lc2 * c2) + p[6]
-    m22 = m2 * lc2 ** 2 + p[6]
-    h = m2 * l1 * lc2 * math.sin(q2)
-    s12 = math.sin(q1 + q2)
-    g2 = m2 * lc2 * g * s12
-    g1 = (m1 * lc1 + m2 * l1) * g * math.sin(q1) + g2
-    f1 = p[8] * v1
-    f2 = p[9] * v2
-    if p[10] != 0.0 or p[11] != 0.0:
-        f1 += p[10] * math.tanh(v1 / p[12])
-        f2 += p[11] * math.tanh(v2 / p[12])
-    r1 = tau1 + h * (2.0 * v1 * v2 + v2 ** 2) - g1 - f1
-    r2 = tau2 - h * v1 ** 2 - g2 - f2
-    det = m11 * m22 - m12 * m12
-    return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
-
-
-@njit(cache=True)
-def hold_interval(p, q1, q2, v1, v2, tau1, tau2, period, substeps):
-    """
-    Integrate one hold interval with ``substeps`` classical RK4 steps.
-
-    Parameters
-    ----------
-    p : numpy.ndarray
-        Packed model.
-    q1, q2, v1, v2 : float
-        State at the start of the interval.
-    tau1, tau2 : float
-        Torque held constant over the interval (already saturated).
-    period : float
-        Length of the interval (the control period).
-    substeps : int
-        Number of equal RK4 steps.
-
-    Returns
-    -------
-    tuple of float
-        (q1, q2, v1, v2) at the end of the interval.
-
-    """
-    h = period / substeps
-    for _ in range(substeps):
-        a1, a2 = accelerations(p, q1, q2, v1, v2, tau1, tau2)
-        k1q1, k1q2, k1v1, k1v2 = v1, v2, a1, a2
-        y1 = q1 + 0.5 * h * k1q1
-        y2 = q2 + 0.5 * h * k1q2
-        w1 = v1 + 0.5 * h * k1v1
-        w2 = v2 + 0.5 * h * k1v2
-        a1, a2 = accelerations(p, y1, y2, w1, w2, tau1, tau2)
-        k2q1, k2q2, k2v1, k2v2 = w1, w2, a1, a2
-        y1 = q1 + 0.5 * h * k2q1
-        y2 = q2 + 0.5 * h * k2q2
-        w1 = v1 + 0.5 * h * k2v1
-        w2 = v2 + 0.5 * h * k2v2
-        a1, a2 = accelerations(p, y1, y2, w1, w2, tau1, tau2)
-        k3q1, k3q2, k3v1, k3v2 = w1, w2, a1, a2
-        y1 = q1 + h * k3q1
-        y2 = q2 + h * k3q2
-        w1 = v1 + h * k3v1
-        w2 = v2 + h * k3v2
-        a1, a2 = accelerations(p, y1, y2, w1, w2, tau1, tau2)
-        k4q1, k4q2, k4v1, k4v2 = w1, w2, a1, a2
-        q1 = q1 + h / 6.0 * (k1q1 + 2.0 * k2q1 + 2.0 * k3q1 + k4q1)
-        q2 = q2 + h / 6.0 * (k1q2 + 2.0 * k2q2 + 2.0 * k3q2 + k4q2)
-        v1 = v1 + h / 6.0 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + k4v1)
-        v2 = v2 + h / 6.0 * (k1v2 + 2.0 * k2v2 + 2.0 * k3v2 + k4v2)
-    return q1, q2, v1, v2
-
-
-@njit(cache=True)
-def saturate(tau, limit):
-    """Clip one torque to [-limit, limit]."""
-    return min(max(tau, -limit), limit)
-
-
-@njit(cache=True)
-def is_diverged(q1, q2, v1, v2):
-    """Return True for a non-finite state or |qd| > VELOCITY_LIMIT."""
-    if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(v1)
-            and math.isfinite(v2)):
-        return True
-    return abs(v1) > VELOCITY_LIMIT or abs(v2) > VELOCITY_LIMIT
-
-
-@njit(cache=True)
-def _rollout_kernel(p, q_des, qd_des, kp1, kp2, kd1, kd2, x0, period, substeps,
-                    q_out, qd_out, tau_out):
-    """Run one rollout into the output arrays; return the number of valid samples."""
-    q1, q2, v1, v2 = x0[0], x0[1], x0[2], x0[3]
-    n = q_des.shape[0]
-    for k in range(n):
-        if is_diverged(q1, q2, v1, v2):
-            return k
-        q_out[k, 0] = q1
-        q_out[k, 1] = q2
-        qd_out[k, 0] = v1
-        qd_out[k, 1] = v2
-        tau1 = saturate(kp1 * (q_des[k, 0] - q1) + kd1 * (qd_des[k, 0] - v1), p[13])
-        tau2 = saturate(kp2 * (q_des[k, 1] - q2) + kd2 * (qd_des[k, 1] - v2), p[14])
-        tau_out[k, 0] = tau1
-        tau_out[k, 1] = tau2
-        if k + 1 < n:
-            q1, q2, v1, v2 = hold_interval(p, q1, q2, v1, v2, tau1, tau2, period, substeps)
-    return n
 
 
 @dataclass(frozen=True)
@@ -178,15 +47,21 @@ class Task:
     Attributes
     ----------
     start, goal : tuple of float
-        Boundary positions of the trajectory (rad).
+        Boundary positions of the trajectory (rad), one per joint of ``robot``.
     t0, duration, control_period : float
         Trajectory start, length and sample period (s).
     substeps : int
         RK4 steps per control period.
     initial_positions : tuple of float or None
         Plant state at t0 (``start`` when None); velocities start at zero.
-    robot : RobotModel
-        The arm.
+    robot : RobotModel or ChainRobot
+        The arm: the paper's (closed-form dynamics, :mod:`mjopd_ros.core.robot`) or a
+        URDF chain (:mod:`mjopd_ros.core.chain`); :func:`for_robot` gives its default task.
+    sensing : Sensing
+        Encoder, velocity estimate, delay and torque-rate limit (DESIGN.md section 7;
+        default all off, the paper's ideal plant).
+    seed : int
+        Seed of the position noise (used only when ``sensing.position_noise`` > 0).
 
     """
 
@@ -198,19 +73,29 @@ class Task:
     substeps: int = 4
     initial_positions: tuple = None
     robot: robot_model.RobotModel = field(default_factory=robot_model.RobotModel)
+    sensing: Sensing = field(default_factory=Sensing)
+    seed: int = 0
 
     def __post_init__(self):
         """Validate the settings (ValueError naming the bad one)."""
-        if len(self.start) != 2 or len(self.goal) != 2:
-            raise ValueError(f'start and goal need 2 values, got {len(self.start)} '
+        if not isinstance(self.sensing, Sensing):
+            raise ValueError(f'sensing must be a Sensing, got {type(self.sensing).__name__}')
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) \
+                or not 0 <= self.seed < 2 ** 63:
+            raise ValueError(f'seed must be an integer from 0 to 2^63 - 1, got {self.seed!r}')
+        n = self.robot.n_joints
+        if len(self.start) != n or len(self.goal) != n:
+            raise ValueError(f'start and goal need {n} values, got {len(self.start)} '
                              f'and {len(self.goal)}')
-        if self.initial_positions is not None and len(self.initial_positions) != 2:
-            raise ValueError(f'initial_positions needs 2 values, got '
+        if self.initial_positions is not None and len(self.initial_positions) != n:
+            raise ValueError(f'initial_positions needs {n} values, got '
                              f'{len(self.initial_positions)}')
+        for what, values in (('start', self.start), ('goal', self.goal)):
+            check_position_limits(self.robot, values, what)
         if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) \
                 or self.substeps < 1:
             raise ValueError(f'substeps must be a positive integer, got {self.substeps!r}')
-        self.trajectory  # noqa: B018 - validates duration and period
+        self.sensing.check_task(self.trajectory.n_samples)  # Validates duration and period.
 
     @cached_property
     def trajectory(self):
@@ -224,10 +109,52 @@ class Task:
         return robot_model.pack(self.robot)
 
     @property
+    def joints(self):
+        """Return the robot's joint names, base to tip."""
+        return tuple(self.robot.joints)
+
+    @property
     def x0(self):
-        """Return the initial state (q1, q2, qd1, qd2)."""
+        """Return the initial state (positions, then zero velocities)."""
         q = self.start if self.initial_positions is None else self.initial_positions
-        return np.array([q[0], q[1], 0.0, 0.0], dtype=float)
+        return np.array([float(v) for v in q] + [0.0] * len(q), dtype=float)
+
+    @cached_property
+    def chain_parameters(self):
+        """Return the arrays the chain kernel reads (a URDF robot only)."""
+        r = self.robot
+        return (r.arrays, np.asarray(r.viscous, dtype=float),
+                np.asarray(r.coulomb, dtype=float), float(r.coulomb_velocity),
+                np.asarray(r.torque_limits, dtype=float))
+
+
+def check_position_limits(robot, values, what):
+    """
+    Raise ValueError if a position of ``values`` lies outside its joint's limits.
+
+    The paper arm has no position limits; a URDF robot's come from ``<limit>``.
+    """
+    limits = getattr(robot, 'position_limits', None)
+    if limits is None:
+        return
+    for joint, value, (low, high) in zip(robot.joints, values, limits):
+        if not low <= float(value) <= high:
+            raise ValueError(f'{what} of {joint} {float(value):g} rad is outside its '
+                             f'limits [{low:g}, {high:g}]')
+
+
+def for_robot(robot, **overrides):
+    """
+    Return the default :class:`Task` of ``robot`` (its URDF's task), with ``overrides``.
+
+    The paper arm's default task is :class:`Task`'s own defaults.
+    """
+    if isinstance(robot, robot_model.RobotModel):
+        return Task(robot=robot, **overrides)
+    values = {'start': tuple(robot.default_start), 'goal': tuple(robot.default_goal),
+              'duration': float(robot.default_duration), 'substeps': CHAIN_SUBSTEPS}
+    values.update(overrides)
+    return Task(robot=robot, **values)
 
 
 @dataclass(frozen=True)
@@ -253,6 +180,17 @@ class RolloutRecord:
         N + 1.
     reason : str
         Why a rollout failed (empty otherwise).
+    joints : tuple of str or None
+        The joint of each column (None: the paper arm's ``joint1, joint2``, or
+        ``joint<i>`` for another count; see :attr:`joint_names`).
+    qm, qdm : numpy.ndarray or None
+        What the controller saw (measured position, estimated velocity), when
+        sensing is on (None: the true state).
+    command : numpy.ndarray or None
+        The controller's command c_k, when it differs from ``tau`` by more than the
+        saturation (a delay or a rate limit; None otherwise).
+    seed : int or None
+        The position noise seed of the rollout, when it had noise.
 
     """
 
@@ -268,6 +206,19 @@ class RolloutRecord:
     status: str = COMPLETED
     n_planned: int = 0
     reason: str = ''
+    joints: tuple = None
+    qm: np.ndarray = None
+    qdm: np.ndarray = None
+    command: np.ndarray = None
+    seed: int = None
+
+    @property
+    def joint_names(self):
+        """Return the joint of each column, in chain order."""
+        if self.joints is not None:
+            return tuple(self.joints)
+        n = self.q.shape[1]
+        return robot_model.JOINT_NAMES if n == 2 else tuple(f'joint{i + 1}' for i in range(n))
 
     @property
     def diverged(self):
@@ -280,7 +231,23 @@ class RolloutRecord:
         return self.status == COMPLETED
 
     @classmethod
-    def from_arrays(cls, trajectory, q, qd, tau, status=COMPLETED, reason=''):
+    def from_closed_loop(cls, task, count, q, qd, tau, qm, qdm, command):
+        """Build the record of :func:`~mjopd_ros.core.closed_loop.run_closed_loop`."""
+        traj = task.trajectory
+        sensing = task.sensing
+        paper = isinstance(task.robot, robot_model.RobotModel)
+        status = COMPLETED if count == traj.n_samples else DIVERGED
+        record = cls.from_arrays(traj, q[:count], qd[:count], tau[:count], status=status,
+                                 joints=None if paper else task.joints)
+        sensed = not sensing.ideal
+        actuated = sensing.command_delay > 0 or sensing.torque_rate_limit > 0
+        return replace(record, qm=qm[:count] if sensed else None,
+                       qdm=qdm[:count] if sensed else None,
+                       command=command[:count] if actuated else None,
+                       seed=task.seed if sensing.position_noise > 0 else None)
+
+    @classmethod
+    def from_arrays(cls, trajectory, q, qd, tau, status=COMPLETED, reason='', joints=None):
         """
         Build a record from actual arrays of K samples and the planned trajectory.
 
@@ -294,28 +261,32 @@ class RolloutRecord:
             'completed', 'diverged' or 'failed'.
         reason : str
             Why the rollout failed, if it did.
+        joints : tuple of str or None
+            The joint names (see :attr:`joint_names`).
 
         """
-        q = np.asarray(q, dtype=float).reshape(-1, 2)
+        n = trajectory.position.shape[1]
+        q = np.asarray(q, dtype=float).reshape(-1, n)
         k = q.shape[0]
-        return cls(t=trajectory.t[:k], q=q, qd=np.asarray(qd, dtype=float).reshape(-1, 2),
-                   tau=np.asarray(tau, dtype=float).reshape(-1, 2),
+        return cls(t=trajectory.t[:k], q=q, qd=np.asarray(qd, dtype=float).reshape(-1, n),
+                   tau=np.asarray(tau, dtype=float).reshape(-1, n),
                    q_des=trajectory.position[:k], qd_des=trajectory.velocity[:k],
                    qdd_des=trajectory.acceleration[:k], jerk_des=trajectory.jerk[:k],
                    dt=trajectory.dt, status=status, n_planned=trajectory.n_samples,
-                   reason=reason)
+                   reason=reason, joints=None if joints is None else tuple(joints))
 
 
-def _gain_pair(values, name):
+def _gain_vector(values, name, joints):
     values = np.asarray(values, dtype=float).reshape(-1)
-    if values.size != 2:
-        raise ValueError(f'{name} needs 2 values (joint1, joint2), got {values.size}')
+    if values.size != len(joints):
+        raise ValueError(f'{name} needs {len(joints)} values ({", ".join(joints)}), '
+                         f'got {values.size}')
     if not np.all(np.isfinite(values)) or np.any(values < 0):
         raise ValueError(f'{name} must be finite and >= 0, got {values.tolist()}')
     return values
 
 
-def simulate(task, kp, kd):
+def simulate(task, kp, kd, ki=None, i_clamp_min=None, i_clamp_max=None):
     """
     Run one in-process rollout of ``task`` with per-joint gains.
 
@@ -324,7 +295,11 @@ def simulate(task, kp, kd):
     task : Task
         The tracking task.
     kp, kd : sequence of float
-        Proportional and derivative gains (joint1, joint2).
+        Proportional and derivative gains, one per joint in chain order.
+    ki : sequence of float or None
+        Integral gains (None: PD, Eq. 13; DESIGN.md section 9).
+    i_clamp_min, i_clamp_max : sequence of float or None
+        The integral state's clamps (N m; default minus and plus the torque limits).
 
     Returns
     -------
@@ -332,18 +307,48 @@ def simulate(task, kp, kd):
         The samples up to the end of the rollout or the divergence.
 
     """
-    kp = _gain_pair(kp, 'kp')
-    kd = _gain_pair(kd, 'kd')
+    joints = task.joints
+    kp = _gain_vector(kp, 'kp', joints)
+    kd = _gain_vector(kd, 'kd', joints)
+    if ki is not None or not task.sensing.ideal:
+        gains = pid_gains(task, kp, kd, ki, i_clamp_min, i_clamp_max)
+        return RolloutRecord.from_closed_loop(task, *run_closed_loop(task, gains, ki is not None))
     traj = task.trajectory
+    paper = isinstance(task.robot, robot_model.RobotModel)
     n = traj.n_samples
-    q = np.empty((n, 2))
-    qd = np.empty((n, 2))
-    tau = np.empty((n, 2))
-    k = _rollout_kernel(task.packed_robot, traj.position, traj.velocity, kp[0], kp[1],
-                        kd[0], kd[1], task.x0, task.control_period, task.substeps,
-                        q, qd, tau)
+    q = np.empty((n, len(joints)))
+    qd = np.empty((n, len(joints)))
+    tau = np.empty((n, len(joints)))
+    if paper:
+        k = _rollout_kernel(task.packed_robot, traj.position, traj.velocity, kp[0], kp[1],
+                            kd[0], kd[1], task.x0, task.control_period, task.substeps,
+                            q, qd, tau)
+    else:
+        arrays, damping, friction, velocity, limits = task.chain_parameters
+        k = chain_rollout_kernel(arrays, damping, friction, velocity, limits, traj.position,
+                                 traj.velocity, kp, kd, task.x0[:len(joints)],
+                                 task.control_period, task.substeps, q, qd, tau,
+                                 scratch(len(joints)), make_work(len(joints)))
     status = COMPLETED if k == n else DIVERGED
-    return RolloutRecord.from_arrays(traj, q[:k], qd[:k], tau[:k], status=status)
+    return RolloutRecord.from_arrays(traj, q[:k], qd[:k], tau[:k], status=status,
+                                     joints=None if paper else joints)
+
+
+def pid_gains(task, kp, kd, ki, i_clamp_min, i_clamp_max):
+    """Return the (5, n) gains matrix of the closed loop: Kp, Ki, Kd, clamp min, clamp max."""
+    joints = task.joints
+    limits = np.asarray(task.robot.torque_limits, dtype=float)
+    ki = np.zeros(len(joints)) if ki is None else _gain_vector(ki, 'ki', joints)
+    low = -limits if i_clamp_min is None else np.asarray(i_clamp_min, dtype=float).reshape(-1)
+    high = limits if i_clamp_max is None else np.asarray(i_clamp_max, dtype=float).reshape(-1)
+    for name, values in (('i_clamp_min', low), ('i_clamp_max', high)):
+        if values.size != len(joints) or np.any(np.isnan(values)):
+            raise ValueError(f'{name} needs {len(joints)} numbers ({", ".join(joints)}), got '
+                             f'{values.tolist()}')
+    if np.any(low > high):
+        raise ValueError(f'i_clamp_min must be <= i_clamp_max, got {low.tolist()} and '
+                         f'{high.tolist()}')
+    return np.stack([kp, ki, kd, low, high])
 
 
 def simulate_many(task, kps, kds):

@@ -31,8 +31,8 @@ class TuningSettings:
 
     Attributes
     ----------
-    joint_order : tuple of str
-        Joints in tuning order.
+    joint_order : tuple of str or None
+        Joints in tuning order (None: from the tip to the base, the paper's order).
     population, generations : int
         M and N of the GA.
     crossover_probability, mutation_probability, sigma : float
@@ -50,12 +50,15 @@ class TuningSettings:
         alpha, beta, gamma, delta of Eq. 14.
     normalization : str
         'reference' or 'none'.
-    initial_kp, initial_kd : tuple of float
-        Initial gains of (joint1, joint2) (default: the paper's ZN-PD preset).
+    initial_kp, initial_kd : tuple of float or None
+        Initial gains per joint in chain order (default: the paper's ZN-PD preset,
+        for the paper arm only; another robot must give them).
+    joints : tuple of str
+        The robot's joints in chain order, base to tip (default the paper arm's).
 
     """
 
-    joint_order: tuple = ('joint2', 'joint1')
+    joint_order: tuple = None
     population: int = 20
     generations: int = 15
     crossover_probability: float = 0.8
@@ -68,23 +71,44 @@ class TuningSettings:
     bounds: SearchBounds = None
     weights: Weights = field(default_factory=Weights)
     normalization: str = 'reference'
-    initial_kp: tuple = preset('zn-pd-paper')[0]
-    initial_kd: tuple = preset('zn-pd-paper')[1]
+    initial_kp: tuple = None
+    initial_kd: tuple = None
+    joints: tuple = JOINT_NAMES
 
     def __post_init__(self):
         """Validate what the GA and objective do not validate themselves."""
-        if sorted(self.joint_order) != sorted(JOINT_NAMES):
-            raise ValueError(f'joint_order must name each of {list(JOINT_NAMES)} once, '
+        joints = tuple(self.joints)
+        object.__setattr__(self, 'joints', joints)
+        if len(set(joints)) != len(joints) or not joints:
+            raise ValueError(f'joints must be distinct names, got {list(joints)}')
+        if self.joint_order is None:
+            object.__setattr__(self, 'joint_order', joints[::-1])
+        object.__setattr__(self, 'joint_order', tuple(self.joint_order))
+        if sorted(self.joint_order) != sorted(joints) \
+                or len(set(self.joint_order)) != len(self.joint_order):
+            raise ValueError(f'joint_order must name each of {list(joints)} once, '
                              f'got {list(self.joint_order)}')
-        for name in ('initial_kp', 'initial_kd'):
+        n = len(joints)
+        for name, default in zip(('initial_kp', 'initial_kd'), preset('zn-pd-paper')):
             values = getattr(self, name)
-            if len(values) != 2 or not all(np.isfinite(v) and v >= 0 for v in values):
-                raise ValueError(f'{name} needs 2 finite values >= 0, got {list(values)}')
-        Objective(self.weights, self.normalization, {t: [1.0, 1.0] for t in 'E J T dT'.split()})
+            if values is None:
+                if joints != JOINT_NAMES:
+                    raise ValueError(f"{name} is needed: the paper's gains are for its arm "
+                                     f'(joint1, joint2), not for {", ".join(joints)}')
+                values = default
+            values = tuple(float(v) for v in values)
+            object.__setattr__(self, name, values)
+            if len(values) != n or not all(np.isfinite(v) and v >= 0 for v in values):
+                raise ValueError(f'{name} needs {n} finite values >= 0, got {list(values)}')
+        Objective(self.weights, self.normalization,
+                  {t: [1.0] * n for t in 'E J T dT'.split()})
         if self.bounds is not None and not isinstance(self.bounds, SearchBounds):
             raise ValueError(f'bounds must be a SearchBounds or None, got '
                              f'{type(self.bounds).__name__}')
-        for name in JOINT_NAMES:
+        if self.bounds is not None and tuple(self.bounds.joints) != joints:
+            raise ValueError(f'bounds are for joints {list(self.bounds.joints)}, the robot '
+                             f'has {list(joints)}')
+        for name in joints:
             GeneticSolver(None, self.joint_bounds(name), population=self.population,
                           generations=self.generations,
                           crossover_probability=self.crossover_probability,
@@ -100,7 +124,7 @@ class TuningSettings:
     def search_bounds(self):
         """Return the :class:`SearchBounds` of every joint (``kp_bounds``/``kd_bounds`` box)."""
         if self.bounds is None:
-            return fixed_bounds(self.kp_bounds, self.kd_bounds)
+            return fixed_bounds(self.kp_bounds, self.kd_bounds, joints=self.joints)
         return self.bounds
 
 
@@ -120,7 +144,7 @@ class Candidate:
     index : int
         Position in this batch.
     kp, kd : tuple of float
-        Gains of (joint1, joint2).
+        Gains of every joint, in chain order.
 
     """
 
@@ -199,7 +223,7 @@ class SequentialTuning:
         kp = list(self.settings.initial_kp)
         kd = list(self.settings.initial_kd)
         for name, (p, d) in self.tuned.items():
-            j = JOINT_NAMES.index(name)
+            j = self.settings.joints.index(name)
             kp[j], kd[j] = p, d
         return tuple(float(v) for v in kp), tuple(float(v) for v in kd)
 
@@ -215,7 +239,7 @@ class SequentialTuning:
             self._pending = [Candidate('reference', None, 0, 0, kp0, kd0)]
             return list(self._pending)
         joint = self.current_joint
-        j = JOINT_NAMES.index(joint)
+        j = self.settings.joints.index(joint)
         generation = self.solver.generation + 1
         batch = []
         for i, (p, d) in enumerate(self.solver.ask()):
@@ -247,7 +271,7 @@ class SequentialTuning:
             self.reference_terms = {k: v.tolist() for k, v in self.objective.reference.items()}
             self._new_solver()
             return [CandidateResult(batch[0], self.objective.evaluate(records[0], 0))]
-        j = JOINT_NAMES.index(self.current_joint)
+        j = self.settings.joints.index(self.current_joint)
         results = [CandidateResult(c, self.objective.evaluate(r, j))
                    for c, r in zip(batch, records)]
         self.solver.tell([r.evaluation.cost for r in results])
@@ -274,7 +298,8 @@ class SequentialTuning:
         """Return the JSON-ready ``{'gains', 'history', 'evaluations', 'at_bound'}`` of the run."""
         kp, kd = self.gains()
         return {
-            'gains': {name: {'p': kp[j], 'd': kd[j]} for j, name in enumerate(JOINT_NAMES)},
+            'gains': {name: {'p': kp[j], 'd': kd[j]}
+                      for j, name in enumerate(self.settings.joints)},
             'history': {name: list(self.results[name].history)
                         for name in self.settings.joint_order if name in self.results},
             'evaluations': self.evaluations,

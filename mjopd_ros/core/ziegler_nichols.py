@@ -22,13 +22,46 @@ Growth is the least-squares slope of ``log(amplitude)`` against time, where
 the amplitudes are half the differences between successive extrema of the
 error; fewer than three extrema count as stable (no oscillation). Then
 ``Kp = 0.8 Ku`` and ``Kd = Kp Tu / 8``.
+
+The other joints are held at their start by fixed PD gains: for the paper arm the
+paper's ZN-PD gains (as before); for a URDF robot the gains derived from the robot
+by :func:`holding_gains` (each joint a critically damped 10 Hz loop on the diagonal
+of the mass matrix at the start pose), and the first gain tried is the tested
+joint's holding Kp.
 """
 
 from dataclasses import dataclass, replace
 import math
 
+from mjopd_ros.core.chain_rollout import mass_matrix
 from mjopd_ros.core.gains import preset
+from mjopd_ros.core.robot import RobotModel
 import numpy as np
+
+HOLD_FREQUENCY = 10.0
+"""Natural frequency (Hz) of the loops :func:`holding_gains` gives a URDF robot's joints."""
+HOLD_DAMPING_RATIO = 1.0
+"""Damping ratio of those loops (critically damped)."""
+
+
+def holding_gains(task):
+    """
+    Return ``(kp, kd)`` tuples that hold the robot's joints during the experiment.
+
+    The paper arm: the paper's ZN-PD preset. A URDF robot: per joint
+    ``Kp = M_jj w^2`` and ``Kd = 2 zeta M_jj w`` with ``M_jj`` the diagonal of the
+    mass matrix at the task's start, ``w = 2 pi`` :data:`HOLD_FREQUENCY` and
+    ``zeta =`` :data:`HOLD_DAMPING_RATIO`: each joint alone a critically damped
+    10 Hz loop, far from the sampled loop's stability limit (``Kd dt / M_jj`` is
+    0.13 at 1 ms, against about 2).
+    """
+    if isinstance(task.robot, RobotModel):
+        return preset('zn-pd-paper')
+    q0 = task.start if task.initial_positions is None else task.initial_positions
+    diagonal = np.diag(mass_matrix(task.robot, q0))
+    w = 2.0 * math.pi * HOLD_FREQUENCY
+    return (tuple(float(m * w * w) for m in diagonal),
+            tuple(float(2.0 * HOLD_DAMPING_RATIO * m * w) for m in diagonal))
 
 
 @dataclass(frozen=True)
@@ -39,7 +72,7 @@ class ZNResult:
     Attributes
     ----------
     joint : int
-        Joint index (0 = joint1).
+        Joint index in chain order (0 = the base joint).
     ku, tu : float
         Ultimate gain (N m/rad) and period (s).
     kp, kd : float
@@ -111,16 +144,17 @@ class UltimateGainExperiment:
         constant set point ``start + step`` on the tested joint, starting at
         ``start``.
     joint : int
-        0 for joint1, 1 for joint2.
+        The joint's index in chain order (0 = the base joint).
     step : float
         Set-point step (rad), small enough that the torque stays unsaturated.
     duration : float
         Length of each rollout (s).
     hold_gains : tuple or None
-        ``(kp, kd)`` of both joints; the other joint uses its entries
-        (default: the paper's ZN-PD preset).
-    kp_guess : float
-        First gain tried.
+        ``(kp, kd)`` of every joint; the other joints use their entries
+        (default: :func:`holding_gains` of the task).
+    kp_guess : float or None
+        First gain tried (None: 1000 N m/rad for the paper arm, the tested
+        joint's holding Kp for a URDF robot).
     tolerance : float
         Relative width of the final bracket.
     max_rollouts : int
@@ -129,9 +163,16 @@ class UltimateGainExperiment:
     """
 
     def __init__(self, task, joint, *, step=0.001, duration=1.0, hold_gains=None,
-                 kp_guess=1000.0, tolerance=1e-3, max_rollouts=80):
-        if joint not in (0, 1):
-            raise ValueError(f'joint must be 0 or 1, got {joint}')
+                 kp_guess=None, tolerance=1e-3, max_rollouts=80):
+        n = len(task.start)
+        if isinstance(joint, bool) or not isinstance(joint, (int, np.integer)) \
+                or not 0 <= joint < n:
+            raise ValueError(f'joint must be an index from 0 to {n - 1}, got {joint}')
+        joint = int(joint)
+        self.name = task.robot.joints[joint]
+        held = hold_gains if hold_gains is not None else holding_gains(task)
+        if kp_guess is None:
+            kp_guess = 1000.0 if isinstance(task.robot, RobotModel) else held[0][joint]
         if not (step > 0 and math.isfinite(step)):
             raise ValueError(f'step must be positive, got {step}')
         if not (kp_guess > 0 and math.isfinite(kp_guess)):
@@ -145,7 +186,7 @@ class UltimateGainExperiment:
         setpoint[joint] += self.step
         self.task = replace(task, start=tuple(setpoint), goal=tuple(setpoint),
                             duration=float(duration), initial_positions=start)
-        hold_kp, hold_kd = hold_gains if hold_gains is not None else preset('zn-pd-paper')
+        hold_kp, hold_kd = held
         self.hold_kp = tuple(float(v) for v in hold_kp)
         self.hold_kd = tuple(float(v) for v in hold_kd)
         self.tolerance = float(tolerance)
@@ -177,7 +218,7 @@ class UltimateGainExperiment:
         if self.done:
             raise StopIteration('the experiment is done')
         if self.rollouts >= self.max_rollouts:
-            raise RuntimeError(f'no ultimate gain found for joint{self.joint + 1} within '
+            raise RuntimeError(f'no ultimate gain found for {self.name} within '
                                f'{self.max_rollouts} rollouts')
         kp = self.ku if self._measuring else self.next_kp
         kps, kds = self.gains_for(kp)
@@ -200,7 +241,7 @@ class UltimateGainExperiment:
         if self._measuring:
             self.tu = oscillation_period(record.t, self.error(record))
             if not math.isfinite(self.tu):
-                raise RuntimeError(f'joint{self.joint + 1} does not oscillate at Ku={self.ku}')
+                raise RuntimeError(f'{self.name} does not oscillate at Ku={self.ku}')
             return True
         kp = self.next_kp
         growth, unstable = self.classify(record)

@@ -1,0 +1,226 @@
+"""
+The closed loop with sensing, actuation and PID (DESIGN.md sections 7 and 9).
+
+:func:`closed_loop_kernel` runs a whole rollout of either robot kind (the paper
+arm's closed form or a URDF chain) with every stage of section 7 and the PID law
+of section 9. With every stage off and no integral term it computes exactly what
+the plain kernels of :mod:`mjopd_ros.core.rollout` compute (a test holds them
+equal), which stay as the fast path of the ideal PD loop.
+
+The per-step stages are separate compiled functions that the plant and the
+controller nodes call too (:func:`measure`, :func:`actuate`, :func:`pid_command`),
+so a rollout through the graph equals this one to the last bit.
+"""
+
+from mjopd_ros.core.chain import make_work
+from mjopd_ros.core.chain_rollout import chain_diverged, chain_hold_interval, scratch
+from mjopd_ros.core.rollout_kernels import hold_interval
+import numpy as np
+
+try:
+    from numba import njit
+except ImportError:  # pragma: no cover - exercised only without numba
+    def njit(*args, **kwargs):
+        """Return the function unchanged (numba is not installed)."""
+        if args and callable(args[0]):
+            return args[0]
+        return lambda function: function
+
+PAPER_KIND = 0
+"""Robot kind of the paper arm (packed closed-form parameters)."""
+CHAIN_KIND = 1
+"""Robot kind of a URDF chain (ChainArrays)."""
+EXACT_VELOCITY = 0
+DIFFERENCE_VELOCITY = 1
+
+# Rows of the per-joint state (see state()).
+_QM_PREVIOUS, _V_ESTIMATE, _INTEGRAL, _APPLIED = range(4)
+STATE_ROWS = 4
+
+
+def state(n_joints, delay):
+    """Return ``(joint_state, command_history)`` zeroed for a new rollout."""
+    return np.zeros((STATE_ROWS, n_joints)), np.zeros((delay + 1, n_joints))
+
+
+@njit(cache=True)
+def measure(k, q, v, noise, step, alpha, velocity_mode, dt, joint_state, qm, vm):
+    """
+    Write what the controller sees at sample ``k``: ``qm`` and the velocity estimate ``vm``.
+
+    Parameters
+    ----------
+    k : int
+        Sample index (0 starts a rollout: ``r_0 = 0``, ``v_{-1} = 0``).
+    q, v : numpy.ndarray
+        True positions and velocities at ``t_k``.
+    noise : numpy.ndarray
+        Position noise of this sample per joint (zeros: none).
+    step : float
+        Encoder quantum ``D = 2 pi / counts`` (0: exact).
+    alpha : float
+        Low-pass coefficient ``a`` (1: no filter).
+    velocity_mode : int
+        :data:`EXACT_VELOCITY` or :data:`DIFFERENCE_VELOCITY`.
+    dt : float
+        Control period.
+    joint_state : numpy.ndarray
+        The rollout's per-joint state (:func:`state`), updated.
+    qm, vm : numpy.ndarray
+        Outputs.
+
+    """
+    for j in range(q.shape[0]):
+        m = q[j]
+        if step > 0.0:
+            m = step * np.rint(q[j] / step)
+        m = m + noise[j]
+        if velocity_mode == EXACT_VELOCITY:
+            estimate = v[j]
+        else:
+            r = 0.0 if k == 0 else (m - joint_state[_QM_PREVIOUS, j]) / dt
+            previous = joint_state[_V_ESTIMATE, j]
+            estimate = previous + alpha * (r - previous)
+            joint_state[_V_ESTIMATE, j] = estimate
+        joint_state[_QM_PREVIOUS, j] = m
+        qm[j] = m
+        vm[j] = estimate
+
+
+@njit(cache=True)
+def pid_command(gains, integral_on, q_des, qd_des, qm, vm, dt, joint_state, command):
+    """
+    Write the controller's command (Eq. 13, with the integral of section 9 when on).
+
+    ``gains`` rows: Kp, Ki, Kd, i_clamp_min, i_clamp_max. The integral state
+    ``I_k = clip(I_{k-1} + Ki e_k dt, i_clamp_min, i_clamp_max)`` and
+    ``c = Kp e + I + Kd ed``; without the integral ``c = Kp e + Kd ed``.
+    """
+    for j in range(qm.shape[0]):
+        e = q_des[j] - qm[j]
+        ed = qd_des[j] - vm[j]
+        if integral_on:
+            integral = joint_state[_INTEGRAL, j] + gains[1, j] * e * dt
+            integral = min(max(integral, gains[3, j]), gains[4, j])
+            joint_state[_INTEGRAL, j] = integral
+            command[j] = gains[0, j] * e + integral + gains[2, j] * ed
+        else:
+            command[j] = gains[0, j] * e + gains[2, j] * ed
+
+
+@njit(cache=True)
+def actuate(k, command, limits, rate_step, delay, history, joint_state, applied):
+    """
+    Write the torque applied over ``[t_k, t_k+1)``: delayed, rate-limited, saturated.
+
+    ``rate_step`` is ``R dt`` (0: no rate limit); ``history`` holds the last
+    ``delay + 1`` commands (a ring).
+    """
+    size = delay + 1
+    for j in range(command.shape[0]):
+        history[k % size, j] = command[j]
+        delayed = history[(k - delay) % size, j] if k >= delay else 0.0
+        if rate_step > 0.0:
+            previous = joint_state[_APPLIED, j]
+            delayed = previous + min(max(delayed - previous, -rate_step), rate_step)
+        u = min(max(delayed, -limits[j]), limits[j])
+        joint_state[_APPLIED, j] = u
+        applied[j] = u
+
+
+@njit(cache=True)
+def closed_loop_kernel(kind, packed, arrays, damping, friction, friction_velocity, limits,
+                       q_des, qd_des, gains, integral_on, noise, step, alpha, velocity_mode,
+                       rate_step, delay, q0, period, substeps, q_out, qd_out, tau_out, qm_out,
+                       vm_out, command_out, buf, work):
+    """Run one rollout with every stage; return the number of valid samples."""
+    n_samples = q_des.shape[0]
+    n = q0.shape[0]
+    q = np.empty(n)
+    v = np.zeros(n)
+    for j in range(n):
+        q[j] = q0[j]
+    joint_state = np.zeros((STATE_ROWS, n))
+    history = np.zeros((delay + 1, n))
+    qm = np.empty(n)
+    vm = np.empty(n)
+    command = np.empty(n)
+    applied = np.empty(n)
+    for k in range(n_samples):
+        if chain_diverged(q, v):
+            return k
+        measure(k, q, v, noise[k], step, alpha, velocity_mode, period, joint_state, qm, vm)
+        pid_command(gains, integral_on, q_des[k], qd_des[k], qm, vm, period, joint_state,
+                    command)
+        actuate(k, command, limits, rate_step, delay, history, joint_state, applied)
+        for j in range(n):
+            q_out[k, j] = q[j]
+            qd_out[k, j] = v[j]
+            qm_out[k, j] = qm[j]
+            vm_out[k, j] = vm[j]
+            command_out[k, j] = command[j]
+            tau_out[k, j] = applied[j]
+        if k + 1 < n_samples:
+            if kind == PAPER_KIND:
+                q[0], q[1], v[0], v[1] = hold_interval(packed, q[0], q[1], v[0], v[1],
+                                                       applied[0], applied[1], period,
+                                                       substeps)
+            else:
+                chain_hold_interval(arrays, damping, friction, friction_velocity, q, v,
+                                    applied, period, substeps, buf, work)
+    return n_samples
+
+
+def noise_of(task):
+    """
+    Return the position noise of a rollout, shape (N + 1, n) (zeros without noise).
+
+    ``numpy.random.default_rng(task.seed).normal(0.0, sigma, size=(N + 1, n))``.
+    """
+    shape = (task.trajectory.n_samples, len(task.start))
+    sigma = task.sensing.position_noise
+    if sigma == 0:
+        return np.zeros(shape)
+    return np.random.default_rng(task.seed).normal(0.0, sigma, size=shape)
+
+
+def _dummy_chain(n):
+    """Return ChainArrays of zeros (the unused argument of the paper arm's kernel)."""
+    from mjopd_ros.core.chain import make_arrays
+    return make_arrays(np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 3)),
+                       np.tile([0.0, 0.0, 1.0], (n, 1)), np.ones(n), np.zeros((n, 3)),
+                       np.tile(np.eye(3), (n, 1, 1)))
+
+
+def run_closed_loop(task, gains, integral_on):
+    """
+    Run :func:`closed_loop_kernel` for ``task`` with the (5, n) ``gains`` matrix.
+
+    Returns
+    -------
+    tuple
+        ``(count, q, qd, tau, qm, qdm, command)``: the valid samples and the arrays.
+
+    """
+    traj = task.trajectory
+    sensing = task.sensing
+    n_samples = traj.n_samples
+    n = len(task.start)
+    robot = task.robot
+    if hasattr(robot, 'arrays'):
+        kind, packed = CHAIN_KIND, np.zeros(15)
+        arrays, damping, friction, velocity, limits = task.chain_parameters
+    else:
+        kind, packed = PAPER_KIND, task.packed_robot
+        arrays, damping, friction, velocity = _dummy_chain(n), np.zeros(n), np.zeros(n), 0.01
+        limits = np.asarray(robot.torque_limits, dtype=float)
+    out = [np.empty((n_samples, n)) for _ in range(6)]
+    mode = DIFFERENCE_VELOCITY if sensing.velocity_estimate == 'difference' \
+        else EXACT_VELOCITY
+    count = closed_loop_kernel(
+        kind, packed, arrays, damping, friction, velocity, limits, traj.position,
+        traj.velocity, gains, integral_on, noise_of(task), sensing.encoder_step(),
+        sensing.filter_coefficient(task.control_period), mode,
+        sensing.torque_rate_limit * task.control_period, sensing.command_delay,
+        task.x0[:n], task.control_period, task.substeps, *out, scratch(n), make_work(n))
+    return (count, *out)
