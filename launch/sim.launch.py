@@ -9,7 +9,9 @@ with /clock. ``tune.launch.py`` brings up the workers and the tuner together.
 ``prefix:=hostA`` puts them under /hostA (one worker) or /hostA/w0 .. (N), as
 ``mjopd sim --prefix hostA``. ``compose:=true`` (the default, as ``mjopd sim``)
 runs each worker's three nodes in one process (the ``worker`` executable);
-``compose:=false`` runs one process per node.
+``compose:=false`` runs one process per node. The launch runs until Ctrl-C,
+as ``mjopd sim`` does; every parameter it passes is a file or a boolean, so
+launch_ros never writes a list with a Python tag.
 """
 
 import os

@@ -7,16 +7,29 @@ tuner reads ``tuner_params_file`` (default the installed
 to the namespaces started here, so the two always agree. Arguments:
 ``workers``, ``params_file`` (the worker nodes), ``free_running``,
 ``tuner_params_file``.
+
+It behaves as ``mjopd tune --backend graph``: when the tuner exits, the launch
+shuts down (every worker is stopped) and ``ros2 launch`` exits with status 0
+if the tuner succeeded, else non-zero. The tuner's ``workers`` list goes in a
+parameters file of plain YAML written here: a ``parameters=[{...}]`` dict
+would be written by launch_ros with ``yaml.dump``, a list as
+``!!python/tuple``.
 """
 
 import importlib.util
 import os
+import tempfile
 
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
+from launch.actions import EmitEvent
 from launch.actions import OpaqueFunction
+from launch.actions import RegisterEventHandler
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+import yaml
 
 
 def _sim_launch():
@@ -47,13 +60,55 @@ def default_params(name):
         return ''
 
 
-def tuner_node(workers, tuner_params_file):
-    """Return the tuner's Node action, its ``workers`` set to those of ``workers`` graphs."""
+def workers_params_text(workers):
+    """Return a parameters file (plain YAML) setting the tuner's ``workers`` to the graphs."""
     namespaces = [ns or '/' for ns in SIM.worker_namespaces(workers)]
+    return yaml.safe_dump({'/**': {'ros__parameters': {'workers': namespaces}}},
+                          default_flow_style=False)
+
+
+def workers_params_file(workers, directory=None):
+    """Write :func:`workers_params_text` to a new file (as launch_ros writes its own); its path."""
+    with tempfile.NamedTemporaryFile('w', prefix='mjopd_tuner_workers_', suffix='.yaml',
+                                     dir=directory, delete=False) as handle:
+        handle.write(workers_params_text(workers))
+    return handle.name
+
+
+def tuner_node(workers, tuner_params_file, directory=None):
+    """Return the tuner's Node action, its ``workers`` set to those of ``workers`` graphs."""
     parameters = [tuner_params_file] if tuner_params_file else []
-    parameters.append({'workers': namespaces})
+    parameters.append(workers_params_file(workers, directory))
     return Node(package='mjopd_ros', executable='tuner', name='tuner',
                 parameters=parameters, output='screen')
+
+
+def on_tuner_exit(event, context):
+    """
+    End the launch when the tuner exits; fail it when the tuner failed.
+
+    Returns
+    -------
+    list
+        A Shutdown event after a tuner that exited with status 0.
+
+    Raises
+    ------
+    RuntimeError
+        After any other status: launch then shuts down and ``ros2 launch``
+        exits with status 1.
+
+    """
+    if event.returncode == 0:
+        return [EmitEvent(event=Shutdown(reason='the tuner finished'))]
+    raise RuntimeError(f'the tuner exited with status {event.returncode}')
+
+
+def tuner_actions(workers, tuner_params_file):
+    """Return the tuner's Node and the handler that ends the launch when it exits."""
+    tuner = tuner_node(workers, tuner_params_file)
+    return [tuner, RegisterEventHandler(OnProcessExit(target_action=tuner,
+                                                      on_exit=on_tuner_exit))]
 
 
 def _expand(context):
@@ -63,8 +118,8 @@ def _expand(context):
         'true', '1', 'yes')
     tuner_params_file = LaunchConfiguration('tuner_params_file').perform(context)
     compose = LaunchConfiguration('compose').perform(context).lower() in ('true', '1', 'yes')
-    return SIM.worker_nodes(workers, params_file, free_running, '', compose) + [
-        tuner_node(workers, tuner_params_file)]
+    return (SIM.worker_nodes(workers, params_file, free_running, '', compose)
+            + tuner_actions(workers, tuner_params_file))
 
 
 def generate_launch_description():

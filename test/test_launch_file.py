@@ -76,12 +76,15 @@ def _load_with_stand_ins(monkeypatch, path):
     import types
 
     modules = {}
-    for name in ('launch', 'launch.actions', 'launch.substitutions', 'launch_ros',
-                 'launch_ros.actions'):
+    for name in ('launch', 'launch.actions', 'launch.substitutions', 'launch.event_handlers',
+                 'launch.events', 'launch_ros', 'launch_ros.actions'):
         modules[name] = types.ModuleType(name)
     modules['launch'].LaunchDescription = _Recorded
-    modules['launch.actions'].DeclareLaunchArgument = _Recorded
-    modules['launch.actions'].OpaqueFunction = _Recorded
+    for action in ('DeclareLaunchArgument', 'OpaqueFunction', 'EmitEvent',
+                   'RegisterEventHandler'):
+        setattr(modules['launch.actions'], action, _Recorded)
+    modules['launch.event_handlers'].OnProcessExit = _Recorded
+    modules['launch.events'].Shutdown = _Recorded
     modules['launch.substitutions'].LaunchConfiguration = _Recorded
     modules['launch_ros.actions'].Node = _Recorded
     for name, module in modules.items():
@@ -116,13 +119,39 @@ def test_sim_launch_defaults_to_the_tuners_workers(monkeypatch):
 
 @pytest.mark.parametrize('workers, namespaces', [(1, ['/']), (2, ['/w0', '/w1']),
                                                  (3, ['/w0', '/w1', '/w2'])])
-def test_tune_launch_tuner_uses_the_launched_workers(monkeypatch, workers, namespaces):
+def test_tune_launch_tuner_uses_the_launched_workers(monkeypatch, tmp_path, workers,
+                                                     namespaces):
+    from mjopd_ros.params.files import check_params_file
+
     module = _load_with_stand_ins(monkeypatch, TUNE_LAUNCH_FILE)
-    tuner = module.tuner_node(workers, 'tuner.yaml')
+    tuner = module.tuner_node(workers, 'tuner.yaml', directory=tmp_path)
     assert tuner.kwargs['executable'] == 'tuner'
-    assert tuner.kwargs['parameters'] == ['tuner.yaml', {'workers': namespaces}]
+    first, workers_file = tuner.kwargs['parameters']
+    assert first == 'tuner.yaml'
+    text = pathlib.Path(workers_file).read_text()
+    assert '!!' not in text  # Plain YAML: no tag for launch_ros or rcl to read.
+    (_, _, values, _), = check_params_file(workers_file, ['tuner'])
+    assert values == {'workers': namespaces}
     nodes = module.SIM.worker_nodes(workers, '', False)
     assert len(nodes) == 3 * workers
+
+
+class _Exited:
+    def __init__(self, returncode):
+        self.returncode = returncode
+
+
+def test_tune_launch_ends_with_the_tuner(monkeypatch, tmp_path):
+    """Check the tuner's exit shuts the launch down, and fails it after a failed tuner."""
+    module = _load_with_stand_ins(monkeypatch, TUNE_LAUNCH_FILE)
+    monkeypatch.setattr(module.tempfile, 'tempdir', str(tmp_path))
+    tuner, handler = module.tuner_actions(2, 'tuner.yaml')
+    on_exit = handler.args[0].kwargs
+    assert on_exit['target_action'] is tuner and on_exit['on_exit'] is module.on_tuner_exit
+    emit, = module.on_tuner_exit(_Exited(0), None)
+    assert emit.kwargs['event'].kwargs == {'reason': 'the tuner finished'}
+    with pytest.raises(RuntimeError, match=r'^the tuner exited with status 3$'):
+        module.on_tuner_exit(_Exited(3), None)
 
 
 def test_tune_launch_defaults_find_the_config_files(monkeypatch):

@@ -23,9 +23,11 @@ the values checked are the values the node would get. Every error is one
 line ``FILE: KEY: what is wrong`` naming the key, e.g.
 ``sim.yaml: /**/plant.ros__parameters.link.m3: unknown parameter of plant``.
 
-Stricter than rcl: duplicate keys, YAML aliases, an entry with keys besides
-``ros__parameters`` (rcl's nested-namespace form) and tags outside the YAML
-core schema are refused.
+The file is read by the package's one loader,
+:func:`mjopd_ros.params.rcl_yaml.parse_params_text`, which accepts what rcl
+accepts (launch_ros's ``yaml.dump`` files with ``!!python/tuple`` included)
+and refuses what rcl refuses or misreads (docs/design.md, "Parameter files as
+rcl reads them").
 """
 
 import argparse

@@ -1,44 +1,180 @@
 """
-Read and write gains files: ROS 2 parameter files for ``pd_controller``.
+Read and write gains files: ROS 2 parameter files with ``gains.<joint>.p/d``.
 
 Written files look like::
 
     /**/pd_controller:
       ros__parameters:
+        joints: [joint1, joint2]
         gains:
           joint1: {p: 5611.43, d: 969.85}
           joint2: {p: 1495.46, d: 424.93}
 
-and are ``--params-file`` ready. Reading also accepts a node name without the
-wildcard and the JSON printed by ``mjopd tune --json`` (``{"gains": ...}``).
-YAML is loaded with ``yaml.safe_load`` (no object construction).
+and are ``--params-file`` ready. Reading goes through the package's one
+parameters-file loader (:func:`mjopd_ros.params.rcl_yaml.parse_params_text`),
+so it takes every form rcl takes: dotted keys (``gains.joint1.p: 5000.0``),
+``/**``, namespaced and fully qualified node names (the output of ``ros2
+param dump``), several entries (merged as rclpy merges them for a
+``pd_controller`` node), and a ros2_control joint_trajectory_controller file
+(``<controller>: ros__parameters: {joints: [...], gains: {<joint>: {p, i, d,
+i_clamp_max, i_clamp_min, ...}}}``) under any node name when it is the only
+entry with gains. It also reads the JSON printed by ``mjopd tune --json``
+(``{"gains": {"joint1": {"p": ..., "d": ...}, ...}}``). Nothing is constructed
+from the file.
 """
 
 import json
 import math
 
 from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.params.rcl_yaml import ParamsFileError
+from mjopd_ros.params.rcl_yaml import parse_params_text
 import yaml
+
+CONTROLLER = 'pd_controller'
+REQUIRED = ('p', 'd')
+OPTIONAL = ('i', 'i_clamp_max', 'i_clamp_min')
+"""Per-joint gains returned when present; other keys (ff_velocity_scale, ...) are ignored."""
 
 
 class GainsFileError(ValueError):
     """A gains file that cannot be used; the message says why."""
 
 
-def _gains_from_mapping(gains, path):
-    kp, kd = [], []
-    for joint in JOINT_NAMES:
-        entry = gains.get(joint) if isinstance(gains, dict) else None
-        if not isinstance(entry, dict) or 'p' not in entry or 'd' not in entry:
+def _check(value, name, path, non_negative=True):
+    bad = isinstance(value, bool) or not isinstance(value, (int, float))
+    if bad or not math.isfinite(value) or (non_negative and value < 0):
+        wanted = 'a finite number >= 0' if non_negative else 'a finite number'
+        raise GainsFileError(f'{path}: {name} must be {wanted}, got {value!r}')
+    return float(value)
+
+
+def _joint_gains(values, path):
+    """Return ``{joint: {key: float}}`` from dotted ``gains.<joint>.<key>`` values, file order."""
+    by_joint = {}
+    for name, value in values.items():
+        parts = name.split('.')
+        if parts[0] != 'gains' or len(parts) != 3:
+            continue
+        joint, key = parts[1], parts[2]
+        entry = by_joint.setdefault(joint, {})
+        if key in REQUIRED + OPTIONAL:
+            entry[key] = _check(value, name, path, non_negative=not key.startswith('i_clamp'))
+    for joint, entry in by_joint.items():
+        if not all(key in entry for key in REQUIRED):
             raise GainsFileError(f'{path}: gains.{joint} needs keys p and d')
-        for key, out in (('p', kp), ('d', kd)):
-            v = entry[key]
-            bad = isinstance(v, bool) or not isinstance(v, (int, float))
-            if bad or not math.isfinite(v) or v < 0:
-                raise GainsFileError(f'{path}: gains.{joint}.{key} must be a finite number '
-                                     f'>= 0, got {v!r}')
-            out.append(float(v))
-    return tuple(kp), tuple(kd)
+        if 'i_clamp_min' in entry and 'i_clamp_max' in entry \
+                and entry['i_clamp_min'] > entry['i_clamp_max']:
+            raise GainsFileError(f'{path}: gains.{joint}: i_clamp_min '
+                                 f'{entry["i_clamp_min"]!r} is above i_clamp_max '
+                                 f'{entry["i_clamp_max"]!r}')
+    return {joint: {key: entry[key] for key in REQUIRED + OPTIONAL if key in entry}
+            for joint, entry in by_joint.items()}
+
+
+def _controller_names(entries):
+    """Return the node names a ``pd_controller`` may have that the entries apply to."""
+    names = []
+    for key, _, _, _ in entries:
+        tokens = (key if key.startswith('/') else f'/{key}')[1:].split('/')
+        if tokens[-1] not in ('*', '**', CONTROLLER):
+            continue
+        namespace = ''.join(f'/{"x" if token == "*" else token}' for token in tokens[:-1]
+                            if token != '**')
+        if f'{namespace}/{CONTROLLER}' not in names:
+            names.append(f'{namespace}/{CONTROLLER}')
+    return names
+
+
+def _gains_of_entries(entries, path):
+    """Return the gains the entries give a ``pd_controller``, else those of the only entry."""
+    found = {}
+    for fqn in _controller_names(entries):
+        values = {}
+        for _, regex, entry_values, _ in entries:  # Later entries win, as in rclpy.
+            if regex.fullmatch(fqn):
+                values.update(entry_values)
+        gains = _joint_gains(values, path)
+        if gains:
+            found[fqn] = gains
+    distinct = []
+    for gains in found.values():
+        if gains not in distinct:
+            distinct.append(gains)
+    if len(distinct) > 1:
+        raise GainsFileError(f'{path}: different gains for {" and ".join(found)}; give the '
+                             f'gains of one {CONTROLLER}')
+    if distinct:
+        return distinct[0]
+    with_gains = [(key, _joint_gains(values, path)) for key, _, values, _ in entries]
+    with_gains = [(key, gains) for key, gains in with_gains if gains]
+    if len(with_gains) == 1:
+        return with_gains[0][1]
+    if with_gains:
+        raise GainsFileError(f'{path}: gains for several nodes '
+                             f'({", ".join(key for key, _ in with_gains)}) and none for '
+                             f'{CONTROLLER}; give one')
+    raise GainsFileError(f'{path}: no pd_controller gains found (expected gains.<joint>.p and '
+                         f'.d under ros__parameters)')
+
+
+def _json_gains(text, path):
+    """Return the gains of ``mjopd tune --json`` output, or None if ``text`` is not that."""
+    try:
+        data = json.loads(text)
+    except ValueError:
+        return None
+    if not isinstance(data, dict) or 'gains' not in data:
+        return None
+    gains = data['gains']
+    if not isinstance(gains, dict) or not gains:
+        raise GainsFileError(f'{path}: "gains" must map joint names to {{"p": .., "d": ..}}')
+    values = {}
+    for joint, entry in gains.items():
+        if not isinstance(entry, dict):
+            raise GainsFileError(f'{path}: gains.{joint} needs keys p and d')
+        values.update({f'gains.{joint}.{key}': value for key, value in entry.items()})
+    return _joint_gains(values, path)
+
+
+def read_gains_by_joint(path):
+    """
+    Return the gains of a gains file as ``{joint: {'p', 'd'[, 'i', 'i_clamp_max', ...]}}``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ROS 2 parameters file (any form rcl reads) or ``mjopd tune --json``
+        output.
+
+    Returns
+    -------
+    dict
+        Keyed by joint name in file order; per joint the floats ``p`` and
+        ``d``, and ``i``, ``i_clamp_max``, ``i_clamp_min`` when given.
+
+    Raises
+    ------
+    GainsFileError
+        If the file is missing, not a parameters file rcl reads, or has no
+        usable gains.
+
+    """
+    try:
+        with open(path, encoding='utf-8') as f:
+            text = f.read()
+    except OSError as exc:
+        raise GainsFileError(f'{path}: cannot read ({exc.strerror})') from None
+    except UnicodeDecodeError:
+        raise GainsFileError(f'{path}: not a UTF-8 text file') from None
+    gains = _json_gains(text, path)
+    if gains is not None:
+        return gains
+    try:
+        entries = parse_params_text(text, str(path))
+    except ParamsFileError as error:
+        raise GainsFileError(str(error)) from None
+    return _gains_of_entries(entries, path)
 
 
 def read_gains(path):
@@ -48,32 +184,17 @@ def read_gains(path):
     Raises
     ------
     GainsFileError
-        If the file is missing, not YAML/JSON, or has no usable gains.
+        If the file is missing, not a parameters file rcl reads, or has no
+        usable gains for joint1 and joint2.
 
     """
-    try:
-        with open(path, encoding='utf-8') as f:
-            text = f.read()
-    except OSError as exc:
-        raise GainsFileError(f'{path}: cannot read ({exc.strerror})') from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError:
-        try:
-            data = json.loads(text)
-        except ValueError:
-            raise GainsFileError(f'{path}: neither YAML nor JSON') from None
-    if not isinstance(data, dict):
-        raise GainsFileError(f'{path}: expected a mapping at the top level')
-    if 'gains' in data:
-        return _gains_from_mapping(data['gains'], path)
-    for node, section in data.items():
-        if isinstance(node, str) and node.rstrip('/').endswith('pd_controller') \
-                and isinstance(section, dict):
-            params = section.get('ros__parameters', {})
-            if isinstance(params, dict) and 'gains' in params:
-                return _gains_from_mapping(params['gains'], path)
-    raise GainsFileError(f'{path}: no pd_controller gains found')
+    gains = read_gains_by_joint(path)
+    for joint in JOINT_NAMES:
+        if joint not in gains:
+            raise GainsFileError(f'{path}: gains.{joint} needs keys p and d (the file has '
+                                 f'gains for {", ".join(gains)})')
+    return (tuple(gains[joint]['p'] for joint in JOINT_NAMES),
+            tuple(gains[joint]['d'] for joint in JOINT_NAMES))
 
 
 def params_yaml(kp, kd, node='/**/pd_controller'):
