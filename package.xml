@@ -10,6 +10,8 @@
   <maintainer email="dev@mjopd-ros.invalid">mjopd_ros developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Pinocchio parses URDFs and is the rigid-body reference (pip: pin==4.1.0). -->
+  <depend>pinocchio</depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>

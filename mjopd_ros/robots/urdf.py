@@ -25,7 +25,8 @@ import numpy as np
 ACTUATED = ('revolute', 'continuous')
 REFUSED = ('prismatic', 'floating', 'planar')
 INERTIA_ATTRIBUTES = ('ixx', 'ixy', 'ixz', 'iyy', 'iyz', 'izz')
-_NUMBER = re.compile(r'^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$')
+_NUMBER = re.compile(r'^[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|inf|infinity|nan)$',
+                     re.IGNORECASE)
 
 
 class UrdfError(ValueError):
@@ -131,7 +132,7 @@ def _check_joint(name, joint, links):
             if element is not None and element.get(attribute) is not None:
                 _number(element, attribute, f'{where} {element.tag}')
     if kind in ACTUATED:
-        if math.sqrt(sum(a * a for a in axis)) < 1e-9:
+        if math.hypot(*axis) < 1e-9:
             _fail(f'{where} has an axis of zero length')
         if limit is None or limit.get('effort') is None:
             _fail(f'{where} has no effort limit (<limit effort=...>)')
@@ -257,10 +258,13 @@ def _model_arrays(model, chain):
         data = jmodel.createData()
         jmodel.calc(data, neutral[jmodel.idx_q:jmodel.idx_q + jmodel.nq])
         subspace = np.array(data.S, dtype=float).reshape(6)
+        length = np.linalg.norm(subspace[3:])
+        if not (np.isfinite(length) and length > 0.5):
+            _fail(f"joint '{joint}': pinocchio could not normalize its axis")
         inertia = model.inertias[index]
         columns['rotation'].append(np.array(placement.rotation))
         columns['translation'].append(np.array(placement.translation))
-        columns['axis'].append(subspace[3:] / np.linalg.norm(subspace[3:]))
+        columns['axis'].append(subspace[3:] / length)
         columns['mass'].append(float(inertia.mass))
         columns['com'].append(np.array(inertia.lever))
         columns['inertia'].append(np.array(inertia.inertia))
