@@ -9,6 +9,7 @@ Bad flags exit 2 with one stderr line before any work.
 
 import json
 import math
+import pathlib
 import re
 
 from mjopd_ros.cli import study as command
@@ -85,6 +86,33 @@ def _direct(task, reading, seed):
     kp = tuple(gains[j]['p'] for j in ('joint1', 'joint2'))
     kd = tuple(gains[j]['d'] for j in ('joint1', 'joint2'))
     return gains, metrics(simulate(t, kp, kd)), tuning.at_bound()
+
+
+def test_pool_never_forks(monkeypatch):
+    """Check the study's pool starts its processes with spawn, never fork (DDS threads)."""
+    seen = []
+
+    class Pool:
+        def __init__(self, max_workers, mp_context):
+            seen.append(mp_context.get_start_method())
+            raise RuntimeError('stop here')
+
+    monkeypatch.setattr(run, 'ProcessPoolExecutor', Pool)
+    with pytest.raises(RuntimeError, match='stop here'):
+        run.run_jobs([(Task(**SHORT), None)] * 2, workers=2)
+    assert seen == ['spawn']
+
+
+def test_every_process_pool_names_its_start_method():
+    """Check no module starts processes with the platform default (fork on Linux < 3.14)."""
+    package = pathlib.Path(run.__file__).resolve().parent.parent
+    starts = re.compile(r'(^|[^\w.])(ProcessPoolExecutor|Pool|Process)\(|'
+                        r'multiprocessing\.(Pool|Process)\(')
+    for path in sorted(package.rglob('*.py')):
+        for number, line in enumerate(path.read_text().splitlines(), 1):
+            if starts.search(line) and 'class ' not in line:
+                assert 'mp_context=context' in line or 'context.' in line, (
+                    f'{path}:{number}: {line.strip()}')
 
 
 @pytest.mark.parametrize('workers', [1, 2])
