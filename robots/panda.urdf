@@ -16,9 +16,11 @@
   joint moving, in 2 s.
 -->
 <robot name="panda">
+  <!-- substeps: the fewest RK4 substeps (1, 2, 4, 8) whose default-task rollout with the
+       holding gains stays within 1e-7 rad of a 16-substep one (test/test_substeps.py). -->
   <mjopd task_start="0 -0.78539816339744828 0 -2.3561944901923448 0 1.5707963267948966 0.78539816339744828"
          task_goal="0.6 -0.3 0.3 -2.2 0.2 2.0 1.2"
-         task_duration="2.0" payload_kg="3.0"
+         task_duration="2.0" substeps="2" payload_kg="3.0"
          description="Franka Emika Panda (identified inertias, Gaz et al. 2019); a table-top pick-and-place reach"/>
   <link name="panda_link0">
     <inertial>

@@ -13,8 +13,10 @@
 -->
 <robot name="paper_2dof">
   <!-- Default task of the paper (DESIGN section 3): (0, 0) to (pi/4, pi/8) in 2 s. -->
+  <!-- substeps: the fewest RK4 substeps (1, 2, 4, 8) whose default-task rollout with the
+       holding gains stays within 1e-7 rad of a 16-substep one (test/test_substeps.py). -->
   <mjopd task_start="0 0" task_goal="0.78539816339744828 0.39269908169872414"
-         task_duration="2.0" payload_kg="0.0"
+         task_duration="2.0" substeps="4" payload_kg="0.0"
          description="The paper's direct-drive 2-DOF arm (Kelly et al.); the paper's task"/>
   <link name="base_link"/>
   <joint name="joint1" type="continuous">

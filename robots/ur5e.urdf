@@ -15,9 +15,11 @@
   moving, in 2 s.
 -->
 <robot name="ur5e">
+  <!-- substeps: the fewest RK4 substeps (1, 2, 4, 8) whose default-task rollout with the
+       holding gains stays within 1e-7 rad of a 16-substep one (test/test_substeps.py). -->
   <mjopd task_start="0 -1.5707963267948966 1.5707963267948966 -1.5707963267948966 -1.5707963267948966 0"
          task_goal="1 -1.2 1.3 -1.7 -1.4 0.5"
-         task_duration="2.0" payload_kg="5.0"
+         task_duration="2.0" substeps="1" payload_kg="5.0"
          description="Universal Robots UR5e (published kinematics, limits, inertias); a pick-and-place reach"/>
   <link name="base_link"/>
   <joint name="base_link-base_link_inertia" type="fixed">

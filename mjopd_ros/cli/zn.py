@@ -57,8 +57,10 @@ def run_zn(task, args, hold=None):
 
 def result_line(name, r):
     """Return one joint's ZN result with units."""
+    held = (f'; its P loop has no ultimate gain, tested with its holding Kd='
+            f'{r.experiment_kd:.6g} N m s/rad' if r.experiment_kd else '')
     return (f'{name}: Ku={r.ku:.6g} N m/rad, Tu={r.tu:.6g} s -> Kp={r.kp:.6g} N m/rad, '
-            f'Kd={r.kd:.6g} N m s/rad ({r.rollouts} rollouts)')
+            f'Kd={r.kd:.6g} N m s/rad ({r.rollouts} rollouts{held})')
 
 
 def main(args):

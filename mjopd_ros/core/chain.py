@@ -415,7 +415,8 @@ class ChainRobot:
     ``payload_kg`` is the rated payload (0.0 if unknown); ``default_start``,
     ``default_goal`` (rad) and ``default_duration`` (s) the default task;
     ``coulomb_velocity`` the smoothing velocity of the Coulomb term (rad/s);
-    ``description`` one line about the robot and its task.
+    ``description`` one line about the robot and its task; ``default_substeps`` the
+    RK4 substeps of its default task (the convergence check of docs/benchmarks.md).
     """
 
     name: str
@@ -436,6 +437,7 @@ class ChainRobot:
     default_duration: float
     coulomb_velocity: float = COULOMB_VELOCITY
     description: str = ''
+    default_substeps: int = 4
 
     @property
     def n_joints(self):

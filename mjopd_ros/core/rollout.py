@@ -29,7 +29,7 @@ from mjopd_ros.core.trajectory import plan
 import numpy as np
 
 CHAIN_SUBSTEPS = 4
-"""Default RK4 substeps of a URDF robot's task (see docs/benchmarks.md: convergence)."""
+"""RK4 substeps of a URDF robot's task when its URDF names none (docs/benchmarks.md)."""
 
 COMPLETED = 'completed'
 DIVERGED = 'diverged'
@@ -152,7 +152,8 @@ def for_robot(robot, **overrides):
     if isinstance(robot, robot_model.RobotModel):
         return Task(robot=robot, **overrides)
     values = {'start': tuple(robot.default_start), 'goal': tuple(robot.default_goal),
-              'duration': float(robot.default_duration), 'substeps': CHAIN_SUBSTEPS}
+              'duration': float(robot.default_duration),
+              'substeps': int(getattr(robot, 'default_substeps', CHAIN_SUBSTEPS))}
     values.update(overrides)
     return Task(robot=robot, **values)
 

@@ -28,6 +28,16 @@ paper's ZN-PD gains (as before); for a URDF robot the gains derived from the rob
 by :func:`holding_gains` (each joint a critically damped 10 Hz loop on the diagonal
 of the mass matrix at the start pose), and the first gain tried is the tested
 joint's holding Kp.
+
+Three rules keep the experiment meaningful on any arm. A trial whose tested joint
+reaches its torque limit counts as unstable (saturation bounds a growing
+oscillation, so it would pass for stable). And a sampled P loop on a joint that
+nothing damps (no ``<dynamics damping>``, no friction, no coupling to a damped
+joint) is unstable at every gain: when halving reaches :data:`NO_ULTIMATE_FRACTION`
+of the first gain, or when the oscillation at the ultimate gain found is slower than
+:data:`SLOWEST_PERIOD` of the rollout (none was measured), the experiment starts again
+with the tested joint's holding Kd instead of 0 (``experiment_kd`` in the result),
+whose loop has an ultimate gain. The paper arm (viscous friction) never needs it.
 """
 
 from dataclasses import dataclass, replace
@@ -42,6 +52,10 @@ HOLD_FREQUENCY = 10.0
 """Natural frequency (Hz) of the loops :func:`holding_gains` gives a URDF robot's joints."""
 HOLD_DAMPING_RATIO = 1.0
 """Damping ratio of those loops (critically damped)."""
+NO_ULTIMATE_FRACTION = 1e-3
+"""Below this fraction of the first gain the P loop is taken to have no ultimate gain."""
+SLOWEST_PERIOD = 0.25
+"""An oscillation at Ku slower than this fraction of the rollout was not measured."""
 
 
 def holding_gains(task):
@@ -81,6 +95,9 @@ class ZNResult:
         Rollouts run.
     trials : list
         ``(kp, growth, unstable)`` for every gain tried.
+    experiment_kd : float
+        The tested joint's derivative gain during the experiment: 0 (the classical
+        experiment), or its holding Kd where the P loop has no ultimate gain.
 
     """
 
@@ -91,6 +108,7 @@ class ZNResult:
     kd: float
     rollouts: int
     trials: list
+    experiment_kd: float = 0.0
 
 
 def extrema(signal):
@@ -189,6 +207,8 @@ class UltimateGainExperiment:
         hold_kp, hold_kd = held
         self.hold_kp = tuple(float(v) for v in hold_kp)
         self.hold_kd = tuple(float(v) for v in hold_kd)
+        self.experiment_kd = 0.0
+        self.kp_guess = float(kp_guess)
         self.tolerance = float(tolerance)
         self.max_rollouts = int(max_rollouts)
         self.low = None
@@ -210,7 +230,7 @@ class UltimateGainExperiment:
         kps = list(self.hold_kp)
         kds = list(self.hold_kd)
         kps[self.joint] = float(kp)
-        kds[self.joint] = 0.0
+        kds[self.joint] = self.experiment_kd
         return tuple(kps), tuple(kds)
 
     def ask(self):
@@ -232,6 +252,9 @@ class UltimateGainExperiment:
         """Return ``(growth, unstable)`` of one rollout."""
         if not record.ok:
             return math.inf, True
+        limit = self.task.robot.torque_limits[self.joint]
+        if np.max(np.abs(record.tau[:, self.joint])) >= limit:
+            return math.inf, True
         growth, _ = oscillation_growth(record.t, self.error(record))
         return growth, growth > 0.0
 
@@ -239,7 +262,11 @@ class UltimateGainExperiment:
         """Take the rollout asked for last; return True when the experiment is done."""
         self.rollouts += 1
         if self._measuring:
-            self.tu = oscillation_period(record.t, self.error(record))
+            tu = oscillation_period(record.t, self.error(record))
+            if self._can_hold_derivative() and not tu < SLOWEST_PERIOD * self.task.duration:
+                self._hold_derivative()  # No oscillation measured: no ultimate gain in P.
+                return False
+            self.tu = tu
             if not math.isfinite(self.tu):
                 raise RuntimeError(f'{self.name} does not oscillate at Ku={self.ku}')
             return True
@@ -254,6 +281,9 @@ class UltimateGainExperiment:
             self.next_kp = kp * 2.0
         elif self.low is None:
             self.next_kp = kp / 2.0
+            if self.next_kp < NO_ULTIMATE_FRACTION * self.kp_guess \
+                    and self._can_hold_derivative():
+                self._hold_derivative()  # Nothing damps this joint.
         elif self.high / self.low - 1.0 < self.tolerance:
             self.ku = math.sqrt(self.low * self.high)
             self._measuring = True
@@ -261,12 +291,25 @@ class UltimateGainExperiment:
             self.next_kp = math.sqrt(self.low * self.high)
         return False
 
+    def _can_hold_derivative(self):
+        """Return True if the experiment may still restart with the holding Kd."""
+        return self.experiment_kd == 0 and self.hold_kd[self.joint] > 0 \
+            and not isinstance(self.task.robot, RobotModel)
+
+    def _hold_derivative(self):
+        """Start again with the tested joint's holding Kd (the P loop has no Ku)."""
+        self.experiment_kd = self.hold_kd[self.joint]
+        self.low = self.high = self.ku = None
+        self._measuring = False
+        self.next_kp = self.kp_guess
+
     def result(self):
         """Return the :class:`ZNResult` (after the experiment is done)."""
         if not self.done:
             raise RuntimeError('the experiment is not done')
         kp = 0.8 * self.ku
         return ZNResult(joint=self.joint, ku=self.ku, tu=self.tu, kp=kp, kd=kp * self.tu / 8.0,
+                        experiment_kd=self.experiment_kd,
                         rollouts=self.rollouts, trials=list(self.trials))
 
 
@@ -287,6 +330,14 @@ def run(task, joint, simulate_fn, **options):
 
 
 def zn_json(results):
-    """Return ``{joint: {ku, tu, kp, kd, rollouts}}`` of ZNResults (as ``mjopd zn --json``)."""
-    return {name: {'ku': r.ku, 'tu': r.tu, 'kp': r.kp, 'kd': r.kd, 'rollouts': r.rollouts}
-            for name, r in results.items()}
+    """
+    Return ``{joint: {ku, tu, kp, kd, rollouts}}`` of ZNResults (as ``mjopd zn --json``).
+
+    A joint tested with its holding Kd also has ``experiment_kd``.
+    """
+    out = {}
+    for name, r in results.items():
+        out[name] = {'ku': r.ku, 'tu': r.tu, 'kp': r.kp, 'kd': r.kd, 'rollouts': r.rollouts}
+        if r.experiment_kd:
+            out[name]['experiment_kd'] = r.experiment_kd
+    return out

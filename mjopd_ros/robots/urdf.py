@@ -25,6 +25,8 @@ import numpy as np
 ACTUATED = ('revolute', 'continuous')
 REFUSED = ('prismatic', 'floating', 'planar')
 INERTIA_ATTRIBUTES = ('ixx', 'ixy', 'ixz', 'iyy', 'iyz', 'izz')
+MAX_SUBSTEPS = 50
+"""Most RK4 substeps a URDF's ``<mjopd substeps>`` may ask for (as ``--substeps``)."""
 _NUMBER = re.compile(r'^[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|inf|infinity|nan)$',
                      re.IGNORECASE)
 
@@ -211,7 +213,7 @@ def _chain(root):
 
 
 def _task(root, robot_name, joints, limits):
-    """Return (start, goal, duration, payload, description) from the <mjopd> element."""
+    """Return (start, goal, duration, payload, description, substeps) of the <mjopd> element."""
     element = root.find('mjopd')
     n = len(joints)
     lower = np.array([lo for lo, _ in limits])
@@ -221,7 +223,7 @@ def _task(root, robot_name, joints, limits):
     middle = np.where(bounded, 0.5 * (np.where(bounded, lower, 0) + np.where(bounded, upper, 0)),
                       start + 1.0)
     goal = np.clip(start + np.clip(middle - start, -0.5, 0.5), lower, upper)
-    duration, payload, description = 2.0, 0.0, ''
+    duration, payload, description, substeps = 2.0, 0.0, '', 4.0
     if element is not None:
         where = f"<mjopd> of robot '{robot_name}'"
         start = np.array(_numbers(element, 'task_start', n, where, tuple(start)))
@@ -229,6 +231,9 @@ def _task(root, robot_name, joints, limits):
         duration = _number(element, 'task_duration', where, duration)
         payload = _number(element, 'payload_kg', where, payload)
         description = ' '.join(element.get('description', '').split())
+        substeps = _number(element, 'substeps', where, substeps)
+        if not (substeps == int(substeps) and 1 <= substeps <= MAX_SUBSTEPS):
+            _fail(f'{where}: substeps must be an integer from 1 to {MAX_SUBSTEPS}')
         if duration <= 0:
             _fail(f'{where}: task_duration must be > 0')
         if payload < 0:
@@ -239,7 +244,7 @@ def _task(root, robot_name, joints, limits):
                 _fail(f"joint '{name}': the default task's {label} {value} is outside its "
                       f'limits [{lo}, {hi}]')
     return (tuple(float(x) for x in start), tuple(float(x) for x in goal), float(duration),
-            float(payload), description)
+            float(payload), description, int(substeps))
 
 
 def _model_arrays(model, chain):
@@ -324,7 +329,7 @@ def load_urdf(text, name='urdf'):
         coulomb.append(_number(dynamics, 'friction', joint, 0.0))
         limits.append((-math.inf, math.inf) if kind == 'continuous' else
                       (_number(limit, 'lower', joint, 0.0), _number(limit, 'upper', joint, 0.0)))
-    start, goal, duration, payload, description = _task(root, name, names, limits)
+    start, goal, duration, payload, description, substeps = _task(root, name, names, limits)
     import pinocchio
 
     try:
@@ -342,4 +347,4 @@ def load_urdf(text, name='urdf'):
         coulomb=tuple(coulomb), position_limits=tuple(limits), velocity_limits=tuple(velocity),
         arrays=arrays, urdf=text, links=tuple(link for _, link, _ in chain), tool_link=tool,
         tool_offset=offset, payload_kg=payload, default_start=start, default_goal=goal,
-        default_duration=duration, description=description)
+        default_duration=duration, description=description, default_substeps=substeps)
