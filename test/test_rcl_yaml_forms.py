@@ -40,6 +40,11 @@ ACCEPTED = [
     ('other scalar tags ignored', P + '    n: !!python/int 5\n    f: !!float 5\n'
      '    q: !!int "5"\n    b: !!binary aGVsbG8=\n', '/x',
      {'n': 5, 'f': 5, 'q': '5', 'b': 'aGVsbG8='}),
+    ('non-specific, verbatim and local tags', P + '    a: ! 5\n'
+     '    b: !<tag:yaml.org,2002:str> 6\n    c: !local 7\n', '/x', {'a': 5, 'b': '6', 'c': 7}),
+    ('YAML 1.1 forms rcl types as C does', '%YAML 1.1\n---\n' + P + '    a: 0o17\n'
+     '    b: 1:20\n    c: 0b11\n    d: +.inf\n    e: -0x10\n...\n', '/x',
+     {'a': '0o17', 'b': '1:20', 'c': '0b11', 'd': float('inf'), 'e': -16}),
     ('tag on a mapping ignored', P + '    m: !!python/object:os.system {b: 4}\n', '/x',
      {'m.b': 4}),
     ('tag on a sequence ignored, nothing constructed',
@@ -109,6 +114,8 @@ REFUSED = [
     ('list as a key', P + '    ? [x]\n    : 1\n',
      r'^F: line 3: /\*\*\.ros__parameters: a list cannot be a key \(rcl: "Sequences cannot '
      r'be key"\)$'),
+    ('mapping as a key', P + '    ? {x: 1}\n    : 1\n',
+     r'^F: line 3: /\*\*\.ros__parameters: a mapping cannot be a key$'),
     ('mixed list', P + '    a: [1, 2.0]\n',
      r'^F: /\*\*\.ros__parameters\.a: a list must hold one type \(ROS has no mixed lists\), '
      r'got float and int in \[1, 2\.0\]$'),
