@@ -85,8 +85,9 @@ def print_gains(summary):
     print(f'evaluations: {summary["evaluations"]}')
 
 
-def tuner_parameters(args, task):
+def tuner_parameters(args, task=None):
     """Return the tuner node parameters of the ``tune`` flags and their ``task``."""
+    task = task_from_args(args) if task is None else task
     parameters = {'population': args.population, 'generations': args.generations,
                   'seed': args.seed, 'normalization': args.normalization,
                   'task.start_positions': list(task.start),

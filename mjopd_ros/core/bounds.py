@@ -42,6 +42,10 @@ ZN_KP_FACTORS = (0.1, 10.0)
 """Default Kp interval of the ``zn`` reading, as multiples of the joint's ZN Kp."""
 ZN_KD_FACTORS = (0.1, 30.0)
 """Default Kd interval of the ``zn`` reading, as multiples of the joint's ZN Kd."""
+ZN_KI_FACTORS = (0.0, 10.0)
+"""Default Ki interval of PID tuning, as multiples of the joint's ZN-PID Ki (0: PD inside)."""
+FIXED_KI = (0.0, 1e5)
+"""The Ki interval of the fixed box for PID tuning (N m/(rad s)): ten times the Kp box, per s."""
 HIT_TOLERANCE = 0.01
 """A gain within this fraction of its interval's width from an edge is at that edge."""
 KINDS = ('fixed', 'zn')
@@ -114,6 +118,8 @@ class SearchBounds:
         'fixed' or 'zn' (what the intervals were made from; informative).
     joints : tuple of str
         The joint names (default the paper arm's joint1, joint2).
+    ki : tuple or None
+        The Ki interval of each joint, for PID tuning (None: PD only).
 
     """
 
@@ -121,13 +127,14 @@ class SearchBounds:
     kd: tuple = (FIXED_KD, FIXED_KD)
     kind: str = 'fixed'
     joints: tuple = JOINT_NAMES
+    ki: tuple = None
 
     def __post_init__(self):
         """Validate every interval (ValueError naming the bad one)."""
         if self.kind not in KINDS:
             raise ValueError(f'bounds kind must be one of {list(KINDS)}, got {self.kind!r}')
         object.__setattr__(self, 'joints', tuple(self.joints))
-        for gain in ('kp', 'kd'):
+        for gain in ('kp', 'kd') + (('ki',) if self.ki is not None else ()):
             intervals = getattr(self, gain)
             if len(intervals) != len(self.joints):
                 raise ValueError(f'{gain} bounds need one interval per joint '
@@ -141,24 +148,38 @@ class SearchBounds:
         j = self.joints.index(joint) if isinstance(joint, str) else int(joint)
         return self.kp[j], self.kd[j]
 
+    def gene_bounds(self, joint, controller='pd'):
+        """Return a joint's intervals in chromosome order: (Kp, Kd), or (Kp, Ki, Kd) for pid."""
+        kp, kd = self.for_joint(joint)
+        if controller == 'pd':
+            return kp, kd
+        if self.ki is None:
+            raise ValueError('PID tuning needs Ki intervals (SearchBounds.ki)')
+        j = self.joints.index(joint) if isinstance(joint, str) else int(joint)
+        return kp, self.ki[j], kd
+
     def as_dict(self):
         """Return ``{joint: {'p': [lo, hi], 'd': [lo, hi]}, 'kind': ...}`` (JSON-ready)."""
         out = {name: {'p': list(self.kp[j]), 'd': list(self.kd[j])}
                for j, name in enumerate(self.joints)}
+        if self.ki is not None:
+            for j, name in enumerate(self.joints):
+                out[name]['i'] = list(self.ki[j])
         out['kind'] = self.kind
         return out
 
 
-def fixed_bounds(kp_bounds=FIXED_KP, kd_bounds=FIXED_KD, joints=JOINT_NAMES):
+def fixed_bounds(kp_bounds=FIXED_KP, kd_bounds=FIXED_KD, joints=JOINT_NAMES, ki_bounds=None):
     """Return :class:`SearchBounds` with the same box for every joint of ``joints``."""
     kp = check_interval(kp_bounds, 'kp_bounds')
     kd = check_interval(kd_bounds, 'kd_bounds')
     joints = tuple(joints)
-    return SearchBounds(kp=(kp,) * len(joints), kd=(kd,) * len(joints), joints=joints)
+    ki = None if ki_bounds is None else (check_interval(ki_bounds, 'ki_bounds'),) * len(joints)
+    return SearchBounds(kp=(kp,) * len(joints), kd=(kd,) * len(joints), joints=joints, ki=ki)
 
 
 def zn_bounds(zn_kp=None, zn_kd=None, kp_factors=ZN_KP_FACTORS, kd_factors=ZN_KD_FACTORS,
-              joints=JOINT_NAMES):
+              joints=JOINT_NAMES, zn_ki=None, ki_factors=ZN_KI_FACTORS):
     """
     Return :class:`SearchBounds` as multiples of each joint's ZN gains.
 
@@ -171,6 +192,8 @@ def zn_bounds(zn_kp=None, zn_kd=None, kp_factors=ZN_KP_FACTORS, kd_factors=ZN_KD
         ``[low, high]`` multiples, ``0 <= low < high``.
     joints : sequence of str
         The joint names (the paper's ZN gains are for its arm only).
+    zn_ki, ki_factors : sequence of float or None, (float, float)
+        ZN-PID Ki of each joint and its multiples, for PID tuning (None: PD).
 
     Raises
     ------
@@ -187,8 +210,11 @@ def zn_bounds(zn_kp=None, zn_kd=None, kp_factors=ZN_KP_FACTORS, kd_factors=ZN_KD
     zn_kd = paper_kd if zn_kd is None else zn_kd
     kp_factors = check_factors(kp_factors, 'kp_factors')
     kd_factors = check_factors(kd_factors, 'kd_factors')
-    intervals = {}
-    for gain, values, factors in (('kp', zn_kp, kp_factors), ('kd', zn_kd, kd_factors)):
+    intervals = {'ki': None}
+    gains = [('kp', zn_kp, kp_factors), ('kd', zn_kd, kd_factors)]
+    if zn_ki is not None:
+        gains.append(('ki', zn_ki, check_factors(ki_factors, 'ki_factors')))
+    for gain, values, factors in gains:
         values = list(values)
         if len(values) != len(joints):
             raise ValueError(f'ZN {gain} needs one value per joint {list(joints)}, '
@@ -201,7 +227,8 @@ def zn_bounds(zn_kp=None, zn_kd=None, kp_factors=ZN_KP_FACTORS, kd_factors=ZN_KD
                                  f'(the interval is a multiple of it), got {v!r}')
             out.append((factors[0] * float(v), factors[1] * float(v)))
         intervals[gain] = tuple(out)
-    return SearchBounds(kp=intervals['kp'], kd=intervals['kd'], kind='zn', joints=joints)
+    return SearchBounds(kp=intervals['kp'], kd=intervals['kd'], kind='zn', joints=joints,
+                        ki=intervals['ki'])
 
 
 def zn_gains_of(results, joints=JOINT_NAMES):

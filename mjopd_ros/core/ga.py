@@ -153,12 +153,15 @@ class GeneticSolver:
         Keep the best individual unevaluated.
     rng : int, numpy.random.Generator or None
         Seed or generator.
+    initial : sequence of float or None
+        A point of the box put into the first population in place of its first
+        random individual (the random draws are the same; clipped to the box).
 
     """
 
     def __init__(self, func=None, bounds=((0.0, 1e4), (0.0, 1e3)), *, population=20,
                  generations=15, crossover_probability=0.8, mutation_probability=0.1,
-                 sigma=0.1, elitism=True, rng=None):
+                 sigma=0.1, elitism=True, rng=None, initial=None):
         bounds = np.asarray(bounds, dtype=float)
         if bounds.ndim != 2 or bounds.shape[1] != 2:
             raise ValueError(f'bounds must be a sequence of (low, high) pairs, got shape '
@@ -180,6 +183,14 @@ class GeneticSolver:
         self.sigma = float(sigma)
         self.elitism = bool(elitism)
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        self.initial = None
+        if initial is not None:
+            initial = np.asarray(initial, dtype=float)
+            if initial.shape != (bounds.shape[0],) or not np.all(np.isfinite(initial)):
+                raise ValueError(f'initial needs {bounds.shape[0]} finite values, got '
+                                 f'{initial.tolist()}')
+            low, high = bounds[:, 0], bounds[:, 1]
+            self.initial = np.clip((initial - low) / (high - low), 0.0, 1.0)
         self.generation = 0
         self.genes = None
         self.costs = None
@@ -216,6 +227,8 @@ class GeneticSolver:
         d = self.bounds.shape[0]
         if self.generation == 0:
             children = self.rng.random((self.population_size, d))
+            if self.initial is not None:  # The same draws, the first replaced.
+                children[0] = self.initial
             elite = None
         else:
             n_children = self.population_size - (1 if self.elitism else 0)

@@ -8,160 +8,24 @@ object and get the very same gains and history.
 
 Phases: with ``normalization='reference'`` one reference rollout with the
 initial gains comes first (its raw terms normalize every later cost); then a
-GA for each joint in ``joint_order`` (default joint2, then joint1). While one
-joint is tuned, the other uses its tuned gains if it has them, else its
-initial gains; a candidate's cost uses that joint's terms only.
+GA for each joint in ``joint_order`` (default from the tip to the base: joint2,
+then joint1). While one joint is tuned, the others use their tuned gains if they
+have them, else their initial gains; a candidate's cost uses that joint's terms
+only. With ``controller='pid'`` the chromosome is [Kp, Ki, Kd] (DESIGN.md section
+9). With ``robust_samples`` S > 0 every rollout asked for is asked once per sampled
+plant (``Candidate.sample``; the reference too, one per plant, each normalizing its
+own plant's costs) and a candidate's cost is the aggregate of its S costs
+(:mod:`mjopd_ros.core.robust`).
 """
 
-from dataclasses import dataclass, field
-
-from mjopd_ros.core.bounds import bound_hits, fixed_bounds, HIT_TOLERANCE, SearchBounds
+from mjopd_ros.core.bounds import bound_hits, HIT_TOLERANCE
 from mjopd_ros.core.ga import GeneticSolver
-from mjopd_ros.core.gains import preset
-from mjopd_ros.core.objective import Objective, Weights
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.objective import Evaluation, Objective
+from mjopd_ros.core.robust import aggregate, sample_plants, sampled_task
 from mjopd_ros.core.rollout import simulate
+from mjopd_ros.core.tuning_settings import Candidate, CandidateResult  # noqa: F401
+from mjopd_ros.core.tuning_settings import CONTROLLERS, TuningSettings  # noqa: F401
 import numpy as np
-
-
-@dataclass(frozen=True)
-class TuningSettings:
-    """
-    Settings of an MJ-OPD tuning run (defaults: the paper's Section IV and V).
-
-    Attributes
-    ----------
-    joint_order : tuple of str or None
-        Joints in tuning order (None: from the tip to the base, the paper's order).
-    population, generations : int
-        M and N of the GA.
-    crossover_probability, mutation_probability, sigma : float
-        pc, pm and the mutation standard deviation (gene space).
-    elitism : bool
-        Keep the best individual.
-    seed : int
-        Seed of the numpy Generator shared by the GAs in sequence.
-    kp_bounds, kd_bounds : tuple of float
-        Search box of each joint's (Kp, Kd), used when ``bounds`` is None.
-    bounds : SearchBounds or None
-        Per-joint search intervals (:mod:`mjopd_ros.core.bounds`); they
-        replace ``kp_bounds`` and ``kd_bounds``.
-    weights : Weights
-        alpha, beta, gamma, delta of Eq. 14.
-    normalization : str
-        'reference' or 'none'.
-    initial_kp, initial_kd : tuple of float or None
-        Initial gains per joint in chain order (default: the paper's ZN-PD preset,
-        for the paper arm only; another robot must give them).
-    joints : tuple of str
-        The robot's joints in chain order, base to tip (default the paper arm's).
-
-    """
-
-    joint_order: tuple = None
-    population: int = 20
-    generations: int = 15
-    crossover_probability: float = 0.8
-    mutation_probability: float = 0.1
-    sigma: float = 0.1
-    elitism: bool = True
-    seed: int = 0
-    kp_bounds: tuple = (0.0, 1e4)
-    kd_bounds: tuple = (0.0, 1e3)
-    bounds: SearchBounds = None
-    weights: Weights = field(default_factory=Weights)
-    normalization: str = 'reference'
-    initial_kp: tuple = None
-    initial_kd: tuple = None
-    joints: tuple = JOINT_NAMES
-
-    def __post_init__(self):
-        """Validate what the GA and objective do not validate themselves."""
-        joints = tuple(self.joints)
-        object.__setattr__(self, 'joints', joints)
-        if len(set(joints)) != len(joints) or not joints:
-            raise ValueError(f'joints must be distinct names, got {list(joints)}')
-        if self.joint_order is None:
-            object.__setattr__(self, 'joint_order', joints[::-1])
-        object.__setattr__(self, 'joint_order', tuple(self.joint_order))
-        if sorted(self.joint_order) != sorted(joints) \
-                or len(set(self.joint_order)) != len(self.joint_order):
-            raise ValueError(f'joint_order must name each of {list(joints)} once, '
-                             f'got {list(self.joint_order)}')
-        n = len(joints)
-        for name, default in zip(('initial_kp', 'initial_kd'), preset('zn-pd-paper')):
-            values = getattr(self, name)
-            if values is None:
-                if joints != JOINT_NAMES:
-                    raise ValueError(f"{name} is needed: the paper's gains are for its arm "
-                                     f'(joint1, joint2), not for {", ".join(joints)}')
-                values = default
-            values = tuple(float(v) for v in values)
-            object.__setattr__(self, name, values)
-            if len(values) != n or not all(np.isfinite(v) and v >= 0 for v in values):
-                raise ValueError(f'{name} needs {n} finite values >= 0, got {list(values)}')
-        Objective(self.weights, self.normalization,
-                  {t: [1.0] * n for t in 'E J T dT'.split()})
-        if self.bounds is not None and not isinstance(self.bounds, SearchBounds):
-            raise ValueError(f'bounds must be a SearchBounds or None, got '
-                             f'{type(self.bounds).__name__}')
-        if self.bounds is not None and tuple(self.bounds.joints) != joints:
-            raise ValueError(f'bounds are for joints {list(self.bounds.joints)}, the robot '
-                             f'has {list(joints)}')
-        for name in joints:
-            GeneticSolver(None, self.joint_bounds(name), population=self.population,
-                          generations=self.generations,
-                          crossover_probability=self.crossover_probability,
-                          mutation_probability=self.mutation_probability, sigma=self.sigma,
-                          elitism=self.elitism, rng=0)
-
-    def joint_bounds(self, joint):
-        """Return ``(kp_interval, kd_interval)`` searched for a joint (name or index)."""
-        if self.bounds is None:
-            return self.kp_bounds, self.kd_bounds
-        return self.bounds.for_joint(joint)
-
-    def search_bounds(self):
-        """Return the :class:`SearchBounds` of every joint (``kp_bounds``/``kd_bounds`` box)."""
-        if self.bounds is None:
-            return fixed_bounds(self.kp_bounds, self.kd_bounds, joints=self.joints)
-        return self.bounds
-
-
-@dataclass(frozen=True)
-class Candidate:
-    """
-    One rollout the tuning wants: full gain vectors and what it is for.
-
-    Attributes
-    ----------
-    kind : str
-        'reference' or 'candidate'.
-    joint : str or None
-        The joint being tuned.
-    generation : int
-        1-based GA generation (0 for the reference).
-    index : int
-        Position in this batch.
-    kp, kd : tuple of float
-        Gains of every joint, in chain order.
-
-    """
-
-    kind: str
-    joint: str
-    generation: int
-    index: int
-    kp: tuple
-    kd: tuple
-
-
-@dataclass(frozen=True)
-class CandidateResult:
-    """A candidate and its :class:`~mjopd_ros.core.objective.Evaluation`."""
-
-    candidate: Candidate
-    evaluation: object
 
 
 class SequentialTuning:
@@ -181,7 +45,9 @@ class SequentialTuning:
         self.rng = np.random.default_rng(s.seed)
         self.objective = None if s.normalization == 'reference' else Objective(
             s.weights, 'none')
+        self.objectives = None if self.objective is None else [self.objective] * self.plants
         self.reference_terms = None
+        self.reference_costs = None
         self.joint_index = 0
         self.tuned = {}
         self.results = {}
@@ -191,6 +57,11 @@ class SequentialTuning:
             self._new_solver()
 
     # -- state ----------------------------------------------------------------------------
+    @property
+    def plants(self):
+        """Return the rollouts per candidate: S sampled plants, or 1 (the nominal)."""
+        return max(1, self.settings.robust_samples)
+
     @property
     def phase(self):
         """Return the phase: 'reference', 'ga' or 'done'."""
@@ -212,20 +83,42 @@ class SequentialTuning:
 
     def _new_solver(self):
         s = self.settings
+        joint = self.current_joint
+        initial = None
+        if s.seed_initial:
+            j = s.joints.index(joint)
+            initial = [s.initial_kp[j], s.initial_ki[j], s.initial_kd[j]] if s.pid \
+                else [s.initial_kp[j], s.initial_kd[j]]
         self.solver = GeneticSolver(
-            None, s.joint_bounds(self.current_joint), population=s.population,
+            None, s.joint_bounds(joint), population=s.population,
             generations=s.generations, crossover_probability=s.crossover_probability,
             mutation_probability=s.mutation_probability, sigma=s.sigma, elitism=s.elitism,
-            rng=self.rng)
+            rng=self.rng, initial=initial)
+
+    def pid_gains(self):
+        """Return the current ``(kp, ki, kd)`` vectors: tuned where tuned, initial elsewhere."""
+        s = self.settings
+        kp, ki, kd = list(s.initial_kp), list(s.initial_ki), list(s.initial_kd)
+        for name, x in self.tuned.items():
+            j = s.joints.index(name)
+            if s.pid:
+                kp[j], ki[j], kd[j] = x
+            else:
+                kp[j], kd[j] = x
+        return tuple(tuple(float(v) for v in g) for g in (kp, ki, kd))
 
     def gains(self):
         """Return the current ``(kp, kd)`` vectors: tuned where tuned, initial elsewhere."""
-        kp = list(self.settings.initial_kp)
-        kd = list(self.settings.initial_kd)
-        for name, (p, d) in self.tuned.items():
-            j = self.settings.joints.index(name)
-            kp[j], kd[j] = p, d
-        return tuple(float(v) for v in kp), tuple(float(v) for v in kd)
+        kp, _, kd = self.pid_gains()
+        return kp, kd
+
+    def _candidates(self, kind, joint, generation, index, kp, ki, kd):
+        """Return the rollouts of one candidate: one, or one per sampled plant."""
+        ki = ki if self.settings.pid else None
+        if not self.settings.robust_samples:
+            return [Candidate(kind, joint, generation, index, kp, kd, ki)]
+        return [Candidate(kind, joint, generation, index, kp, kd, ki, sample)
+                for sample in range(self.settings.robust_samples)]
 
     # -- ask / tell -----------------------------------------------------------------------
     def ask(self):
@@ -234,19 +127,22 @@ class SequentialTuning:
             raise StopIteration('tuning is done')
         if self._pending is not None:
             return list(self._pending)
-        kp0, kd0 = self.gains()
+        kp0, ki0, kd0 = self.pid_gains()
         if self.phase == 'reference':
-            self._pending = [Candidate('reference', None, 0, 0, kp0, kd0)]
+            self._pending = self._candidates('reference', None, 0, 0, kp0, ki0, kd0)
             return list(self._pending)
         joint = self.current_joint
         j = self.settings.joints.index(joint)
         generation = self.solver.generation + 1
         batch = []
-        for i, (p, d) in enumerate(self.solver.ask()):
-            kp = list(kp0)
-            kd = list(kd0)
-            kp[j], kd[j] = float(p), float(d)
-            batch.append(Candidate('candidate', joint, generation, i, tuple(kp), tuple(kd)))
+        for i, x in enumerate(self.solver.ask()):
+            kp, ki, kd = list(kp0), list(ki0), list(kd0)
+            if self.settings.pid:
+                kp[j], ki[j], kd[j] = (float(v) for v in x)
+            else:
+                kp[j], kd[j] = (float(v) for v in x)
+            batch.extend(self._candidates('candidate', joint, generation, i, tuple(kp),
+                                          tuple(ki), tuple(kd)))
         self._pending = batch
         return list(batch)
 
@@ -257,7 +153,8 @@ class SequentialTuning:
         Parameters
         ----------
         records : sequence of RolloutRecord
-            One per candidate.
+            One per candidate rollout (with sampled plants: one per candidate and
+            plant, as asked). The results are one per candidate (its aggregate cost).
 
         """
         if self._pending is None:
@@ -267,22 +164,45 @@ class SequentialTuning:
             raise ValueError(f'expected {len(batch)} records, got {len(records)}')
         self._pending = None
         if self.phase == 'reference':
-            self.objective = Objective.from_reference_record(records[0], self.settings.weights)
-            self.reference_terms = {k: v.tolist() for k, v in self.objective.reference.items()}
+            weights = self.settings.weights
+            self.objectives = [Objective.from_reference_record(r, weights) for r in records]
+            self.objective = self.objectives[0]
+            self.reference_terms = self._reference_terms_of(self.objectives)
             self._new_solver()
-            return [CandidateResult(batch[0], self.objective.evaluate(records[0], 0))]
+            results = self._results(batch, records, 0)
+            self.reference_costs = {name: self._results(batch, records, j)[0].evaluation.cost
+                                    for j, name in enumerate(self.settings.joints)}
+            return results
         j = self.settings.joints.index(self.current_joint)
-        results = [CandidateResult(c, self.objective.evaluate(r, j))
-                   for c, r in zip(batch, records)]
+        results = self._results(batch, records, j)
         self.solver.tell([r.evaluation.cost for r in results])
         if self.solver.done:
             result = self.solver.result()
             self.results[self.current_joint] = result
-            self.tuned[self.current_joint] = (float(result.x[0]), float(result.x[1]))
+            self.tuned[self.current_joint] = tuple(float(v) for v in result.x)
             self.joint_index += 1
             if not self.done:
                 self._new_solver()
         return results
+
+    def _reference_terms_of(self, objectives):
+        """Return the JSON-ready reference terms: one plant's dict, or a list of S."""
+        terms = [{k: v.tolist() for k, v in o.reference.items()} for o in objectives]
+        return terms[0] if not self.settings.robust_samples else terms
+
+    def _results(self, batch, records, joint):
+        """Return one CandidateResult per candidate, its cost aggregated over the plants."""
+        if not self.settings.robust_samples:
+            return [CandidateResult(c, self.objective.evaluate(r, joint))
+                    for c, r in zip(batch, records)]
+        s = self.settings.robust_samples
+        out = []
+        for start in range(0, len(batch), s):
+            evaluations = [self.objectives[c.sample].evaluate(r, joint)
+                           for c, r in zip(batch[start:start + s], records[start:start + s])]
+            out.append(CandidateResult(batch[start], robust_evaluation(
+                evaluations, self.settings.robust_aggregate)))
+        return out
 
     # -- summary --------------------------------------------------------------------------
     @property
@@ -294,21 +214,56 @@ class SequentialTuning:
             total += self.solver.nfev
         return total
 
+    def gains_dict(self):
+        """Return ``{joint: {p, d}}``, with ``i, i_clamp_max, i_clamp_min`` for PID."""
+        s = self.settings
+        kp, ki, kd = self.pid_gains()
+        out = {}
+        for j, name in enumerate(s.joints):
+            out[name] = {'p': kp[j], 'd': kd[j]}
+            if s.pid:
+                out[name].update(i=ki[j], i_clamp_max=s.i_clamp[j], i_clamp_min=-s.i_clamp[j])
+        return out
+
+    def improved(self):
+        """
+        Return ``{joint: bool}``: whether the GA beat the initial gains' cost.
+
+        A tuned joint whose best cost is not below the reference rollout's cost with
+        the initial gains ends no better than it started; with normalization 'none'
+        there is no reference rollout and the answer is None (unknown).
+        """
+        out = {}
+        for name in self.settings.joint_order:
+            if name not in self.results:
+                continue
+            if self.reference_costs is None:
+                out[name] = None
+            else:
+                out[name] = bool(self.results[name].fun < self.reference_costs[name])
+        return out
+
     def summary(self):
-        """Return the JSON-ready ``{'gains', 'history', 'evaluations', 'at_bound'}`` of the run."""
-        kp, kd = self.gains()
-        return {
-            'gains': {name: {'p': kp[j], 'd': kd[j]}
-                      for j, name in enumerate(self.settings.joints)},
+        """Return the JSON-ready ``{'gains', 'history', 'evaluations', 'at_bound', ...}``."""
+        out = {
+            'gains': self.gains_dict(),
             'history': {name: list(self.results[name].history)
                         for name in self.settings.joint_order if name in self.results},
             'evaluations': self.evaluations,
             'at_bound': self.at_bound(),
+            'improved': self.improved(),
         }
+        if self.settings.robust_samples:
+            out['robust'] = {'samples': self.settings.robust_samples,
+                             'aggregate': self.settings.robust_aggregate,
+                             'seed': self.settings.robust_seed}
+        return out
 
     def at_bound(self, tolerance=HIT_TOLERANCE):
         """Return the tuned gains at an edge of their interval (:func:`bound_hits`)."""
-        gains = {name: {'p': p, 'd': d} for name, (p, d) in self.tuned.items()}
+        gains = {}
+        for name, x in self.tuned.items():
+            gains[name] = dict(zip(('p', 'i', 'd') if self.settings.pid else ('p', 'd'), x))
         return bound_hits(gains, self.settings.search_bounds(), tolerance)
 
     def state(self):
@@ -317,6 +272,7 @@ class SequentialTuning:
             raise RuntimeError('cannot checkpoint between ask() and tell()')
         return {
             'reference_terms': self.reference_terms,
+            'reference_costs': self.reference_costs,
             'joint_index': self.joint_index,
             'tuned': {k: list(v) for k, v in self.tuned.items()},
             'results': {k: {'x': list(map(float, r.x)), 'fun': r.fun, 'history': r.history,
@@ -336,9 +292,16 @@ class SequentialTuning:
         self.rng = np.random.default_rng(self.settings.seed)
         self.rng.bit_generator.state = state['rng']
         self.reference_terms = state['reference_terms']
+        self.reference_costs = state.get('reference_costs')
         if self.settings.normalization == 'reference':
-            self.objective = None if self.reference_terms is None else Objective(
-                self.settings.weights, 'reference', self.reference_terms)
+            terms = self.reference_terms
+            if terms is None:
+                self.objective = self.objectives = None
+            else:
+                terms = terms if isinstance(terms, list) else [terms]
+                self.objectives = [Objective(self.settings.weights, 'reference', t)
+                                   for t in terms]
+                self.objective = self.objectives[0]
         self.joint_index = int(state['joint_index'])
         self.tuned = {k: tuple(v) for k, v in state['tuned'].items()}
         self.results = {k: GAResult(x=np.asarray(v['x']), fun=v['fun'], history=v['history'],
@@ -372,10 +335,43 @@ def tune_inprocess(task, settings=None, *, callback=None):
 
     """
     tuning = SequentialTuning(settings)
+    s = tuning.settings
+    tasks = [sampled_task(task, p) for p in sample_plants(task.robot, s.robust_samples,
+                                                          s.robust_seed)]
+    clamp = None if not s.pid else np.asarray(s.i_clamp, dtype=float)
     while not tuning.done:
         batch = tuning.ask()
-        records = [simulate(task, c.kp, c.kd) for c in batch]
+        records = []
+        for c in batch:
+            run = task if c.sample is None else tasks[c.sample]
+            if c.ki is None:
+                records.append(simulate(run, c.kp, c.kd))
+            else:
+                records.append(simulate(run, c.kp, c.kd, c.ki, -clamp, clamp))
         results = tuning.tell(records)
         if callback is not None:
             callback(tuning, results)
     return tuning
+
+
+def candidate_task(task, settings, candidate):
+    """Return the task a candidate's rollout runs on: the nominal, or its sampled plant."""
+    if candidate.sample is None:
+        return task
+    plants = sample_plants(task.robot, settings.robust_samples, settings.robust_seed)
+    return sampled_task(task, plants[candidate.sample])
+
+
+def robust_evaluation(evaluations, how):
+    """
+    Return one :class:`Evaluation` of a candidate's evaluations on the sampled plants.
+
+    Its cost is the ``how`` aggregate; its raw and normalized terms are the means over
+    the plants; its status is the first that is not completed (else completed).
+    """
+    cost = aggregate([e.cost for e in evaluations], how)
+    terms = {kind: {name: float(np.mean([getattr(e, kind)[name] for e in evaluations]))
+                    for name in evaluations[0].raw}
+             for kind in ('raw', 'normalized')}
+    status = next((e.status for e in evaluations if e.status != 'completed'), 'completed')
+    return Evaluation(cost, terms['raw'], terms['normalized'], status)

@@ -341,3 +341,14 @@ def zn_json(results):
         if r.experiment_kd:
             out[name]['experiment_kd'] = r.experiment_kd
     return out
+
+
+def zn_pid_gains(result):
+    """
+    Return ``(Kp, Ki, Kd)`` of the classical ZN PID rule from a :class:`ZNResult`.
+
+    The classical closed-loop table: ``Kp = 0.6 Ku``, ``Ki = 2 Kp / Tu`` (``Ti = Tu / 2``)
+    and ``Kd = Kp Tu / 8`` (``Td = Tu / 8``).
+    """
+    kp = 0.6 * result.ku
+    return kp, 2.0 * kp / result.tu, kp * result.tu / 8.0
