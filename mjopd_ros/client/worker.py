@@ -85,8 +85,10 @@ def record_from_message(msg, trajectory, joints, status=core_rollout.COMPLETED, 
                            f'{trajectory.n_samples}')
     if order != list(range(len(joints))):
         q, qd, tau = q[:, order], qd[:, order], tau[:, order]
+    # The paper arm's records name no joints (as in-process); any other robot's do.
+    named = None if tuple(joints) == tuple(names.DEFAULT_JOINTS) else tuple(joints)
     return core_rollout.RolloutRecord.from_arrays(trajectory, q, qd, tau, status=status,
-                                                  reason=reason)
+                                                  reason=reason, joints=named)
 
 
 class WorkerClient:
@@ -231,20 +233,30 @@ class WorkerClient:
         chain(parameter_client.set_parameters(parameters), done, result)
         return result
 
-    def set_gains_async(self, kp, kd, joints=None):
+    def set_gains_async(self, kp, kd, joints=None, *, ki=None, i_clamp_min=None,
+                        i_clamp_max=None):
         """
-        Set ``gains.<joint>.p/d`` on the controller as DOUBLE parameters.
+        Set ``gains.<joint>.p/d`` (and ``.i``, ``.i_clamp_min/max``) as DOUBLE parameters.
 
-        Returns a Future of None (an exception naming the rejected gain).
+        Returns a Future of None (an exception naming the rejected gain). The PID
+        terms are set only when given (one value per joint).
         """
         joints = list(joints or (self._task[0] if self._task else names.DEFAULT_JOINTS))
         parameters = []
-        for index, joint in enumerate(joints):
-            parameters.append(Parameter(f'gains.{joint}.p', Parameter.Type.DOUBLE,
-                                        float(kp[index])))
-            parameters.append(Parameter(f'gains.{joint}.d', Parameter.Type.DOUBLE,
-                                        float(kd[index])))
+        # The clamps first: a set of parameters is checked as a whole (min <= max).
+        for kind, values in (('i_clamp_min', i_clamp_min), ('i_clamp_max', i_clamp_max),
+                             ('p', kp), ('i', ki), ('d', kd)):
+            if values is None:
+                continue
+            for index, joint in enumerate(joints):
+                parameters.append(Parameter(f'gains.{joint}.{kind}', Parameter.Type.DOUBLE,
+                                            float(values[index])))
         return self.set_parameters_async(self.controller_parameters, parameters, 'pd_controller')
+
+    def set_plant_parameters_async(self, values):
+        """Set ``{name: value}`` on the plant (sensing, seed, ...); a Future of None."""
+        parameters = [Parameter(name, value=value) for name, value in values.items()]
+        return self.set_parameters_async(self.plant_parameters, parameters, 'plant')
 
     def set_task_parameters_async(self, *, start=None, goal=None, initial_positions=None,
                                   t0=None, duration=None, control_period=None):
@@ -466,9 +478,13 @@ class WorkerClient:
         return self.wait(self.rollout_async(kp, kd, timeout=timeout, reset=reset),
                          timeout + 5.0)
 
-    def set_gains(self, kp, kd, timeout=10.0):
-        """Blocking :meth:`set_gains_async`."""
-        return self.wait(self.set_gains_async(kp, kd), timeout)
+    def set_gains(self, kp, kd, timeout=10.0, **pid):
+        """Blocking :meth:`set_gains_async` (``ki``, ``i_clamp_min``, ``i_clamp_max``)."""
+        return self.wait(self.set_gains_async(kp, kd, **pid), timeout)
+
+    def set_plant_parameters(self, values, timeout=10.0):
+        """Blocking :meth:`set_plant_parameters_async`."""
+        return self.wait(self.set_plant_parameters_async(values), timeout)
 
     def set_task_parameters(self, timeout=10.0, **task):
         """Blocking :meth:`set_task_parameters_async` (same keyword arguments)."""

@@ -1,9 +1,13 @@
 """
 The pd_controller's parameters (no rclpy).
 
-``joints`` and the gains ``gains.<joint>.p`` / ``.d`` (Kp, Kd), which may be
-set at run time (integers accepted).
+``joints`` and the gains ``gains.<joint>.p`` / ``.d`` (Kp, Kd), and the PID terms
+``gains.<joint>.i`` (Ki, default 0: PD) / ``.i_clamp_max`` / ``.i_clamp_min`` (N m, the
+integral state's clamps as control_toolbox has them; default plus and minus the joint's
+torque limit), which may be set at run time (integers accepted).
 """
+
+import math
 
 from mjopd_ros.config.values import ParameterError
 from mjopd_ros.config.values import to_joints
@@ -27,6 +31,44 @@ def gain_parameter_names(joints):
         names[f'gains.{joint}.p'] = (index, 'p')
         names[f'gains.{joint}.d'] = (index, 'd')
     return names
+
+
+PID_KINDS = ('i', 'i_clamp_max', 'i_clamp_min')
+"""The PID parameters of a joint beside p and d (DESIGN.md section 9)."""
+
+
+def pid_parameter_names(joints):
+    """Return {'gains.<joint>.i' / '.i_clamp_max' / '.i_clamp_min': (joint index, kind)}."""
+    return {f'gains.{joint}.{kind}': (index, kind) for index, joint in enumerate(joints)
+            for kind in PID_KINDS}
+
+
+def default_pid(joints, torque_limits):
+    """Return {PID parameter name: default}: i = 0, clamps +- the torque limits."""
+    values = {}
+    for joint, limit in zip(joints, torque_limits):
+        values[f'gains.{joint}.i'] = 0.0
+        values[f'gains.{joint}.i_clamp_max'] = float(limit)
+        values[f'gains.{joint}.i_clamp_min'] = -float(limit)
+    return values
+
+
+def check_clamp_value(parameter_type, value, name):
+    """Return an integral clamp as a finite float (any sign) or raise ParameterError."""
+    if parameter_type not in _NUMBER_TYPES:
+        raise ParameterError(f'{name} must be an integer or double, got {value!r}')
+    value = float(value)
+    if not math.isfinite(value):
+        raise ParameterError(f'{name} must be finite, got {value}')
+    return value
+
+
+def check_clamps(low, high, joints):
+    """Raise ParameterError if a joint's i_clamp_min is above its i_clamp_max."""
+    for joint, a, b in zip(joints, low, high):
+        if a > b:
+            raise ParameterError(f'gains.{joint}.i_clamp_min must be <= '
+                                 f'gains.{joint}.i_clamp_max, got {a} > {b}')
 
 
 def value_type(value):
@@ -71,7 +113,9 @@ def gain_updates(changes, gain_names):
     accepted = {}
     for name, parameter_type, value in changes:
         if name in gain_names:
-            accepted[name] = check_gain_value(parameter_type, value, name)
+            check = check_clamp_value if gain_names[name][1].startswith('i_clamp') \
+                else check_gain_value
+            accepted[name] = check(parameter_type, value, name)
     return accepted
 
 
@@ -92,11 +136,17 @@ def defaults():
 
 def known_parameters(values):
     """Return the parameter names the controller declares for ``values['joints']``."""
-    return {'joints'} | set(gain_parameter_names(to_joints(values['joints'])))
+    joints = values['joints']
+    joints = to_joints(joints, size=len(joints) if isinstance(joints, (list, tuple)) else 2)
+    return {'joints', 'robot', 'robot_description'} | set(gain_parameter_names(joints)) \
+        | set(pid_parameter_names(joints))
 
 
 def validate(values):
     """Check {parameter: value} as the controller does at start (every gain given)."""
-    for name in sorted(known_parameters(values) - {'joints'}):
+    names = pid_parameter_names(values['joints'])
+    for name in sorted(known_parameters(values) - {'joints', 'robot', 'robot_description'}):
         if name in values:
-            check_gain_value(value_type(values[name]), values[name], name)
+            check = check_clamp_value if name in names and names[name][1] != 'i' \
+                else check_gain_value
+            check(value_type(values[name]), values[name], name)

@@ -1,24 +1,42 @@
 """
 The plant's parameters (no rclpy).
 
-:data:`PARAMETERS` are the run-time ones and their defaults;
-:func:`plant_config` validates them into a :class:`PlantConfig`.
+:data:`PARAMETERS` are the run-time ones and their defaults (the paper arm's);
+:func:`robot_defaults` those of another robot; :func:`plant_config` validates
+them into a :class:`PlantConfig`. The robot comes from the read-only ``robot``
+and ``robot_description`` parameters (:mod:`mjopd_ros.config.robot`): the ``link.*``
+and ``gravity`` parameters are the paper arm's; ``friction.*``, ``torque_limits`` and
+``initial_positions`` hold one value per joint of any robot.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
+from mjopd_ros.config.robot import check_joints, is_paper, node_robot, ROBOT_PARAMETERS
 from mjopd_ros.config.values import ParameterError
 from mjopd_ros.config.values import to_bool
+from mjopd_ros.config.values import to_choice
 from mjopd_ros.config.values import to_float
 from mjopd_ros.config.values import to_float_list
 from mjopd_ros.config.values import to_int
 from mjopd_ros.config.values import to_joints
 from mjopd_ros.core import robot as robot_model
+from mjopd_ros.core.sensing import Sensing, VELOCITY_ESTIMATES
 from mjopd_ros.interface.names import DEFAULT_JOINTS
 from mjopd_ros.interface.names import NS_PER_S
 import numpy as np
 
 _ROBOT = robot_model.RobotModel()
+SENSING_PARAMETERS = {
+    'sensing.encoder_counts': 0,
+    'sensing.position_noise': 0.0,
+    'sensing.velocity_estimate': 'exact',
+    'sensing.velocity_filter_hz': 0.0,
+    'sensing.command_delay': 0,
+    'sensing.torque_rate_limit': 0.0,
+    'sensing.seed': 0,
+}
+"""Sensing and actuation (DESIGN.md section 7; all off: the ideal plant) and the noise seed."""
+
 PARAMETERS = {
     'initial_positions': [0.0, 0.0],
     'control_period': 0.001,
@@ -36,8 +54,10 @@ PARAMETERS = {
     'friction.coulomb_velocity': _ROBOT.coulomb_velocity,
     'torque_limits': list(_ROBOT.torque_limits),
     'clock_period': 0.01,
+    **SENSING_PARAMETERS,
 }
-"""Run-time parameters and their defaults (``joints`` and ``lockstep`` are read-only)."""
+"""Run-time parameters and their defaults (``joints``, ``lockstep``, ``robot`` and
+``robot_description`` are read-only)."""
 
 _POSITIVE = ('link.l1', 'link.m1', 'link.m2', 'link.i1', 'link.i2',
              'friction.coulomb_velocity', 'control_period', 'clock_period')
@@ -45,7 +65,7 @@ _POSITIVE = ('link.l1', 'link.m1', 'link.m2', 'link.i1', 'link.i2',
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """Validated plant settings."""
+    """Validated plant settings (``packed`` only for the paper arm)."""
 
     joints: tuple
     initial_positions: tuple
@@ -53,8 +73,51 @@ class PlantConfig:
     dt_ns: int
     substeps: int
     clock_period_ns: int
-    robot: robot_model.RobotModel
+    robot: object
     packed: np.ndarray
+    sensing: Sensing = Sensing()
+    seed: int = 0
+
+    @property
+    def paper(self):
+        """Return True for the paper arm (closed-form integrator)."""
+        return is_paper(self.robot)
+
+
+def robot_defaults(model):
+    """Return the defaults of :data:`PARAMETERS` that depend on the robot ``model``."""
+    if is_paper(model):
+        return dict(PARAMETERS)
+    return dict(PARAMETERS, initial_positions=[float(v) for v in model.default_start],
+                **{'friction.viscous': [float(v) for v in model.viscous],
+                   'friction.coulomb': [float(v) for v in model.coulomb],
+                   'friction.coulomb_velocity': float(model.coulomb_velocity),
+                   'torque_limits': [float(v) for v in model.torque_limits],
+                   'substeps': int(model.default_substeps)})
+
+
+def sensing_of(values):
+    """Return the :class:`Sensing` and noise seed of the ``sensing.*`` parameters."""
+    counts = to_int(values['sensing.encoder_counts'], 'sensing.encoder_counts', minimum=0)
+    noise = to_float(values['sensing.position_noise'], 'sensing.position_noise',
+                     nonnegative=True)
+    estimate = to_choice(values['sensing.velocity_estimate'], 'sensing.velocity_estimate',
+                         VELOCITY_ESTIMATES)
+    cutoff = to_float(values['sensing.velocity_filter_hz'], 'sensing.velocity_filter_hz',
+                      nonnegative=True)
+    delay = to_int(values['sensing.command_delay'], 'sensing.command_delay', minimum=0)
+    rate = to_float(values['sensing.torque_rate_limit'], 'sensing.torque_rate_limit',
+                    nonnegative=True)
+    seed = to_int(values['sensing.seed'], 'sensing.seed', minimum=0)
+    if seed >= 2 ** 63:
+        raise ParameterError(f'sensing.seed must be below 2^63, got {seed}')
+    try:
+        sensing = Sensing(encoder_counts=counts, position_noise=noise,
+                          velocity_estimate=estimate, velocity_filter_hz=cutoff,
+                          command_delay=delay, torque_rate_limit=rate)
+    except ValueError as error:
+        raise ParameterError(f'sensing.{error}') from None
+    return sensing, seed
 
 
 def plant_config(values):
@@ -64,29 +127,42 @@ def plant_config(values):
     Parameters
     ----------
     values : dict
-        Every name of :data:`PARAMETERS` plus ``joints``.
+        Every name of :data:`PARAMETERS` plus ``joints`` (``robot`` and
+        ``robot_description`` default to the paper arm; ``sensing.*`` to off).
 
     """
-    joints = tuple(to_joints(values['joints']))
+    model = node_robot(values.get('robot', ''), values.get('robot_description', ''))
+    n = 2 if is_paper(model) else model.n_joints
+    joints = tuple(check_joints(to_joints(values['joints'], size=n), model, 'the plant'))
+    if not is_paper(model):
+        joints = tuple(model.joints)  # Chain order (the integrator's), whatever was listed.
+    values = dict(SENSING_PARAMETERS, **values)
     floats = {}
     for name, default in PARAMETERS.items():
-        if isinstance(default, float):
+        if isinstance(default, float) and not name.startswith('sensing.'):
             floats[name] = to_float(values[name], name, positive=name in _POSITIVE,
                                     nonnegative=name not in ('gravity',))
-    initial = tuple(to_float_list(values['initial_positions'], 'initial_positions',
-                                  len(joints)))
+    initial = tuple(to_float_list(values['initial_positions'], 'initial_positions', n))
     substeps = to_int(values['substeps'], 'substeps', minimum=1)
-    viscous = tuple(to_float_list(values['friction.viscous'], 'friction.viscous', 2,
+    viscous = tuple(to_float_list(values['friction.viscous'], 'friction.viscous', n,
                                   nonnegative=True))
-    coulomb = tuple(to_float_list(values['friction.coulomb'], 'friction.coulomb', 2,
+    coulomb = tuple(to_float_list(values['friction.coulomb'], 'friction.coulomb', n,
                                   nonnegative=True))
-    limits = tuple(to_float_list(values['torque_limits'], 'torque_limits', 2,
+    limits = tuple(to_float_list(values['torque_limits'], 'torque_limits', n,
                                  nonnegative=True))
+    sensing, seed = sensing_of(values)
     dt_ns = int(round(floats['control_period'] * NS_PER_S))
     if dt_ns < 1:
         raise ParameterError(
             f'control_period must be at least 1 ns, got {floats["control_period"]}')
     clock_ns = max(1, int(round(floats['clock_period'] * NS_PER_S)))
+    if not is_paper(model):
+        robot = replace(model, viscous=viscous, coulomb=coulomb, torque_limits=limits,
+                        coulomb_velocity=floats['friction.coulomb_velocity'])
+        return PlantConfig(joints=joints, initial_positions=initial,
+                           control_period=floats['control_period'], dt_ns=dt_ns,
+                           substeps=substeps, clock_period_ns=clock_ns, robot=robot,
+                           packed=np.zeros(0), sensing=sensing, seed=seed)
     try:
         robot = robot_model.RobotModel(
             l1=floats['link.l1'], lc1=floats['link.lc1'], lc2=floats['link.lc2'],
@@ -98,12 +174,21 @@ def plant_config(values):
     return PlantConfig(joints=joints, initial_positions=initial,
                        control_period=floats['control_period'], dt_ns=dt_ns,
                        substeps=substeps, clock_period_ns=clock_ns, robot=robot,
-                       packed=robot_model.pack(robot))
+                       packed=robot_model.pack(robot), sensing=sensing, seed=seed)
+
+
+def robot_signature(config):
+    """Return what identifies a plant's robot (compared between workers)."""
+    robot = config.robot
+    if config.paper:
+        return ('paper_2dof', robot)
+    return (robot.name, tuple(robot.joints), robot.urdf, tuple(robot.torque_limits),
+            tuple(robot.viscous), tuple(robot.coulomb), float(robot.coulomb_velocity))
 
 
 def defaults():
     """Return every parameter the plant declares and its default."""
-    return dict(PARAMETERS, joints=list(DEFAULT_JOINTS), lockstep=True)
+    return dict(PARAMETERS, joints=list(DEFAULT_JOINTS), lockstep=True, **ROBOT_PARAMETERS)
 
 
 def validate(values):

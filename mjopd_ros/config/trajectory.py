@@ -76,6 +76,25 @@ def plan_from_values(values, n_joints, max_samples=None):
                 goal_accelerations=vectors['goal_accelerations'])
 
 
+def robot_defaults(model, joints):
+    """
+    Return :data:`PARAMETERS` for the robot ``model`` with its ``joints`` (their order).
+
+    The paper arm's are the defaults; a URDF robot's task is its default task
+    (:func:`mjopd_ros.core.rollout.for_robot`).
+    """
+    if not hasattr(model, 'default_start'):
+        return dict(PARAMETERS)
+    order = [list(model.joints).index(j) for j in joints]
+    n = len(joints)
+    zeros = [0.0] * n
+    return dict(PARAMETERS, start_positions=[float(model.default_start[i]) for i in order],
+                goal_positions=[float(model.default_goal[i]) for i in order],
+                start_velocities=zeros, goal_velocities=list(zeros),
+                start_accelerations=list(zeros), goal_accelerations=list(zeros),
+                duration=float(model.default_duration))
+
+
 def check_change(name, value, n_joints):
     """Check the type of one changed parameter (whether the plan is valid is checked later)."""
     if name in VECTORS:
@@ -86,7 +105,8 @@ def check_change(name, value, n_joints):
 
 def defaults():
     """Return every parameter the trajectory publisher declares and its default."""
-    return dict(PARAMETERS, joints=list(DEFAULT_JOINTS), lockstep=True)
+    return dict(PARAMETERS, joints=list(DEFAULT_JOINTS), lockstep=True, robot='',
+                robot_description='')
 
 
 def validate(values):

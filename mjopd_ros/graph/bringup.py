@@ -28,6 +28,7 @@ from mjopd_ros.graph.processes import describe_status
 from mjopd_ros.graph.processes import node_command
 from mjopd_ros.graph.processes import node_processes  # noqa: F401 - used by the tests
 from mjopd_ros.graph.processes import PACKAGE_ROOT  # noqa: F401
+from mjopd_ros.graph.processes import robot_params_text
 from mjopd_ros.graph.processes import worker_namespaces
 from mjopd_ros.interface import names
 from mjopd_ros.ros.lifetime import PARENT_PID_VARIABLE
@@ -81,6 +82,11 @@ class GraphBringup:
         One process per worker (:mod:`mjopd_ros.nodes.worker`, child name
         ``<namespace>/worker``) instead of one per node: the same nodes, topics
         and services, several times faster per control step.
+    node_parameters : dict, optional
+        Parameters set on every node of every worker (``robot``, ``robot_description``,
+        ``sensing.*``), through a parameters file written for the run. With a robot
+        other than the paper arm, ``params_file`` defaults to none (config/sim.yaml is
+        the paper arm's).
 
     """
 
@@ -92,10 +98,23 @@ class GraphBringup:
 
     def __init__(self, workers=1, params_file=None, free_running=False, env=None, *,
                  stdout=None, stderr=None, respawn=False, respawn_delay=1.0, report=None,
-                 prefix='', compose=False):
+                 prefix='', compose=False, node_parameters=None):
         self.namespaces = worker_namespaces(int(workers), prefix)
         self.workers = len(self.namespaces)
-        self.params_file = default_params_file() if params_file is None else params_file
+        node_parameters = dict(node_parameters or {})
+        other_robot = node_parameters.get('robot', '') not in ('', 'paper_2dof') \
+            or bool(node_parameters.get('robot_description'))
+        if params_file is None:
+            params_file = '' if other_robot else default_params_file()
+        self.params_file = params_file
+        self._extra_files = []
+        if node_parameters:
+            import tempfile
+
+            handle, path = tempfile.mkstemp(prefix='mjopd-nodes-', suffix='.yaml')
+            with os.fdopen(handle, 'w') as f:
+                f.write(robot_params_text(node_parameters))
+            self._extra_files.append(path)
         self.free_running = bool(free_running)
         self.compose = bool(compose)
         self.env = child_environment(env)
@@ -137,7 +156,8 @@ class GraphBringup:
 
     def _spawn(self, ns, node):
         argv = node_command(node, ns, params_file=self.params_file,
-                            free_running=self.free_running)
+                            free_running=self.free_running,
+                            extra_params_files=self._extra_files)
         env = dict(self.env)
         env[PARENT_PID_VARIABLE] = str(os.getpid())
         name = f'{ns}/{node}'
@@ -382,4 +402,10 @@ class GraphBringup:
         codes = {}
         for name, process in self.children.items():
             codes[name] = process.wait()
+        for path in self._extra_files:
+            try:
+                os.unlink(path)
+            except OSError:
+                pass
+        self._extra_files = []
         return codes

@@ -86,7 +86,23 @@ def default_params_file(name='sim.yaml'):
     return None
 
 
-def node_command(node, namespace, *, params_file=None, free_running=False, python=None):
+def robot_params_text(parameters):
+    """
+    Return a ROS 2 parameters file (text) setting ``parameters`` on every node (``/**``).
+
+    Strings are written as JSON strings, which are YAML double-quoted scalars (a
+    whole URDF in ``robot_description`` included); numbers and bools as they are.
+    """
+    import json
+
+    lines = ['/**:', '  ros__parameters:']
+    for name, value in parameters.items():
+        lines.append(f'    {name}: {json.dumps(value)}')
+    return '\n'.join(lines) + '\n'
+
+
+def node_command(node, namespace, *, params_file=None, free_running=False, python=None,
+                 extra_params_files=()):
     """
     Return the argv that starts one node of a worker, or the whole worker in one process.
 
@@ -104,6 +120,8 @@ def node_command(node, namespace, *, params_file=None, free_running=False, pytho
         Pass ``lockstep:=false`` to the plant and the trajectory publisher.
     python : str, optional
         The interpreter (``sys.executable`` by default).
+    extra_params_files : sequence of str
+        More parameters files, after ``params_file`` (the robot's, :func:`robot_params_text`).
 
     """
     argv = [python or sys.executable, '-m', f'mjopd_ros.nodes.{node}']
@@ -114,6 +132,8 @@ def node_command(node, namespace, *, params_file=None, free_running=False, pytho
         argv += ['-r', f'__ns:={namespace}', '-r', f'/clock:={namespace}/clock']
     if params_file:
         argv += ['--params-file', str(params_file)]
+    for extra in extra_params_files:
+        argv += ['--params-file', str(extra)]
     if node in names.SIM_TIME_NODES:
         argv += ['-p', 'use_sim_time:=true']
     if free_running and node in names.FREE_RUNNING_NODES:

@@ -7,7 +7,13 @@ soon as the desired point stamped t is there (read from ``desired_joint_states``
 or, all at once, from the points of ``planned_trajectory``), with exactly the operations of
 :func:`mjopd_ros.core.pd_law.pd_torques`. Gains ``gains.<joint>.p`` and
 ``gains.<joint>.d`` can be set at run time (integers accepted) and apply from
-the next control step; invalid values are rejected with a reason.
+the next control step; invalid values are rejected with a reason. With
+``gains.<joint>.i`` > 0 on any joint the law is the PID of DESIGN.md section 9
+(:func:`mjopd_ros.core.closed_loop.pid_command`'s operations: the integral state
+``I = clip(I + Ki e dt, i_clamp_min, i_clamp_max)``, reset at the first sample of
+every rollout, dt the plan's sample period). The joints are the robot's (the
+read-only ``robot`` / ``robot_description`` parameters, as the plant's); a
+``joints`` parameter must name the same joints.
 
 A controller never joins a rollout that was planned before it matched the
 plan: it reads ``planned_trajectory`` VOLATILE, so a plan latched from before a
@@ -20,7 +26,8 @@ import math
 import sys
 
 from mjopd_ros.config import controller
-from mjopd_ros.config.values import to_joints
+from mjopd_ros.config import robot as robot_config
+from mjopd_ros.config.values import ParameterError, to_joints
 from mjopd_ros.core.joints import reorder_joints
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
@@ -48,17 +55,38 @@ class PdController(Node):
         super().__init__(self.NODE_NAME, **kwargs)
         self._ready = False
         self._gain_names = {}
-        self.kp = [0.0, 0.0]
-        self.kd = [0.0, 0.0]
         self.add_on_set_parameters_callback(self.parameters_callback)
-        self.joints = to_joints(
-            parameters.declare(self, 'joints', list(names.DEFAULT_JOINTS), read_only=True))
-        self._gain_names = controller.gain_parameter_names(self.joints)
-        for name, default in controller.default_gains(self.joints).items():
+        robot = {name: parameters.declare(self, name, default, read_only=True)
+                 for name, default in robot_config.ROBOT_PARAMETERS.items()}
+        model = robot_config.node_robot(robot['robot'], robot['robot_description'])
+        default_joints = list(names.DEFAULT_JOINTS) if robot_config.is_paper(model) \
+            else list(model.joints)
+        given = parameters.declare(self, 'joints', default_joints, read_only=True)
+        self.joints = robot_config.check_joints(
+            to_joints(given, size=len(given) if isinstance(given, (list, tuple))
+                      and not robot_config.is_paper(model) else 2), model, 'pd_controller')
+        n = len(self.joints)
+        self.kp = [0.0] * n
+        self.kd = [0.0] * n
+        self.gains = {'p': self.kp, 'd': self.kd, 'i': [0.0] * n,
+                      'i_clamp_max': [0.0] * n, 'i_clamp_min': [0.0] * n}
+        limits = dict(zip(model.joints, model.torque_limits)) \
+            if not robot_config.is_paper(model) else dict(zip(self.joints, model.torque_limits))
+        self._gain_names = dict(controller.gain_parameter_names(self.joints),
+                                **controller.pid_parameter_names(self.joints))
+        defaults = dict(controller.default_gains(self.joints), **controller.default_pid(
+            self.joints, [limits[j] for j in self.joints]))
+        for name, default in defaults.items():
             index, kind = self._gain_names[name]
-            (self.kp if kind == 'p' else self.kd)[index] = self._declare_gain(name, default)
+            self.gains[kind][index] = self._declare_gain(name, default, kind)
         parameters.check_overrides(self)
+        controller.check_clamps(self.gains['i_clamp_min'], self.gains['i_clamp_max'],
+                                self.joints)
         self._ready = True
+        self._integral = [0.0] * n
+        self._integral_plan = None  # start_ns of the plan the integral state belongs to
+        self._dt = 0.001
+        self._found = None  # (plan start, k, dt_ns) of the latest point found in a plan
 
         self._index = {joint: i for i, joint in enumerate(self.joints)}
         self._n = len(self.joints)
@@ -87,18 +115,34 @@ class PdController(Node):
                                             self.plan_callback, qos.live(), raw=True)
         self._inline = InlineServer(self, [state_sub, desired_sub, plan_sub])
 
-    def _declare_gain(self, name, default):
+    def _declare_gain(self, name, default, kind):
         value = parameters.declare(self, name, float(default))
         parameter = self.get_parameter(name)
-        return controller.check_gain_value(parameter.type_.value, value, name)
+        check = controller.check_clamp_value if kind.startswith('i_clamp') \
+            else controller.check_gain_value
+        return check(parameter.type_.value, value, name)
 
     def parameters_callback(self, changes):
         """Validate gain changes; apply accepted gains from the next control step."""
         result, accepted = parameters.check_gain_parameters(changes, self._gain_names)
         if result.successful and self._ready:
+            low = list(self.gains['i_clamp_min'])
+            high = list(self.gains['i_clamp_max'])
             for name, value in accepted.items():
                 index, kind = self._gain_names[name]
-                (self.kp if kind == 'p' else self.kd)[index] = value
+                if kind == 'i_clamp_min':
+                    low[index] = value
+                elif kind == 'i_clamp_max':
+                    high[index] = value
+            try:
+                controller.check_clamps(low, high, self.joints)
+            except ParameterError as error:
+                result.successful = False
+                result.reason = str(error)
+                return result
+            for name, value in accepted.items():
+                index, kind = self._gain_names[name]
+                self.gains[kind][index] = value
         return result
 
     def _read_raw(self, data, template, what):
@@ -187,12 +231,14 @@ class PdController(Node):
     def _lookup(self, stamp):
         """Return the desired point ``(q, qd)`` stamped ``stamp``, or None."""
         point = self._desired.get(stamp)
+        self._found = None
         if point is not None:
             return point
         for start_ns, dt_ns, end_ns, q, qd in reversed(self._plans):
             if start_ns <= stamp <= end_ns:
                 k, off = divmod(stamp - start_ns, dt_ns)
                 if off == 0:
+                    self._found = (start_ns, k, dt_ns)
                     return q[k], qd[k]
         return None
 
@@ -241,8 +287,28 @@ class PdController(Node):
         kp = self.kp
         kd = self.kd
         effort = self._effort
-        for j in range(self._n):
-            effort[j] = kp[j] * (q_des[j] - q[j]) + kd[j] * (qd_des[j] - qd[j])
+        ki = self.gains['i']
+        if any(ki):
+            found = self._found
+            if found is not None and (found[1] == 0 or found[0] != self._integral_plan):
+                # The first sample of a rollout: the integral state starts at 0.
+                self._integral_plan = found[0]
+                self._integral = [0.0] * self._n
+                self._dt = found[2] / 1e9
+            # core.closed_loop.pid_command's operations, in its order.
+            low = self.gains['i_clamp_min']
+            high = self.gains['i_clamp_max']
+            integral = self._integral
+            dt = self._dt
+            for j in range(self._n):
+                e = q_des[j] - q[j]
+                ed = qd_des[j] - qd[j]
+                value = min(max(integral[j] + ki[j] * e * dt, low[j]), high[j])
+                integral[j] = value
+                effort[j] = kp[j] * e + value + kd[j] * ed
+        else:
+            for j in range(self._n):
+                effort[j] = kp[j] * (q_des[j] - q[j]) + kd[j] * (qd_des[j] - qd[j])
         self._publisher.publish(self._command.pack(stamp, effort=effort))
 
 

@@ -1,5 +1,13 @@
 """
-Simulated 2-DOF arm node: owns sim time, integrates the arm, records rollouts.
+Simulated arm node: owns sim time, integrates the arm, records rollouts.
+
+The arm is the paper's 2-DOF arm or any URDF chain (read-only parameters ``robot``,
+a shipped name, or ``robot_description``, the URDF text; published on the latched
+``robot_description`` topic, as robot_state_publisher does). With sensing on
+(``sensing.*``, DESIGN.md section 7) ``joint_states`` carries what a driver would
+publish (the measured position and the velocity estimate) and the command is
+delayed, rate-limited and saturated by the core's compiled stages
+(:mod:`mjopd_ros.core.closed_loop`), so the graph equals the in-process rollout.
 
 Lock-step (default): a ``planned_trajectory`` stamped T starts a rollout of
 N+1 samples at T + k dt. The plant publishes ``joint_states`` at t_k, waits for
@@ -17,16 +25,19 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from diagnostic_msgs.msg import KeyValue
-from mjopd_ros.config.plant import PARAMETERS, plant_config
+from mjopd_ros.config import robot as robot_config
+from mjopd_ros.config.plant import PARAMETERS, plant_config, robot_defaults
 from mjopd_ros.config.values import to_bool
-from mjopd_ros.core import robot as robot_model
-from mjopd_ros.core import rollout
+from mjopd_ros.core import closed_loop
+from mjopd_ros.core.chain import make_work
+from mjopd_ros.core.chain_rollout import scratch
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
 from mjopd_ros.interface.names import ABORTED, ARMED, COMPLETED, DIVERGED, FAILED, IDLE, \
     RUNNING
 from mjopd_ros.ros import parameters
+from mjopd_ros.ros.arm import SimulatedArm
 from mjopd_ros.ros.inline import InlineServer
 from mjopd_ros.ros.runner import run_node
 import numpy as np
@@ -34,14 +45,18 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 WATCHDOG_PERIOD = 0.2
 """Wall seconds without a command before the plant re-sends the current state."""
 
+ROBOT_DESCRIPTION = 'robot_description'
+"""The latched topic (std_msgs/String, relative) with the robot's URDF."""
 
-class Plant(Node):
+
+class Plant(SimulatedArm, Node):
     """The simulated arm of one worker graph."""
 
     NODE_NAME = names.PLANT
@@ -50,31 +65,44 @@ class Plant(Node):
         super().__init__(self.NODE_NAME, **kwargs)
         self._ready = False
         self.add_on_set_parameters_callback(self.parameters_callback)
-        parameters.declare(self, 'joints', list(names.DEFAULT_JOINTS), read_only=True)
+        self._robot_values = {name: parameters.declare(self, name, default, read_only=True)
+                              for name, default in robot_config.ROBOT_PARAMETERS.items()}
+        model = robot_config.node_robot(**{'robot': self._robot_values['robot'],
+                                           'description':
+                                           self._robot_values['robot_description']})
+        joints = list(names.DEFAULT_JOINTS) if robot_config.is_paper(model) \
+            else list(model.joints)
+        parameters.declare(self, 'joints', joints, read_only=True)
         self.lockstep = to_bool(parameters.declare(self, 'lockstep', True, read_only=True),
                                 'lockstep')
-        for name, default in PARAMETERS.items():
+        for name, default in robot_defaults(model).items():
             parameters.declare(self, name, default)
         parameters.check_overrides(self)
         self.config = plant_config(self._parameter_values())
         self._config_values = None  # the values self.config was applied from
         self._ready = True
+        self._n = len(self.config.joints)
 
         self._status = IDLE
         self._reason = ''
         self._time_ns = 0
         self._running = False
         self._start_ns = -1
-        self._n = 0
+        self._samples = 0
         self._k = 0
         self._recorded = 0
-        self._record_q = self._record_qd = self._record_tau = np.empty((0, 2))
+        n = self._n
+        self._record_q = self._record_qd = self._record_tau = np.empty((0, n))
         self._next_clock_ns = 0
         self._watch_k = -1
-        self._latest_tau = [0.0, 0.0]
+        self._latest_tau = [0.0] * n
         self._free_plan = None
         self._wall_start_ns = time.perf_counter_ns()
         self._wall_ns = 0
+        self._qa = np.zeros(n)  # the state of a URDF chain (in place)
+        self._va = np.zeros(n)
+        self._buf = scratch(n)
+        self._work = make_work(n)
         self._apply_config()
         self._set_initial_state()
 
@@ -93,6 +121,9 @@ class Plant(Node):
                                                    qos.latched())
         self._status_pub = self.create_publisher(DiagnosticStatus, names.ROLLOUT_STATUS,
                                                  qos.status())
+        self._description_pub = self.create_publisher(String, ROBOT_DESCRIPTION,
+                                                      qos.latched())
+        self._description_pub.publish(String(data=robot_config.description_of(model)))
         self.create_subscription(JointTrajectory, names.PLANNED_TRAJECTORY, self.plan_callback,
                                  qos.latched(), raw=True)
         command_sub = self.create_subscription(JointState, names.JOINT_COMMANDS,
@@ -111,6 +142,7 @@ class Plant(Node):
     def _parameter_values(self, changes=()):
         values = {name: self.get_parameter(name).value for name in PARAMETERS}
         values['joints'] = self.get_parameter('joints').value
+        values.update(self._robot_values)
         for parameter in changes:
             values[parameter.name] = parameter.value
         return values
@@ -129,24 +161,43 @@ class Plant(Node):
         self.config = plant_config(values)
         self._config_values = values
         config = self.config
+        self._paper = config.paper
         self._p = config.packed
         self._period = config.control_period
         self._substeps = config.substeps
         self._dt_ns = config.dt_ns
-        self._limit1 = float(config.packed[robot_model.LIM1])
-        self._limit2 = float(config.packed[robot_model.LIM2])
-        self._joint1, self._joint2 = config.joints
+        self._limits = [float(v) for v in config.robot.torque_limits]
+        self._limits_array = np.asarray(self._limits, dtype=float)
+        if self._paper:
+            self._limit1, self._limit2 = self._limits
+        else:
+            r = config.robot
+            self._chain = (r.arrays, np.asarray(r.viscous, dtype=float),
+                           np.asarray(r.coulomb, dtype=float), float(r.coulomb_velocity))
+        sensing = config.sensing
+        self._sensed = not sensing.ideal
+        self._encoder_step = sensing.encoder_step()
+        self._alpha = sensing.filter_coefficient(config.control_period)
+        self._velocity_mode = closed_loop.DIFFERENCE_VELOCITY \
+            if sensing.velocity_estimate == 'difference' else closed_loop.EXACT_VELOCITY
+        self._rate_step = sensing.torque_rate_limit * config.control_period
+        self._delay = sensing.command_delay
 
     def _set_initial_state(self):
-        self._q1, self._q2 = self.config.initial_positions
-        self._v1 = 0.0
-        self._v2 = 0.0
+        initial = self.config.initial_positions
+        if self._paper:
+            self._q1, self._q2 = initial
+            self._v1 = 0.0
+            self._v2 = 0.0
+        else:
+            self._qa[:] = initial
+            self._va[:] = 0.0
 
     # -- publishing --------------------------------------------------------------------
 
-    def _publish_state(self, tau1, tau2):
-        self._state_pub.publish(self._state.pack(self._time_ns, (self._q1, self._q2),
-                                                 (self._v1, self._v2), (tau1, tau2)))
+    def _publish_state(self, tau):
+        q, v = self._measured()
+        self._state_pub.publish(self._state.pack(self._time_ns, q, v, tau))
 
     def _publish_clock(self):
         names.set_stamp(self._clock_msg.clock, self._time_ns)
@@ -175,12 +226,16 @@ class Plant(Node):
     def _begin(self, start_ns, samples):
         """Start recording a rollout of ``samples`` samples at ``start_ns``."""
         self._start_ns = start_ns
-        self._n = samples - 1
+        self._samples = samples
+        self._last = samples - 1
         self._k = 0
         self._recorded = 0
-        self._record_q = np.empty((samples, 2))
-        self._record_qd = np.empty((samples, 2))
-        self._record_tau = np.empty((samples, 2))
+        n = self._n
+        self._record_q = np.empty((samples, n))
+        self._record_qd = np.empty((samples, n))
+        self._record_tau = np.empty((samples, n))
+        if self._sensed:
+            self._begin_sensing()
         self._running = True
         self._status = RUNNING
         self._reason = ''
@@ -200,17 +255,19 @@ class Plant(Node):
             self.get_logger().info(f'rollout at t={names.format_ns(self._start_ns)} s '
                                    f'{status}: {reason}')
 
-    def _record(self, tau1, tau2):
+    def _record(self, tau):
         k = self._recorded
-        q = self._record_q
-        qd = self._record_qd
-        tau = self._record_tau
-        q[k, 0] = self._q1
-        q[k, 1] = self._q2
-        qd[k, 0] = self._v1
-        qd[k, 1] = self._v2
-        tau[k, 0] = tau1
-        tau[k, 1] = tau2
+        if self._paper:
+            q = self._record_q
+            qd = self._record_qd
+            q[k, 0] = self._q1
+            q[k, 1] = self._q2
+            qd[k, 0] = self._v1
+            qd[k, 1] = self._v2
+        else:
+            self._record_q[k] = self._qa
+            self._record_qd[k] = self._va
+        self._record_tau[k] = tau
         self._recorded = k + 1
 
     @staticmethod
@@ -256,6 +313,7 @@ class Plant(Node):
         self._apply_config()
         try:
             start_ns, samples = self._check_plan(summary)
+            self.config.sensing.check_task(samples)
         except ValueError as error:
             self._start_ns = start_ns
             self._recorded = 0
@@ -266,10 +324,10 @@ class Plant(Node):
             return
         self._time_ns = start_ns
         self._begin(start_ns, samples)
-        if rollout.is_diverged(self._q1, self._q2, self._v1, self._v2):
+        if self._diverged():
             self._finish(DIVERGED, 'initial state diverged')
             return
-        self._publish_state(0.0, 0.0)
+        self._publish_state([0.0] * self._n)
         self._publish_clock()
         self._next_clock_ns = start_ns + self.config.clock_period_ns
         self._inline.serve()
@@ -281,31 +339,29 @@ class Plant(Node):
                              f'{reason}')
 
     def _command_torques(self, msg):
-        """Return the command's (tau1, tau2) mapped by joint name, or a reason string."""
-        names = msg.name
-        effort = msg.effort
-        if len(names) != 2 or len(effort) != 2:
-            return f'need 2 names and 2 efforts, got {len(names)} and {len(effort)}'
-        if names[0] == self._joint1 and names[1] == self._joint2:
-            e1 = effort[0]
-            e2 = effort[1]
-        elif names[0] == self._joint2 and names[1] == self._joint1:
-            e1 = effort[1]
-            e2 = effort[0]
-        else:
-            return f'joint names {list(names)} differ from {list(self.config.joints)}'
-        if not (e1 - e1 == 0.0 and e2 - e2 == 0.0):  # False for NaN and infinities.
-            return f'non-finite effort {[e1, e2]}'
-        return e1, e2
+        """Return the command's torques mapped by joint name (chain order), or a reason."""
+        names = list(msg.name)
+        effort = list(msg.effort)
+        n = self._n
+        joints = list(self.config.joints)
+        if len(names) != n or len(effort) != n:
+            return f'need {n} names and {n} efforts, got {len(names)} and {len(effort)}'
+        if sorted(names) != sorted(joints) or len(set(names)) != n:
+            return f'joint names {names} differ from {joints}'
+        by_name = dict(zip(names, effort))
+        torques = [by_name[j] for j in joints]
+        if not all(e - e == 0.0 for e in torques):  # False for NaN and infinities.
+            return f'non-finite effort {torques}'
+        return torques
 
     def command_callback(self, data):
         """Apply the (raw) command stamped at the current sample; step the lock-step plant."""
         command = self._command
         if command.matches(data):  # Our joints in our order, efforts only: no decoding.
             t = command.stamp(data)
-            e1, e2 = command.values(data, 'effort')
-            torques = (e1, e2) if e1 - e1 == 0.0 and e2 - e2 == 0.0 \
-                else f'non-finite effort {[e1, e2]}'
+            torques = command.values(data, 'effort')
+            if not all(e - e == 0.0 for e in torques):  # False for NaN and infinities.
+                torques = f'non-finite effort {list(torques)}'
         else:
             msg = deserialize_message(data, JointState)
             t = names.stamp_ns(msg.header.stamp)
@@ -315,10 +371,7 @@ class Plant(Node):
                 self.get_logger().warning(f'dropped joint_commands: {torques}',
                                           throttle_duration_sec=1.0)
                 return
-            limit1 = self._limit1
-            limit2 = self._limit2
-            self._latest_tau[0] = min(max(torques[0], -limit1), limit1)
-            self._latest_tau[1] = min(max(torques[1], -limit2), limit2)
+            self._latest_tau[:] = self._saturate(torques)
             return
         if not self._running:
             return
@@ -333,23 +386,18 @@ class Plant(Node):
         if isinstance(torques, str):
             self._fail_command(torques)
             return
-        limit1 = self._limit1
-        limit2 = self._limit2
-        tau1 = min(max(torques[0], -limit1), limit1)
-        tau2 = min(max(torques[1], -limit2), limit2)
-        self._record(tau1, tau2)
-        if self._k == self._n:
+        tau = self._actuate(torques)
+        self._record(tau)
+        if self._k == self._last:
             self._finish(COMPLETED)
             return
-        self._q1, self._q2, self._v1, self._v2 = rollout.hold_interval(
-            self._p, self._q1, self._q2, self._v1, self._v2, tau1, tau2, self._period,
-            self._substeps)
+        self._integrate(tau)
         self._k += 1
         self._time_ns = t + self._dt_ns
-        if rollout.is_diverged(self._q1, self._q2, self._v1, self._v2):
+        if self._diverged():
             self._finish(DIVERGED, f'state diverged at t={names.format_ns(self._time_ns)} s')
             return
-        self._publish_state(tau1, tau2)
+        self._publish_state(tau)
         if self._time_ns >= self._next_clock_ns:
             self._publish_clock()
             self._next_clock_ns += self.config.clock_period_ns
@@ -362,8 +410,8 @@ class Plant(Node):
             return
         if self._k == self._watch_k:
             k = self._k
-            tau = self._record_tau[k - 1] if k > 0 else (0.0, 0.0)
-            self._publish_state(float(tau[0]), float(tau[1]))
+            tau = self._record_tau[k - 1].tolist() if k > 0 else [0.0] * self._n
+            self._publish_state(tau)
         self._watch_k = self._k
 
     def free_run_callback(self):
@@ -379,24 +427,22 @@ class Plant(Node):
                 self._recorded = 0
                 self._finish(FAILED, f'plan start t={names.format_ns(start_ns)} s is not on '
                                      f'the free-running plant time grid')
-        tau1, tau2 = self._latest_tau
+        tau = list(self._latest_tau)
         if self._running:
-            self._record(tau1, tau2)
-            if self._k == self._n:
+            self._record(tau)
+            if self._k == self._last:
                 self._finish(COMPLETED)
             else:
                 self._k += 1
-        self._q1, self._q2, self._v1, self._v2 = rollout.hold_interval(
-            self._p, self._q1, self._q2, self._v1, self._v2, tau1, tau2, self._period,
-            self._substeps)
+        self._integrate(tau)
         self._time_ns = time_ns + self._dt_ns
-        if rollout.is_diverged(self._q1, self._q2, self._v1, self._v2):
+        if self._diverged():
             if self._running:
                 self._finish(DIVERGED, f'state diverged at t={names.format_ns(self._time_ns)}')
             self._set_initial_state()
             self.get_logger().warning('free-running plant diverged; back to the initial state',
                                       throttle_duration_sec=1.0)
-        self._publish_state(tau1, tau2)
+        self._publish_state(tau)
         self._publish_clock()
 
     def reset_callback(self, request, response):
@@ -408,8 +454,7 @@ class Plant(Node):
         self._free_plan = None
         self._apply_config()
         self._set_initial_state()
-        self._latest_tau[0] = 0.0
-        self._latest_tau[1] = 0.0
+        self._latest_tau[:] = [0.0] * self._n
         self._status = ARMED
         self._reason = ''
         self._publish_status()
