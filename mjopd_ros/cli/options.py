@@ -12,13 +12,17 @@ import pathlib
 
 from mjopd_ros.cli.args import bad, choice, gain_pair, integer, MAX_LIST, number, number_list
 from mjopd_ros.cli.args import UsageError
+from mjopd_ros.cli.controller_options import integral_from_args, joint_values, tuning_extras
+from mjopd_ros.cli.sensing_options import add_sensing_arguments, check_delay
+from mjopd_ros.cli.sensing_options import sensing_from_args
 from mjopd_ros.config.tuner import ZN_SOURCES
 from mjopd_ros.core import gains as gains_mod
-from mjopd_ros.core.bounds import (check_factors, fixed_bounds, KINDS, zn_bounds,
+from mjopd_ros.core.bounds import (check_factors, fixed_bounds, FIXED_KI, KINDS, zn_bounds,
                                    ZN_KD_FACTORS, ZN_KP_FACTORS)
 from mjopd_ros.core.objective import NORMALIZATIONS
 from mjopd_ros.core.robot import FRICTION_MODES, JOINT_NAMES, RobotModel
 from mjopd_ros.core.rollout import check_position_limits, for_robot, Task
+from mjopd_ros.core.trajectory import sample_count
 from mjopd_ros.core.tuning import TuningSettings
 from mjopd_ros.core.ziegler_nichols import holding_gains
 from mjopd_ros.robots.catalog import SHIPPED
@@ -74,13 +78,15 @@ def add_task_arguments(parser):
                        default=0.001, metavar='S',
                        help=f'control period dt (s, > 0 and <= {MAX_CONTROL_PERIOD:g}), '
                             'default 0.001')
-    group.add_argument('--substeps', type=integer(1, MAX_SUBSTEPS), default=4, metavar='N',
-                       help=f'RK4 steps per control period (1 to {MAX_SUBSTEPS}), default 4')
+    group.add_argument('--substeps', type=integer(1, MAX_SUBSTEPS), default=None, metavar='N',
+                       help=f'RK4 steps per control period (1 to {MAX_SUBSTEPS}), default the '
+                            "robot's (paper arm 4; a URDF's <mjopd substeps>, else 4)")
     group.add_argument('--friction', type=choice('friction model', FRICTION_MODES),
                        default=None, metavar='{' + ','.join(FRICTION_MODES) + '}',
                        help="friction model: the paper arm's (default viscous); of a URDF "
                             'robot which <dynamics> terms stay on (viscous = damping, coulomb '
                             '= friction; default both, as the URDF says)')
+    add_sensing_arguments(parser)
 
 
 def check_samples(duration, control_period, flag='--duration'):
@@ -112,16 +118,6 @@ def robot_from_args(args):
         raise UsageError(f'argument {flag}: {exc}') from None
 
 
-def joint_values(values, robot, flag):
-    """Return ``values`` as a tuple if there is one per joint of ``robot`` (else UsageError)."""
-    values = tuple(float(v) for v in values)
-    joints = tuple(robot.joints)
-    if len(values) != len(joints):
-        raise UsageError(f'argument {flag}: {len(values)} values given; expected '
-                         f'{len(joints)}, one per joint of {robot.name} ({", ".join(joints)})')
-    return values
-
-
 def task_from_args(args, robot=None):
     """Build the :class:`Task` the flags describe (UsageError on inconsistent flags)."""
     robot = robot_from_args(args) if robot is None else robot
@@ -136,9 +132,18 @@ def task_from_args(args, robot=None):
         except ValueError as exc:
             raise UsageError(f'argument {flag}: {exc}; expected positions within the '
                              "URDF's <limit lower upper>") from None
+    sensing = sensing_from_args(args, robot.name)
+    try:
+        n_samples = sample_count(duration, args.control_period) + 1
+    except ValueError:
+        n_samples = None
+    if n_samples is not None:
+        check_delay(sensing, n_samples)
+    substeps = default.substeps if args.substeps is None else args.substeps
     try:
         return Task(start=start, goal=goal, duration=duration,
-                    control_period=args.control_period, substeps=args.substeps, robot=robot)
+                    control_period=args.control_period, substeps=substeps, robot=robot,
+                    sensing=sensing, seed=getattr(args, 'noise_seed', 0) or 0)
     except ValueError as exc:
         raise UsageError(f'argument --control-period: {exc}; expected a control period '
                          'shorter than the duration') from None
@@ -235,28 +240,36 @@ def gains_from_args(args, alias=None, task=None):
     return tuple(args.kp), tuple(args.kd)
 
 
-def settings_from_args(args, initial=None, zn_gains=None, task=None):
+def settings_from_args(args, initial=None, zn_gains=None, task=None, zn_ki=None):
     """
-    Build :class:`TuningSettings` from the GA and search-interval flags.
+    Build :class:`TuningSettings` from the GA, search-interval and controller flags.
 
     ``initial`` is the (kp, kd) of the initial gains (default: the gains flags; for a
-    URDF robot without ``--kp/--kd``: ``zn_gains``); ``zn_gains`` the (kp, kd) of our
-    ZN experiment, needed by ``--zn-source ours`` (a URDF robot's default); ``task``
-    the task (None: the paper arm's).
+    URDF robot or PID tuning without ``--kp/--kd``: ``zn_gains``); ``zn_gains`` the
+    (kp, kd) of our ZN experiment (ZN-PID gains with ``--controller pid``), needed by
+    ``--zn-source ours`` (a URDF robot's default and PID's); ``zn_ki`` the ZN-PID Ki;
+    ``task`` the task (None: the paper arm's default).
     """
-    paper = task is None or isinstance(task.robot, RobotModel)
-    joints = JOINT_NAMES if task is None else task.joints
+    task = Task() if task is None else task
+    paper = isinstance(task.robot, RobotModel)
+    joints = task.joints
+    extras = tuning_extras(args, task)
+    pid = extras['controller'] == 'pid'
     if initial is None:
-        if not paper and args.kp is None and zn_gains is not None:
+        if (pid or not paper) and args.kp is None and zn_gains is not None:
             initial = zn_gains
         else:
-            initial = gains_from_args(args, 'initial_gains', task=task)
+            initial = gains_from_args(args, 'initial_gains', task=None if paper else task)
     kp, kd = initial
-    bounds = bounds_from_args(args, zn_gains, joints) if hasattr(args, 'bounds') else None
+    integral = integral_from_args(args, task)
+    if pid:
+        extras['initial_ki'] = tuple(integral[0]) if integral is not None else zn_ki
+    bounds = bounds_from_args(args, zn_gains, joints, paper, zn_ki if pid else None) \
+        if hasattr(args, 'bounds') else None
     return TuningSettings(population=args.population, generations=args.generations,
                           seed=args.seed, normalization=args.normalization,
                           initial_kp=kp, initial_kd=kd, bounds=bounds, joints=joints,
-                          joint_order=joint_order_from_args(args, joints))
+                          joint_order=joint_order_from_args(args, joints), **extras)
 
 
 MAX_FACTOR = 1e6
@@ -301,44 +314,52 @@ def add_bounds_arguments(parser):
                             'robot (the only choice there)')
 
 
-def bounds_choice(args, paper=True):
+def bounds_choice(args, paper=True, pid=False):
     """
     Return ``(bounds, zn_source)`` of the flags, with the robot's defaults filled in.
 
-    The paper arm: ``fixed`` and ``paper``; a URDF robot: ``zn`` and ``ours`` (the
-    paper's box and ZN gains are its arm's; they are refused for another robot).
+    The paper arm: ``fixed`` and ``paper``; a URDF robot, and PID tuning on any robot:
+    ``zn`` and ``ours`` (the paper's box and ZN gains are its arm's PD ones; they are
+    refused for another robot and for PID).
     """
-    bounds = args.bounds or ('fixed' if paper else 'zn')
-    source = args.zn_source or ('paper' if paper else 'ours')
-    if not paper and source == 'paper':
-        raise UsageError("argument --zn-source: paper is the paper arm's ZN gains; expected "
-                         'ours for a URDF robot')
+    ours = pid or not paper
+    bounds = args.bounds or ('zn' if ours else 'fixed')
+    source = args.zn_source or ('ours' if ours else 'paper')
+    if ours and source == 'paper':
+        what = 'PID tuning' if pid else 'a URDF robot'
+        raise UsageError(f"argument --zn-source: paper is the paper arm's ZN-PD gains; "
+                         f'expected ours for {what}')
     return bounds, source
 
 
 def bounds_parameters(args, paper=True):
     """Return the tuner node parameters of the search-interval flags."""
-    bounds, source = bounds_choice(args, paper)
+    bounds, source = bounds_choice(args, paper, getattr(args, 'controller', 'pd') == 'pid')
     return {'bounds': bounds, 'kp_factors': list(args.kp_factors),
             'kd_factors': list(args.kd_factors), 'zn_source': source}
 
 
-def bounds_from_args(args, zn_gains=None, joints=JOINT_NAMES):
+def bounds_from_args(args, zn_gains=None, joints=JOINT_NAMES, paper=True, zn_ki=None):
     """
     Return the :class:`~mjopd_ros.core.bounds.SearchBounds` of the flags (None: fixed box).
 
     ``zn_gains`` is ``(kp, kd)`` of our ZN experiment, needed by ``--zn-source ours``;
-    ``joints`` the robot's joints (default the paper arm's).
+    ``joints`` the robot's joints (default the paper arm's); ``zn_ki`` the ZN-PID Ki
+    of PID tuning (None: PD).
     """
-    bounds, source = bounds_choice(args, tuple(joints) == JOINT_NAMES)
+    pid = zn_ki is not None
+    bounds, source = bounds_choice(args, paper, pid)
     if bounds != 'zn':
-        return None if tuple(joints) == JOINT_NAMES else fixed_bounds(joints=joints)
+        if paper and not pid:
+            return None
+        return fixed_bounds(joints=joints, ki_bounds=FIXED_KI if pid else None)
     if source == 'ours':
         if zn_gains is None:
             raise UsageError('argument --zn-source: ours takes the intervals from our ZN '
                              'experiment, so it needs --mode zn+ga')
         try:
-            return zn_bounds(*zn_gains, args.kp_factors, args.kd_factors, joints=joints)
+            return zn_bounds(*zn_gains, args.kp_factors, args.kd_factors, joints=joints,
+                             zn_ki=zn_ki)
         except ValueError as exc:
             raise UsageError(f'argument --zn-source: {exc}') from None
     return zn_bounds(kp_factors=args.kp_factors, kd_factors=args.kd_factors)

@@ -4,6 +4,7 @@ import csv
 import json
 
 from mjopd_ros.cli.args import UsageError, writable_file
+from mjopd_ros.cli.controller_options import add_integral_arguments, integral_from_args
 from mjopd_ros.cli.options import add_gains_arguments, add_task_arguments, gains_from_args
 from mjopd_ros.cli.options import task_from_args
 from mjopd_ros.core.metrics import metrics, UNITS
@@ -15,11 +16,19 @@ HELP = 'one in-process rollout of the task'
 
 CSV_SIGNALS = ('q', 'qd', 'tau', 'q_des', 'qd_des')
 """The per-joint signals of ``--csv``, in column order (each for every joint)."""
+SENSED_SIGNALS = ('qm', 'qdm')
+"""The signals ``--csv`` adds with sensing on."""
 
 
-def csv_columns(joints=JOINT_NAMES):
-    """Return the ``--csv`` header: ``t``, then each signal for every joint in chain order."""
-    return ['t'] + [f'{signal}_{joint}' for signal in CSV_SIGNALS for joint in joints]
+def csv_columns(joints=JOINT_NAMES, sensed=False):
+    """
+    Return the ``--csv`` header: ``t``, then each signal for every joint in chain order.
+
+    With sensing on (``sensed``), ``qm_<joint>`` and ``qdm_<joint>`` (what the controller
+    saw: measured position, estimated velocity) follow.
+    """
+    signals = CSV_SIGNALS + (SENSED_SIGNALS if sensed else ())
+    return ['t'] + [f'{signal}_{joint}' for signal in signals for joint in joints]
 
 
 CSV_COLUMNS = csv_columns()
@@ -43,6 +52,7 @@ def add_arguments(parser):
     parser.add_argument('--json', action='store_true',
                         help='print the gains, the samples and the metrics (with units) as '
                              'JSON')
+    add_integral_arguments(parser)
     add_task_arguments(parser)
 
 
@@ -72,15 +82,29 @@ def gains_of_file(path, joints):
             tuple(float(gains[j]['d']) for j in joints))
 
 
+def gains_json(kp, kd, integral, joints):
+    """Return ``{joint: {p, d}}``, with ``i, i_clamp_max, i_clamp_min`` for PID."""
+    out = {}
+    for i, j in enumerate(joints):
+        out[j] = {'p': float(kp[i]), 'd': float(kd[i])}
+        if integral is not None:
+            ki, low, high = integral
+            out[j].update(i=float(ki[i]), i_clamp_max=float(high[i]),
+                          i_clamp_min=float(low[i]))
+    return out
+
+
 def write_record_csv(path, record):
     """Write a rollout record with the columns of :func:`csv_columns`."""
     with open(path, 'w', newline='', encoding='utf-8') as f:
         writer = csv.writer(f)
-        writer.writerow(csv_columns(record.joint_names))
+        sensed = record.qm is not None
+        writer.writerow(csv_columns(record.joint_names, sensed))
         for k in range(record.t.size):
+            extra = (*record.qm[k], *record.qdm[k]) if sensed else ()
             writer.writerow([repr(float(v)) for v in (
                 record.t[k], *record.q[k], *record.qd[k], *record.tau[k], *record.q_des[k],
-                *record.qd_des[k])])
+                *record.qd_des[k], *extra)])
 
 
 def gains_text(kp, kd, joints=JOINT_NAMES):
@@ -111,7 +135,8 @@ def main(args):
     task = task_from_args(args)
     joints = task.joints
     kp, kd = gains_or_file(args, task)
-    record = simulate(task, kp, kd)
+    integral = integral_from_args(args, task)
+    record = simulate(task, kp, kd) if integral is None else simulate(task, kp, kd, *integral)
     if args.csv:
         try:
             write_record_csv(args.csv, record)
@@ -124,8 +149,7 @@ def main(args):
             'status': record.status, 'diverged': record.diverged,
             'samples': int(record.q.shape[0]), 'planned_samples': int(record.n_planned),
             'robot': task.robot.name, 'joints': list(joints),
-            'gains': {j: {'p': float(kp[i]), 'd': float(kd[i])}
-                      for i, j in enumerate(joints)},
+            'gains': gains_json(kp, kd, integral, joints),
             'units': {'gains': {'p': GAIN_UNITS['kp'], 'd': GAIN_UNITS['kd']}, **UNITS,
                       'cost_terms': COST_UNIT},
             'metrics': per_joint}))

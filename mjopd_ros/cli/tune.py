@@ -11,12 +11,14 @@ import os
 import sys
 
 from mjopd_ros.cli.args import add_compose_argument, new_directory, UsageError, writable_file
+from mjopd_ros.cli.controller_options import add_integral_arguments, add_tuning_arguments
 from mjopd_ros.cli.options import add_ga_arguments, add_gains_arguments, add_task_arguments
 from mjopd_ros.cli.options import bounds_parameters, gains_from_args, MAX_WORKERS
 from mjopd_ros.cli.options import settings_from_args, task_from_args, timeout_type
 from mjopd_ros.cli.options import workers_type
 from mjopd_ros.cli.zn import run_zn
 from mjopd_ros.core.bounds import zn_gains_of
+from mjopd_ros.core.ziegler_nichols import zn_pid_gains
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.tuning import tune_inprocess
 from mjopd_ros.params.files import worker_params_file
@@ -62,6 +64,8 @@ def add_arguments(parser):
     add_gains_arguments(p, 'the initial gains (reference rollout, the joint not being tuned)',
                         aliases=('--initial-gains',))
     add_ga_arguments(p)
+    add_tuning_arguments(p)
+    add_integral_arguments(p)
     add_task_arguments(p)
 
 
@@ -80,8 +84,14 @@ def progress_line(tuning, results):
 
 def print_gains(summary):
     """Print the tuned gains of a tuning ``summary``, one joint a line, and the evaluations."""
+    for name, better in summary.get('improved', {}).items():
+        if better is False:
+            print(f'{name}: warning: the GA ended no better than the initial gains (its best '
+                  'cost is not below theirs); try more generations or --seed-initial')
     for name, g in summary['gains'].items():
-        print(f'{name}: Kp={g["p"]:.6g} N m/rad, Kd={g["d"]:.6g} N m s/rad')
+        integral = (f', Ki={g["i"]:.6g} N m/(rad s) (clamp {g["i_clamp_min"]:g} to '
+                    f'{g["i_clamp_max"]:g} N m)' if 'i' in g else '')
+        print(f'{name}: Kp={g["p"]:.6g} N m/rad, Kd={g["d"]:.6g} N m s/rad{integral}')
     print(f'evaluations: {summary["evaluations"]}')
 
 
@@ -92,7 +102,7 @@ def tuner_parameters(args, task=None):
                   'seed': args.seed, 'normalization': args.normalization,
                   'task.start_positions': list(task.start),
                   'task.goal_positions': list(task.goal), 'task.duration': task.duration,
-                  'task.control_period': args.control_period, 'task.substeps': args.substeps,
+                  'task.control_period': args.control_period, 'task.substeps': task.substeps,
                   'task.friction': args.friction or 'viscous', 'mode': args.mode,
                   **bounds_parameters(args)}
     kp, kd = gains_from_args(args, 'initial_gains')
@@ -207,11 +217,18 @@ def main(args):
     task = task_from_args(args)
     if isinstance(task.robot, RobotModel):
         check_zn_source(args)
-    zn_gains = None
-    if not isinstance(task.robot, RobotModel) and (args.kp is None or args.bounds != 'fixed'):
-        # A URDF robot's default initial gains and intervals: our own ZN experiment.
-        zn_gains = zn_gains_of(run_zn(task, args), task.joints)
-    settings = settings_from_args(args, zn_gains=zn_gains, task=task)
+    zn_gains = zn_ki = None
+    pid = args.controller == 'pid'
+    if (pid or not isinstance(task.robot, RobotModel)) \
+            and (args.kp is None or args.bounds != 'fixed'):
+        # A URDF robot's (and PID's) initial gains and intervals: our own ZN experiment.
+        results = run_zn(task, args)
+        zn_gains = zn_gains_of(results, task.joints)
+        if pid:
+            table = [zn_pid_gains(results[j]) for j in task.joints]
+            zn_gains = (tuple(g[0] for g in table), tuple(g[2] for g in table))
+            zn_ki = tuple(g[1] for g in table)
+    settings = settings_from_args(args, zn_gains=zn_gains, task=task, zn_ki=zn_ki)
 
     def report(tuning, results):
         if not args.json and not args.quiet:
@@ -220,10 +237,8 @@ def main(args):
     tuning = tune_inprocess(task, settings, callback=report)
     summary = tuning.summary()
     if args.out:
-        kp = [summary['gains'][j]['p'] for j in task.joints]
-        kd = [summary['gains'][j]['d'] for j in task.joints]
         try:
-            write_gains(args.out, kp, kd, joints=task.joints)
+            write_gains(args.out, gains=summary['gains'])
         except OSError as exc:
             raise UsageError(f'argument --out: cannot write {args.out} ({exc.strerror}); '
                              'expected a writable file') from None

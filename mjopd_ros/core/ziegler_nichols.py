@@ -29,8 +29,9 @@ by :func:`holding_gains` (each joint a critically damped 10 Hz loop on the diago
 of the mass matrix at the start pose), and the first gain tried is the tested
 joint's holding Kp.
 
-Three rules keep the experiment meaningful on any arm. A trial whose tested joint
-reaches its torque limit counts as unstable (saturation bounds a growing
+Three rules keep the experiment meaningful on a URDF arm (the paper arm keeps the
+experiment as it was). A trial whose tested joint reaches its torque limit counts as
+unstable (saturation bounds a growing
 oscillation, so it would pass for stable). And a sampled P loop on a joint that
 nothing damps (no ``<dynamics damping>``, no friction, no coupling to a damped
 joint) is unstable at every gain: when halving reaches :data:`NO_ULTIMATE_FRACTION`
@@ -253,7 +254,8 @@ class UltimateGainExperiment:
         if not record.ok:
             return math.inf, True
         limit = self.task.robot.torque_limits[self.joint]
-        if np.max(np.abs(record.tau[:, self.joint])) >= limit:
+        if not isinstance(self.task.robot, RobotModel) \
+                and np.max(np.abs(record.tau[:, self.joint])) >= limit:
             return math.inf, True
         growth, _ = oscillation_growth(record.t, self.error(record))
         return growth, growth > 0.0

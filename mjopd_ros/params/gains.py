@@ -197,15 +197,27 @@ def read_gains(path):
             tuple(gains[joint]['d'] for joint in JOINT_NAMES))
 
 
-def params_yaml(kp, kd, node='/**/pd_controller'):
+def params_yaml(kp, kd, node='/**/pd_controller', joints=JOINT_NAMES):
     """Return the parameter-file text for ``pd_controller`` with these gains."""
-    gains = {joint: {'p': float(kp[j]), 'd': float(kd[j])}
-             for j, joint in enumerate(JOINT_NAMES)}
-    params = {'joints': list(JOINT_NAMES), 'gains': gains}
+    return gains_yaml({joint: {'p': float(kp[j]), 'd': float(kd[j])}
+                       for j, joint in enumerate(joints)}, node)
+
+
+def gains_yaml(gains, node='/**/pd_controller'):
+    """
+    Return the parameter-file text for ``pd_controller`` of ``{joint: {p, d, ...}}``.
+
+    The joints are the mapping's, in its order; ``i``, ``i_clamp_max`` and
+    ``i_clamp_min`` are written when a joint has them (PID).
+    """
+    entries = {joint: {key: float(value) for key, value in values.items()}
+               for joint, values in gains.items()}
+    params = {'joints': list(entries), 'gains': entries}
     return yaml.safe_dump({node: {'ros__parameters': params}}, sort_keys=False)
 
 
-def write_gains(path, kp, kd):
-    """Write a ``--params-file`` ready parameter file for ``pd_controller``."""
+def write_gains(path, kp=None, kd=None, joints=JOINT_NAMES, gains=None):
+    """Write a ``--params-file`` ready parameter file (``gains``: ``{joint: {p, d, ...}}``)."""
+    text = gains_yaml(gains) if gains is not None else params_yaml(kp, kd, joints=joints)
     with open(path, 'w', encoding='utf-8') as f:
-        f.write(params_yaml(kp, kd))
+        f.write(text)
