@@ -16,7 +16,7 @@ def add_sensing_arguments(parser):
     group = parser.add_argument_group('sensing and actuation (default: ideal, all off)')
     group.add_argument('--sensing', type=choice('sensing preset', sensing_mod.PRESETS),
                        default=None, metavar='{' + ','.join(sensing_mod.PRESETS) + '}',
-                       help="a preset: ideal (exact state, no delay) or typical (a 2^17-count "
+                       help='a preset: ideal (exact state, no delay) or typical (a 2^17-count '
                             'encoder, differenced velocity low-passed at 100 Hz, 1 period of '
                             'delay, 1000 N m/s rate limit); the flags below override it')
     group.add_argument('--encoder-counts', type=integer(0, sensing_mod.MAX_COUNTS),

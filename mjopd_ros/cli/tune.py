@@ -18,9 +18,9 @@ from mjopd_ros.cli.options import settings_from_args, task_from_args, timeout_ty
 from mjopd_ros.cli.options import workers_type
 from mjopd_ros.cli.zn import run_zn
 from mjopd_ros.core.bounds import zn_gains_of
-from mjopd_ros.core.ziegler_nichols import zn_pid_gains
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.tuning import tune_inprocess
+from mjopd_ros.core.ziegler_nichols import zn_pid_gains
 from mjopd_ros.params.files import worker_params_file
 from mjopd_ros.params.gains import write_gains
 
