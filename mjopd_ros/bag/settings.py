@@ -9,9 +9,46 @@ from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
 from mjopd_ros.core.rollout import Task
 
 
-def task_settings(task, joints=JOINT_NAMES):
+def robot_settings(robot):
+    """
+    Return the JSON-ready settings of a robot model.
+
+    The paper arm: its parameters (as before); a URDF robot: its name, URDF text and
+    the per-joint values a plant may change (limits, friction), so that a bag needs no
+    file to be evaluated or replayed.
+    """
+    if isinstance(robot, RobotModel):
+        return json_ready(robot)
+    return {'name': robot.name, 'urdf': robot.urdf, 'joints': list(robot.joints),
+            'torque_limits': list(robot.torque_limits), 'viscous': list(robot.viscous),
+            'coulomb': list(robot.coulomb), 'coulomb_velocity': robot.coulomb_velocity,
+            'links': list(robot.links), 'tool_link': robot.tool_link}
+
+
+def robot_from_settings(entry):
+    """Return the robot model of :func:`robot_settings` (ValueError for a bad entry)."""
+    entry = entry or {}
+    if 'urdf' in entry:
+        from mjopd_ros.robots.urdf import load_urdf
+
+        robot = load_urdf(entry['urdf'], name=str(entry.get('name') or 'urdf'))
+        changes = {key: tuple(float(v) for v in entry[key])
+                   for key in ('torque_limits', 'viscous', 'coulomb') if key in entry}
+        if 'coulomb_velocity' in entry:
+            changes['coulomb_velocity'] = float(entry['coulomb_velocity'])
+        return dataclasses.replace(robot, **changes)
+    robot_fields = {f.name for f in dataclasses.fields(RobotModel)}
+    unknown = sorted(set(entry) - robot_fields)
+    if unknown:
+        raise ValueError(f'unknown robot parameter {unknown[0]!r}')
+    return RobotModel(**{k: tuple(v) if isinstance(v, list) else v for k, v in entry.items()})
+
+
+def task_settings(task, joints=None):
     """Return the JSON-ready ``task`` settings of a core :class:`Task`."""
-    robot = json_ready(task.robot)
+    robot = robot_settings(task.robot)
+    if joints is None:
+        joints = JOINT_NAMES if isinstance(task.robot, RobotModel) else task.joints
     return {'start': list(task.start), 'goal': list(task.goal), 't0': task.t0,
             'duration': task.duration, 'control_period': task.control_period,
             'substeps': task.substeps,
@@ -33,12 +70,7 @@ def task_from_settings(settings):
     entry = settings.get('task')
     if not isinstance(entry, dict):
         raise ValueError('no task settings')
-    robot_fields = {f.name for f in dataclasses.fields(RobotModel)}
-    robot = entry.get('robot') or {}
-    unknown = sorted(set(robot) - robot_fields)
-    if unknown:
-        raise ValueError(f'unknown robot parameter {unknown[0]!r}')
-    robot = RobotModel(**{k: tuple(v) if isinstance(v, list) else v for k, v in robot.items()})
+    robot = robot_from_settings(entry.get('robot'))
     kwargs = {}
     for key in ('t0', 'duration', 'control_period'):
         if key in entry:

@@ -98,13 +98,24 @@ def print_gains(summary):
 def tuner_parameters(args, task=None):
     """Return the tuner node parameters of the ``tune`` flags and their ``task``."""
     task = task_from_args(args) if task is None else task
+    paper = isinstance(task.robot, RobotModel)
     parameters = {'population': args.population, 'generations': args.generations,
                   'seed': args.seed, 'normalization': args.normalization,
                   'task.start_positions': list(task.start),
                   'task.goal_positions': list(task.goal), 'task.duration': task.duration,
                   'task.control_period': args.control_period, 'task.substeps': task.substeps,
-                  'task.friction': args.friction or 'viscous', 'mode': args.mode,
-                  **bounds_parameters(args)}
+                  'task.friction': args.friction or ('viscous' if paper else ''),
+                  'mode': args.mode, **bounds_parameters(args, paper)}
+    if not paper:
+        # The robot goes to the tuner by name or by file (the bag records its URDF text).
+        parameters.update(robot=getattr(args, 'robot', None) or '',
+                          urdf=getattr(args, 'urdf', None) or '')
+        if getattr(args, 'joint_order', None):
+            parameters['joint_order'] = list(args.joint_order)
+        if args.kp is not None:  # Else the initial gains are our ZN gains, as in-process.
+            kp, kd = gains_from_args(args, 'initial_gains', task=task)
+            parameters.update(initial_kp=list(kp), initial_kd=list(kd))
+        return parameters
     kp, kd = gains_from_args(args, 'initial_gains')
     preset = args.initial_gains or args.gains
     if preset is not None or args.kp is None:
@@ -140,11 +151,8 @@ def main_node(args):
         parameters.update(bag=args.resume, resume=True)
     else:
         task = task_from_args(args)  # Usage errors first.
-        if not isinstance(task.robot, RobotModel):
-            raise UsageError(f'argument --robot: {task.robot.name} runs in-process only '
-                             'for now; expected the paper arm with --backend graph, --bag '
-                             'or --resume')
-        check_zn_source(args)
+        if isinstance(task.robot, RobotModel):
+            check_zn_source(args)
         parameters = tuner_parameters(args, task)
         parameters['bag'] = args.bag or ''
     parameters.update(record=args.record, output=args.out or '',

@@ -11,13 +11,14 @@ from dataclasses import dataclass
 import math
 import re
 
+from mjopd_ros.config.tuner_robot import robot_task_positions, tuner_robot
 from mjopd_ros.config.values import ParameterError, to_bool, to_float, to_float_list
 from mjopd_ros.config.values import to_choice, to_int, to_joints, to_string
 from mjopd_ros.core import gains as core_gains
-from mjopd_ros.core.bounds import (check_factors, KINDS, zn_bounds, ZN_KD_FACTORS,
-                                   ZN_KP_FACTORS)
+from mjopd_ros.core.bounds import (check_factors, fixed_bounds, KINDS, zn_bounds,
+                                   ZN_KD_FACTORS, ZN_KP_FACTORS)
 from mjopd_ros.core.objective import NORMALIZATIONS, Weights
-from mjopd_ros.core.robot import FRICTION_MODES, JOINT_NAMES
+from mjopd_ros.core.robot import FRICTION_MODES, JOINT_NAMES, RobotModel
 from mjopd_ros.core.rollout import Task
 from mjopd_ros.core.tuning import TuningSettings
 from mjopd_ros.interface.names import namespace_name
@@ -74,6 +75,8 @@ PARAMETERS = {
     'output': '',
     'apply': False,
     'compare': True,
+    'robot': '',
+    'urdf': '',
 }
 """Parameters of the tuner and their defaults (config/tuner.yaml lists them all)."""
 
@@ -209,6 +212,19 @@ class TunerConfig:
     apply: bool
     compare: bool
     values: dict
+    robot: object = None
+    zn_first: bool = False
+    initial_from_zn: bool = False
+
+    @property
+    def joints(self):
+        """Return the robot's joint names, in chain order."""
+        return tuple(self.settings.joints)
+
+    @property
+    def paper(self):
+        """Return True for the paper arm."""
+        return self.robot is None or isinstance(self.robot, RobotModel)
 
 
 def _probability(value, name):
@@ -255,8 +271,9 @@ def zn_search_bounds(config, zn=None):
         return config.settings.search_bounds()
     if zn is None:
         raise ValueError('bounds: zn with zn_source: ours needs the ZN results')
-    return zn_bounds([zn[j]['kp'] for j in JOINT_NAMES], [zn[j]['kd'] for j in JOINT_NAMES],
-                     config.kp_factors, config.kd_factors)
+    joints = config.joints
+    return zn_bounds([zn[j]['kp'] for j in joints], [zn[j]['kd'] for j in joints],
+                     config.kp_factors, config.kd_factors, joints=joints)
 
 
 def _workers(value):
@@ -281,19 +298,19 @@ def _workers(value):
     return tuple(out), False
 
 
-def _optional_gains(values, kp_name, kd_name):
+def _optional_gains(values, kp_name, kd_name, n=2):
     kp, kd = values[kp_name], values[kd_name]
     for name, value in ((kp_name, kp), (kd_name, kd)):
         if isinstance(value, str) or not hasattr(value, '__len__'):
-            raise ParameterError(f'{name} must be a list of 2 gains (or empty), got '
+            raise ParameterError(f'{name} must be a list of {n} gains (or empty), got '
                                  f'{value!r}')
     if (len(kp) == 0) != (len(kd) == 0):
         raise ParameterError(f'{kp_name}: give {kp_name} and {kd_name} together '
                              f'(or neither)')
     if len(kp) == 0:
         return None
-    return (tuple(to_float_list(kp, kp_name, 2, nonnegative=True)),
-            tuple(to_float_list(kd, kd_name, 2, nonnegative=True)))
+    return (tuple(to_float_list(kp, kp_name, n, nonnegative=True)),
+            tuple(to_float_list(kd, kd_name, n, nonnegative=True)))
 
 
 def _preset(value, name):
@@ -313,9 +330,19 @@ def tuner_config(values):
     v = dict(values)
     workers, auto = _workers(v['workers'])
     min_workers = to_int(v['min_workers'], 'min_workers', minimum=1)
-    joint_order = tuple(to_joints(v['joint_order'], 'joint_order'))
-    if sorted(joint_order) != sorted(JOINT_NAMES):
-        raise ParameterError(f'joint_order must name each of {list(JOINT_NAMES)} once, '
+    friction = to_string(v['task.friction'], 'task.friction')
+    if friction:
+        to_choice(friction, 'task.friction', FRICTION_MODES)
+    robot = tuner_robot(v['robot'], v['urdf'], friction or None)
+    paper = isinstance(robot, RobotModel)
+    joints = JOINT_NAMES if paper else tuple(robot.joints)
+    n = len(joints)
+    order = v['joint_order']
+    if not paper and list(order) == PARAMETERS['joint_order']:
+        order = list(joints[::-1])  # The default: from the tip to the base.
+    joint_order = tuple(to_joints(order, 'joint_order', size=n))
+    if sorted(joint_order) != sorted(joints):
+        raise ParameterError(f'joint_order must name each of {list(joints)} once, '
                              f'got {list(joint_order)}')
     population = to_int(v['population'], 'population', minimum=2)
     generations = to_int(v['generations'], 'generations', minimum=1)
@@ -334,18 +361,18 @@ def tuner_config(values):
                for key in ('alpha', 'beta', 'gamma', 'delta')}
     normalization = to_choice(v['normalization'], 'normalization', NORMALIZATIONS)
     initial_preset = _preset(v['initial_gains'], 'initial_gains')
-    initial = _optional_gains(v, 'initial_kp', 'initial_kd') or core_gains.preset(initial_preset)
-    start = tuple(to_float_list(v['task.start_positions'], 'task.start_positions', 2))
-    goal = tuple(to_float_list(v['task.goal_positions'], 'task.goal_positions', 2))
+    given_initial = _optional_gains(v, 'initial_kp', 'initial_kd', n)
+    initial_from_zn = not paper and given_initial is None
+    initial = given_initial or (core_gains.preset(initial_preset) if paper
+                                else ((1.0,) * n, (1.0,) * n))  # Ours: known after ZN.
+    start, goal = (robot_task_positions(v, robot, name) for name in
+                   ('task.start_positions', 'task.goal_positions'))
     duration = to_float(v['task.duration'], 'task.duration', positive=True)
     period = to_float(v['task.control_period'], 'task.control_period', positive=True)
     substeps = to_int(v['task.substeps'], 'task.substeps', minimum=1)
-    friction = to_string(v['task.friction'], 'task.friction')
-    if friction:
-        to_choice(friction, 'task.friction', FRICTION_MODES)
     try:
         Task(start=start, goal=goal, duration=duration, control_period=period,
-             substeps=substeps)
+             substeps=substeps, robot=robot)
     except ValueError as error:
         raise ParameterError(f'task.duration/task.control_period: {error}') from None
     mode = to_choice(v['mode'], 'mode', MODES)
@@ -355,7 +382,7 @@ def tuner_config(values):
         raise ParameterError(f'zn_duration must be at least 10 control periods, got '
                              f'{zn_duration}')
     zn_hold = _preset(v['zn_hold_gains'], 'zn_hold_gains')
-    zn_gains = _optional_gains(v, 'zn_kp', 'zn_kd')
+    zn_gains = _optional_gains(v, 'zn_kp', 'zn_kd', n)
     bag_dir = to_string(v['bag'], 'bag')
     record = to_choice(v['record'], 'record', RECORD_MODES)
     rollout_timeout = to_float(v['rollout_timeout'], 'rollout_timeout', positive=True)
@@ -369,11 +396,15 @@ def tuner_config(values):
         raise ParameterError('resume: true needs the bag to resume from (parameter bag)')
     if backend == 'graph' and not workers and not auto:
         raise ParameterError('workers: the graph backend needs at least one namespace')
-    if bounds_kind == 'zn' and zn_source == 'ours' and mode != 'zn+ga':
+    if not paper and bounds_kind == 'zn' and zn_source == 'paper':
+        raise ParameterError("zn_source: paper is the paper arm's ZN gains; expected ours for "
+                             f'the robot {robot.name}')
+    zn_first = not paper and mode == 'ga' and (initial_from_zn or bounds_kind == 'zn')
+    if bounds_kind == 'zn' and zn_source == 'ours' and mode != 'zn+ga' and not zn_first:
         raise ParameterError(f'zn_source: ours takes the intervals of bounds: zn from '
                              f'the ZN phase, so it needs mode zn+ga, got mode {mode}')
     try:
-        search = None
+        search = None if paper else fixed_bounds(kp_bounds, kd_bounds, joints=joints)
         if bounds_kind == 'zn' and zn_source == 'paper':
             search = zn_bounds(kp_factors=kp_factors, kd_factors=kd_factors)
         settings = TuningSettings(
@@ -382,7 +413,7 @@ def tuner_config(values):
             seed=seed, kp_bounds=kp_bounds, kd_bounds=kd_bounds, bounds=search,
             weights=Weights(**weights),
             normalization=normalization, initial_kp=tuple(initial[0]),
-            initial_kd=tuple(initial[1]))
+            initial_kd=tuple(initial[1]), joints=joints)
     except ValueError as error:
         raise ParameterError(str(error)) from None
     canonical = {
@@ -401,7 +432,7 @@ def tuner_config(values):
         'zn_kd': list(zn_gains[1]) if zn_gains else [], 'bag': bag_dir, 'record': record,
         'rollout_timeout': rollout_timeout, 'ready_timeout': ready_timeout,
         'backend': backend, 'resume': resume, 'output': output, 'apply': apply,
-        'compare': compare}
+        'compare': compare, 'robot': v['robot'], 'urdf': v['urdf']}
     canonical.update({f'weights.{key}': value for key, value in weights.items()})
     return TunerConfig(
         workers=workers, auto=auto, min_workers=min_workers,
@@ -412,7 +443,8 @@ def tuner_config(values):
         bag=bag_dir, record=record, rollout_timeout=rollout_timeout,
         ready_timeout=ready_timeout, backend=backend, resume=resume, output=output,
         apply=apply, compare=compare,
-        values={name: canonical[name] for name in PARAMETERS})
+        values={name: canonical[name] for name in PARAMETERS}, robot=robot,
+        zn_first=zn_first, initial_from_zn=initial_from_zn)
 
 
 def override_values(values):

@@ -148,7 +148,7 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
         reason = ''
         try:
             await self._setup()
-            if config.mode in ('zn', 'zn+ga') and self.zn is None:
+            if (config.mode in ('zn', 'zn+ga') or config.zn_first) and self.zn is None:
                 await self._zn_phase()
             if config.mode in ('ga', 'zn+ga'):
                 await self._ga_phase()
@@ -191,8 +191,10 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
     async def _setup(self):
         config = self.config
         if self.inprocess:
-            robot = RobotModel().with_friction(config.friction) if config.friction \
-                else RobotModel()
+            robot = config.robot
+            if isinstance(robot, RobotModel):
+                robot = RobotModel().with_friction(config.friction) if config.friction \
+                    else RobotModel()
             substeps = config.substeps
         else:
             robot, substeps = await self._setup_workers()
@@ -221,13 +223,18 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
     def _tuning_settings(self):
         """Return the GA settings, with the intervals of our ZN when they come from it."""
         config = self.config
+        settings = config.settings
+        if config.initial_from_zn and self.zn is not None:
+            kp = tuple(float(self.zn[j]['kp']) for j in config.joints)
+            kd = tuple(float(self.zn[j]['kd']) for j in config.joints)
+            settings = replace(settings, initial_kp=kp, initial_kd=kd)
         if config.bounds == 'zn' and config.zn_source == 'ours' and self.zn is not None:
             try:
                 bounds = zn_search_bounds(config, self.zn)
             except ValueError as error:
                 raise TunerError(f'bounds: zn from our ZN: {error}') from None
-            return replace(config.settings, bounds=bounds)
-        return config.settings
+            return replace(settings, bounds=bounds)
+        return settings
 
     def _bounds_setting(self):
         """Return the search intervals for the bag's settings (ours: known after ZN)."""

@@ -24,39 +24,49 @@ from mjopd_ros.tuner.errors import Interrupted, TunerError
 from mjopd_ros.tuner.pool import Alias, Job, PendingGeneration
 
 
-def zn_gains_of(zn):
+def zn_gains_of(zn, joints=JOINT_NAMES):
     """Return ``(kp, kd)`` vectors of ZN results in the form of ``zn_json``."""
-    return (tuple(float(zn[j]['kp']) for j in JOINT_NAMES),
-            tuple(float(zn[j]['kd']) for j in JOINT_NAMES))
+    return (tuple(float(zn[j]['kp']) for j in joints),
+            tuple(float(zn[j]['kd']) for j in joints))
 
 
 class TunerPhases:
     """The phases of the tuner node (a mixin of :class:`~mjopd_ros.tuner.node.Tuner`)."""
 
+    @property
+    def _joints(self):
+        """Return the robot's joints, chain order."""
+        return self.config.joints
+
     def _summary(self):
         summary = self.tuning.summary() if self.tuning is not None else {}
-        if self.zn is not None:
+        if self.zn is not None and self.config.mode in ('zn', 'zn+ga'):
             summary['zn'] = self.zn
             if self.config.mode == 'zn':  # The result of the run is the ZN gains.
-                kp, kd = zn_gains_of(self.zn)
+                kp, kd = zn_gains_of(self.zn, self._joints)
                 summary['gains'] = {joint: {'p': kp[j], 'd': kd[j]}
-                                    for j, joint in enumerate(JOINT_NAMES)}
+                                    for j, joint in enumerate(self._joints)}
         return summary
 
     # -- Ziegler-Nichols ---------------------------------------------------------------
     async def _zn_phase(self):
         config = self.config
         self._enter('zn')
-        hold = core_gains.preset(config.zn_hold_gains)
+        if config.paper:
+            hold = core_gains.preset(config.zn_hold_gains)
+        elif not config.initial_from_zn:  # As mjopd tune: the given initial gains hold.
+            hold = (config.settings.initial_kp, config.settings.initial_kd)
+        else:
+            hold = ziegler_nichols.holding_gains(self.task)
         experiments = [ziegler_nichols.UltimateGainExperiment(
             self.task, j, step=config.zn_step, duration=config.zn_duration, hold_gains=hold)
-            for j in range(len(JOINT_NAMES))]
+            for j in range(len(self._joints))]
         self._info(f'Ziegler-Nichols: Kd = 0, set-point step {config.zn_step:g} rad, '
                    f'{config.zn_duration:g} s rollouts, the other joint held by '
                    f'{config.zn_hold_gains}')
 
         async def drive(experiment):
-            name = JOINT_NAMES[experiment.joint]
+            name = self._joints[experiment.joint]
             try:
                 while not experiment.done:
                     task, kp, kd = experiment.ask()
@@ -81,12 +91,12 @@ class TunerPhases:
             results = []
             for task in tasks:
                 results.append(await self._await(task))
-        by_joint = {JOINT_NAMES[r.joint]: r for r in results}
+        by_joint = {self._joints[r.joint]: r for r in results}
         for name, r in by_joint.items():
             self._info(f'ZN {name}: Ku={r.ku:.6g} N m/rad, Tu={r.tu:.6g} s -> Kp={r.kp:.6g}, '
                        f'Kd={r.kd:.6g} ({r.rollouts} rollouts)')
         self.zn = ziegler_nichols.zn_json(by_joint)
-        if config.bounds == 'zn' and config.zn_source == 'ours':
+        if (config.bounds == 'zn' and config.zn_source == 'ours') or config.initial_from_zn:
             self.tuning = SequentialTuning(self._tuning_settings())
         if self.recorder is not None:
             stamp = self._next_stamp()
@@ -111,7 +121,7 @@ class TunerPhases:
                       else ', x the gains of our ZN phase')
         self._info(f'search intervals ({bounds.kind}{source}): ' + '; '.join(
             f'{joint} Kp [{kp[0]:.6g}, {kp[1]:.6g}], Kd [{kd[0]:.6g}, {kd[1]:.6g}]'
-            for joint, (kp, kd) in ((j, bounds.for_joint(j)) for j in JOINT_NAMES)))
+            for joint, (kp, kd) in ((j, bounds.for_joint(j)) for j in self._joints)))
         while not tuning.done:
             batch = tuning.ask()
             jobs = [self._submit(Job(c.kp, c.kd, self.task, label=self._candidate_label(c),
@@ -175,7 +185,7 @@ class TunerPhases:
                        + ', '.join(f'{k}={v:.6g}' for k, v in cost.raw.items()))
             return PendingGeneration(state=state)
         joint = first.joint
-        j = JOINT_NAMES.index(joint)
+        j = self._joints.index(joint)
         source = tuning.results.get(joint) or tuning.solver
         best, mean = source.history[-1], source.mean_history[-1]
         best_x = tuple(float(v) for v in source.best_x_history[-1])
@@ -208,7 +218,7 @@ class TunerPhases:
 
     def _full_gains(self, joint, x):
         kp, kd = self.tuning.gains()
-        j = JOINT_NAMES.index(joint)
+        j = self._joints.index(joint)
         kp, kd = list(kp), list(kd)
         kp[j], kd[j] = x
         return tuple(kp), tuple(kd)
@@ -257,14 +267,15 @@ class TunerPhases:
     def _comparisons(self):
         zn_gains = self.config.zn_gains
         if zn_gains is None and self.zn is not None:
-            zn_gains = zn_gains_of(self.zn)
-        if zn_gains is None:
+            zn_gains = zn_gains_of(self.zn, self._joints)
+        if zn_gains is None and self.config.paper:
             zn_gains = core_gains.preset('zn-pd-paper')
-        out = [('zn-pd', zn_gains)]
+        out = [] if zn_gains is None else [('zn-pd', zn_gains)]
         if self.config.mode != 'zn':
             out.append(('mj-opd', self.tuning.gains()))
-        out += [('zn-pd-paper', core_gains.preset('zn-pd-paper')),
-                ('mj-opd-paper', core_gains.preset('mj-opd-paper'))]
+        if self.config.paper:  # The paper's gains are its arm's.
+            out += [('zn-pd-paper', core_gains.preset('zn-pd-paper')),
+                    ('mj-opd-paper', core_gains.preset('mj-opd-paper'))]
         return out
 
     async def _compare_phase(self):
@@ -282,7 +293,7 @@ class TunerPhases:
                 m = metrics(record)
                 text = '; '.join(f'{j} pos RMS {m[j]["pos_err_rms"]:.3g} rad, jerk max '
                                  f'{m[j]["jerk_max"]:.4g} rad/s^3, torque max '
-                                 f'{m[j]["torque_max"]:.4g} N m' for j in JOINT_NAMES)
+                                 f'{m[j]["torque_max"]:.4g} N m' for j in self._joints)
             else:
                 text = 'no samples'
             self._info(f'{label}: {record.status}, Kp={list(job.kp)}, Kd={list(job.kd)}: {text}')
@@ -298,13 +309,13 @@ class TunerPhases:
 
     def _final_gains(self):
         if self.config.mode == 'zn':
-            return zn_gains_of(self.zn) if self.zn is not None else None
+            return zn_gains_of(self.zn, self._joints) if self.zn is not None else None
         return self.tuning.gains()
 
     def _write_output(self):
         gains = self._final_gains()
         if self.config.output and gains is not None:
-            write_gains(self.config.output, *gains)
+            write_gains(self.config.output, *gains, joints=self._joints)
             self._info(f'wrote the gains to {self.config.output} (a --params-file for '
                        f'pd_controller)')
 
@@ -366,7 +377,7 @@ class TunerPhases:
         values = {'state': state, 'reason': reason}
         gains = self._final_gains() if self.tuning is not None else None
         if gains is not None:
-            for j, joint in enumerate(JOINT_NAMES):
+            for j, joint in enumerate(self._joints):
                 values[f'kp_{joint}'] = gains[0][j]
                 values[f'kd_{joint}'] = gains[1][j]
         if self.tuning is not None:

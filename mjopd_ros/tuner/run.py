@@ -19,6 +19,36 @@ def parameter_overrides(values):
     return [Parameter(name, value=value) for name, value in override_values(values)]
 
 
+def worker_parameters(overrides):
+    """
+    Return the parameters every worker node gets for the tuner's ``robot`` / ``urdf``.
+
+    A shipped robot by name (``robot``); a URDF file as its text (``robot_description``,
+    with ``robot`` its file's stem, the name the tuner gives it); nothing for the paper
+    arm.
+
+    Raises
+    ------
+    TunerError
+        If the URDF file cannot be read.
+
+    """
+    import pathlib
+
+    overrides = overrides or {}
+    robot = overrides.get('robot') or ''
+    urdf = overrides.get('urdf') or ''
+    if urdf:
+        try:
+            text = pathlib.Path(urdf).read_text()
+        except (OSError, UnicodeDecodeError) as error:
+            raise TunerError(f'urdf: cannot read {urdf} ({error})') from None
+        return {'robot': pathlib.Path(urdf).stem, 'robot_description': text}
+    if robot and robot != 'paper_2dof':
+        return {'robot': robot}
+    return {}
+
+
 def run_tuner(overrides=None, *, args=None, stop=None, log_level=None):
     """
     Run the tuner node to the end in this process; return ``(exit status, node or None)``.
@@ -114,7 +144,7 @@ def run_with_graphs(overrides=None, *, workers=2, params_file=None, stop=None, l
 
     stop = RunStop() if stop is None else stop
     bringup = GraphBringup(workers, params_file, stdout=log, stderr=log, respawn=True,
-                           compose=compose)
+                           compose=compose, node_parameters=worker_parameters(overrides))
     try:
         bringup.start()
         try:

@@ -9,14 +9,29 @@ import time
 
 from mjopd_ros.client.worker import RolloutError, WorkerClient
 from mjopd_ros.config import plant as plant_config_mod
+from mjopd_ros.config.robot import robot_name
 from mjopd_ros.config.tuner import PROBE_PERIOD, RESCAN_PERIOD, SERVICE_TIMEOUT, WORKER_GRACE
 from mjopd_ros.config.values import ParameterError
-from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
+from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.tuner import pool
 from mjopd_ros.tuner.errors import TunerError
 import numpy as np
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rclpy.parameter import Parameter
+
+
+def _signature(robot):
+    """Return what identifies a plant's robot model (a URDF chain has no equality)."""
+    return plant_config_mod.robot_signature(plant_config_mod.PlantConfig(
+        (), (), 0.0, 0, 1, 1, robot, None))
+
+
+def _describe(robot):
+    """Return a robot model in a few words for a message."""
+    if isinstance(robot, RobotModel):
+        return str(robot)
+    return (f'{robot.name} joints {list(robot.joints)} limits {list(robot.torque_limits)} '
+            f'damping {list(robot.viscous)} friction {list(robot.coulomb)}')
 
 
 class Yield:
@@ -131,7 +146,8 @@ class WorkerGraphs:
         config = self.config
         updates = [Parameter('substeps', Parameter.Type.INTEGER, int(config.substeps))]
         if config.friction:
-            robot = RobotModel().with_friction(config.friction)
+            robot = RobotModel().with_friction(config.friction) if config.paper \
+                else config.robot
             updates += [Parameter('friction.viscous', Parameter.Type.DOUBLE_ARRAY,
                                   [float(v) for v in robot.viscous]),
                         Parameter('friction.coulomb', Parameter.Type.DOUBLE_ARRAY,
@@ -139,20 +155,29 @@ class WorkerGraphs:
         await self._await(
             WorkerClient.set_parameters_async(client.plant_parameters, updates, 'plant'),
             SERVICE_TIMEOUT, f'{worker.name}/plant parameters')
-        names = ['joints'] + list(plant_config_mod.PARAMETERS)
+        names = ['joints', 'robot', 'robot_description'] + list(plant_config_mod.PARAMETERS)
         response = await self._await(client.plant_parameters.get_parameters(names),
                                      SERVICE_TIMEOUT, f'{worker.name}/plant parameters')
         if response is None or len(response.values) != len(names):
             raise RolloutError(f'{worker.name}/plant parameters got no answer')
         values = {name: Parameter.from_parameter_msg(ParameterMsg(name=name, value=value)).value
                   for name, value in zip(names, response.values)}
+        for name in ('robot', 'robot_description'):  # A plant older than the robot parameters.
+            values[name] = values[name] if isinstance(values[name], str) else ''
         try:
             plant = plant_config_mod.plant_config(values)
         except ParameterError as error:
             raise RolloutError(f'{worker.name}/plant: {error}') from None
-        if list(plant.joints) != list(JOINT_NAMES):
+        if plant.paper != config.paper or (not config.paper and _signature(
+                plant.robot)[:3] != _signature(config.robot)[:3]):
+            worker.state = 'down'
+            raise TunerError(f'{worker.name}/plant simulates the robot '
+                             f'{robot_name(plant.robot)} (joints {list(plant.joints)}), the '
+                             f'tuner tunes {robot_name(config.robot)} (joints '
+                             f'{list(config.joints)}): start the workers with the same robot')
+        if list(plant.joints) != list(config.joints):
             raise TunerError(f'{worker.name}/plant joints {list(plant.joints)} differ from '
-                             f'{list(JOINT_NAMES)}')
+                             f'{list(config.joints)}')
         worker.checked = True
         return plant.robot, plant.substeps
 
@@ -161,10 +186,10 @@ class WorkerGraphs:
         client = worker.client
         if not worker.checked:
             robot, substeps = await self._check_plant(worker)
-            if robot != self._robot or substeps != self._substeps:
+            if _signature(robot) != _signature(self._robot) or substeps != self._substeps:
                 worker.state = 'down'
                 raise TunerError(f'{worker.name}: its plant differs from the first worker '
-                                 f'(robot {robot}, substeps {substeps}); not used')
+                                 f'(robot {_describe(robot)}, substeps {substeps}); not used')
         worker.task = None
         initial = task.start if task.initial_positions is None else task.initial_positions
         await self._await(client.set_task_parameters_async(
@@ -175,7 +200,8 @@ class WorkerGraphs:
             client.task_async(), SERVICE_TIMEOUT, f'{worker.name}/trajectory_publisher',
             interruptible=False)
         reference = task.trajectory
-        if list(joints) != list(JOINT_NAMES) or trajectory.n_samples != reference.n_samples \
+        if list(joints) != list(self.config.joints) \
+                or trajectory.n_samples != reference.n_samples \
                 or not np.array_equal(trajectory.position, reference.position) \
                 or not np.array_equal(trajectory.velocity, reference.velocity):
             worker.state = 'down'
