@@ -8,9 +8,10 @@ from mjopd_ros.cli.controller_options import add_integral_arguments, integral_fr
 from mjopd_ros.cli.options import add_gains_arguments, add_task_arguments, gains_from_args
 from mjopd_ros.cli.options import task_from_args
 from mjopd_ros.core.metrics import metrics, UNITS
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
 from mjopd_ros.core.rollout import simulate
 from mjopd_ros.params.gains import GainsFileError, read_gains_by_joint
+import numpy as np
 
 HELP = 'one in-process rollout of the task'
 
@@ -58,16 +59,70 @@ def add_arguments(parser):
 
 def gains_or_file(args, task=None):
     """Return ``(kp, kd)`` of ``--gains-file`` or of the gains flags, for ``task``'s joints."""
+    return controller_or_file(args, task)[:2]
+
+
+def controller_or_file(args, task=None):
+    """
+    Return ``(kp, kd, integral)`` of ``--gains-file`` or of the gains and integral flags.
+
+    ``integral`` is ``(ki, i_clamp_min, i_clamp_max)`` arrays, or None for PD: from a
+    file's ``i``, ``i_clamp_max`` and ``i_clamp_min`` when it has them (a
+    joint_trajectory_controller file, PID tune output), else from ``--ki`` and its
+    clamps. Raises UsageError on a second source of the same gains.
+    """
     if getattr(args, 'gains_file', None) is None:
-        return gains_from_args(args, task=task)
+        kp, kd = gains_from_args(args, task=task)
+        return kp, kd, integral_from_args(args, task) if task is not None else None
     if args.gains is not None or args.kp is not None or args.kd is not None:
         raise UsageError('argument --gains-file: not allowed with --gains/--kp/--kd; '
                          'expected one source of gains')
-    return gains_of_file(args.gains_file, JOINT_NAMES if task is None else task.joints)
+    joints = JOINT_NAMES if task is None else task.joints
+    limits = RobotModel().torque_limits if task is None else task.robot.torque_limits
+    kp, kd, integral = controller_of_file(args.gains_file, joints, limits)
+    if integral is None:
+        return kp, kd, integral_from_args(args, task) if task is not None else None
+    if any(getattr(args, name, None) is not None for name in ('ki', 'i_clamp_max',
+                                                              'i_clamp_min')):
+        raise UsageError(f'argument --ki: not allowed with {args.gains_file}, whose gains '
+                         'have i; expected the integral gains of one source')
+    return kp, kd, integral
 
 
 def gains_of_file(path, joints):
     """Return ``(kp, kd)`` of the gains file ``path`` for ``joints`` (UsageError if not)."""
+    gains = _file_gains(path, joints)
+    return (tuple(float(gains[j]['p']) for j in joints),
+            tuple(float(gains[j]['d']) for j in joints))
+
+
+def controller_of_file(path, joints, torque_limits):
+    """
+    Return ``(kp, kd, integral)`` of the gains file ``path`` for ``joints``.
+
+    ``integral`` is ``(ki, i_clamp_min, i_clamp_max)`` numpy arrays when a joint has
+    ``i`` (a missing ``i`` is 0, a missing clamp minus/plus the joint's
+    ``torque_limits``, as :func:`mjopd_ros.core.rollout.simulate` defaults them), and
+    None when no joint has one or every ``i`` is 0 with clamps around 0 (the same
+    rollout as PD, on the PD path). UsageError if the file cannot be used.
+    """
+    gains = _file_gains(path, joints)
+    kp, kd = gains_of_file(path, joints)
+    if not any('i' in gains[j] for j in joints):
+        return kp, kd, None
+    limits = np.asarray(torque_limits, dtype=float)
+    ki = np.array([gains[j].get('i', 0.0) for j in joints], dtype=float)
+    high = np.array([gains[j].get('i_clamp_max', limits[n]) for n, j in enumerate(joints)],
+                    dtype=float)
+    low = np.array([gains[j].get('i_clamp_min', -limits[n]) for n, j in enumerate(joints)],
+                   dtype=float)
+    if not np.any(ki) and np.all(low <= 0.0) and np.all(high >= 0.0):
+        return kp, kd, None  # I stays 0: PD, bit for bit.
+    return kp, kd, (ki, low, high)
+
+
+def _file_gains(path, joints):
+    """Return ``{joint: {p, d, ...}}`` of the gains file ``path`` (UsageError if not)."""
     try:
         gains = read_gains_by_joint(path)
     except GainsFileError as exc:
@@ -78,8 +133,7 @@ def gains_of_file(path, joints):
         raise UsageError(f'argument --gains-file: {path} has no gains for '
                          f'{", ".join(missing)}; expected p and d of every joint '
                          f'({", ".join(joints)})')
-    return (tuple(float(gains[j]['p']) for j in joints),
-            tuple(float(gains[j]['d']) for j in joints))
+    return gains
 
 
 def gains_json(kp, kd, integral, joints):
@@ -134,8 +188,7 @@ def main(args):
     """Run one rollout and print its metrics."""
     task = task_from_args(args)
     joints = task.joints
-    kp, kd = gains_or_file(args, task)
-    integral = integral_from_args(args, task)
+    kp, kd, integral = controller_or_file(args, task)
     record = simulate(task, kp, kd) if integral is None else simulate(task, kp, kd, *integral)
     if args.csv:
         try:
