@@ -27,7 +27,7 @@ LAYERS = (
     ('interface',),
     ('config',),
     ('bag', 'params.rcl_yaml', 'params.gains', 'params.ros2_control', 'report.tables',
-     'study'),
+     'report.robustness', 'study'),
     ('params.files', 'report.figures', 'report.run'),
     ('ros',),
     ('client',),

@@ -15,7 +15,7 @@ import sys
 
 from mjopd_ros import __version__
 from mjopd_ros.cli import bench, compare, demo, evaluate, replay, robots, rollout, sim, study
-from mjopd_ros.cli import tune, zn
+from mjopd_ros.cli import robustness, tune, zn
 from mjopd_ros.cli.args import ArgumentParser, join_negative_values, UsageError
 
 #: The verbs in the order of ``mjopd --help``. Each module has ``HELP``,
@@ -29,6 +29,7 @@ VERBS = {
     'tune': tune,
     'compare': compare,
     'study': study,
+    'robustness': robustness,
     'sim': sim,
     'demo': demo,
     'bench': bench,
