@@ -10,7 +10,8 @@ import json
 import os
 import sys
 
-from mjopd_ros.cli.args import add_compose_argument, new_directory, UsageError, writable_file
+from mjopd_ros.cli.args import add_compose_argument, bad, new_directory, UsageError
+from mjopd_ros.cli.args import writable_file
 from mjopd_ros.cli.controller_options import add_integral_arguments, add_tuning_arguments
 from mjopd_ros.cli.options import add_ga_arguments, add_gains_arguments, add_task_arguments
 from mjopd_ros.cli.options import bounds_parameters, gains_from_args, MAX_WORKERS
@@ -23,8 +24,18 @@ from mjopd_ros.core.tuning import tune_inprocess
 from mjopd_ros.core.ziegler_nichols import zn_pid_gains
 from mjopd_ros.params.files import worker_params_file
 from mjopd_ros.params.gains import write_gains
+from mjopd_ros.params.ros2_control import check_controller_name, DEFAULT_CONTROLLER
+from mjopd_ros.params.ros2_control import ExportError, NAME_RULE, write_jtc
 
 HELP = "the paper's GA, one joint at a time from the tip to the base"
+
+
+def controller_name(text):
+    """Parse ``--controller-name``: a ROS node name (the entry of the exported file)."""
+    try:
+        return check_controller_name(text)
+    except ExportError as exc:
+        raise bad(str(exc), NAME_RULE) from None
 
 
 def add_arguments(parser):
@@ -61,6 +72,15 @@ def add_arguments(parser):
                    help='write the tuned gains as a parameter file (pd_controller '
                         '--params-file; mjopd rollout --gains-file)')
     p.add_argument('--output', dest='out', type=writable_file, help=argparse.SUPPRESS)
+    p.add_argument('--ros2-control', metavar='FILE', type=writable_file,
+                   help='write the tuned gains of every joint as a ros2_control '
+                        'joint_trajectory_controller parameter file (command_interfaces '
+                        '[effort], gains.<joint>.p/i/d/i_clamp_max/i_clamp_min, '
+                        'ff_velocity_scale 0; PD: i 0, clamps +-torque limit); in-process '
+                        'runs only')
+    p.add_argument('--controller-name', metavar='NAME', type=controller_name, default=None,
+                   help='the node name of the --ros2-control entry (letters, digits, '
+                        f'underscores), default {DEFAULT_CONTROLLER}')
     add_gains_arguments(p, 'the initial gains (reference rollout, the joint not being tuned)',
                         aliases=('--initial-gains',))
     add_ga_arguments(p)
@@ -212,11 +232,46 @@ def main_node(args):
     return 0
 
 
+def check_export_flags(args):
+    """Refuse ``--controller-name`` alone and ``--ros2-control`` through the tuner node."""
+    if getattr(args, 'controller_name', None) is not None \
+            and getattr(args, 'ros2_control', None) is None:
+        raise UsageError('argument --controller-name: names the entry of the exported file; '
+                         'expected --ros2-control FILE too')
+    if getattr(args, 'ros2_control', None) is not None \
+            and (args.backend == 'graph' or args.bag or args.resume):
+        raise UsageError('argument --ros2-control: the tuner node (--backend graph, --bag, '
+                         '--resume) does not write it yet; expected an in-process run '
+                         '(without --backend graph, --bag and --resume)')
+
+
+def write_export(args, task, summary):
+    """Write ``--out`` and ``--ros2-control`` of a finished in-process run."""
+    if args.out:
+        try:
+            write_gains(args.out, gains=summary['gains'])
+        except OSError as exc:
+            raise UsageError(f'argument --out: cannot write {args.out} ({exc.strerror}); '
+                             'expected a writable file') from None
+    if getattr(args, 'ros2_control', None):
+        try:
+            write_jtc(args.ros2_control, summary['gains'], task.joints,
+                      task.robot.torque_limits, args.controller_name or DEFAULT_CONTROLLER,
+                      robot=task.robot.name)
+        except ExportError as exc:
+            raise UsageError(f'argument --ros2-control: {exc}; expected finite gains of '
+                             'every joint') from None
+        except OSError as exc:
+            raise UsageError(f'argument --ros2-control: cannot write {args.ros2_control} '
+                             f'({exc.strerror}); expected a writable file') from None
+
+
 def main(args):
     """Run the GA with the chosen backend."""
     if args.workers_from_graph and args.backend != 'graph':
         raise UsageError('argument --workers-from-graph: not allowed here; expected '
                          '--backend graph')
+    check_export_flags(args)
     if args.backend == 'graph' or args.bag or args.resume:
         return main_node(args)
     if args.mode != 'ga':
@@ -244,12 +299,7 @@ def main(args):
 
     tuning = tune_inprocess(task, settings, callback=report)
     summary = tuning.summary()
-    if args.out:
-        try:
-            write_gains(args.out, gains=summary['gains'])
-        except OSError as exc:
-            raise UsageError(f'argument --out: cannot write {args.out} ({exc.strerror}); '
-                             'expected a writable file') from None
+    write_export(args, task, summary)
     if args.json:
         print(json.dumps(summary))
     else:
