@@ -4,26 +4,16 @@ import csv
 import json
 import re
 
-from mjopd_ros import cli
 from mjopd_ros.core.rollout import for_robot, simulate
 from mjopd_ros.core.ziegler_nichols import holding_gains
 from mjopd_ros.robots.catalog import robot_path, SHIPPED
 from mjopd_ros.robots.models import robot_model
 import numpy as np
 import pytest
+from test_bad_input import run_cli
 
 UR5E = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
         'wrist_2_joint', 'wrist_3_joint')
-
-
-def run_cli(argv, capsys):
-    """Run ``mjopd argv`` in-process; return (exit status, stdout, stderr)."""
-    try:
-        status = cli.main(argv)
-    except SystemExit as exit_request:
-        status = exit_request.code
-    captured = capsys.readouterr()
-    return status, captured.out, captured.err
 
 
 def test_robots_json_lists_every_shipped_robot(capsys):

@@ -15,16 +15,9 @@ Nothing here allocates inside the loops: the caller passes a scratch buffer
 import math
 
 from mjopd_ros.core.chain import aba, make_work
+from numba import njit
 import numpy as np
 
-try:
-    from numba import njit
-except ImportError:  # pragma: no cover - exercised only without numba
-    def njit(*args, **kwargs):
-        """Return the function unchanged (numba is not installed)."""
-        if args and callable(args[0]):
-            return args[0]
-        return lambda function: function
 
 VELOCITY_LIMIT = 100.0
 """Divergence threshold on |qd| at a sample (rad/s), as :mod:`mjopd_ros.core.rollout`."""

@@ -15,16 +15,9 @@ so a rollout through the graph equals this one to the last bit.
 from mjopd_ros.core.chain import make_work
 from mjopd_ros.core.chain_rollout import chain_diverged, chain_hold_interval, scratch
 from mjopd_ros.core.rollout_kernels import hold_interval
+from numba import njit
 import numpy as np
 
-try:
-    from numba import njit
-except ImportError:  # pragma: no cover - exercised only without numba
-    def njit(*args, **kwargs):
-        """Return the function unchanged (numba is not installed)."""
-        if args and callable(args[0]):
-            return args[0]
-        return lambda function: function
 
 PAPER_KIND = 0
 """Robot kind of the paper arm (packed closed-form parameters)."""

@@ -9,15 +9,7 @@ control step. :mod:`mjopd_ros.core.rollout` re-exports these names.
 import math
 
 from mjopd_ros.core.chain_rollout import VELOCITY_LIMIT
-
-try:
-    from numba import njit
-except ImportError:  # pragma: no cover - exercised only without numba
-    def njit(*args, **kwargs):
-        """Return the function unchanged (numba is not installed)."""
-        if args and callable(args[0]):
-            return args[0]
-        return lambda function: function
+from numba import njit
 
 
 @njit(cache=True)
