@@ -305,14 +305,15 @@ class BagReader:
 
         """
         rollouts = []
+        joints = self._joint_order()
         for entry in self._statuses(ROLLOUTS_TOPIC):
-            kp = (entry.get('kp_joint1'), entry.get('kp_joint2'))
-            kd = (entry.get('kd_joint1'), entry.get('kd_joint2'))
+            kp = tuple(entry.get(f'kp_{joint}') for joint in joints)
+            kd = tuple(entry.get(f'kd_{joint}') for joint in joints)
             entry['namespace'] = namespace_name(entry.get('namespace', ''))
             entry['kp'] = kp
             entry['kd'] = kd
             entry['gains'] = {name: {'p': kp[j], 'd': kd[j]}
-                              for j, name in enumerate(JOINT_NAMES)}
+                              for j, name in enumerate(joints)}
             entry['record'] = None
             entry['executed'] = 'absent'
             for key in ('start_ns', 'end_ns', 'samples'):
@@ -400,11 +401,12 @@ class BagReader:
             raise BagError(f'{where}: {count} samples, but the recorded task plans '
                            f'{trajectory.n_samples}')
         joints = self._joint_order()
-        q = np.empty((count, 2))
-        qd = np.empty((count, 2))
-        q_des = np.empty((count, 2))
-        qd_des = np.empty((count, 2))
-        command = np.empty((count, 2))
+        n = len(joints)
+        q = np.empty((count, n))
+        qd = np.empty((count, n))
+        q_des = np.empty((count, n))
+        qd_des = np.empty((count, n))
+        command = np.empty((count, n))
         states = data['joint_states']
         desired = data['desired_joint_states']
         commands = data['joint_commands']
@@ -429,8 +431,9 @@ class BagReader:
         if status == COMPLETED and count != trajectory.n_samples:
             raise BagError(f'{where}: status completed with {count} of '
                            f'{trajectory.n_samples} samples')
+        paper = tuple(joints) == tuple(JOINT_NAMES)
         record = build_record(trajectory, self.task.robot.torque_limits, q, qd, q_des, qd_des,
-                              command, status)
+                              command, status, joints=None if paper else joints)
         entry['record'] = record
         tau = record.tau
         entry['executed'] = self._check_executed(data['executed_trajectory'].get(start),

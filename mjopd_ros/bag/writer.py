@@ -136,6 +136,9 @@ class BagRecorder:
         self.log_time_offset_ns = int(log_time_offset_ns)
         self.settings = run_settings(settings)
         self.settings[OFFSET_KEY] = self.log_time_offset_ns
+        task = self.settings.get('task')
+        self._joints = tuple((task.get('joints') if isinstance(task, dict) else None)
+                             or JOINT_NAMES)
         self._lock = threading.Lock()
         self._connections = {}
         self._closed = False
@@ -277,9 +280,10 @@ class BagRecorder:
         """
         values = [('label', label), ('namespace', namespace_name(namespace)),
                   ('start_ns', int(start_ns)), ('end_ns', int(end_ns)),
-                  ('samples', int(samples)), ('status', status),
-                  ('kp_joint1', float(kp[0])), ('kp_joint2', float(kp[1])),
-                  ('kd_joint1', float(kd[0])), ('kd_joint2', float(kd[1]))]
+                  ('samples', int(samples)), ('status', status)]
+        joints = self._joints if len(self._joints) == len(kp) else JOINT_NAMES
+        values += [(f'kp_{joint}', float(kp[j])) for j, joint in enumerate(joints)]
+        values += [(f'kd_{joint}', float(kd[j])) for j, joint in enumerate(joints)]
         self.write_raw(ROLLOUTS_TOPIC, STATUS,
                        _status('rollout', label, values, _LEVELS.get(status, 2)), end_ns)
 
@@ -328,7 +332,7 @@ class BagRecorder:
         return False
 
 
-def candidate_values(candidate_result, *, worker=''):
+def candidate_values(candidate_result, *, worker='', joints=JOINT_NAMES):
     """
     Return the :meth:`BagRecorder.candidate` dict of a core CandidateResult.
 
@@ -338,18 +342,21 @@ def candidate_values(candidate_result, *, worker=''):
         A candidate and its evaluation.
     worker : str
         The worker namespace that ran it.
+    joints : sequence of str
+        The robot's joints (the order of the candidate's gain vectors).
 
     """
     c = candidate_result.candidate
     e = candidate_result.evaluation
-    j = JOINT_NAMES.index(c.joint) if c.joint in JOINT_NAMES else None
+    joints = tuple(joints)
+    j = joints.index(c.joint) if c.joint in joints else None
     values = {'joint': c.joint or '', 'generation': c.generation, 'index': c.index}
     if j is not None:
         values['kp'] = float(c.kp[j])
         values['kd'] = float(c.kd[j])
-    values.update({'kp_joint1': float(c.kp[0]), 'kp_joint2': float(c.kp[1]),
-                   'kd_joint1': float(c.kd[0]), 'kd_joint2': float(c.kd[1]),
-                   'cost': float(e.cost), 'status': e.status,
+    values.update({f'kp_{joint}': float(c.kp[i]) for i, joint in enumerate(joints)})
+    values.update({f'kd_{joint}': float(c.kd[i]) for i, joint in enumerate(joints)})
+    values.update({'cost': float(e.cost), 'status': e.status,
                    'diverged': e.status == DIVERGED})
     for term in ('E', 'J', 'T', 'dT'):
         values[f'raw_{term}'] = float(e.raw[term])

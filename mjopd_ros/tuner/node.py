@@ -449,7 +449,8 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
             self._inprocess_clock_ns = start_ns + (trajectory.n_samples - 1) * self._dt_ns
             self._seen(self._inprocess_clock_ns)
             self._store(job, INPROCESS_NAMESPACE, record,
-                        synthesized_streams(INPROCESS_NAMESPACE, start_ns, record, trajectory),
+                        synthesized_streams(INPROCESS_NAMESPACE, start_ns, record, trajectory,
+                                            self.task.joints),
                         start_ns)
         job.future.set_result(record)
 

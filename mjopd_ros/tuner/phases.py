@@ -138,7 +138,8 @@ class TunerPhases:
                 raise TunerError(str(error)) from None
             if self.recorder is not None:
                 for job, result in zip(jobs, results):
-                    self.recorder.candidate(bag.candidate_values(result, worker=job.worker),
+                    self.recorder.candidate(bag.candidate_values(result, worker=job.worker,
+                                                                 joints=self._joints),
                                             self._next_stamp())
             pending = self._after_batch(batch, jobs, records, results)
         if pending is not None:

@@ -1,0 +1,76 @@
+"""
+The tuner node on URDF arms: ``mjopd tune --backend graph --robot NAME`` gives exactly
+the in-process JSON (gains, history, evaluations), with 1 and 2 composed workers, and
+still does after a worker is SIGKILLed in the middle of the run.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+from domains import reserve_domain
+from graph_fixtures import node_processes
+import pytest
+from tuner_fixtures import logged_process, wait_for_line
+
+from mjopd_ros.bag import read_run  # noqa: I100
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+SMALL = ['--duration', '0.3', '--population', '4', '--generations', '2']
+
+
+def _tune(*args, timeout=300):
+    """Run ``mjopd tune ARGS --json`` in a subprocess; return its JSON."""
+    argv = [sys.executable, '-m', 'mjopd_ros.cli', 'tune', *args, '--json']
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=timeout)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads(done.stdout)
+
+
+@pytest.mark.parametrize('robot, workers', [('ur5e', 1), ('panda', 2)])
+def test_graph_tuning_of_a_urdf_arm_equals_inprocess(robot, workers):
+    inprocess = _tune('--robot', robot, *SMALL)
+    graph = _tune('--backend', 'graph', '--workers', str(workers), '--robot', robot, *SMALL)
+    assert graph == inprocess
+    assert list(inprocess['gains'])[0] != 'joint1'
+
+
+def test_graph_tuning_of_a_urdf_file_equals_inprocess(tmp_path):
+    from mjopd_ros.robots.catalog import robot_path
+
+    urdf = tmp_path / 'my_arm.urdf'
+    urdf.write_text(robot_path('ur5e').read_text())
+    inprocess = _tune('--urdf', str(urdf), *SMALL)
+    graph = _tune('--backend', 'graph', '--workers', '1', '--urdf', str(urdf), *SMALL)
+    assert graph == inprocess
+
+
+def test_a_worker_sigkill_mid_run_on_the_ur5e_gives_the_undisturbed_result(tmp_path):
+    args = ['--robot', 'ur5e', '--duration', '0.3', '--population', '4',
+            '--generations', '12']
+    expected = _tune(*args)
+    bag = tmp_path / 'bag'
+    argv = [sys.executable, '-m', 'mjopd_ros.cli', 'tune', '--backend', 'graph', '--workers',
+            '2', '--rollout-timeout', '3', '--bag', str(bag), *args]
+    log = tmp_path / 'tune.log'
+    domain = reserve_domain(exclude={int(os.environ['ROS_DOMAIN_ID'])})
+    with logged_process(argv, log, env={'ROS_DOMAIN_ID': str(domain)}) as process:
+        wait_for_line(log, 'wrist_3_joint generation 1/12', process, timeout=240.0)
+        pid = next(pid for pid, cmdline in node_processes(process.pid).items()
+                   if 'mjopd_ros.nodes.worker ' in cmdline and '__ns:=/w0' in cmdline)
+        os.kill(pid, signal.SIGKILL)
+        wait_for_line(log, '/w0/worker restarted (pid ', process)
+        assert process.wait(300) == 0, log.read_text()[-3000:]
+    text = log.read_text()
+    assert '/w0/worker exited with status -9 (SIGKILL)' in text, text
+    assert 'Traceback' not in text, text
+    run = read_run(bag)
+    assert run.status['state'] == 'completed'
+    summary = run.status['summary']
+    for key in ('gains', 'history', 'evaluations'):
+        assert summary[key] == expected[key], key
+    assert run.settings['task']['robot']['urdf'].startswith('<?xml')
+    assert run.status['stats']['failed'] == 0
