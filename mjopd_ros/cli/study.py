@@ -15,6 +15,7 @@ import time
 
 from mjopd_ros.cli.args import integer
 from mjopd_ros.cli.options import add_task_arguments, factors, MAX_FACTOR, MAX_SEED
+from mjopd_ros.cli.sensing_options import FLAGS as SENSING_FLAGS
 from mjopd_ros.core.bounds import ZN_KD_FACTORS, ZN_KP_FACTORS
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.rollout import Task
@@ -68,11 +69,20 @@ def add_arguments(parser):
     out.add_argument('--json', action='store_true', help='print the JSON on stdout')
     out.add_argument('--quiet', action='store_true', help='no progress lines on stderr')
     add_task_arguments(parser)
-    # The grid sets the control period and substeps of every reading.
+    # The grid sets the control period, substeps and sensing of every reading.
     parser.set_defaults(control_period=None, substeps=None)
     for action in parser._actions:
         if action.dest == 'control_period':
             action.help = 'not used: give the grid with --control-periods'
+        elif action.dest == 'sensing':  # A comma-separated axis here, not one preset.
+            action.type, action.default, action.metavar = None, _csv(grid_mod.DEFAULT_SENSING), \
+                'S,...'
+            action.help = ('sensing presets of the grid, a comma-separated subset of '
+                           f'{_csv(grid_mod.SENSING)} (typical: a 2^17-count encoder, '
+                           'differenced velocity low-passed at 100 Hz, 1 period of delay, '
+                           '1000 N m/s rate limit); default ideal')
+        elif action.dest in SENSING_FLAGS:
+            action.help = 'not used: the study takes sensing presets (--sensing)'
         elif action.dest == 'substeps':
             action.help = ('RK4 steps per control period for every reading, default: the '
                            'fewest keeping the step <= 0.25 ms')
@@ -89,6 +99,7 @@ def _allowed():
         '--normalizations': f'a comma-separated subset of '
                             f'{_csv(grid_mod.DEFAULT_NORMALIZATIONS)}',
         '--seeds/--control-periods': 'fewer seeds or coarser control periods',
+        '--sensing': f'a comma-separated subset of {_csv(grid_mod.SENSING)}',
     }
 
 
@@ -124,6 +135,16 @@ def plan(args):
                    grid_mod.DEFAULT_BOUNDS)
     normalizations = _flag('--normalizations', grid_mod.parse_choices, args.normalizations,
                            'normalizations', grid_mod.DEFAULT_NORMALIZATIONS)
+    sensing = _flag('--sensing', grid_mod.parse_choices, args.sensing, 'sensing',
+                    grid_mod.SENSING)
+    for dest, flag in SENSING_FLAGS.items():
+        if getattr(args, dest, None) is not None:
+            raise StudyUsageError(f'argument {flag}: mjopd study compares sensing presets; '
+                                  'expected --sensing ideal,typical (other sensing: mjopd '
+                                  'tune)')
+    if getattr(args, 'noise_seed', 0):
+        raise StudyUsageError('argument --noise-seed: the sensing presets have no position '
+                              'noise; expected 0 (noise: mjopd tune --position-noise)')
     kp_factors, kd_factors = tuple(args.kp_factors), tuple(args.kd_factors)
     if args.substeps is not None and args.substeps > grid_mod.MAX_SUBSTEPS:
         raise StudyUsageError(f'argument --substeps: at most {grid_mod.MAX_SUBSTEPS}, got '
@@ -135,7 +156,7 @@ def plan(args):
         if values is not None and len(values) != 2:
             raise StudyUsageError(f'argument {flag}: {len(values)} values given; expected 2 '
                                   '(joint1, joint2)')
-    grid = grid_mod.readings(periods, bounds, normalizations, args.substeps)
+    grid = grid_mod.readings(periods, bounds, normalizations, args.substeps, sensing)
     duration = Task().duration if args.duration is None else args.duration
     _flag('--seeds/--control-periods', grid_mod.check_grid, grid, seeds, duration)
     try:

@@ -4,8 +4,9 @@ The study's grid over the paper's open choices, and the validation of its lists.
 A *reading* of the paper is one control period (with its RK4 substeps), one
 kind of search interval (``fixed``: the Eq. 15 box; ``zn``: multiples of the
 paper's ZN-PD gains, :func:`mjopd_ros.core.bounds.zn_bounds`) and one
-normalization of Eq. 14 (``reference`` or ``none``). Each reading is tuned
-with several GA seeds.
+normalization of Eq. 14 (``reference`` or ``none``), on a plant with ``ideal`` or
+``typical`` sensing (DESIGN.md section 7, :func:`mjopd_ros.core.sensing.preset`; default
+``ideal`` only, the paper's plant). Each reading is tuned with several GA seeds.
 
 Substeps: the fewest that keep the RK4 step ``dt / substeps`` at or below
 :data:`MAX_RK4_STEP` (0.25 ms): 4 at 1 ms, 2 at 0.5 ms, 1 at 0.2 ms and 0.1 ms.
@@ -22,6 +23,7 @@ import math
 
 from mjopd_ros.core.bounds import KINDS
 from mjopd_ros.core.objective import NORMALIZATIONS
+from mjopd_ros.core.sensing import PRESETS as SENSING  # noqa: F401 - the axis choices
 
 MAX_RK4_STEP = 0.25e-3
 """Largest RK4 step (s) the chosen substeps allow."""
@@ -29,6 +31,9 @@ DEFAULT_PERIODS = (0.001, 0.0005, 0.0002, 0.0001)
 DEFAULT_BOUNDS = KINDS
 DEFAULT_NORMALIZATIONS = NORMALIZATIONS
 DEFAULT_SEEDS = (0, 1, 2, 3, 4)
+DEFAULT_SENSING = ('ideal',)
+"""The sensing axis of the default grid: the paper's ideal plant only (its output stays
+what it was before the axis existed)."""
 MAX_SEEDS = 20
 MAX_SEED = 2 ** 32 - 1
 MAX_PERIODS = 8
@@ -56,6 +61,8 @@ class Reading:
         'fixed' or 'zn'.
     normalization : str
         'reference' or 'none'.
+    sensing : str
+        The sensing preset of the plant: 'ideal' (default) or 'typical'.
 
     """
 
@@ -63,11 +70,13 @@ class Reading:
     substeps: int
     bounds: str
     normalization: str
+    sensing: str = 'ideal'
 
     @property
     def label(self):
-        """Return a short label, e.g. ``1 ms/fixed/reference``."""
-        return f'{self.control_period * 1e3:g} ms/{self.bounds}/{self.normalization}'
+        """Return a short label, e.g. ``1 ms/fixed/reference`` (``.../typical`` if sensed)."""
+        text = f'{self.control_period * 1e3:g} ms/{self.bounds}/{self.normalization}'
+        return text if self.sensing == 'ideal' else f'{text}/{self.sensing}'
 
 
 def substeps_for(control_period, max_step=MAX_RK4_STEP):
@@ -77,9 +86,9 @@ def substeps_for(control_period, max_step=MAX_RK4_STEP):
 
 
 def readings(periods=DEFAULT_PERIODS, bounds=DEFAULT_BOUNDS,
-             normalizations=DEFAULT_NORMALIZATIONS, substeps=None):
+             normalizations=DEFAULT_NORMALIZATIONS, substeps=None, sensing=DEFAULT_SENSING):
     """
-    Return the grid's readings: control period, then bounds, then normalization.
+    Return the grid's readings: sensing, then control period, bounds and normalization.
 
     Parameters
     ----------
@@ -89,10 +98,13 @@ def readings(periods=DEFAULT_PERIODS, bounds=DEFAULT_BOUNDS,
         Kinds of search interval and normalizations.
     substeps : int or None
         RK4 substeps for every period (None: :func:`substeps_for` each).
+    sensing : sequence of str
+        Sensing presets (:data:`SENSING`).
 
     """
-    return [Reading(float(dt), substeps_for(dt) if substeps is None else int(substeps), b, n)
-            for dt in periods for b in bounds for n in normalizations]
+    return [Reading(float(dt), substeps_for(dt) if substeps is None else int(substeps), b, n,
+                    s)
+            for s in sensing for dt in periods for b in bounds for n in normalizations]
 
 
 def _items(text, name):

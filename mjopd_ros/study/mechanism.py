@@ -34,8 +34,9 @@ from mjopd_ros.core.metrics import metrics
 from mjopd_ros.core.objective import Objective
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import simulate
+from mjopd_ros.core.sensing import preset as sensing_preset
 from mjopd_ros.study.paper import CLAIMS, PAPER_RATIOS, PAPER_VALUES
-from mjopd_ros.study.run import chatter
+from mjopd_ros.study.run import chatter, key_sensing, zn_key
 import numpy as np
 
 FIGURE = 'study_mechanism.png'
@@ -99,7 +100,8 @@ def jerk_floor(task, zn_metrics):
 def default_reading(data):
     """Return the index of the default reading in ``data['readings']`` (0 if absent)."""
     for i, r in enumerate(data['readings']):
-        if all(r[k] == v for k, v in DEFAULT_READING.items()):
+        if all(r[k] == v for k, v in DEFAULT_READING.items()) \
+                and r.get('sensing', 'ideal') == 'ideal':
             return i
     return 0
 
@@ -129,8 +131,12 @@ def explain(base_task, data, details, index=None):
     kp2 = sorted({kp_ga, kp_paper})
     m22 = base_task.robot.m2 * base_task.robot.lc2 ** 2 + base_task.robot.i2
     periods = []
-    for (dt, substeps), (zn_metrics, _) in sorted(details['zn'].items(), reverse=True):
-        task = replace(base_task, control_period=dt, substeps=substeps)
+    sensing = reading.get('sensing', 'ideal')
+    zn = {key[:2]: value for key, value in details['zn'].items()
+          if key_sensing(key) == sensing}  # The reading's plant only.
+    for (dt, substeps), (zn_metrics, _) in sorted(zn.items(), reverse=True):
+        task = replace(base_task, control_period=dt, substeps=substeps,
+                       sensing=sensing_preset(sensing, base_task.robot.name))
         desired = np.max(np.abs(task.trajectory.jerk), axis=0)
         limits = {kp: largest_stable_kd(task, kp) for kp in kp2}
         top = limits[kp_ga] if math.isfinite(limits[kp_ga]) else 2e3
@@ -147,7 +153,7 @@ def explain(base_task, data, details, index=None):
             'zn_over_desired': {n: float(zn_metrics[n]['jerk_max'] / desired[j])
                                 for j, n in enumerate(JOINT_NAMES)},
             'kd_limit': limits, 'kd_estimate': 2.0 * m22 / dt, 'scan': scan})
-    zn_jerk = details['zn'][(reading['control_period'], reading['substeps'])][0]
+    zn_jerk = details['zn'][zn_key(reading['control_period'], reading['substeps'], sensing)][0]
     seed_ratios = [run['metrics']['joint2']['jerk_max'] / zn_jerk['joint2']['jerk_max']
                    if run['metrics'] else math.nan for run in details['runs'][index]]
     return {'reading': reading, 'default': index == default, 'failing': failing,

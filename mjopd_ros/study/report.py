@@ -18,9 +18,10 @@ DPI = 100
 
 
 def reading_label(reading):
-    """Return ``'1 ms, fixed, reference'`` for a reading of the JSON."""
-    return (f'{reading["control_period"] * 1e3:g} ms, {reading["bounds"]}, '
+    """Return ``'1 ms, fixed, reference'`` for a reading of the JSON (``, typical`` if sensed)."""
+    text = (f'{reading["control_period"] * 1e3:g} ms, {reading["bounds"]}, '
             f'{reading["normalization"]}')
+    return f'{text}, {reading["sensing"]}' if 'sensing' in reading else text
 
 
 def _ratio(value):
@@ -43,12 +44,15 @@ def table(data):
 
 def paper_gains_table(data, details):
     """Return the Markdown table of the paper's MJ-OPD gains at each control period."""
-    status = {p['control_period']: p for p in details.get('paper_gains', [])}
+    status = {(p['control_period'], p.get('sensing', 'ideal')): p
+              for p in details.get('paper_gains', [])}
     lines = ['| control period | substeps | rollout | chatter samples (joint1, joint2) | '
              + ' | '.join(CLAIMS) + ' |', '|' + '---|' * (len(CLAIMS) + 4)]
     for p in data['paper_gains']:
-        d = status.get(p['control_period'], {})
-        lines.append(f'| {p["control_period"] * 1e3:g} ms | {d.get("substeps", "")} | '
+        d = status.get((p['control_period'], p.get('sensing', 'ideal')), {})
+        period = f'{p["control_period"] * 1e3:g} ms' + (f', {p["sensing"]}' if 'sensing' in p
+                                                        else '')
+        lines.append(f'| {period} | {d.get("substeps", "")} | '
                      f'{d.get("status", "")} | '
                      f'{", ".join(map(str, d.get("chatter", [])))} | '
                      + ' | '.join(_ratio(p['ratios'][c]) for c in CLAIMS) + ' |')

@@ -4,9 +4,10 @@ Run the study: one in-process GA per reading and seed, over every core, and its 
 Each GA run is exactly ``mjopd tune`` in-process
 (:func:`mjopd_ros.core.tuning.tune_inprocess`, see :func:`tune`, with the paper's settings, the
 reading's normalization and search intervals, initial gains ``zn-pd-paper``)
-on the task at the reading's control period and substeps; the tuned gains are
+on the task at the reading's control period, substeps and sensing preset (``ideal``:
+the paper's plant; ``typical``: :func:`mjopd_ros.core.sensing.preset`); the tuned gains are
 then rolled out once more and measured (:func:`mjopd_ros.core.metrics.metrics`).
-ZN-PD is the paper's ZN gains rolled out on the same task. The ratios
+ZN-PD is the paper's ZN gains rolled out on the same task (same sensing). The ratios
 MJ-OPD / ZN-PD of the eight claims give, over the seeds, a median, min and max,
 and the median gives the verdict (:func:`mjopd_ros.study.paper.verdict`).
 
@@ -30,14 +31,32 @@ from mjopd_ros.core.gains import preset
 from mjopd_ros.core.metrics import metrics
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import simulate
+from mjopd_ros.core.sensing import preset as sensing_preset
 from mjopd_ros.core.tuning import SequentialTuning, TuningSettings
 from mjopd_ros.study.paper import CLAIMS, PAPER_RATIOS, ratios, verdict
 import numpy as np
 
 
 def task_for(base, reading):
-    """Return ``base`` at the reading's control period and substeps."""
-    return replace(base, control_period=reading.control_period, substeps=reading.substeps)
+    """Return ``base`` at the reading's control period, substeps and sensing preset."""
+    sensing = getattr(reading, 'sensing', 'ideal')
+    return replace(base, control_period=reading.control_period, substeps=reading.substeps,
+                   sensing=sensing_preset(sensing, base.robot.name))
+
+
+def zn_key(control_period, substeps, sensing='ideal'):
+    """
+    Return the key of ``details['zn']``: ``(dt, substeps)``, with the sensing if not ideal.
+
+    The ideal plant keeps the two-element key of the study before the sensing axis.
+    """
+    return (control_period, substeps) if sensing == 'ideal' else \
+        (control_period, substeps, sensing)
+
+
+def key_sensing(key):
+    """Return the sensing preset of a :func:`zn_key`."""
+    return key[2] if len(key) > 2 else 'ideal'
 
 
 def settings_for(reading, seed, kp_factors=ZN_KP_FACTORS, kd_factors=ZN_KD_FACTORS):
@@ -233,7 +252,7 @@ def run_study(base_task, grid, seeds, *, kp_factors=ZN_KP_FACTORS, kd_factors=ZN
     -------
     tuple
         ``data`` in the JSON schema of ``mjopd study --json``; ``details``:
-        ``{'zn': {(dt, substeps): (metrics, status)}, 'paper_gains': [...],
+        ``{'zn': {zn_key(dt, substeps, sensing): (metrics, status)}, 'paper_gains': [...],
         'runs': [[run_one result per seed] per reading]}``.
 
     """
@@ -245,22 +264,27 @@ def run_study(base_task, grid, seeds, *, kp_factors=ZN_KP_FACTORS, kd_factors=ZN
     mj_kp, mj_kd = preset('mj-opd-paper')
     zn = {}
     for r in grid:
-        key = (r.control_period, r.substeps)
+        key = zn_key(r.control_period, r.substeps, r.sensing)
         if key not in zn:
             zn[key] = measure(task_for(base_task, r), zn_kp, zn_kd)
+    # Each reading names its sensing when the grid has the axis (not the default ideal only).
+    sensed = any(r.sensing != 'ideal' for r in grid)
     readings_out = []
     runs = []
     for i, r in enumerate(grid):
         per_seed = results[i * len(seeds):(i + 1) * len(seeds)]
         runs.append(per_seed)
-        zn_metrics = zn[(r.control_period, r.substeps)][0]
+        zn_metrics = zn[zn_key(r.control_period, r.substeps, r.sensing)][0]
         seed_ratios = [ratios(run['metrics'], zn_metrics) if run['metrics'] and zn_metrics
                        else {c: math.nan for c in CLAIMS} for run in per_seed]
         summary = {c: summarize([sr[c] for sr in seed_ratios]) for c in CLAIMS}
         verdicts = {c: verdict(PAPER_RATIOS[c], summary[c]['median']) for c in CLAIMS}
+        reading = {'control_period': r.control_period, 'substeps': r.substeps,
+                   'bounds': r.bounds, 'normalization': r.normalization}
+        if sensed:
+            reading['sensing'] = r.sensing
         readings_out.append({
-            'control_period': r.control_period, 'substeps': r.substeps, 'bounds': r.bounds,
-            'normalization': r.normalization, 'seeds': list(seeds),
+            **reading, 'seeds': list(seeds),
             'gains': [run['gains'] for run in per_seed],
             'ratios': summary, 'verdicts': verdicts, 'holds': sum(verdicts.values()),
             'at_bound': [dict(hit, seed=s) for s, run in zip(seeds, per_seed)
@@ -268,18 +292,23 @@ def run_study(base_task, grid, seeds, *, kp_factors=ZN_KP_FACTORS, kd_factors=ZN
         })
     paper_gains = []
     details_paper = []
-    for (dt, substeps), (zn_metrics, _) in zn.items():
-        if any(p['control_period'] == dt for p in paper_gains):
+    for key, (zn_metrics, _) in zn.items():
+        dt, substeps, sensing = key[0], key[1], key_sensing(key)
+        if any(p['control_period'] == dt and p.get('sensing', 'ideal') == sensing
+               for p in paper_gains):
             continue
-        task = replace(base_task, control_period=dt, substeps=substeps)
+        task = replace(base_task, control_period=dt, substeps=substeps,
+                       sensing=sensing_preset(sensing, base_task.robot.name))
         record = simulate(task, mj_kp, mj_kd)
         mj_metrics, status = metrics(record), record.status
         values = ratios(mj_metrics, zn_metrics) if mj_metrics and zn_metrics else {
             c: math.nan for c in CLAIMS}
-        paper_gains.append({'control_period': dt,
-                            'ratios': {c: _finite(values[c]) for c in CLAIMS}})
-        details_paper.append({'control_period': dt, 'substeps': substeps, 'status': status,
-                              'metrics': mj_metrics,
+        entry = {'control_period': dt}
+        if sensed:
+            entry['sensing'] = sensing
+        paper_gains.append({**entry, 'ratios': {c: _finite(values[c]) for c in CLAIMS}})
+        details_paper.append({'control_period': dt, 'substeps': substeps, 'sensing': sensing,
+                              'status': status, 'metrics': mj_metrics,
                               'chatter': chatter(record, task.robot.torque_limits)})
     data = {'paper': dict(PAPER_RATIOS), 'readings': readings_out, 'paper_gains': paper_gains}
     return data, {'zn': zn, 'paper_gains': details_paper, 'runs': runs}
