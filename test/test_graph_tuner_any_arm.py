@@ -1,7 +1,9 @@
 """
-The tuner node on URDF arms: ``mjopd tune --backend graph --robot NAME`` gives exactly
-the in-process JSON (gains, history, evaluations), with 1 and 2 composed workers, and
-still does after a worker is SIGKILLed in the middle of the run.
+The tuner node on URDF arms through composed worker graphs.
+
+``mjopd tune --backend graph --robot NAME`` gives exactly the in-process JSON (gains,
+history, evaluations), with 1 and 2 composed workers, and still does after a worker is
+SIGKILLed in the middle of the run.
 """
 
 import json

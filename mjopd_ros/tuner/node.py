@@ -436,7 +436,20 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
             self.recorder.write_raw(topic, msgtype, data, stamp)
         self.recorder.rollout(job.label, namespace, start_ns, end_ns, samples, record.status,
                               job.kp, job.kd)
+        self._write_tf(record, start_ns)
         self.stats['recorded'] += 1
+
+    def _write_tf(self, record, start_ns):
+        """Write the robot (once) and one /tf per sample of a recorded rollout."""
+        from mjopd_ros.bag import tf
+        from mjopd_ros.config.robot import description_of
+        from mjopd_ros.robots.kinematics import Kinematics
+
+        if getattr(self, '_kinematics', None) is None:
+            urdf = description_of(self.task.robot)
+            self._kinematics = Kinematics(urdf, self.task.joints)
+            tf.write_robot(self.recorder, self._kinematics, urdf, self._next_stamp())
+        tf.write_tf(self.recorder, self._kinematics, record.q, start_ns, self._dt_ns)
 
     def _run_inprocess(self, job):
         record = simulate(job.task, job.kp, job.kd)
