@@ -19,14 +19,14 @@ class UrdfJoint:
     """One URDF joint: its name, type, parent and child links."""
 
     name: str
-    type: str
+    kind: str
     parent: str
     child: str
 
     @property
     def moving(self):
         """Return True for a joint that moves (not ``fixed``)."""
-        return self.type != 'fixed'
+        return self.kind != 'fixed'
 
 
 def _rotation_quaternion(rotation):
@@ -117,7 +117,7 @@ class Kinematics:
         return out
 
     def position(self, link, positions):
-        """Return the position (3,) of ``link``'s origin in the root link's frame."""
+        """Return where ``link``'s origin is in the root link's frame, shape (3,)."""
         return self.link_poses(positions)[link][1]
 
 
