@@ -121,6 +121,10 @@ def test_saturated_chatter_rule():
     fewer = tau.copy()
     fewer[4:, 1] = 1.0  # ... but not on 4 %
     assert report.saturated_chatter(SimpleNamespace(tau=fewer), limits) == [False, False]
+    held = tau.copy()
+    held[:, 1] = 15.0  # at the limit without changing sign: saturated, not chatter
+    assert report.saturated_chatter(SimpleNamespace(tau=held), limits) == [False, False]
+    assert report.saturated(SimpleNamespace(tau=held), limits) == [False, True]
 
 
 # -- mjopd robustness ----------------------------------------------------------------------
@@ -144,6 +148,7 @@ def test_robustness_json_shape(capsys, tmp_path):
         assert set(s['gains']) == {'joint1', 'joint2'} and set(s['gains']['joint1']) == {
             'p', 'd'}
         assert isinstance(s['diverged'], int) and isinstance(s['saturated_chatter'], int)
+        assert isinstance(s['saturated'], int) and s['saturated'] >= s['saturated_chatter']
         for joint in ('joint1', 'joint2'):
             assert set(s['cost'][joint]) == {'nominal', 'median', 'p90', 'worst'}
             assert set(s['metrics'][joint]) == set(report.METRICS)

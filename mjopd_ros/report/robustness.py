@@ -24,6 +24,9 @@ torque limit instead of diverging): a completed rollout chatters when, on some
 joint, the applied torque is at its limit (``|tau_k| >= (1 - 1e-9) limit``) on at
 least :data:`CHATTER_AT_LIMIT` (5 %) of its samples and changes sign
 (``tau_k tau_{k-1} < 0``) on at least :data:`CHATTER_FLIPS` (10 %) of its steps.
+``saturated`` counts the completed rollouts with the torque at its limit on at least
+5 % of the samples on some joint, whether or not it changes sign (an arm that the
+controller lets fall away saturates without chattering).
 """
 
 from dataclasses import dataclass
@@ -97,15 +100,25 @@ def evaluation_plants(robot, samples, seed):
     return sample_plants(robot, samples, int(seed) + SEED_OFFSET)
 
 
+def _at_limit(record, limits):
+    tau = np.asarray(record.tau, dtype=float)
+    return np.mean(np.abs(tau) >= (1.0 - 1e-9) * np.asarray(limits, dtype=float), axis=0)
+
+
+def saturated(record, limits):
+    """Return per joint whether the torque is at its limit on >= 5 % of the samples."""
+    return [bool(a >= CHATTER_AT_LIMIT) for a in _at_limit(record, limits)]
+
+
 def saturated_chatter(record, limits):
     """Return per joint whether a rollout chatters at the torque limit (module text)."""
     tau = np.asarray(record.tau, dtype=float)
     n = tau.shape[1]
     if tau.shape[0] < 2:
         return [False] * n
-    at_limit = np.mean(np.abs(tau) >= (1.0 - 1e-9) * np.asarray(limits, dtype=float), axis=0)
     flips = np.mean(tau[1:] * tau[:-1] < 0, axis=0)
-    return [bool(a >= CHATTER_AT_LIMIT and f >= CHATTER_FLIPS) for a, f in zip(at_limit, flips)]
+    return [bool(a >= CHATTER_AT_LIMIT and f >= CHATTER_FLIPS)
+            for a, f in zip(_at_limit(record, limits), flips)]
 
 
 def _costs(record, objective, n):
@@ -213,7 +226,8 @@ def _summary(record, limits):
     ok = record.ok
     return {'ok': ok, 'diverged': record.diverged,
             'metrics': metrics(record) if ok else None,
-            'chatter': saturated_chatter(record, limits) if ok else None}
+            'chatter': saturated_chatter(record, limits) if ok else None,
+            'saturated': saturated(record, limits) if ok else None}
 
 
 def _set_result(s, joints, nominal, nominal_objective, out, n):
@@ -237,6 +251,7 @@ def _set_result(s, joints, nominal, nominal_objective, out, n):
         'diverged': sum(r['diverged'] for r in out['records']),
         'failed': sum(not r['ok'] and not r['diverged'] for r in out['records']),
         'saturated_chatter': sum(any(r['chatter']) for r in completed),
+        'saturated': sum(any(r['saturated']) for r in completed),
         'saturated_chatter_joints': chatter_joints, 'metrics': per_metric, 'cost': cost,
         'costs': {name: [c[j] for c in out['costs']] for j, name in enumerate(joints)}}
     return result, values
@@ -266,11 +281,12 @@ def table(report):
     lines = [f'{report["samples"]} sampled plants (seed {report["seed"]}, drawn from '
              f'{report["plant_seed"]}); cost: Eq. 14 per joint, normalized by '
              f'{report["reference"]} on the same plant; metrics over the completed rollouts.',
-             '', '| gains | nominal rollout | diverged | saturated chatter | failed |',
-             '|---|---|---|---|---|']
+             '',
+             '| gains | nominal rollout | diverged | saturated chatter | saturated | failed |',
+             '|---|---|---|---|---|---|']
     for s in report['sets']:
         lines.append(f'| {s["label"]} | {s["nominal_status"]} | {s["diverged"]} | '
-                     f'{s["saturated_chatter"]} | {s["failed"]} |')
+                     f'{s["saturated_chatter"]} | {s["saturated"]} | {s["failed"]} |')
     lines += ['', '| gains | joint | metric | unit | nominal | median | p90 | worst |',
               '|---|---|---|---|---|---|---|---|']
     for s in report['sets']:
