@@ -76,3 +76,10 @@ def test_a_worker_sigkill_mid_run_on_the_ur5e_gives_the_undisturbed_result(tmp_p
         assert summary[key] == expected[key], key
     assert run.settings['task']['robot']['urdf'].startswith('<?xml')
     assert run.status['stats']['failed'] == 0
+
+
+def test_graph_tuning_with_sensing_equals_inprocess():
+    sensed = ['--sensing', 'typical', '--position-noise', '1e-5', '--noise-seed', '5', *SMALL]
+    inprocess = _tune(*sensed)
+    assert inprocess['gains'] != _tune(*SMALL)['gains']
+    assert _tune('--backend', 'graph', '--workers', '1', *sensed) == inprocess

@@ -125,7 +125,9 @@ def tuner_parameters(args, task=None):
                   'task.goal_positions': list(task.goal), 'task.duration': task.duration,
                   'task.control_period': args.control_period, 'task.substeps': task.substeps,
                   'task.friction': args.friction or ('viscous' if paper else ''),
-                  'mode': args.mode, **bounds_parameters(args, paper)}
+                  'mode': args.mode, **bounds_parameters(args, paper),
+                  **{f'sensing.{name}': value for name, value in task.sensing.as_dict().items()},
+                  'sensing.seed': int(task.seed)}
     if not paper:
         # The robot goes to the tuner by name or by file (the bag records its URDF text).
         parameters.update(robot=getattr(args, 'robot', None) or '',

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import math
 import re
 
+from mjopd_ros.config.plant import sensing_of, SENSING_PARAMETERS
 from mjopd_ros.config.tuner_robot import robot_task_positions, tuner_robot
 from mjopd_ros.config.values import ParameterError, to_bool, to_float, to_float_list
 from mjopd_ros.config.values import to_choice, to_int, to_joints, to_string
@@ -77,6 +78,7 @@ PARAMETERS = {
     'compare': True,
     'robot': '',
     'urdf': '',
+    **SENSING_PARAMETERS,
 }
 """Parameters of the tuner and their defaults (config/tuner.yaml lists them all)."""
 
@@ -213,6 +215,8 @@ class TunerConfig:
     compare: bool
     values: dict
     robot: object = None
+    sensing: object = None
+    seed: int = 0
     zn_first: bool = False
     initial_from_zn: bool = False
 
@@ -370,9 +374,10 @@ def tuner_config(values):
     duration = to_float(v['task.duration'], 'task.duration', positive=True)
     period = to_float(v['task.control_period'], 'task.control_period', positive=True)
     substeps = to_int(v['task.substeps'], 'task.substeps', minimum=1)
+    sensing, noise_seed = sensing_of(v)
     try:
         Task(start=start, goal=goal, duration=duration, control_period=period,
-             substeps=substeps, robot=robot)
+             substeps=substeps, robot=robot, sensing=sensing, seed=noise_seed)
     except ValueError as error:
         raise ParameterError(f'task.duration/task.control_period: {error}') from None
     mode = to_choice(v['mode'], 'mode', MODES)
@@ -432,7 +437,8 @@ def tuner_config(values):
         'zn_kd': list(zn_gains[1]) if zn_gains else [], 'bag': bag_dir, 'record': record,
         'rollout_timeout': rollout_timeout, 'ready_timeout': ready_timeout,
         'backend': backend, 'resume': resume, 'output': output, 'apply': apply,
-        'compare': compare, 'robot': v['robot'], 'urdf': v['urdf']}
+        'compare': compare, 'robot': v['robot'], 'urdf': v['urdf'],
+        **{name: v[name] for name in SENSING_PARAMETERS}}
     canonical.update({f'weights.{key}': value for key, value in weights.items()})
     return TunerConfig(
         workers=workers, auto=auto, min_workers=min_workers,
@@ -444,6 +450,7 @@ def tuner_config(values):
         ready_timeout=ready_timeout, backend=backend, resume=resume, output=output,
         apply=apply, compare=compare,
         values={name: canonical[name] for name in PARAMETERS}, robot=robot,
+        sensing=sensing, seed=noise_seed,
         zn_first=zn_first, initial_from_zn=initial_from_zn)
 
 

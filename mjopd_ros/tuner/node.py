@@ -200,7 +200,7 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
             robot, substeps = await self._setup_workers()
         self.task = Task(start=config.start, goal=config.goal, duration=config.duration,
                          control_period=config.control_period, substeps=substeps,
-                         robot=robot)
+                         robot=robot, sensing=config.sensing, seed=config.seed)
         self._dt_ns = bag.dt_ns_of(self.task)
         self.tuning = SequentialTuning(config.settings)
         source = self._resume_source() if config.resume else None
