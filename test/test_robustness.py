@@ -232,3 +232,50 @@ def test_a_short_ga_says_it_did_not_improve_and_seed_initial_fixes_it(capsys):
     status, out, _ = _run(capsys, argv + ['--seed-initial'])
     assert status == 0
     assert json.loads(out)['improved'] == {'joint2': True, 'joint1': True}
+
+
+def test_robustness_on_a_urdf_robot_samples_its_payload(capsys):
+    status, out, err = _run(capsys, ['robustness', '--robot', 'ur5e', '--samples', '3',
+                                     '--json', *SHORT])
+    assert status == 0, err
+    data = json.loads(out)
+    assert data['robot'] == 'ur5e' and [s['label'] for s in data['sets']] == ['holding']
+    assert len(data['sets'][0]['cost']) == 6
+    payloads = [p['payload_kg'] for p in data['plants']]
+    assert len(set(payloads)) == 3 and all(0 <= m <= 5 for m in payloads)
+
+
+def test_a_pid_gains_file_runs_with_its_integral(capsys, tmp_path):
+    path = tmp_path / 'pid.yaml'
+    path.write_text('/**/pd_controller:\n  ros__parameters:\n    gains:\n'
+                    '      joint1: {p: 8550.0, i: 100.0, d: 415.0}\n'
+                    '      joint2: {p: 160.0, i: 10.0, d: 15.0}\n')
+    status, out, err = _run(capsys, ['robustness', '--samples', '2', '--gains', 'zn-pd-paper',
+                                     '--gains-file', str(path), '--json', *SHORT])
+    assert status == 0, err
+    pid = json.loads(out)['sets'][1]
+    assert pid['gains']['joint1'] == {'p': 8550.0, 'd': 415.0, 'i': 100.0,
+                                      'i_clamp_max': 150.0, 'i_clamp_min': -150.0}
+    pd = json.loads(out)['sets'][0]
+    assert pid['cost']['joint1']['nominal'] != pd['cost']['joint1']['nominal']
+
+
+def test_out_naming_a_file_is_one_line(capsys, tmp_path):
+    path = tmp_path / 'file'
+    path.write_text('x')
+    with pytest.raises(SystemExit) as exit_info:
+        main(['robustness', '--out', str(path / 'sub')])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and 'argument --out: ' in err and 'is not a directory' in err
+
+
+def test_the_papers_gains_chatter_at_1_ms(capsys):
+    """Check the rule on real rollouts: the paper's joint2 Kd is past the 1 ms limit."""
+    status, out, err = _run(capsys, ['robustness', '--samples', '2', '--gains', 'zn-pd-paper',
+                                     '--gains', 'mj-opd-paper', '--json'])
+    assert status == 0, err
+    zn, mj = json.loads(out)['sets']
+    assert (zn['saturated_chatter'], zn['diverged']) == (0, 0)
+    assert mj['saturated_chatter'] == 2 and mj['saturated_chatter_joints'] == {
+        'joint1': 0, 'joint2': 2}
