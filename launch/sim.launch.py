@@ -45,21 +45,70 @@ def worker_namespaces(workers, prefix=''):
     return [base] if workers == 1 else [f'{base}/w{i}' for i in range(workers)]
 
 
-def worker_nodes(workers, params_file, free_running, prefix='', compose=False):
-    """Return the launch_ros Node actions of ``workers`` worker graphs under ``prefix``."""
+SENSING_ARGUMENTS = ('encoder_counts', 'position_noise', 'velocity_estimate',
+                     'velocity_filter_hz', 'command_delay', 'torque_rate_limit', 'seed')
+"""Launch arguments ``sensing.<name>`` of the plants (DESIGN.md section 7; '' = default)."""
+
+
+def node_parameters_file(robot='', urdf='', sensing=None):
+    """
+    Return a parameters file (path) with the robot for every node and the plants' sensing.
+
+    ``robot`` a shipped name, ``urdf`` a URDF file (its text becomes ``robot_description``);
+    None when there is nothing to set. As ``mjopd sim --robot/--urdf`` writes it.
+    """
+    import pathlib
+    import tempfile
+
+    from mjopd_ros.graph.processes import robot_params_text
+
+    parameters = {}
+    if urdf:
+        parameters.update(robot=pathlib.Path(urdf).stem,
+                          robot_description=pathlib.Path(urdf).read_text())
+    elif robot and robot != 'paper_2dof':
+        parameters['robot'] = robot
+    for name, value in (sensing or {}).items():
+        if value != '':
+            parameters[f'sensing.{name}'] = value
+    if not parameters:
+        return None
+    handle, path = tempfile.mkstemp(prefix='mjopd-launch-', suffix='.yaml')
+    with os.fdopen(handle, 'w') as f:
+        f.write(robot_params_text(parameters))
+    return path
+
+
+def _typed(text):
+    """Return a launch argument's text as an int, a float or the text itself."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def worker_nodes(workers, params_file, free_running, prefix='', compose=False, extra=None):
+    """
+    Return the launch_ros Node actions of ``workers`` worker graphs under ``prefix``.
+
+    ``extra`` is a parameters file given after ``params_file`` (:func:`node_parameters_file`).
+    """
     namespaces = worker_namespaces(workers, prefix)
     actions = []
+    files = [f for f in (params_file, extra) if f]
     for ns in namespaces:
         if compose:  # The worker sets use_sim_time and lockstep on the right nodes itself.
             actions.append(Node(
                 package='mjopd_ros', executable='worker', namespace=ns or None,
                 arguments=['--free-running'] if free_running else [],
-                parameters=[params_file] if params_file else [],
+                parameters=list(files),
                 remappings=[('/clock', f'{ns}/clock')] if ns else [],
                 output='screen'))
             continue
         for name in NODES:
-            parameters = [params_file] if params_file else []
+            parameters = list(files)
             overrides = {}
             if name in SIM_TIME_NODES:
                 overrides['use_sim_time'] = True
@@ -82,7 +131,35 @@ def _expand(context):
         'true', '1', 'yes')
     prefix = LaunchConfiguration('prefix').perform(context)
     compose = LaunchConfiguration('compose').perform(context).lower() in ('true', '1', 'yes')
-    return worker_nodes(workers, params_file, free_running, prefix, compose)
+    params_file, extra = robot_files(context, params_file)
+    return worker_nodes(workers, params_file, free_running, prefix, compose, extra)
+
+
+def robot_files(context, params_file):
+    """
+    Return (params_file, extra file) of the robot:=, urdf:= and sensing.* arguments.
+
+    config/sim.yaml is the paper arm's: with another robot the default is left out.
+    """
+    robot = LaunchConfiguration('robot').perform(context)
+    urdf = LaunchConfiguration('urdf').perform(context)
+    sensing = {name: _typed(LaunchConfiguration(f'sensing.{name}').perform(context))
+               for name in SENSING_ARGUMENTS}
+    if (urdf or robot not in ('', 'paper_2dof')) and params_file.endswith('sim.yaml'):
+        params_file = ''
+    return params_file, node_parameters_file(robot, urdf, sensing)
+
+
+def robot_arguments():
+    """Return the robot:=, urdf:= and sensing.<name>:= launch arguments."""
+    return [DeclareLaunchArgument('robot', default_value='',
+                                  description='a shipped robot: paper_2dof (default), ur5e, '
+                                              'panda'),
+            DeclareLaunchArgument('urdf', default_value='',
+                                  description='instead of robot: a URDF file')] + [
+        DeclareLaunchArgument(f'sensing.{name}', default_value='',
+                              description=f"the plants' sensing.{name} (default off)")
+        for name in SENSING_ARGUMENTS]
 
 
 def generate_launch_description():
@@ -105,5 +182,6 @@ def generate_launch_description():
         DeclareLaunchArgument('compose', default_value='true',
                               description="each worker's three nodes in one process (true) "
                                           'or one process per node (false)'),
+        *robot_arguments(),
         OpaqueFunction(function=_expand),
     ])

@@ -75,10 +75,17 @@ def workers_params_file(workers, directory=None):
     return handle.name
 
 
-def tuner_node(workers, tuner_params_file, directory=None):
-    """Return the tuner's Node action, its ``workers`` set to those of ``workers`` graphs."""
+def tuner_node(workers, tuner_params_file, directory=None, robot=None):
+    """
+    Return the tuner's Node action, its ``workers`` set to those of ``workers`` graphs.
+
+    ``robot`` holds the tuner's ``robot`` / ``urdf`` parameters ('' values left out).
+    """
     parameters = [tuner_params_file] if tuner_params_file else []
     parameters.append(workers_params_file(workers, directory))
+    robot = {name: value for name, value in (robot or {}).items() if value}
+    if robot:
+        parameters.append(robot)
     return Node(package='mjopd_ros', executable='tuner', name='tuner',
                 parameters=parameters, output='screen')
 
@@ -104,9 +111,9 @@ def on_tuner_exit(event, context):
     raise RuntimeError(f'the tuner exited with status {event.returncode}')
 
 
-def tuner_actions(workers, tuner_params_file):
+def tuner_actions(workers, tuner_params_file, robot=None):
     """Return the tuner's Node and the handler that ends the launch when it exits."""
-    tuner = tuner_node(workers, tuner_params_file)
+    tuner = tuner_node(workers, tuner_params_file, robot=robot)
     return [tuner, RegisterEventHandler(OnProcessExit(target_action=tuner,
                                                       on_exit=on_tuner_exit))]
 
@@ -118,8 +125,10 @@ def _expand(context):
         'true', '1', 'yes')
     tuner_params_file = LaunchConfiguration('tuner_params_file').perform(context)
     compose = LaunchConfiguration('compose').perform(context).lower() in ('true', '1', 'yes')
-    return (SIM.worker_nodes(workers, params_file, free_running, '', compose)
-            + tuner_actions(workers, tuner_params_file))
+    params_file, extra = SIM.robot_files(context, params_file)
+    tuner = {name: LaunchConfiguration(name).perform(context) for name in ('robot', 'urdf')}
+    return (SIM.worker_nodes(workers, params_file, free_running, '', compose, extra)
+            + tuner_actions(workers, tuner_params_file, tuner))
 
 
 def generate_launch_description():
@@ -137,5 +146,6 @@ def generate_launch_description():
         DeclareLaunchArgument('tuner_params_file', default_value=default_params('tuner.yaml'),
                               description='parameters file of the tuner (its workers are '
                                           'set to the graphs started here)'),
+        *SIM.robot_arguments(),
         OpaqueFunction(function=_expand),
     ])

@@ -10,13 +10,16 @@ import signal
 import sys
 import time
 
-from mjopd_ros.cli.args import add_compose_argument, ArgumentParser, number, parse_args
+from mjopd_ros.cli.args import add_compose_argument, ArgumentParser, choice, number
+from mjopd_ros.cli.args import parse_args
 from mjopd_ros.cli.args import PASS_THROUGH
 from mjopd_ros.cli.options import MAX_TIMEOUT, MAX_WORKERS
 from mjopd_ros.cli.options import timeout_type, workers_type
+from mjopd_ros.cli.sensing_options import add_sensing_arguments, sensing_from_args
 from mjopd_ros.graph.bringup import BringupError, GraphBringup
 from mjopd_ros.interface.names import check_namespace
 from mjopd_ros.params.files import worker_params_file
+from mjopd_ros.robots.catalog import SHIPPED
 
 HELP = 'bring up worker graphs (mjopd sim --help)'
 PARSER_OPTIONS = PASS_THROUGH
@@ -60,6 +63,14 @@ def sim_parser():
     parser.add_argument('--free-running', action='store_true',
                         help='plant on a wall timer instead of lock-step')
     add_compose_argument(parser)
+    robot = parser.add_mutually_exclusive_group()
+    robot.add_argument('--robot', type=choice('robot', SHIPPED), default=None, metavar='NAME',
+                       help=f'the arm every plant simulates ({", ".join(SHIPPED)}), default '
+                            'paper_2dof (the nodes get it as the robot parameter)')
+    robot.add_argument('--urdf', default=None, metavar='FILE',
+                       help='instead of --robot: your own serial arm as a URDF file (the '
+                            'nodes get its text as robot_description)')
+    add_sensing_arguments(parser)
     parser.add_argument('--ready-timeout', type=timeout_type, default=60.0, metavar='S',
                         help=f'seconds to wait for the graph (> 0 and <= {MAX_TIMEOUT:g}), '
                              'default 60')
@@ -70,6 +81,36 @@ def sim_parser():
                         help="seconds between a node's exit and its restart (0 to 60), "
                              'default 1')
     return parser
+
+
+def node_parameters(args):
+    """
+    Return the parameters every node gets: the robot, and the sensing of the plant.
+
+    Raises
+    ------
+    ValueError
+        One line naming the flag (a URDF that cannot be read or is refused).
+
+    """
+    from mjopd_ros.cli.options import robot_from_args
+    from mjopd_ros.cli.args import UsageError
+
+    parameters = {}
+    try:
+        robot = robot_from_args(args)
+    except UsageError as error:
+        raise ValueError(str(error)) from None
+    if args.urdf is not None:
+        parameters.update(robot=robot.name, robot_description=robot.urdf)
+    elif args.robot not in (None, 'paper_2dof'):
+        parameters['robot'] = args.robot
+    sensing = sensing_from_args(args, getattr(robot, 'name', 'paper_2dof'))
+    if not sensing.ideal or args.noise_seed:
+        parameters.update({f'sensing.{name}': value
+                           for name, value in sensing.as_dict().items()})
+        parameters['sensing.seed'] = int(args.noise_seed)
+    return parameters
 
 
 def sim_main(argv=None):
@@ -85,9 +126,15 @@ def sim_main(argv=None):
 
     signals = (signal.SIGINT, signal.SIGTERM)
     previous = {sig: signal.signal(sig, request_stop) for sig in signals}
+    try:
+        parameters = node_parameters(args)
+    except ValueError as error:
+        print(f'mjopd sim: error: {error}', file=sys.stderr)
+        return 2
     bringup = GraphBringup(args.workers, args.params_file, args.free_running,
                            respawn=args.respawn, respawn_delay=args.respawn_delay,
-                           prefix=args.prefix, compose=args.compose)
+                           prefix=args.prefix, compose=args.compose,
+                           node_parameters=parameters)
     try:
         bringup.start()
         try:

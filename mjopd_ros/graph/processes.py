@@ -90,14 +90,20 @@ def robot_params_text(parameters):
     """
     Return a ROS 2 parameters file (text) setting ``parameters`` on every node (``/**``).
 
+    ``sensing.*`` go to the plants only (``/**/plant``).
+
     Strings are written as JSON strings, which are YAML double-quoted scalars (a
     whole URDF in ``robot_description`` included); numbers and bools as they are.
     """
     import json
 
-    lines = ['/**:', '  ros__parameters:']
-    for name, value in parameters.items():
-        lines.append(f'    {name}: {json.dumps(value)}')
+    lines = []
+    shared = {k: v for k, v in parameters.items() if not k.startswith('sensing.')}
+    plant = {k: v for k, v in parameters.items() if k.startswith('sensing.')}
+    for node, values in (('/**', shared), (f'/**/{names.PLANT}', plant)):
+        if values:
+            lines += [f'{node}:', '  ros__parameters:']
+            lines += [f'    {name}: {json.dumps(value)}' for name, value in values.items()]
     return '\n'.join(lines) + '\n'
 
 
