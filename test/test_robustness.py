@@ -8,6 +8,7 @@ line and exit 2; and a short GA that ends worse than its initial gains says so
 (``improved``), which ``--seed-initial`` fixes.
 """
 
+from dataclasses import replace
 import json
 import math
 import os
@@ -16,6 +17,7 @@ from types import SimpleNamespace
 from mjopd_ros.cli.command import main
 from mjopd_ros.core import robust
 from mjopd_ros.core import tuning as tuning_mod
+from mjopd_ros.core.gains import preset as gains_preset
 from mjopd_ros.core.robust import aggregate, sample_plants, sampled_task
 from mjopd_ros.core.rollout import Task
 from mjopd_ros.core.tuning import TuningSettings
@@ -279,3 +281,32 @@ def test_the_papers_gains_chatter_at_1_ms(capsys):
     assert (zn['saturated_chatter'], zn['diverged']) == (0, 0)
     assert mj['saturated_chatter'] == 2 and mj['saturated_chatter_joints'] == {
         'joint1': 0, 'joint2': 2}
+
+
+class _Diverging(report.GainsSet):
+    """A gains set whose sampled rollouts are marked diverged (the nominal one is not)."""
+
+    def run(self, task):
+        record = super().run(task)
+        return record if task.seed == 0 else replace(record, status='diverged')
+
+
+def test_diverged_rollouts_have_infinite_costs_and_json_nulls():
+    task = Task(duration=0.2)
+    zn = report.GainsSet('zn', *gains_preset('zn-pd-paper'))
+    bad = _Diverging('bad', *gains_preset('zn-pd-paper'))
+    data, samples = report.evaluate(task, [zn, bad], 3, 0)
+    assert data['reference_diverged'] == 0
+    second = data['sets'][1]
+    assert second['diverged'] == 3 and second['nominal_status'] == 'completed'
+    assert second['cost']['joint1'] == {'nominal': pytest.approx(11.11), 'median': math.inf,
+                                        'p90': math.inf, 'worst': math.inf}
+    assert second['metrics']['joint1']['jerk_max']['median'] is None  # no completed rollout
+    assert samples[1]['joint1']['jerk_max'] == []
+    strict = json.loads(json.dumps(report.json_ready(data), allow_nan=False))
+    assert strict['sets'][1]['cost']['joint1']['worst'] is None
+    # The reference diverging on every plant: every set's sampled costs are infinite.
+    data, _ = report.evaluate(task, [bad, zn], 3, 0)
+    assert data['reference_diverged'] == 3
+    assert data['sets'][1]['cost']['joint2']['median'] == math.inf
+    assert data['sets'][1]['diverged'] == 0
