@@ -270,8 +270,8 @@ def new_directory(text):
 
 
 # -- negative numbers as option values --------------------------------------------------------
-NUMBER_LIST_OPTIONS = ('--kp', '--kd', '--ki', '--i-clamp-max', '--i-clamp-min', '--start', '--goal',
-                       '--kp-factors', '--kd-factors')
+NUMBER_LIST_OPTIONS = ('--kp', '--kd', '--ki', '--i-clamp-max', '--i-clamp-min', '--start',
+                       '--goal', '--kp-factors', '--kd-factors')
 
 
 def join_negative_values(argv):

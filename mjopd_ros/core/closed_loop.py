@@ -12,6 +12,8 @@ controller nodes call too (:func:`measure`, :func:`actuate`, :func:`pid_command`
 so a rollout through the graph equals this one to the last bit.
 """
 
+import functools
+
 from mjopd_ros.core.chain import make_work
 from mjopd_ros.core.chain_rollout import chain_diverged, chain_hold_interval, scratch
 from mjopd_ros.core.rollout_kernels import hold_interval
@@ -177,8 +179,9 @@ def noise_of(task):
     return np.random.default_rng(task.seed).normal(0.0, sigma, size=shape)
 
 
+@functools.lru_cache(maxsize=None)
 def _dummy_chain(n):
-    """Return ChainArrays of zeros (the unused argument of the paper arm's kernel)."""
+    """Return ChainArrays of zeros (the unused argument of the paper arm's kernel), once per n."""
     from mjopd_ros.core.chain import make_arrays
     return make_arrays(np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 3)),
                        np.tile([0.0, 0.0, 1.0], (n, 1)), np.ones(n), np.zeros((n, 3)),

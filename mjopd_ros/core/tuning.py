@@ -48,6 +48,7 @@ class SequentialTuning:
         self.objectives = None if self.objective is None else [self.objective] * self.plants
         self.reference_terms = None
         self.reference_costs = None
+        self.initial_costs = {}
         self.joint_index = 0
         self.tuned = {}
         self.results = {}
@@ -175,6 +176,9 @@ class SequentialTuning:
             return results
         j = self.settings.joints.index(self.current_joint)
         results = self._results(batch, records, j)
+        if self.settings.seed_initial and self.solver.generation == 0:
+            # The seeded initial gains, beside the joints tuned so far: the GA's start.
+            self.initial_costs[self.current_joint] = results[0].evaluation.cost
         self.solver.tell([r.evaluation.cost for r in results])
         if self.solver.done:
             result = self.solver.result()
@@ -229,18 +233,20 @@ class SequentialTuning:
         """
         Return ``{joint: bool}``: whether the GA beat the initial gains' cost.
 
-        A tuned joint whose best cost is not below the reference rollout's cost with
-        the initial gains ends no better than it started; with normalization 'none'
-        there is no reference rollout and the answer is None (unknown).
+        A tuned joint whose best cost is not below its initial gains' cost ends no
+        better than it started. That cost is the seeded initial individual's (with
+        ``seed_initial``: the initial gains beside the joints tuned before it), else
+        the reference rollout's; with normalization 'none' and no seeding it is unknown
+        and the answer is None.
         """
         out = {}
         for name in self.settings.joint_order:
             if name not in self.results:
                 continue
-            if self.reference_costs is None:
-                out[name] = None
-            else:
-                out[name] = bool(self.results[name].fun < self.reference_costs[name])
+            start = self.initial_costs.get(name)
+            if start is None and self.reference_costs is not None:
+                start = self.reference_costs[name]
+            out[name] = None if start is None else bool(self.results[name].fun < start)
         return out
 
     def summary(self):
@@ -273,6 +279,7 @@ class SequentialTuning:
         return {
             'reference_terms': self.reference_terms,
             'reference_costs': self.reference_costs,
+            'initial_costs': dict(self.initial_costs),
             'joint_index': self.joint_index,
             'tuned': {k: list(v) for k, v in self.tuned.items()},
             'results': {k: {'x': list(map(float, r.x)), 'fun': r.fun, 'history': r.history,
@@ -293,6 +300,7 @@ class SequentialTuning:
         self.rng.bit_generator.state = state['rng']
         self.reference_terms = state['reference_terms']
         self.reference_costs = state.get('reference_costs')
+        self.initial_costs = dict(state.get('initial_costs') or {})
         if self.settings.normalization == 'reference':
             terms = self.reference_terms
             if terms is None:
