@@ -7,6 +7,7 @@ from pathlib import Path
 import struct
 
 from mjopd_ros.bag.codec import deserialize, numbers_values, parse_value
+from mjopd_ros.bag.executed import check_executed, executed_arrays
 from mjopd_ros.bag.layout import BagError, CANDIDATES_TOPIC, CHECKPOINT_TOPIC, LAYOUTS
 from mjopd_ros.bag.layout import namespace_name, NS_PER_S, OFFSET_KEY, PROGRESS_TOPIC
 from mjopd_ros.bag.layout import ROLLOUTS_TOPIC, RUN_TOPICS, SETTINGS_TOPIC, STATUS_TOPIC
@@ -432,35 +433,38 @@ class BagReader:
             raise BagError(f'{where}: status completed with {count} of '
                            f'{trajectory.n_samples} samples')
         paper = tuple(joints) == tuple(JOINT_NAMES)
+        executed = data['executed_trajectory'].get(start)
+        sensing = self.task.sensing
+        if not sensing.ideal:  # joint_states: what the controller saw; the truth: executed.
+            entry['record'] = self._sensed(entry, where, executed, q, qd, q_des, qd_des,
+                                           command, status, None if paper else joints)
+            record = entry['record']
+            limits = np.asarray(self.task.robot.torque_limits, dtype=float)
+            gap = 0.0 if record.command is not None else float(np.max(np.abs(
+                np.clip(command, -limits, limits) - record.tau)))
+            entry['executed'] = 'match' if gap == 0 else \
+                f'mismatch: executed effort differs from the saturated command by {gap:.3g}'
+            return
         record = build_record(trajectory, self.task.robot.torque_limits, q, qd, q_des, qd_des,
                               command, status, joints=None if paper else joints)
         entry['record'] = record
-        tau = record.tau
-        entry['executed'] = self._check_executed(data['executed_trajectory'].get(start),
-                                                 q, qd, tau, joints)
+        entry['executed'] = check_executed(executed, q, qd, record.tau, joints)
 
-    @staticmethod
-    def _check_executed(msg, q, qd, tau, joints):
-        """Compare the plant's executed_trajectory with the rebuilt record."""
-        if msg is None:
-            return 'absent'
-        points = msg.points
-        if len(points) != q.shape[0]:
-            return f'mismatch: {len(points)} executed points, {q.shape[0]} samples rebuilt'
-        order = list(range(len(joints)))  # Column of each joint; as given if not named so.
+    def _sensed(self, entry, where, executed, qm, qdm, q_des, qd_des, command, status, joints):
+        """Return the record of a sensed rollout: true state and torque from executed."""
+        if executed is None:
+            raise BagError(f'{where}: sensing is on and executed_trajectory (the true state '
+                           f'and applied torque) was not recorded')
         try:
-            order = reorder_joints(msg.joint_names, order, joints)
-        except ValueError:
-            pass
-        for field, rebuilt in (('positions', q), ('velocities', qd), ('effort', tau)):
-            try:
-                executed = np.array([getattr(p, field)[order] for p in points], dtype=float)
-            except (IndexError, ValueError):
-                return f'mismatch: executed {field} do not have {len(joints)} values'
-            if not np.array_equal(executed, rebuilt):
-                worst = float(np.max(np.abs(executed - rebuilt)))
-                return f'mismatch: executed {field} differ by up to {worst:.3g}'
-        return 'match'
+            arrays = executed_arrays(executed, self._joint_order())
+        except ValueError as error:
+            raise BagError(f'{where}: {error}') from None
+        if arrays[0].shape[0] != qm.shape[0]:
+            raise BagError(f'{where}: {arrays[0].shape[0]} executed points, '
+                           f'{qm.shape[0]} samples recorded')
+        return build_record(self.task.trajectory, self.task.robot.torque_limits, qm, qdm,
+                            q_des, qd_des, command, status, joints=joints,
+                            sensing=self.task.sensing, seed=self.task.seed, executed=arrays)
 
     def close(self):
         """Close the underlying rosbags reader."""

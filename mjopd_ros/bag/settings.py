@@ -7,6 +7,7 @@ from mjopd_ros.bag.codec import json_ready
 from mjopd_ros.bag.layout import LAYOUT, NS_PER_S
 from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
 from mjopd_ros.core.rollout import Task
+from mjopd_ros.core.sensing import Sensing
 
 
 def robot_settings(robot):
@@ -45,16 +46,25 @@ def robot_from_settings(entry):
 
 
 def task_settings(task, joints=None):
-    """Return the JSON-ready ``task`` settings of a core :class:`Task`."""
+    """
+    Return the JSON-ready ``task`` settings of a core :class:`Task`.
+
+    With sensing on (DESIGN.md section 7) they add ``sensing`` (every stage's value) and
+    ``seed`` (the position noise seed); the ideal plant's settings are as before.
+    """
     robot = robot_settings(task.robot)
     if joints is None:
         joints = JOINT_NAMES if isinstance(task.robot, RobotModel) else task.joints
-    return {'start': list(task.start), 'goal': list(task.goal), 't0': task.t0,
-            'duration': task.duration, 'control_period': task.control_period,
-            'substeps': task.substeps,
-            'initial_positions': None if task.initial_positions is None
-            else list(task.initial_positions),
-            'joints': list(joints), 'robot': robot}
+    out = {'start': list(task.start), 'goal': list(task.goal), 't0': task.t0,
+           'duration': task.duration, 'control_period': task.control_period,
+           'substeps': task.substeps,
+           'initial_positions': None if task.initial_positions is None
+           else list(task.initial_positions),
+           'joints': list(joints), 'robot': robot}
+    if not task.sensing.ideal:
+        out['sensing'] = task.sensing.as_dict()
+        out['seed'] = int(task.seed)
+    return out
 
 
 def task_from_settings(settings):
@@ -82,6 +92,15 @@ def task_from_settings(settings):
         kwargs['substeps'] = entry['substeps']
     if entry.get('initial_positions') is not None:
         kwargs['initial_positions'] = tuple(float(v) for v in entry['initial_positions'])
+    if entry.get('sensing') is not None:
+        if not isinstance(entry['sensing'], dict):
+            raise ValueError('sensing must be an object of the sensing settings')
+        unknown = sorted(set(entry['sensing']) - {f.name for f in dataclasses.fields(Sensing)})
+        if unknown:
+            raise ValueError(f'unknown sensing setting {unknown[0]!r}')
+        kwargs['sensing'] = Sensing(**entry['sensing'])
+    if 'seed' in entry:
+        kwargs['seed'] = entry['seed']
     return Task(robot=robot, **kwargs)
 
 

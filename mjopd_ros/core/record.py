@@ -12,7 +12,7 @@ import numpy as np
 
 
 def build_record(trajectory, torque_limits, q, qd, q_des, qd_des, command, status,
-                 joints=None):
+                 joints=None, *, sensing=None, seed=None, executed=None):
     """
     Return the RolloutRecord of K samples rebuilt from what went over the wire.
 
@@ -34,8 +34,24 @@ def build_record(trajectory, torque_limits, q, qd, q_des, qd_des, command, statu
         The plant's status: completed, diverged, or anything else (failed, aborted).
     joints : sequence of str or None
         The joint names in that order (None: the paper arm's).
+    sensing : Sensing or None
+        The task's sensing (DESIGN.md section 7). None or ideal: the record above.
+        On: ``q, qd`` are what ``joint_states`` carried (the measured position and
+        the velocity estimate, kept as ``qm, qdm``), the record's true state and
+        applied torque are ``executed``, ``command`` is kept as the record's
+        command when a delay or a rate limit makes it differ from the torque, and
+        ``seed`` is kept when the sensing has position noise, as
+        :meth:`RolloutRecord.from_closed_loop` does in-process.
+    seed : int or None
+        The rollout's position noise seed (with sensing on).
+    executed : tuple of array_like or None
+        ``(q, qd, tau)`` of shape (K, n): the true state and the applied torque
+        (the plant's ``executed_trajectory``); needed with sensing on.
 
     """
+    if sensing is not None and not sensing.ideal:
+        return _sensed_record(trajectory, q, qd, q_des, qd_des, command, status, joints,
+                              sensing, seed, executed)
     q = np.asarray(q, dtype=float)
     count = q.shape[0]
     limits = np.asarray(torque_limits, dtype=float)
@@ -48,3 +64,29 @@ def build_record(trajectory, torque_limits, q, qd, q_des, qd_des, command, statu
         dt=trajectory.dt, status=core_status, n_planned=trajectory.n_samples,
         reason='' if core_status != FAILED else str(status),
         joints=None if joints is None else tuple(joints))
+
+
+def _sensed_record(trajectory, qm, qdm, q_des, qd_des, command, status, joints, sensing, seed,
+                   executed):
+    """Return the record of a sensed rollout: the true state and applied torque of ``executed``."""
+    if executed is None:
+        raise ValueError('sensing is on: the true state and applied torque (executed) are '
+                         'needed')
+    q, qd, tau = (np.asarray(a, dtype=float) for a in executed)
+    qm = np.asarray(qm, dtype=float)
+    count = qm.shape[0]
+    if q.shape != qm.shape or qd.shape != qm.shape or tau.shape != qm.shape:
+        raise ValueError(f'executed has shapes {q.shape}, {qd.shape}, {tau.shape}; the '
+                         f'measured state {qm.shape}')
+    core_status = status if status in (COMPLETED, DIVERGED) else FAILED
+    actuated = sensing.command_delay > 0 or sensing.torque_rate_limit > 0
+    return RolloutRecord(
+        t=trajectory.t[:count], q=q, qd=qd, tau=tau,
+        q_des=np.asarray(q_des, dtype=float), qd_des=np.asarray(qd_des, dtype=float),
+        qdd_des=trajectory.acceleration[:count], jerk_des=trajectory.jerk[:count],
+        dt=trajectory.dt, status=core_status, n_planned=trajectory.n_samples,
+        reason='' if core_status != FAILED else str(status),
+        joints=None if joints is None else tuple(joints), qm=qm,
+        qdm=np.asarray(qdm, dtype=float),
+        command=np.asarray(command, dtype=float) if actuated else None,
+        seed=None if seed is None or sensing.position_noise == 0 else int(seed))
