@@ -105,6 +105,8 @@ class JointStateTemplate:
                 self.offsets[field] = 4 + writer.size
                 writer.raw(b'\x00' * (8 * n))
         self.buffer = bytearray(writer.data())
+        fields = ('position', 'velocity', 'effort')
+        self._where = tuple(self.offsets.get(field) for field in fields)
         self.n = n
         self._values = struct.Struct(f'<{n}d')
         # Everything from the end of the stamp to the first value: names and counts.
@@ -116,12 +118,12 @@ class JointStateTemplate:
         """Return the message bytes with this stamp and these values."""
         buffer = self.buffer
         _STAMP.pack_into(buffer, 4, stamp_ns // NS_PER_S, stamp_ns % NS_PER_S)
-        values = self._values
-        offsets = self.offsets
-        for field, given in (('position', position), ('velocity', velocity),
-                             ('effort', effort)):
-            if given is not None and field in offsets:
-                values.pack_into(buffer, offsets[field], *given)
+        pack_into = self._values.pack_into
+        for given, offset in zip((position, velocity, effort), self._where):
+            if given is not None and offset is not None:
+                if type(given) is np.ndarray:  # Floats, not numpy scalars, to struct: faster.
+                    given = given.tolist()
+                pack_into(buffer, offset, *given)
         return bytes(buffer)
 
     def matches(self, data):

@@ -360,7 +360,8 @@ class Plant(SimulatedArm, Node):
         if command.matches(data):  # Our joints in our order, efforts only: no decoding.
             t = command.stamp(data)
             torques = command.values(data, 'effort')
-            if not all(e - e == 0.0 for e in torques):  # False for NaN and infinities.
+            total = sum(torques)  # Finite if every effort is (an overflow: checked one by one).
+            if total - total != 0.0 and not all(e - e == 0.0 for e in torques):
                 torques = f'non-finite effort {list(torques)}'
         else:
             msg = deserialize_message(data, JointState)
@@ -386,15 +387,24 @@ class Plant(SimulatedArm, Node):
         if isinstance(torques, str):
             self._fail_command(torques)
             return
-        tau = self._actuate(torques)
-        self._record(tau)
-        if self._k == self._last:
-            self._finish(COMPLETED)
-            return
-        self._integrate(tau)
+        if self._paper:
+            tau = self._actuate(torques)
+            self._record(tau)
+            if self._k == self._last:
+                self._finish(COMPLETED)
+                return
+            self._integrate(tau)
+            diverged = self._diverged()
+        else:  # A URDF chain: actuate, record, integrate and check in one compiled call.
+            last = self._k == self._last
+            diverged = self._chain_command(torques, not last)
+            if last:
+                self._finish(COMPLETED)
+                return
+            tau = self._tau
         self._k += 1
         self._time_ns = t + self._dt_ns
-        if self._diverged():
+        if diverged:
             self._finish(DIVERGED, f'state diverged at t={names.format_ns(self._time_ns)} s')
             return
         self._publish_state(tau)

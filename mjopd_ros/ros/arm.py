@@ -7,16 +7,63 @@ integrates numpy arrays in place with
 :func:`mjopd_ros.core.chain_rollout.chain_hold_interval`; with sensing on, the stages
 of :mod:`mjopd_ros.core.closed_loop` measure the state and actuate the command, as
 the in-process rollout does.
+
+A URDF chain's control step (saturate or take the actuated command, record the sample,
+integrate, check divergence) is one compiled call, :func:`chain_step`, on arrays
+allocated once per rollout: calling the chain's kernels one by one from Python cost
+more in dispatch and small-array handling than the integration itself (issue 18).
 """
 
 from mjopd_ros.core import closed_loop
 from mjopd_ros.core import rollout
+from mjopd_ros.core.chain import ChainArrays
 from mjopd_ros.core.chain_rollout import chain_diverged, chain_hold_interval
+from numba import njit
 import numpy as np
+
+
+@njit(cache=True)
+def chain_step(rotation, translation, axis, mass, com, inertia, gravity, damping, friction,
+               friction_velocity, limits, command, saturate, q, v, tau, record_q, record_qd,
+               record_tau, k, integrate, period, substeps, buf, work):
+    """
+    Apply one command to a URDF chain in place; return True if the new state diverged.
+
+    ``tau`` becomes ``command`` saturated at ``limits`` (as the plant's
+    ``min(max(t, -l), l)``) or, with ``saturate`` False, ``command`` as given (the
+    actuated torque of the sensing stages); row ``k`` of the records gets the state and
+    ``tau``; with ``integrate`` the state (``q``, ``v``) moves over one hold interval
+    (:func:`~mjopd_ros.core.chain_rollout.chain_hold_interval`) and is checked with
+    :func:`~mjopd_ros.core.chain_rollout.chain_diverged`. The chain's arrays are
+    passed one by one (a tuple of arrays costs several microseconds to pass per call).
+    """
+    n = q.shape[0]
+    for j in range(n):
+        t = command[j]
+        if saturate:
+            low = -limits[j]
+            if t < low:
+                t = low
+            if t > limits[j]:
+                t = limits[j]
+        tau[j] = t
+        record_q[k, j] = q[j]
+        record_qd[k, j] = v[j]
+        record_tau[k, j] = t
+    if not integrate:
+        return False
+    arrays = ChainArrays(rotation, translation, axis, mass, com, inertia, gravity)
+    chain_hold_interval(arrays, damping, friction, friction_velocity, q, v, tau, period,
+                        substeps, buf, work)
+    return chain_diverged(q, v)
 
 
 class SimulatedArm:
     """State and stages of the plant's arm (reads the plant's ``config`` attributes)."""
+
+    _step_chain = None  # the self._chain (and limits) self._step_arguments were built from
+    _step_limits = None
+    _step_arguments = ()
 
     # -- the arm -----------------------------------------------------------------------
 
@@ -37,6 +84,39 @@ class SimulatedArm:
             chain_hold_interval(arrays, damping, friction, velocity, self._qa, self._va,
                                 np.asarray(tau, dtype=float), self._period, self._substeps,
                                 self._buf, self._work)
+
+    def _chain_command(self, torques, integrate):
+        """
+        Take a URDF chain's command ``torques`` at the current sample in one compiled call.
+
+        Saturates (ideal) or actuates (sensing on) the command, records the sample and,
+        with ``integrate``, integrates the hold interval; returns True if the new state
+        diverged. The applied torque is left in ``self._tau`` (an array).
+        """
+        chain = self._chain
+        if self._step_chain is not chain or self._step_limits is not self._limits_array:
+            arrays, damping, friction, velocity = chain
+            self._step_arguments = (*arrays, damping, friction, velocity, self._limits_array)
+            self._step_chain = chain
+            self._step_limits = self._limits_array
+            self._tau = np.zeros(self._n)  # the applied torque of the latest step
+            self._tau_command = np.zeros(self._n)
+        if self._sensed:
+            command = self._command_row
+            command[:] = torques
+            closed_loop.actuate(self._k, command, self._limits_array, self._rate_step,
+                                self._delay, self._history, self._sense_state, self._applied)
+            command = self._applied
+        else:
+            command = self._tau_command
+            command[:] = torques
+        k = self._recorded
+        diverged = chain_step(*self._step_arguments, command, not self._sensed, self._qa,
+                              self._va, self._tau, self._record_q, self._record_qd,
+                              self._record_tau, k, integrate, self._period, self._substeps,
+                              self._buf, self._work)
+        self._recorded = k + 1
+        return diverged
 
     def _diverged(self):
         if self._paper:
