@@ -150,16 +150,15 @@ class PdController(Node):
         if template.matches(data):
             position = template.values(data, 'position')
             velocity = template.values(data, 'velocity')
-            q = self._q
-            qd = self._qd
-            for i in range(self._n):
-                p = position[i]
-                v = velocity[i]
-                if not (math.isfinite(p) and math.isfinite(v)):
-                    self._warn(f'dropped {what}: non-finite value for {self.joints[i]}')
-                    return None
-                q[i] = p
-                qd[i] = v
+            # A finite sum means every value is finite (NaN and infinities propagate); an
+            # overflowing sum of finite values is checked one by one.
+            if not math.isfinite(sum(position) + sum(velocity)):
+                for i in range(self._n):
+                    if not (math.isfinite(position[i]) and math.isfinite(velocity[i])):
+                        self._warn(f'dropped {what}: non-finite value for {self.joints[i]}')
+                        return None
+            self._q[:] = position
+            self._qd[:] = velocity
             return template.stamp(data)
         msg = deserialize_message(data, JointState)
         if not self._read(msg, what, True):
@@ -306,9 +305,9 @@ class PdController(Node):
                 value = min(max(integral[j] + ki[j] * e * dt, low[j]), high[j])
                 integral[j] = value
                 effort[j] = kp[j] * e + value + kd[j] * ed
-        else:
-            for j in range(self._n):
-                effort[j] = kp[j] * (q_des[j] - q[j]) + kd[j] * (qd_des[j] - qd[j])
+        else:  # Eq. 13, the same operations in the same order, one joint after the other.
+            effort[:] = [p * (a - b) + d * (c - e) for p, d, a, b, c, e
+                         in zip(kp, kd, q_des, q, qd_des, qd)]
         self._publisher.publish(self._command.pack(stamp, effort=effort))
 
 
