@@ -22,6 +22,12 @@ and prints Tables I-V. It leaves ``runs/<timestamp>/`` with
 - ``nodes.log``: the output of the worker nodes;
 - ``demo.json``: the ZN results, the gains and the wall time of every phase.
 
+``mjopd demo --robot NAME | --urdf FILE`` runs the same main job on that arm: our ZN
+and the GA (the flags of ``mjopd tune --backend graph --robot NAME --mode zn+ga``: the
+robot's task, search intervals from our ZN) through the worker graphs, the comparison
+rollouts ``zn-pd`` and ``mj-opd`` (the paper's gains are its arm's: no paper columns),
+the bag and the report. The reproduction study is the paper arm's and does not run.
+
 The tuner's progress lines (one per generation, with rollouts per second and
 an ETA) appear on stderr while it runs. SIGINT stops the run; the bag is closed
 as interrupted and still evaluated.
@@ -37,6 +43,9 @@ from mjopd_ros.core.robot import JOINT_NAMES
 
 PROG = 'mjopd demo'
 
+PAPER = 'paper_2dof'
+"""The paper's arm, the demo's default robot."""
+
 
 def demo_parser():
     """Return the argument parser of ``mjopd demo``."""
@@ -47,6 +56,7 @@ def demo_parser():
     from mjopd_ros.core.bounds import KINDS, ZN_KD_FACTORS, ZN_KP_FACTORS
     from mjopd_ros.core.objective import NORMALIZATIONS
     from mjopd_ros.params.files import worker_params_file
+    from mjopd_ros.robots.catalog import SHIPPED
     from mjopd_ros.study.grid import parse_seeds
 
     parser = ArgumentParser(prog=PROG, description=__doc__.split('\n\n')[0].strip())
@@ -57,6 +67,13 @@ def demo_parser():
     parser.add_argument('--params-file', metavar='FILE', type=worker_params_file,
                         help='parameters file of the worker nodes (default config/sim.yaml)')
     add_compose_argument(parser)
+    robot = parser.add_mutually_exclusive_group()
+    robot.add_argument('--robot', type=choice('robot', SHIPPED), default=None, metavar='NAME',
+                       help=f'the arm ({", ".join(SHIPPED)}; mjopd robots lists them), '
+                            f"default {PAPER} (the paper's; any other: no study, no paper "
+                            'columns)')
+    robot.add_argument('--urdf', default=None, metavar='FILE',
+                       help='instead of --robot: your own serial arm as a URDF file')
     parser.add_argument('--seed', type=options.seed_type, default=0, metavar='N',
                         help=f'GA seed (0 to {options.MAX_SEED}), default 0')
     parser.add_argument('--population', type=options.population_type, default=20, metavar='M',
@@ -65,9 +82,9 @@ def demo_parser():
     parser.add_argument('--generations', type=options.generations_type, default=15,
                         metavar='N', help=f'generations (1 to {options.MAX_GENERATIONS}), '
                                           "default 15 (the paper's)")
-    parser.add_argument('--duration', type=options.duration_type, default=2.0, metavar='S',
+    parser.add_argument('--duration', type=options.duration_type, default=None, metavar='S',
                         help=f'trajectory duration (s, > 0 and <= {options.MAX_DURATION:g}), '
-                             'default 2')
+                             "default 2 (another robot: its task's)")
     parser.add_argument('--record', choices=('best', 'all', 'none'), default='best',
                         help="rollout streams to record: each generation's best (default)")
     parser.add_argument('--rollout-timeout', type=options.timeout_type, default=30.0,
@@ -90,10 +107,10 @@ def demo_parser():
     reading.add_argument('--normalization', type=choice('normalization', NORMALIZATIONS),
                          metavar='{' + ','.join(NORMALIZATIONS) + '}',
                          help='Eq. 14 normalization; default of a given reading reference')
-    reading.add_argument('--zn-source', type=choice('zn_source', ZN_SOURCES), default='paper',
+    reading.add_argument('--zn-source', type=choice('zn_source', ZN_SOURCES), default=None,
                          metavar='{' + ','.join(ZN_SOURCES) + '}',
                          help="ZN gains of --bounds zn: the paper's or our ZN phase's, "
-                              'default paper')
+                              'default paper (another robot: ours, the only choice)')
     reading.add_argument('--kp-factors', type=options.factors('kp_factors'), default=ZN_KP_FACTORS,
                          metavar='LO,HI', help='zn Kp interval in multiples of the ZN Kp, '
                          f'default {ZN_KP_FACTORS[0]:g},{ZN_KP_FACTORS[1]:g}')
@@ -196,7 +213,54 @@ def reading_parameters(args, reading):
     from mjopd_ros.study.demo import tuner_parameters
 
     return dict(tuner_parameters(reading, args.kp_factors, args.kd_factors),
-                zn_source=args.zn_source)
+                zn_source=args.zn_source or 'paper')
+
+
+def other_robot(args):
+    """Return True when the flags name an arm other than the paper's."""
+    return args.urdf is not None or args.robot not in (None, PAPER)
+
+
+def robot_run(args):
+    """
+    Return ``(tuner parameters, reading, robot name)`` of another arm's graph run.
+
+    The parameters are those ``mjopd tune --backend graph --mode zn+ga`` gives for the
+    same robot and flags (:func:`mjopd_ros.cli.tune.tuner_parameters`), so the GA equals
+    the in-process ``mjopd tune --mode zn+ga`` of that robot.
+
+    Raises
+    ------
+    mjopd_ros.cli.args.UsageError
+        For flags the robot refuses (a bad URDF, ``--zn-source paper``, ...).
+
+    """
+    from mjopd_ros.cli import tune as tune_cli
+    from mjopd_ros.cli.args import ArgumentParser
+    from mjopd_ros.cli.options import bounds_choice, task_from_args
+    from mjopd_ros.core.bounds import ZN_KD_FACTORS, ZN_KP_FACTORS
+
+    flags = ['--urdf', args.urdf] if args.urdf is not None else ['--robot', args.robot]
+    flags += ['--mode', 'zn+ga', '--seed', str(args.seed), '--population',
+              str(args.population), '--generations', str(args.generations)]
+    for flag, value in (('--duration', args.duration),
+                        ('--control-period', args.control_period),
+                        ('--bounds', args.bounds), ('--normalization', args.normalization),
+                        ('--zn-source', args.zn_source)):
+        if value is not None:
+            flags += [flag, str(value)]
+    for flag, value, default in (('--kp-factors', args.kp_factors, ZN_KP_FACTORS),
+                                 ('--kd-factors', args.kd_factors, ZN_KD_FACTORS)):
+        if tuple(value) != tuple(default):
+            flags += [flag, f'{value[0]!r},{value[1]!r}']
+    parser = ArgumentParser(prog=PROG)
+    tune_cli.add_arguments(parser)
+    tune_args = parser.parse_args(flags)
+    task = task_from_args(tune_args)
+    bounds, _ = bounds_choice(tune_args, paper=False)
+    reading = {'control_period': task.control_period, 'substeps': task.substeps,
+               'bounds': bounds, 'normalization': tune_args.normalization}
+    return tune_cli.tuner_parameters(tune_args, task), reading, task.robot.name
 
 
 def append_reproduction(report, rundir, study):
@@ -262,8 +326,11 @@ def where_time_goes(info):
 def demo_section(info):
     """Return the Markdown section the demo appends to report.md."""
     timings = info['timings']
+    robot = info.get('robot', PAPER)
+    on_robot = '' if robot == PAPER else f'{robot}, '
     lines = ['', '## The demo run', '',
-             f'`mjopd demo`: {info["workers"]} worker graphs, seed {info["seed"]}, population '
+             f'`mjopd demo`: {on_robot}{info["workers"]} worker graphs, seed {info["seed"]}, '
+             f'population '
              f'{info["population"]}, {info["generations"]} generations, record '
              f'{info["record"]}; {info["rollouts"]} rollouts through the graph '
              f'({info["retries"]} retried, {info["failed"]} failed).'
@@ -289,12 +356,23 @@ def demo_section(info):
 def demo_main(argv=None):
     """Run ``mjopd demo``; return the exit status."""
     from mjopd_ros.bag import BagError
+    from mjopd_ros.cli.args import UsageError
     from mjopd_ros.report.evaluate import evaluate_bag
     from mjopd_ros.tuner.errors import TunerError
     from mjopd_ros.tuner.run import run_with_graphs
     from mjopd_ros.tuner.stop import RunStop
 
     args = demo_parser().parse_args(sys.argv[1:] if argv is None else list(argv))
+    robot = PAPER
+    robot_parameters = None
+    if other_robot(args):
+        try:
+            robot_parameters, reading, robot = robot_run(args)
+        except UsageError as error:
+            print(f'{PROG}: error: {error}', file=sys.stderr)
+            return 2
+    elif args.duration is None:
+        args.duration = 2.0
     begin = time.monotonic()
     try:
         rundir = run_directory(args.out)
@@ -307,7 +385,10 @@ def demo_main(argv=None):
     bag = rundir / 'bag'
     gains_file = rundir / 'mj_opd_gains.yaml'
     try:
-        study = run_study(args, rundir)
+        study = run_study(args, rundir) if robot_parameters is None else {
+            'data': None, 'seconds': None, 'reading': reading, 'estimate': None,
+            'choice': f'the graph GA runs {robot} at {_label(reading)} (the study is the '
+                      f"paper arm's: not run for {robot})"}
     except KeyboardInterrupt:
         print(f'{PROG}: interrupted', file=sys.stderr)
         return 130
@@ -315,16 +396,21 @@ def demo_main(argv=None):
         print(f'{PROG}: error: {study["choice"]}', file=sys.stderr)
         return 1
     t_study = time.monotonic() - begin
-    parameters = {'mode': 'zn+ga', 'seed': args.seed, 'population': args.population,
-                  'generations': args.generations, 'task.duration': args.duration,
-                  'bag': str(bag), 'record': args.record, 'compare': True,
-                  'output': str(gains_file), 'rollout_timeout': args.rollout_timeout,
-                  **reading_parameters(args, study['reading'])}
-    print(f'{PROG}: {rundir}: {args.workers} worker graphs; Ziegler-Nichols, then the GA '
-          f'(M={args.population}, N={args.generations}, seed {args.seed}) at '
+    common = {'bag': str(bag), 'record': args.record, 'compare': True,
+              'output': str(gains_file), 'rollout_timeout': args.rollout_timeout}
+    if robot_parameters is None:
+        parameters = {'mode': 'zn+ga', 'seed': args.seed, 'population': args.population,
+                      'generations': args.generations, 'task.duration': args.duration,
+                      **common, **reading_parameters(args, study['reading'])}
+        estimate = study['estimate'](study['reading']['control_period'])
+    else:
+        parameters = dict(robot_parameters, **common)
+        estimate = None
+    print(f'{PROG}: {rundir}: {args.workers} worker graphs of {robot}; Ziegler-Nichols, then '
+          f'the GA (M={args.population}, N={args.generations}, seed {args.seed}) at '
           f'{_label(study["reading"])} through the graph, the comparison rollouts, the bag '
-          f'and the report (estimated graph tuning '
-          f'{study["estimate"](study["reading"]["control_period"]):.0f} s)', file=say,
+          f'and the report' + ('' if estimate is None else
+                               f' (estimated graph tuning {estimate:.0f} s)'), file=say,
           flush=True)
     stop = RunStop()
     previous = stop.install()
@@ -361,14 +447,15 @@ def demo_main(argv=None):
     timings['evaluation (report, figures)'] = time.monotonic() - t_eval
     timings['total'] = time.monotonic() - begin
     summary = node.summary or {}
-    info = {'workers': args.workers, 'seed': args.seed, 'population': args.population,
+    info = {'robot': robot, 'workers': args.workers, 'seed': args.seed,
+            'population': args.population,
             'generations': args.generations, 'record': args.record,
             'rollouts': node.stats['rollouts'], 'retries': node.stats['retries'],
             'failed': node.stats['failed'], 'stream_retries': node.stats['stream_retries'],
             'timings': timings,
             'timing': node.stats.get('timing'), 'zn': summary.get('zn'),
             'reading': study['reading'], 'reading_choice': study['choice'],
-            'estimated_tuning_s': study['estimate'](study['reading']['control_period']),
+            'estimated_tuning_s': estimate,
             'gains': summary.get('gains'), 'history': summary.get('history'),
             'at_bound': summary.get('at_bound'),
             'status': 'completed' if status == 0 and stop.reason is None else 'interrupted'}
@@ -376,7 +463,8 @@ def demo_main(argv=None):
     report = outdir / 'report.md'
     text = report.read_text('utf-8')
     report.write_text(text.rstrip('\n') + '\n' + demo_section(info), 'utf-8')
-    append_reproduction(report, rundir, study)
+    if robot_parameters is None:  # The study is the paper arm's.
+        append_reproduction(report, rundir, study)
     if args.json:
         print(json.dumps({'rundir': str(rundir), 'files': ['bag', *files, gains_file.name,
                                                            'demo.json', 'nodes.log'],
@@ -390,7 +478,8 @@ def demo_main(argv=None):
             'the best so far: the run was interrupted'
         print(f'MJ-OPD gains ({what}): ' + '; '.join(
             f'{j} Kp={summary["gains"][j]["p"]:.6g} N m/rad, '
-            f'Kd={summary["gains"][j]["d"]:.6g} N m s/rad' for j in JOINT_NAMES))
+            f'Kd={summary["gains"][j]["d"]:.6g} N m s/rad'
+            for j in (JOINT_NAMES if robot == PAPER else summary['gains'])))
     if summary.get('zn'):
         print('ZN-PD gains (our ZN through the graph): ' + '; '.join(
             f'{j} Ku={r["ku"]:.6g} N m/rad, Tu={r["tu"]:.6g} s -> Kp={r["kp"]:.6g} N m/rad, '
