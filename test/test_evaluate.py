@@ -50,7 +50,7 @@ def test_default_outdir_is_report_beside_the_bag(evaluated):
     path, outdir, _, _ = evaluated
     assert evaluate.default_outdir(path) == outdir
     assert sorted(p.name for p in outdir.iterdir()) == sorted(
-        ['report.md', 'tables.csv', 'tables.json'] + FIGURES)
+        ['report.md', 'tables.csv', 'tables.json'] + FIGURES + ['motion.png'])
     assert figure_names() == FIGURES
 
 
@@ -127,7 +127,8 @@ def test_out_option_and_text_output(evaluated, tmp_path, capsys):
     out = tmp_path / 'elsewhere'
     assert cli.main(['evaluate', str(path), '--out', str(out)]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert lines[0].startswith(f'wrote 10 files to {out}: report.md, tables.csv')
+    assert lines[0].startswith(f'wrote 11 files to {out}: report.md, tables.csv')
+    assert lines[0].endswith('cost_landscape.png, motion.png')
     assert lines[1].startswith('zn-pd: completed, 2001 samples, jerk max ')
     assert (out / 'fig9_torque.png').read_bytes()[:8] == PNG
 
@@ -186,9 +187,9 @@ def test_evaluator_node_offline_mode(evaluated, tmp_path):
                              '-p', f'bag:={path}', '-p', f'out:={out}'],
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
-    assert f'wrote 10 files to {out}' in result.stderr
+    assert f'wrote 11 files to {out}' in result.stderr
     assert sorted(p.name for p in out.iterdir()) == sorted(
-        ['report.md', 'tables.csv', 'tables.json'] + FIGURES)
+        ['report.md', 'tables.csv', 'tables.json'] + FIGURES + ['motion.png'])
     tables = json.loads((out / 'tables.json').read_text())
     assert [c['metrics'] for c in tables['columns']] == [
         r['metrics'] for r in document['rollouts']]

@@ -28,7 +28,7 @@ LAYERS = (
     ('config',),
     ('bag', 'params.rcl_yaml', 'params.gains', 'params.ros2_control', 'report.tables',
      'report.robustness', 'study'),
-    ('params.files', 'report.figures', 'report.run'),
+    ('params.files', 'report.figures', 'report.motion', 'report.run'),
     ('ros',),
     ('client',),
     ('graph.processes',),

@@ -119,8 +119,8 @@ def _status_text(run):
     return text
 
 
-def report_markdown(run, columns, measured_rollouts, figures):
-    """Return the text of ``report.md``."""
+def report_markdown(run, columns, measured_rollouts, figures, notes=()):
+    """Return the text of ``report.md`` (``notes``: lines under the figures)."""
     del measured_rollouts
     lines = ['# MJ-OPD run report', '',
              f'- bag: `{run.path}`',
@@ -148,9 +148,12 @@ def report_markdown(run, columns, measured_rollouts, figures):
         lines += ['No comparison rollout (zn-pd, mj-opd, ...) was recorded with its '
                   'streams.', '']
     from mjopd_ros.report.figures import CAPTIONS
+    from mjopd_ros.report.motion import CAPTION, MOTION_FIGURE
+    captions = dict(CAPTIONS, **{MOTION_FIGURE: CAPTION})
     lines += ['## Figures', '']
-    lines += [f'![{CAPTIONS.get(name, name)}]({name})' for name in figures]
-    lines += [''] + rollouts_lines(run) + settings_lines(run.settings)
+    lines += [f'![{captions.get(name, name)}]({name})' for name in figures]
+    lines += [''] + [f'{note}' for note in notes] + ([''] if notes else [])
+    lines += rollouts_lines(run) + settings_lines(run.settings)
     return '\n'.join(lines)
 
 
@@ -206,13 +209,39 @@ def write_report(run, outdir):
     names = figures.write_figures(outdir, records, series,
                                   reference=reference_costs(run, columns),
                                   landscape=landscape_data(run, columns), joints=joints)
-    (outdir / 'report.md').write_text(report_markdown(run, columns, measured_rollouts, names),
-                                      'utf-8')
+    motion, note = motion_figure(run, outdir)
+    names += motion
+    (outdir / 'report.md').write_text(
+        report_markdown(run, columns, measured_rollouts, names, [note] if note else []),
+        'utf-8')
     (outdir / 'tables.csv').write_text(csv_text(columns, joints, paper) if columns else '',
                                        'utf-8')
     (outdir / 'tables.json').write_text(
         json.dumps(tables_json(columns, joints, paper), indent=1) + '\n', 'utf-8')
     return list(REPORT_FILES) + names, summary(run, measured_rollouts)
+
+
+def motion_figure(run, outdir):
+    """
+    Write the motion figure of the tuned rollout; return (file names, a note or None).
+
+    The note says why there is no figure (no URDF in an old bag's settings, no tuned
+    rollout recorded with its streams).
+    """
+    from mjopd_ros.report import motion
+
+    entry = run.rollout('mj-opd')
+    if entry is None or entry['record'] is None or entry['record'].q.shape[0] < 2:
+        return [], ('No motion figure: the tuned rollout (mj-opd) was not recorded with its '
+                    'streams.')
+    robot = getattr(getattr(run, 'task', None), 'robot', None)
+    kinematics, tool, why = motion.motion_source(robot, run_joints(run))
+    if kinematics is None:
+        return [], why[0].upper() + why[1:] + '.'
+    gains = ', '.join(f'{j} Kp {g["p"]:.4g} Kd {g["d"]:.4g}' for j, g in entry['gains'].items())
+    motion.motion_figure(outdir / motion.MOTION_FIGURE, kinematics, entry['record'], tool,
+                         title=f'{LABELS["mj-opd"]}: {gains}')
+    return [motion.MOTION_FIGURE], None
 
 
 def evaluate_bag(path, outdir=None, *, recover_first=False):
