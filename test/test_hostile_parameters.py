@@ -24,7 +24,9 @@ from rclpy.parameter import Parameter
 
 from mjopd_ros.config import plant as plant_node  # noqa: I100
 from mjopd_ros.config import trajectory as publisher_node
-from mjopd_ros.config.controller import check_gain_value, gain_parameter_names
+from mjopd_ros.config.controller import check_clamp_value, check_gain_value, default_pid
+from mjopd_ros.config.controller import ff_parameter_names, gain_parameter_names
+from mjopd_ros.config.controller import pid_parameter_names
 from mjopd_ros.config.values import to_float, to_float_list
 from mjopd_ros.core import gains as core_gains
 from mjopd_ros.core.rollout import simulate, Task
@@ -35,14 +37,17 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 GRAPH_WORKERS = 1
 
 GAIN_NAMES = sorted(gain_parameter_names(DEFAULT_JOINTS))
+PID_NAMES = sorted(pid_parameter_names(DEFAULT_JOINTS))
+FF_NAMES = sorted(ff_parameter_names(DEFAULT_JOINTS))
 PLANT_NAMES = sorted(plant_node.PARAMETERS)
 PUBLISHER_NAMES = sorted(publisher_node.PARAMETERS)
 NODE_NAMES = {
-    'pd_controller': GAIN_NAMES,
+    'pd_controller': GAIN_NAMES + PID_NAMES + FF_NAMES + ['command_interfaces',
+                                                          'state_interfaces'],
     'plant': PLANT_NAMES,
     'trajectory_publisher': PUBLISHER_NAMES,
 }
-HOSTILE_NAMES = ['joints', 'lockstep', 'gains.joint3.p', 'gains.joint1.i', 'no_such_parameter',
+HOSTILE_NAMES = ['joints', 'lockstep', 'gains.joint3.p', 'gains.joint1.q', 'no_such_parameter',
                  'link.l3', 'friction', 'duration.', '.duration']
 
 _INT64 = st.integers(min_value=-2 ** 63, max_value=2 ** 63 - 1)
@@ -106,10 +111,20 @@ def _get(ros, parameter_client, names):
 
 def assert_values_valid(ros, client):
     """Assert every node holds only valid values (and its read-only ones unchanged)."""
-    controller = _get(ros, client.controller_parameters, ['joints'] + GAIN_NAMES)
+    interfaces = ['command_interfaces', 'state_interfaces']
+    controller = _get(ros, client.controller_parameters,
+                      ['joints'] + GAIN_NAMES + PID_NAMES + FF_NAMES + interfaces)
     assert list(controller['joints'].value) == list(DEFAULT_JOINTS)
-    for name in GAIN_NAMES:
+    for name in GAIN_NAMES + [n for n in PID_NAMES if n.endswith('.i')]:
         check_gain_value(controller[name].type_.value, controller[name].value, name)
+    for name in PID_NAMES:
+        check_clamp_value(controller[name].type_.value, controller[name].value, name)
+    for joint in DEFAULT_JOINTS:
+        low = controller[f'gains.{joint}.i_clamp_min'].value
+        assert low <= controller[f'gains.{joint}.i_clamp_max'].value, joint
+    assert all(controller[name].value == 0.0 for name in FF_NAMES)
+    assert list(controller['command_interfaces'].value) == ['effort']
+    assert list(controller['state_interfaces'].value) == ['position', 'velocity']
 
     plant = _get(ros, client.plant_parameters, ['joints', 'lockstep'] + PLANT_NAMES)
     assert list(plant['joints'].value) == list(DEFAULT_JOINTS)
@@ -170,7 +185,10 @@ def test_random_set_parameters_are_answered_and_leave_valid_values(graph, ros_no
 
 def test_after_the_barrage_a_known_rollout_matches_core(graph, ros_node, client):  # noqa: F811
     assert_alive(graph)
+    limits = plant_node.PARAMETERS['torque_limits']
     restore = {
+        'pd_controller': [Parameter(n, value=float(v))
+                          for n, v in default_pid(DEFAULT_JOINTS, limits).items()],
         'plant': [Parameter(n, value=v) for n, v in plant_node.PARAMETERS.items()],
         'trajectory_publisher': [Parameter(n, value=v)
                                  for n, v in publisher_node.PARAMETERS.items()],

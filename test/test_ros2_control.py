@@ -210,8 +210,8 @@ def test_pd_controller_takes_the_exported_gains(tmp_path, how):
     """
     Check what pd_controller takes of the export today: p, i, d and both clamps.
 
-    The node refuses the file's other keys (next test); without them, the gains
-    load under the controller's name (``__node:=`` remap) and under ``/**``.
+    Without the file's other keys the gains load under the controller's name
+    (``__node:=`` remap) and under ``/**``; the next test loads the whole file.
     """
     path = tmp_path / 'jtc.yaml'
     write_jtc(path, PID, JOINT_NAMES, LIMITS)
@@ -221,10 +221,6 @@ def test_pd_controller_takes_the_exported_gains(tmp_path, how):
 
 
 @pytest.mark.ros
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason='pd_controller does not declare command_interfaces, '
-                   'state_interfaces and gains.<joint>.ff_velocity_scale, so it refuses the '
-                   'file as unknown parameters (nodes/pd_controller.py, check_overrides)')
 @pytest.mark.parametrize('how', ['remap', 'wildcard'])
 def test_pd_controller_takes_the_whole_export(tmp_path, how):
     path = tmp_path / 'jtc.yaml'
@@ -254,10 +250,6 @@ def test_pd_controller_takes_the_whole_export(tmp_path, how):
      'writable directory'),
     (['tune', '--ros2-control', '{tmp}'],
      'argument --ros2-control: {tmp} is a directory; expected a file'),
-    (['tune', '--ros2-control', '{tmp}/jtc.yaml', '--backend', 'graph'],
-     'argument --ros2-control: the tuner node (--backend graph, --bag, --resume) does not '
-     'write it yet; expected an in-process run (without --backend graph, --bag and '
-     '--resume)'),
     (['tune', '--ros2-control', '{tmp}/jtc.yaml', '--bag', '{tmp}/bag'],
      'argument --ros2-control: the tuner node'),
     (['rollout', '--gains-file', '{tmp}/pid.yaml', '--ki', '1,2'],
@@ -276,3 +268,26 @@ def test_bad_values_are_one_line_and_exit_2(argv, message, tmp_path, capsys):
     assert err.count('\n') == 1
     assert err.startswith(f'mjopd {argv[0]}: error: {message.format(tmp=tmp_path)}'), err
     assert not (tmp_path / 'jtc.yaml').exists()
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('key, value, message', [
+    ('command_interfaces', ['position'], 'command_interfaces must be [effort]: pd_controller '
+     "commands effort only, got ['position']"),
+    ('state_interfaces', ['position'], 'state_interfaces must include position and velocity'),
+    ('ff_velocity_scale', 0.5, 'gains.joint1.ff_velocity_scale must be 0.0: pd_controller '
+     'applies no velocity feed-forward (only 0.0 is supported), got 0.5'),
+])
+def test_pd_controller_refuses_what_it_does_not_run(tmp_path, key, value, message):
+    """An effort-only controller without feed-forward: other values are one clear line."""
+    path = tmp_path / 'jtc.yaml'
+    write_jtc(path, PID, JOINT_NAMES, LIMITS)
+    data = yaml.safe_load(path.read_text())
+    params = data[DEFAULT_CONTROLLER]['ros__parameters']
+    if key == 'ff_velocity_scale':
+        params['gains']['joint1'][key] = value
+    else:
+        params[key] = value
+    path.write_text(yaml.safe_dump(data))
+    error = _pd_controller_gains(path, '-r', f'__node:={DEFAULT_CONTROLLER}')
+    assert isinstance(error, str) and message in error and '\n' not in error

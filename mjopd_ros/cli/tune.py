@@ -76,8 +76,7 @@ def add_arguments(parser):
                    help='write the tuned gains of every joint as a ros2_control '
                         'joint_trajectory_controller parameter file (command_interfaces '
                         '[effort], gains.<joint>.p/i/d/i_clamp_max/i_clamp_min, '
-                        'ff_velocity_scale 0; PD: i 0, clamps +-torque limit); in-process '
-                        'runs only')
+                        'ff_velocity_scale 0; PD: i 0, clamps +-torque limit)')
     p.add_argument('--controller-name', metavar='NAME', type=controller_name, default=None,
                    help='the node name of the --ros2-control entry (letters, digits, '
                         f'underscores), default {DEFAULT_CONTROLLER}')
@@ -127,7 +126,8 @@ def tuner_parameters(args, task=None):
                   'task.friction': args.friction or ('viscous' if paper else ''),
                   'mode': args.mode, **bounds_parameters(args, paper),
                   **{f'sensing.{name}': value for name, value in task.sensing.as_dict().items()},
-                  'sensing.seed': int(task.seed)}
+                  'sensing.seed': int(task.seed), **controller_parameters(args, task)}
+    pid = parameters['controller'] == 'pid'
     if not paper:
         # The robot goes to the tuner by name or by file (the bag records its URDF text).
         parameters.update(robot=getattr(args, 'robot', None) or '',
@@ -140,10 +140,28 @@ def tuner_parameters(args, task=None):
         return parameters
     kp, kd = gains_from_args(args, 'initial_gains')
     preset = args.initial_gains or args.gains
-    if preset is not None or args.kp is None:
+    if pid:  # Without --kp/--kd the initial gains are our ZN-PID gains, as in-process.
+        if args.gains is not None:
+            parameters['zn_hold_gains'] = args.gains
+        if args.kp is not None:
+            parameters.update(initial_kp=list(kp), initial_kd=list(kd))
+    elif preset is not None or args.kp is None:
         parameters['initial_gains'] = preset or args.gains_default
     else:
         parameters.update(initial_kp=list(kp), initial_kd=list(kd))
+    return parameters
+
+
+def controller_parameters(args, task):
+    """Return the tuner parameters of the controller, robust and export flags."""
+    from mjopd_ros.cli.controller_options import integral_from_args
+
+    parameters = {'controller': args.controller, 'robust_samples': args.robust_samples,
+                  'robust_aggregate': args.robust_aggregate, 'robust_seed': args.robust_seed,
+                  'seed_initial': bool(args.seed_initial)}
+    integral = integral_from_args(args, task)
+    if args.controller == 'pid' and integral is not None:
+        parameters['initial_ki'] = [float(v) for v in integral[0]]
     return parameters
 
 
@@ -179,6 +197,11 @@ def main_node(args):
         parameters['bag'] = args.bag or ''
     parameters.update(record=args.record, output=args.out or '',
                       compare=bool(args.bag or args.resume))
+    # The tuner node writes the joint_trajectory_controller file at the end (not a result
+    # parameter: a resumed run may write it too).
+    parameters.update(ros2_control_out=getattr(args, 'ros2_control', None) or '',
+                      ros2_control_name=getattr(args, 'controller_name', None)
+                      or DEFAULT_CONTROLLER)
     if args.rollout_timeout is not None:
         parameters['rollout_timeout'] = args.rollout_timeout
     if args.workers_from_graph:
@@ -235,16 +258,11 @@ def main_node(args):
 
 
 def check_export_flags(args):
-    """Refuse ``--controller-name`` alone and ``--ros2-control`` through the tuner node."""
+    """Refuse ``--controller-name`` without ``--ros2-control``."""
     if getattr(args, 'controller_name', None) is not None \
             and getattr(args, 'ros2_control', None) is None:
         raise UsageError('argument --controller-name: names the entry of the exported file; '
                          'expected --ros2-control FILE too')
-    if getattr(args, 'ros2_control', None) is not None \
-            and (args.backend == 'graph' or args.bag or args.resume):
-        raise UsageError('argument --ros2-control: the tuner node (--backend graph, --bag, '
-                         '--resume) does not write it yet; expected an in-process run '
-                         '(without --backend graph, --bag and --resume)')
 
 
 def write_export(args, task, summary):

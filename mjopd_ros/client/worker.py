@@ -17,13 +17,12 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from mjopd_ros.client.futures import all_of
 from mjopd_ros.client.futures import chain
 from mjopd_ros.client.futures import retrying
+from mjopd_ros.client.records import record_from_message, RolloutError  # noqa: F401, I101
 from mjopd_ros.config import trajectory as task_config
 from mjopd_ros.core import rollout as core_rollout
-from mjopd_ros.core.joints import reorder_joints
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
-from mjopd_ros.interface.messages import executed_arrays
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -51,44 +50,6 @@ RESET_RETRY_PERIOD = 5.0
 """Seconds before ``plant/reset`` is sent again (see :data:`REQUEST_RETRY_PERIOD`)."""
 
 _TASK_PARAMETERS = list(task_config.PARAMETERS)
-
-
-class RolloutError(RuntimeError):
-    """A rollout could not be run (service refused, parameters rejected, timeout)."""
-
-
-def record_from_message(msg, trajectory, joints, status=core_rollout.COMPLETED, reason=''):
-    """
-    Rebuild a RolloutRecord from an ``executed_trajectory`` message.
-
-    Parameters
-    ----------
-    msg : trajectory_msgs.msg.JointTrajectory or bytes
-        One point per valid sample: positions, velocities, effort (saturated);
-        or that message serialized.
-    trajectory : SampledTrajectory
-        The planned trajectory of that rollout.
-    joints : sequence of str
-        Column order of the record (the trajectory's joint order).
-    status, reason : str
-        Record status ('completed', 'diverged' or 'failed') and why it failed.
-
-    """
-    try:
-        names_, q, qd, tau = executed_arrays(msg)
-        order = reorder_joints(names_, list(range(len(joints))), joints)
-    except ValueError as error:
-        raise RolloutError(f'executed_trajectory {error}') from None
-    count = q.shape[0]
-    if count > trajectory.n_samples:
-        raise RolloutError(f'executed_trajectory has {count} samples, the plan '
-                           f'{trajectory.n_samples}')
-    if order != list(range(len(joints))):
-        q, qd, tau = q[:, order], qd[:, order], tau[:, order]
-    # The paper arm's records name no joints (as in-process); any other robot's do.
-    named = None if tuple(joints) == tuple(names.DEFAULT_JOINTS) else tuple(joints)
-    return core_rollout.RolloutRecord.from_arrays(trajectory, q, qd, tau, status=status,
-                                                  reason=reason, joints=named)
 
 
 class WorkerClient:
@@ -320,7 +281,7 @@ class WorkerClient:
 
     # -- rollouts ----------------------------------------------------------------------
 
-    def rollout_async(self, kp=None, kd=None, *, timeout=60.0, reset=True):
+    def rollout_async(self, kp=None, kd=None, *, timeout=60.0, reset=True, pid=None):
         """
         Run one rollout: (set gains), reset, start, wait for its data.
 
@@ -332,6 +293,9 @@ class WorkerClient:
             Wall seconds for the whole rollout.
         reset : bool
             Call ``plant/reset`` first (the plant returns to its initial positions).
+        pid : dict, optional
+            ``ki``, ``i_clamp_min``, ``i_clamp_max`` set with the gains (as
+            :meth:`set_gains_async` takes them).
 
         Returns
         -------
@@ -383,7 +347,8 @@ class WorkerClient:
             # once, then the start once both are answered.
             steps = []
             if kp is not None:
-                steps.append(request(lambda: self.set_gains_async(kp, kd, task[0])))
+                steps.append(request(lambda: self.set_gains_async(kp, kd, task[0],
+                                                                  **(pid or {}))))
             if reset:
                 steps.append(request(self.reset_async, RESET_RETRY_PERIOD))
             chain(all_of(steps), lambda done: check_reset(done.result()), result)

@@ -4,7 +4,10 @@ The pd_controller's parameters (no rclpy).
 ``joints`` and the gains ``gains.<joint>.p`` / ``.d`` (Kp, Kd), and the PID terms
 ``gains.<joint>.i`` (Ki, default 0: PD) / ``.i_clamp_max`` / ``.i_clamp_min`` (N m, the
 integral state's clamps as control_toolbox has them; default plus and minus the joint's
-torque limit), which may be set at run time (integers accepted).
+torque limit), which may be set at run time (integers accepted). A joint_trajectory_controller
+file is taken as it is: the read-only ``command_interfaces`` (only ``[effort]``) and
+``state_interfaces`` (``position`` and ``velocity``), and ``gains.<joint>.ff_velocity_scale``
+(only 0.0: no velocity feed-forward).
 """
 
 import math
@@ -41,6 +44,41 @@ def pid_parameter_names(joints):
     """Return {'gains.<joint>.i' / '.i_clamp_max' / '.i_clamp_min': (joint index, kind)}."""
     return {f'gains.{joint}.{kind}': (index, kind) for index, joint in enumerate(joints)
             for kind in PID_KINDS}
+
+
+INTERFACES = {'command_interfaces': ['effort'], 'state_interfaces': ['position', 'velocity']}
+"""The read-only interface parameters of a joint_trajectory_controller file and their defaults."""
+
+
+def check_interfaces(name, value):
+    """Return an interface list (``command_interfaces``/``state_interfaces``) or raise."""
+    if isinstance(value, str) or not isinstance(value, (list, tuple)) \
+            or not all(isinstance(v, str) for v in value):
+        raise ParameterError(f'{name} must be a list of interface names, got {value!r}')
+    value = list(value)
+    if name == 'command_interfaces' and value != ['effort']:
+        raise ParameterError(f'command_interfaces must be [effort]: pd_controller commands '
+                             f'effort only, got {value}')
+    if name == 'state_interfaces' and not {'position', 'velocity'} <= set(value):
+        raise ParameterError(f'state_interfaces must include position and velocity '
+                             f'(pd_controller reads both), got {value}')
+    return value
+
+
+def ff_parameter_names(joints):
+    """Return {'gains.<joint>.ff_velocity_scale': (joint index, 'ff_velocity_scale')}."""
+    return {f'gains.{joint}.ff_velocity_scale': (index, 'ff_velocity_scale')
+            for index, joint in enumerate(joints)}
+
+
+def check_ff_value(parameter_type, value, name):
+    """Return a ``ff_velocity_scale`` (only 0.0 is supported) or raise ParameterError."""
+    if parameter_type not in _NUMBER_TYPES:
+        raise ParameterError(f'{name} must be an integer or double, got {value!r}')
+    if float(value) != 0.0:
+        raise ParameterError(f'{name} must be 0.0: pd_controller applies no velocity '
+                             f'feed-forward (only 0.0 is supported), got {value}')
+    return 0.0
 
 
 def default_pid(joints, torque_limits):
@@ -139,14 +177,19 @@ def known_parameters(values):
     joints = values['joints']
     joints = to_joints(joints, size=len(joints) if isinstance(joints, (list, tuple)) else 2)
     return {'joints', 'robot', 'robot_description'} | set(gain_parameter_names(joints)) \
-        | set(pid_parameter_names(joints))
+        | set(pid_parameter_names(joints)) | set(ff_parameter_names(joints)) | set(INTERFACES)
 
 
 def validate(values):
     """Check {parameter: value} as the controller does at start (every gain given)."""
     names = pid_parameter_names(values['joints'])
+    ff = ff_parameter_names(values['joints'])
     for name in sorted(known_parameters(values) - {'joints', 'robot', 'robot_description'}):
-        if name in values:
+        if name in INTERFACES and name in values:
+            check_interfaces(name, values[name])
+        elif name in ff and name in values:
+            check_ff_value(value_type(values[name]), values[name], name)
+        elif name in values:
             check = check_clamp_value if name in names and names[name][1] != 'i' \
                 else check_gain_value
             check(value_type(values[name]), values[name], name)

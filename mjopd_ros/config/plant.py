@@ -6,7 +6,9 @@ The plant's parameters (no rclpy).
 them into a :class:`PlantConfig`. The robot comes from the read-only ``robot``
 and ``robot_description`` parameters (:mod:`mjopd_ros.config.robot`): the ``link.*``
 and ``gravity`` parameters are the paper arm's; ``friction.*``, ``torque_limits`` and
-``initial_positions`` hold one value per joint of any robot.
+``initial_positions`` hold one value per joint of any robot. ``payload_kg`` is a point
+mass at a URDF robot's tool point (the robust objective's sampled plants, DESIGN.md
+section 8; the paper arm has none, so only 0).
 """
 
 from dataclasses import dataclass, replace
@@ -54,10 +56,14 @@ PARAMETERS = {
     'friction.coulomb_velocity': _ROBOT.coulomb_velocity,
     'torque_limits': list(_ROBOT.torque_limits),
     'clock_period': 0.01,
+    'payload_kg': 0.0,
     **SENSING_PARAMETERS,
 }
 """Run-time parameters and their defaults (``joints``, ``lockstep``, ``robot`` and
 ``robot_description`` are read-only)."""
+
+MAX_PERIOD = 3600.0
+"""The longest control and clock period (s): sim time counts in int64 nanoseconds."""
 
 _POSITIVE = ('link.l1', 'link.m1', 'link.m2', 'link.i1', 'link.i2',
              'friction.coulomb_velocity', 'control_period', 'clock_period')
@@ -136,7 +142,7 @@ def plant_config(values):
     joints = tuple(check_joints(to_joints(values['joints'], size=n), model, 'the plant'))
     if not is_paper(model):
         joints = tuple(model.joints)  # Chain order (the integrator's), whatever was listed.
-    values = dict(SENSING_PARAMETERS, **values)
+    values = {**SENSING_PARAMETERS, 'payload_kg': 0.0, **values}
     floats = {}
     for name, default in PARAMETERS.items():
         if isinstance(default, float) and not name.startswith('sensing.'):
@@ -151,14 +157,25 @@ def plant_config(values):
     limits = tuple(to_float_list(values['torque_limits'], 'torque_limits', n,
                                  nonnegative=True))
     sensing, seed = sensing_of(values)
+    for name in ('control_period', 'clock_period'):
+        if floats[name] > MAX_PERIOD:
+            raise ParameterError(f'{name} must be at most {MAX_PERIOD:g} s, got {floats[name]}')
     dt_ns = int(round(floats['control_period'] * NS_PER_S))
     if dt_ns < 1:
         raise ParameterError(
             f'control_period must be at least 1 ns, got {floats["control_period"]}')
     clock_ns = max(1, int(round(floats['clock_period'] * NS_PER_S)))
+    payload = floats['payload_kg']
+    if is_paper(model) and payload != 0.0:
+        raise ParameterError(f'payload_kg must be 0.0 for the paper arm (it has no payload '
+                             f'model), got {payload}')
     if not is_paper(model):
         robot = replace(model, viscous=viscous, coulomb=coulomb, torque_limits=limits,
                         coulomb_velocity=floats['friction.coulomb_velocity'])
+        try:
+            robot = robot.with_payload(payload)
+        except ValueError as error:
+            raise ParameterError(f'payload_kg: {error}') from None
         return PlantConfig(joints=joints, initial_positions=initial,
                            control_period=floats['control_period'], dt_ns=dt_ns,
                            substeps=substeps, clock_period_ns=clock_ns, robot=robot,

@@ -12,11 +12,13 @@ import math
 import re
 
 from mjopd_ros.config.plant import sensing_of, SENSING_PARAMETERS
+from mjopd_ros.config.tuner_controller import CONTROLLER_PARAMETERS, controller_settings
+from mjopd_ros.config.tuner_controller import EXPORT_PARAMETERS, zn_table
 from mjopd_ros.config.tuner_robot import robot_task_positions, tuner_robot
 from mjopd_ros.config.values import ParameterError, to_bool, to_float, to_float_list
 from mjopd_ros.config.values import to_choice, to_int, to_joints, to_string
 from mjopd_ros.core import gains as core_gains
-from mjopd_ros.core.bounds import (check_factors, fixed_bounds, KINDS, zn_bounds,
+from mjopd_ros.core.bounds import (check_factors, fixed_bounds, FIXED_KI, KINDS, zn_bounds,
                                    ZN_KD_FACTORS, ZN_KP_FACTORS)
 from mjopd_ros.core.objective import NORMALIZATIONS, Weights
 from mjopd_ros.core.robot import FRICTION_MODES, JOINT_NAMES, RobotModel
@@ -79,12 +81,13 @@ PARAMETERS = {
     'robot': '',
     'urdf': '',
     **SENSING_PARAMETERS,
+    **CONTROLLER_PARAMETERS,
 }
 """Parameters of the tuner and their defaults (config/tuner.yaml lists them all)."""
 
 RESULT_PARAMETERS = tuple(name for name in PARAMETERS if name not in (
     'workers', 'min_workers', 'bag', 'record', 'rollout_timeout', 'ready_timeout', 'backend',
-    'resume', 'output', 'apply', 'compare'))
+    'resume', 'output', 'apply', 'compare', *EXPORT_PARAMETERS))
 """Parameters that change the result; a resumed run must have the same values."""
 
 TICK = 0.05
@@ -276,8 +279,8 @@ def zn_search_bounds(config, zn=None):
     if zn is None:
         raise ValueError('bounds: zn with zn_source: ours needs the ZN results')
     joints = config.joints
-    return zn_bounds([zn[j]['kp'] for j in joints], [zn[j]['kd'] for j in joints],
-                     config.kp_factors, config.kd_factors, joints=joints)
+    kp, ki, kd = zn_table(zn, joints, config.settings.pid)
+    return zn_bounds(kp, kd, config.kp_factors, config.kd_factors, joints=joints, zn_ki=ki)
 
 
 def _workers(value):
@@ -321,7 +324,7 @@ def _preset(value, name):
     return to_choice(value, name, sorted(core_gains.PRESETS))
 
 
-def tuner_config(values):
+def tuner_config(values, described=None):
     """
     Return a :class:`TunerConfig` from ``{parameter: value}``; ParameterError names a bad one.
 
@@ -329,6 +332,9 @@ def tuner_config(values):
     ----------
     values : dict
         A value for every name of :data:`PARAMETERS`.
+    described : tuple or None
+        ``(robot, robot_description)`` a worker's plant describes (used when the
+        parameters ``robot`` and ``urdf`` are both empty).
 
     """
     v = dict(values)
@@ -337,7 +343,7 @@ def tuner_config(values):
     friction = to_string(v['task.friction'], 'task.friction')
     if friction:
         to_choice(friction, 'task.friction', FRICTION_MODES)
-    robot = tuner_robot(v['robot'], v['urdf'], friction or None)
+    robot = tuner_robot(v['robot'], v['urdf'], friction or None, described)
     paper = isinstance(robot, RobotModel)
     joints = JOINT_NAMES if paper else tuple(robot.joints)
     n = len(joints)
@@ -366,7 +372,9 @@ def tuner_config(values):
     normalization = to_choice(v['normalization'], 'normalization', NORMALIZATIONS)
     initial_preset = _preset(v['initial_gains'], 'initial_gains')
     given_initial = _optional_gains(v, 'initial_kp', 'initial_kd', n)
-    initial_from_zn = not paper and given_initial is None
+    extras, controller_values = controller_settings(v, robot, n)
+    pid = extras['controller'] == 'pid'
+    initial_from_zn = (pid or not paper) and given_initial is None
     initial = given_initial or (core_gains.preset(initial_preset) if paper
                                 else ((1.0,) * n, (1.0,) * n))  # Ours: known after ZN.
     start, goal = (robot_task_positions(v, robot, name) for name in
@@ -401,15 +409,17 @@ def tuner_config(values):
         raise ParameterError('resume: true needs the bag to resume from (parameter bag)')
     if backend == 'graph' and not workers and not auto:
         raise ParameterError('workers: the graph backend needs at least one namespace')
-    if not paper and bounds_kind == 'zn' and zn_source == 'paper':
-        raise ParameterError("zn_source: paper is the paper arm's ZN gains; expected ours for "
-                             f'the robot {robot.name}')
-    zn_first = not paper and mode == 'ga' and (initial_from_zn or bounds_kind == 'zn')
+    if (pid or not paper) and bounds_kind == 'zn' and zn_source == 'paper':
+        what = 'PID tuning' if pid else f'the robot {robot.name}'
+        raise ParameterError(f"zn_source: paper is the paper arm's ZN-PD gains; expected ours "
+                             f'for {what}')
+    zn_first = (pid or not paper) and mode == 'ga' and (initial_from_zn or bounds_kind == 'zn')
     if bounds_kind == 'zn' and zn_source == 'ours' and mode != 'zn+ga' and not zn_first:
         raise ParameterError(f'zn_source: ours takes the intervals of bounds: zn from '
                              f'the ZN phase, so it needs mode zn+ga, got mode {mode}')
     try:
-        search = None if paper else fixed_bounds(kp_bounds, kd_bounds, joints=joints)
+        search = None if paper and not pid else fixed_bounds(
+            kp_bounds, kd_bounds, joints=joints, ki_bounds=FIXED_KI if pid else None)
         if bounds_kind == 'zn' and zn_source == 'paper':
             search = zn_bounds(kp_factors=kp_factors, kd_factors=kd_factors)
         settings = TuningSettings(
@@ -418,7 +428,7 @@ def tuner_config(values):
             seed=seed, kp_bounds=kp_bounds, kd_bounds=kd_bounds, bounds=search,
             weights=Weights(**weights),
             normalization=normalization, initial_kp=tuple(initial[0]),
-            initial_kd=tuple(initial[1]), joints=joints)
+            initial_kd=tuple(initial[1]), joints=joints, **extras)
     except ValueError as error:
         raise ParameterError(str(error)) from None
     canonical = {
@@ -438,7 +448,7 @@ def tuner_config(values):
         'rollout_timeout': rollout_timeout, 'ready_timeout': ready_timeout,
         'backend': backend, 'resume': resume, 'output': output, 'apply': apply,
         'compare': compare, 'robot': v['robot'], 'urdf': v['urdf'],
-        **{name: v[name] for name in SENSING_PARAMETERS}}
+        **{name: v[name] for name in SENSING_PARAMETERS}, **controller_values}
     canonical.update({f'weights.{key}': value for key, value in weights.items()})
     return TunerConfig(
         workers=workers, auto=auto, min_workers=min_workers,

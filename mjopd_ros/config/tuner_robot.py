@@ -16,11 +16,13 @@ _PAPER_POSITIONS = {'task.start_positions': [0.0, 0.0],
 _CACHE = {}
 
 
-def tuner_robot(robot, urdf, friction=None):
+def tuner_robot(robot, urdf, friction=None, described=None):
     """
     Return the robot model of the tuner's ``robot`` / ``urdf`` parameters.
 
-    ``friction`` is a friction mode (:func:`mjopd_ros.robots.models.robot_model`) or None.
+    ``friction`` is a friction mode (:func:`mjopd_ros.robots.models.robot_model`) or None;
+    ``described`` the ``(robot, robot_description)`` of a worker's plant, used when both
+    parameters are empty (None: the paper arm then).
     """
     from mjopd_ros.robots.catalog import SHIPPED
     from mjopd_ros.robots.models import robot_model
@@ -32,10 +34,19 @@ def tuner_robot(robot, urdf, friction=None):
     if robot and robot not in SHIPPED:
         raise ParameterError(f"robot must be one of {', '.join(SHIPPED)} (or '' for "
                              f'paper_2dof), got {robot!r}')
-    key = (robot, urdf, friction)
+    key = (robot, urdf, friction, described)
     if key in _CACHE:
         return _CACHE[key]
     text = None
+    if not robot and not urdf and described is not None:
+        try:
+            name, text = described
+            model = robot_model(None if text else name or None, text or None, friction,
+                                urdf_name=name or None)
+        except ValueError as error:
+            raise ParameterError(f'robot_description of the first worker: {error}') from None
+        _CACHE[key] = model
+        return model
     if urdf:
         try:
             text = pathlib.Path(urdf).read_text()

@@ -13,7 +13,9 @@ the next control step; invalid values are rejected with a reason. With
 ``I = clip(I + Ki e dt, i_clamp_min, i_clamp_max)``, reset at the first sample of
 every rollout, dt the plan's sample period). The joints are the robot's (the
 read-only ``robot`` / ``robot_description`` parameters, as the plant's); a
-``joints`` parameter must name the same joints.
+``joints`` parameter must name the same joints. A joint_trajectory_controller file loads
+as it is (read-only ``command_interfaces``: only ``[effort]``; ``state_interfaces``;
+``gains.<joint>.ff_velocity_scale``: only 0.0).
 
 A controller never joins a rollout that was planned before it matched the
 plan: it reads ``planned_trajectory`` VOLATILE, so a plan latched from before a
@@ -79,6 +81,14 @@ class PdController(Node):
         for name, default in defaults.items():
             index, kind = self._gain_names[name]
             self.gains[kind][index] = self._declare_gain(name, default, kind)
+        # A joint_trajectory_controller file as it is: its interfaces and feed-forward scale.
+        for name, default in controller.INTERFACES.items():
+            controller.check_interfaces(name, parameters.declare(self, name, default,
+                                                                 read_only=True))
+        self._ff_names = controller.ff_parameter_names(self.joints)
+        for name in self._ff_names:
+            value = parameters.declare(self, name, 0.0)
+            controller.check_ff_value(self.get_parameter(name).type_.value, value, name)
         parameters.check_overrides(self)
         controller.check_clamps(self.gains['i_clamp_min'], self.gains['i_clamp_max'],
                                 self.joints)
@@ -125,6 +135,13 @@ class PdController(Node):
     def parameters_callback(self, changes):
         """Validate gain changes; apply accepted gains from the next control step."""
         result, accepted = parameters.check_gain_parameters(changes, self._gain_names)
+        for change in changes:
+            if result.successful and change.name in getattr(self, '_ff_names', ()):
+                try:
+                    controller.check_ff_value(change.type_.value, change.value, change.name)
+                except ParameterError as error:
+                    result.successful = False
+                    result.reason = str(error)
         if result.successful and self._ready:
             low = list(self.gains['i_clamp_min'])
             high = list(self.gains['i_clamp_max'])

@@ -17,10 +17,11 @@ from mjopd_ros.client.worker import RolloutError
 from mjopd_ros.config.tuner import (INPROCESS_NAMESPACE, MATCH_SETTLE, MATCH_TIMEOUT,
                                     PARAMETERS, RECORD_ATTEMPTS, STREAM_WAIT, TICK,
                                     tuner_config, zn_search_bounds)
+from mjopd_ros.config.tuner_controller import zn_table
 from mjopd_ros.core.robot import RobotModel
-from mjopd_ros.core.rollout import FAILED, simulate, Task
+from mjopd_ros.core.robust import sample_plants, sampled_task
+from mjopd_ros.core.rollout import FAILED, Task
 from mjopd_ros.core.tuning import SequentialTuning
-from mjopd_ros.interface.names import NS_PER_S
 from mjopd_ros.interface.qos import reliable
 from mjopd_ros.ros.parameters import check_overrides, declare
 from mjopd_ros.tuner import pool
@@ -29,7 +30,7 @@ from mjopd_ros.tuner import resume
 from mjopd_ros.tuner.errors import Interrupted, TunerError
 from mjopd_ros.tuner.phases import TunerPhases
 from mjopd_ros.tuner.stop import RunStop
-from mjopd_ros.tuner.streams import StreamCapture, synthesized_streams
+from mjopd_ros.tuner.streams import StreamCapture
 from mjopd_ros.tuner.workers import WorkerGraphs, Yield
 from rclpy.node import Node
 from rclpy.task import Future
@@ -55,6 +56,7 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
         values = {name: declare(self, name, default)
                   for name, default in PARAMETERS.items()}
         check_overrides(self)
+        self._raw_values = values
         self.config = tuner_config(values)
         self.stop = stop if stop is not None else RunStop()
         self.exit_status = None
@@ -202,6 +204,10 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
                          control_period=config.control_period, substeps=substeps,
                          robot=robot, sensing=config.sensing, seed=config.seed)
         self._dt_ns = bag.dt_ns_of(self.task)
+        # The robust objective's plants (DESIGN.md section 8): drawn once, set per rollout.
+        self._plants = sample_plants(self.task.robot, config.settings.robust_samples,
+                                     config.settings.robust_seed)
+        self._plant_tasks = [sampled_task(self.task, p) for p in self._plants]
         self.tuning = SequentialTuning(config.settings)
         source = self._resume_source() if config.resume else None
         if source is not None:
@@ -224,10 +230,12 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
         """Return the GA settings, with the intervals of our ZN when they come from it."""
         config = self.config
         settings = config.settings
-        if config.initial_from_zn and self.zn is not None:
-            kp = tuple(float(self.zn[j]['kp']) for j in config.joints)
-            kd = tuple(float(self.zn[j]['kd']) for j in config.joints)
-            settings = replace(settings, initial_kp=kp, initial_kd=kd)
+        if self.zn is not None:  # PID: the ZN-PID rule of our ZN (as mjopd tune).
+            kp, ki, kd = zn_table(self.zn, config.joints, settings.pid)
+            if config.initial_from_zn:
+                settings = replace(settings, initial_kp=kp, initial_kd=kd)
+            if settings.pid and not config.values['initial_ki']:
+                settings = replace(settings, initial_ki=ki)
         if config.bounds == 'zn' and config.zn_source == 'ours' and self.zn is not None:
             try:
                 bounds = zn_search_bounds(config, self.zn)
@@ -324,6 +332,7 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
         except RolloutError as error:
             failure = str(error)
             suspect = True
+            worker.integral = True  # Unknown: set it again.
         except TunerError as error:
             failure = str(error)
         except Exception as error:  # noqa: B902 - keep the pool alive, report the bug
@@ -354,6 +363,8 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
         client = worker.client
         if worker.task != job.task:
             await self._configure(worker, job.task)
+        await self._set_plant(worker, job.plant)  # Before the reset, which applies it.
+        pid = self._pid_of(worker, job)
         timeout = self.config.rollout_timeout
         capture = None
         if job.label is not None:
@@ -363,7 +374,9 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
                 if capture is not None:
                     capture.clear()
                 began = time.monotonic()
-                future = client.rollout_async(job.kp, job.kd, timeout=timeout)
+                future = client.rollout_async(job.kp, job.kd, timeout=timeout, pid=pid)
+                if pid is not None and job.ki is None:
+                    pid = None  # The integral is off from the first run on.
                 record = await self._await(future, timeout + 5.0, f'{worker.name} rollout',
                                            interruptible=False)
                 start_ns = client.last_start_ns
@@ -450,22 +463,6 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
             self._kinematics = Kinematics(urdf, self.task.joints)
             tf.write_robot(self.recorder, self._kinematics, urdf, self._next_stamp())
         tf.write_tf(self.recorder, self._kinematics, record.q, start_ns, self._dt_ns)
-
-    def _run_inprocess(self, job):
-        record = simulate(job.task, job.kp, job.kd)
-        self.stats['rollouts'] += 1
-        job.worker = INPROCESS_NAMESPACE
-        if job.label is not None:
-            start_ns = (max(self._inprocess_clock_ns, self._stamp_ns) // NS_PER_S + 1) \
-                * NS_PER_S
-            trajectory = job.task.trajectory
-            self._inprocess_clock_ns = start_ns + (trajectory.n_samples - 1) * self._dt_ns
-            self._seen(self._inprocess_clock_ns)
-            self._store(job, INPROCESS_NAMESPACE, record,
-                        synthesized_streams(INPROCESS_NAMESPACE, start_ns, record, trajectory,
-                                            self.task.joints),
-                        start_ns)
-        job.future.set_result(record)
 
     def destroy_node(self):
         """Destroy the worker clients and recording subscriptions, then the node."""

@@ -19,6 +19,7 @@ from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import FAILED
 from mjopd_ros.core.tuning import SequentialTuning
 from mjopd_ros.params.gains import write_gains
+from mjopd_ros.params.ros2_control import ExportError, write_jtc
 from mjopd_ros.tuner import progress
 from mjopd_ros.tuner.errors import Interrupted, TunerError
 from mjopd_ros.tuner.pool import Alias, Job, PendingGeneration
@@ -52,7 +53,7 @@ class TunerPhases:
     async def _zn_phase(self):
         config = self.config
         self._enter('zn')
-        if config.paper:
+        if config.paper and (config.initial_from_zn or not config.settings.pid):
             hold = core_gains.preset(config.zn_hold_gains)
         elif not config.initial_from_zn:  # As mjopd tune: the given initial gains hold.
             hold = (config.settings.initial_kp, config.settings.initial_kd)
@@ -96,7 +97,8 @@ class TunerPhases:
             self._info(f'ZN {name}: Ku={r.ku:.6g} N m/rad, Tu={r.tu:.6g} s -> Kp={r.kp:.6g}, '
                        f'Kd={r.kd:.6g} ({r.rollouts} rollouts)')
         self.zn = ziegler_nichols.zn_json(by_joint)
-        if (config.bounds == 'zn' and config.zn_source == 'ours') or config.initial_from_zn:
+        if (config.bounds == 'zn' and config.zn_source == 'ours') or config.initial_from_zn \
+                or config.settings.pid:
             self.tuning = SequentialTuning(self._tuning_settings())
         if self.recorder is not None:
             stamp = self._next_stamp()
@@ -125,7 +127,8 @@ class TunerPhases:
         while not tuning.done:
             batch = tuning.ask()
             jobs = [self._submit(Job(c.kp, c.kd, self.task, label=self._candidate_label(c),
-                                     what=self._candidate_name(c))) for c in batch]
+                                     ki=c.ki, plant=c.sample, what=self._candidate_name(c)))
+                    for c in batch]
             if pending is not None:
                 await self._finish_generation(pending)
                 pending = None
@@ -137,7 +140,7 @@ class TunerPhases:
             except ValueError as error:  # The reference rollout did not complete.
                 raise TunerError(str(error)) from None
             if self.recorder is not None:
-                for job, result in zip(jobs, results):
+                for job, result in zip(jobs[::tuning.plants], results):
                     self.recorder.candidate(bag.candidate_values(result, worker=job.worker,
                                                                  joints=self._joints),
                                             self._next_stamp())
@@ -145,6 +148,17 @@ class TunerPhases:
         if pending is not None:
             await self._finish_generation(pending)
         self._warn_bound_hits()
+        self._warn_not_improved()
+
+    def _warn_not_improved(self):
+        """Log one warning per joint whose GA ended no better than the initial gains."""
+        tuning = self.tuning
+        for joint, better in tuning.improved().items():
+            if better is False:
+                self._warn(f'{joint}: warning: the GA ended no better than the initial gains '
+                           f'(its best cost {tuning.results[joint].fun:.6g} is not below '
+                           f'theirs, {tuning.reference_costs[joint]:.6g}); try more '
+                           'generations or seed_initial: true')
 
     def _warn_bound_hits(self):
         """Log one warning per tuned gain that ended at an edge of its interval."""
@@ -163,15 +177,17 @@ class TunerPhases:
     def _candidate_label(self, candidate):
         if self.config.record != 'all':
             return None
+        plant = '' if candidate.sample is None else f'/plant{candidate.sample}'
         if candidate.kind == 'reference':
-            return 'reference'
-        return f'candidate/{candidate.joint}/{candidate.generation}/{candidate.index}'
+            return f'reference{plant}'
+        return f'candidate/{candidate.joint}/{candidate.generation}/{candidate.index}{plant}'
 
     @staticmethod
     def _candidate_name(candidate):
+        plant = '' if candidate.sample is None else f' on sampled plant {candidate.sample}'
         if candidate.kind == 'reference':
-            return 'reference rollout'
-        return f'{candidate.joint} generation {candidate.generation} #{candidate.index}'
+            return f'reference rollout{plant}'
+        return f'{candidate.joint} generation {candidate.generation} #{candidate.index}{plant}'
 
     def _after_batch(self, batch, jobs, records, results):
         """Log the generation; start recording its best; return what to write after it."""
@@ -193,14 +209,20 @@ class TunerPhases:
         generation = first.generation
         rate, eta = self._rate_eta()
         settings = self.config.settings
+        ki = f' Ki={best_x[1]:.6g}' if settings.pid else ''
         self._info(f'{joint} generation {generation}/{settings.generations}: best cost '
-                   f'{best:.6g}, mean {mean:.6g}, best Kp={best_x[0]:.6g} Kd={best_x[1]:.6g}, '
+                   f'{best:.6g}, mean {mean:.6g}, best Kp={best_x[0]:.6g}{ki} '
+                   f'Kd={best_x[-1]:.6g}, '
                    f'evaluations {tuning.evaluations}, {rate:.2f} rollouts/s, ETA {eta:.0f} s')
         values = {'joint': joint, 'generation': generation, 'best_cost': best,
-                  'mean_cost': mean, 'best_kp': best_x[0], 'best_kd': best_x[1],
+                  'mean_cost': mean, 'best_kp': best_x[0], 'best_kd': best_x[-1],
                   'evaluations': tuning.evaluations, 'rollouts_per_s': rate, 'eta_s': eta}
         self._publish_progress(f'{joint} generation {generation}', values)
-        index = next((i for i, c in enumerate(batch) if (c.kp[j], c.kd[j]) == best_x), None)
+        if settings.pid:
+            values['best_ki'] = best_x[1]
+        index = next((i for i, c in enumerate(batch) if c.sample in (None, 0) and (
+            (c.kp[j], c.ki[j], c.kd[j]) if settings.pid else (c.kp[j], c.kd[j])) == best_x),
+            None)
         label = f'best/{joint}/{generation}'
         pending = PendingGeneration(state=state, progress=values, joint=joint)
         if index is None:
@@ -211,8 +233,8 @@ class TunerPhases:
             pending.alias = Alias(label, jobs[index].window, jobs[index].kp, jobs[index].kd)
         elif self.config.record == 'best' and self.recorder is not None:
             c = batch[index]
-            pending.job = self._submit(Job(c.kp, c.kd, self.task, label=label,
-                                           expected=records[index],
+            pending.job = self._submit(Job(c.kp, c.kd, self.task, label=label, ki=c.ki,
+                                           plant=c.sample, expected=records[index],
                                            what=f'best of {joint} generation {generation}'),
                                        front=True)
         return pending
@@ -221,7 +243,7 @@ class TunerPhases:
         kp, kd = self.tuning.gains()
         j = self._joints.index(joint)
         kp, kd = list(kp), list(kd)
-        kp[j], kd[j] = x
+        kp[j], kd[j] = x[0], x[-1]
         return tuple(kp), tuple(kd)
 
     def _index_alias(self, alias):
@@ -284,8 +306,11 @@ class TunerPhases:
 
         self._enter('compare')
         record_it = self.recorder is not None
+        pid = self.config.settings.pid
+        ki = self.tuning.pid_gains()[1] if pid and self.config.mode != 'zn' else None
         jobs = [(label, self._submit(Job(kp, kd, self.task,
                                          label=label if record_it else None,
+                                         ki=ki if label == 'mj-opd' else None,
                                          what=f'comparison {label}')))
                 for label, (kp, kd) in self._comparisons()]
         for label, job in jobs:
@@ -315,10 +340,23 @@ class TunerPhases:
 
     def _write_output(self):
         gains = self._final_gains()
-        if self.config.output and gains is not None:
+        if gains is None:
+            return
+        if self.config.output:
             write_gains(self.config.output, *gains, joints=self._joints)
             self._info(f'wrote the gains to {self.config.output} (a --params-file for '
                        f'pd_controller)')
+        out = self.config.values['ros2_control_out']
+        if out:
+            name = self.config.values['ros2_control_name']
+            robot = self.task.robot
+            try:
+                write_jtc(out, self.summary['gains'], self._joints, robot.torque_limits, name,
+                          robot=robot.name)
+            except ExportError as error:
+                raise TunerError(f'ros2_control_out: {error}') from None
+            self._info(f'wrote the gains to {out} (a joint_trajectory_controller parameter '
+                       f'file, entry {name})')
 
     async def _apply(self):
         gains = self._final_gains()

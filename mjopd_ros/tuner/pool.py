@@ -72,8 +72,10 @@ class Job:
     """
     One rollout to run: gains, task, and whether (and as what) to record it.
 
-    ``future`` is set by the node when the job is submitted; ``tried``, ``failures``,
-    ``worker`` and ``window`` (a :class:`Window` once recorded) are filled as it runs.
+    ``ki`` are the integral gains of a PID candidate (None: PD); ``plant`` the index of
+    its sampled plant (robust objective; None: the nominal plant). ``future`` is set by
+    the node when the job is submitted; ``tried``, ``failures``, ``worker`` and ``window``
+    (a :class:`Window` once recorded) are filled as it runs.
     """
 
     kp: tuple
@@ -81,6 +83,8 @@ class Job:
     task: object
     _: KW_ONLY
     label: str = None
+    ki: tuple = None
+    plant: int = None
     expected: RolloutRecord = None
     what: str = ''
     future: object = None
@@ -92,12 +96,19 @@ class Job:
     def __post_init__(self):
         self.kp = tuple(float(v) for v in self.kp)
         self.kd = tuple(float(v) for v in self.kd)
+        if self.ki is not None:
+            self.ki = tuple(float(v) for v in self.ki)
         self.what = self.what or self.label or 'rollout'
 
 
 @dataclass(eq=False)
 class Worker:
-    """A worker graph as the tuner sees it (``client``: its WorkerClient)."""
+    """
+    A worker graph as the tuner sees it (``client``: its WorkerClient).
+
+    ``plant`` is the sampled plant its plant is set to (None: the nominal one);
+    ``integral`` True once an integral gain was set on its controller.
+    """
 
     namespace: str
     client: object
@@ -106,6 +117,8 @@ class Worker:
     checked: bool = False
     capture: object = None
     rollouts: int = 0
+    plant: int = None
+    integral: bool = False
 
     @property
     def name(self):
@@ -262,6 +275,7 @@ def record_success(job, worker):
 def reinstate(worker):
     """Put a worker on probation back to work (its task is set again before its next job)."""
     worker.task = None
+    worker.checked = False  # A restarted plant has its own settings: set and check them again.
     worker.state = 'free'
 
 

@@ -10,11 +10,15 @@ import time
 from mjopd_ros.client.worker import RolloutError, WorkerClient
 from mjopd_ros.config import plant as plant_config_mod
 from mjopd_ros.config.robot import robot_name
-from mjopd_ros.config.tuner import PROBE_PERIOD, RESCAN_PERIOD, SERVICE_TIMEOUT, WORKER_GRACE
+from mjopd_ros.config.tuner import INPROCESS_NAMESPACE, PROBE_PERIOD, RESCAN_PERIOD
+from mjopd_ros.config.tuner import SERVICE_TIMEOUT, tuner_config, WORKER_GRACE
 from mjopd_ros.config.values import ParameterError
 from mjopd_ros.core.robot import RobotModel
+from mjopd_ros.core.rollout import simulate
+from mjopd_ros.interface.names import NS_PER_S
 from mjopd_ros.tuner import pool
 from mjopd_ros.tuner.errors import TunerError
+from mjopd_ros.tuner.streams import synthesized_streams
 import numpy as np
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rclpy.parameter import Parameter
@@ -115,6 +119,9 @@ class WorkerGraphs:
                 break
             await Yield()
         robot = substeps = None
+        if ready and not self.config.values['robot'] and not self.config.values['urdf'] \
+                and not self.inprocess:
+            await self._described_robot(ready[0])
         for worker in ready:
             try:
                 robot, substeps = await self._check_plant(worker)
@@ -148,9 +155,14 @@ class WorkerGraphs:
         # The task's sensing and noise seed (DESIGN.md section 7), the same for every rollout.
         updates += [Parameter(name, value=config.values[name])
                     for name in plant_config_mod.SENSING_PARAMETERS]
-        if config.friction:
+        robot = getattr(self, '_robot', None)
+        if config.friction and robot is None:
             robot = RobotModel().with_friction(config.friction) if config.paper \
                 else config.robot
+        if config.settings.robust_samples and not config.paper:
+            updates.append(Parameter('payload_kg', Parameter.Type.DOUBLE, 0.0))
+        if robot is not None and (config.friction or config.settings.robust_samples):
+            # The nominal friction (a plant may still hold a sampled plant's).
             updates += [Parameter('friction.viscous', Parameter.Type.DOUBLE_ARRAY,
                                   [float(v) for v in robot.viscous]),
                         Parameter('friction.coulomb', Parameter.Type.DOUBLE_ARRAY,
@@ -182,7 +194,63 @@ class WorkerGraphs:
             raise TunerError(f'{worker.name}/plant joints {list(plant.joints)} differ from '
                              f'{list(config.joints)}')
         worker.checked = True
+        worker.plant = None
         return plant.robot, plant.substeps
+
+    async def _described_robot(self, worker):
+        """Without ``robot`` and ``urdf``: tune the robot the first worker's plant describes."""
+        client = worker.client
+        names = ['robot', 'robot_description']
+        response = await self._await(client.plant_parameters.get_parameters(names),
+                                     SERVICE_TIMEOUT, f'{worker.name}/plant parameters')
+        if response is None or len(response.values) != len(names):
+            raise TunerError(f'{worker.name}/plant parameters got no answer')
+        values = [Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value
+                  for n, v in zip(names, response.values)]
+        described = tuple(v if isinstance(v, str) else '' for v in values)
+        if not any(described) or described[0] == 'paper_2dof' and not described[1]:
+            return  # The paper arm: the parameters' default.
+        try:
+            self.config = tuner_config(getattr(self, '_raw_values', self.config.values),
+                                       described)
+        except ParameterError as error:
+            raise TunerError(f'{worker.name}: {error}') from None
+        self._info(f'robot: {robot_name(self.config.robot)} (joints '
+                   f'{list(self.config.joints)}), as {worker.name}/plant describes it '
+                   f'(robot_description); workers that describe another robot are refused')
+
+    def _plant_values(self, plant):
+        """Return the plant parameters of the nominal plant (None) or of a sampled one."""
+        task = self.task if plant is None else self._plant_tasks[plant]
+        robot = task.robot
+        values = {'friction.viscous': [float(v) for v in robot.viscous],
+                  'friction.coulomb': [float(v) for v in robot.coulomb],
+                  'sensing.seed': int(task.seed)}
+        if not self.config.paper:
+            values['payload_kg'] = 0.0 if plant is None else float(
+                self._plants[plant].payload_kg)
+        return values
+
+    async def _set_plant(self, worker, plant):
+        """Set a sampled plant (or the nominal one) on the worker's plant before its reset."""
+        if worker.plant == plant:
+            return
+        worker.plant = 'unknown'
+        await self._await(worker.client.set_plant_parameters_async(self._plant_values(plant)),
+                          SERVICE_TIMEOUT, f'{worker.name}/plant parameters',
+                          interruptible=False)
+        worker.plant = plant
+
+    def _pid_of(self, worker, job):
+        """Return the integral terms to set with the gains of ``job`` (None: none to set)."""
+        if job.ki is not None:
+            worker.integral = True
+            clamp = self.config.settings.i_clamp
+            return {'ki': job.ki, 'i_clamp_min': [-c for c in clamp], 'i_clamp_max': clamp}
+        if worker.integral:  # A PD rollout after a PID one: no integral term.
+            worker.integral = False
+            return {'ki': (0.0,) * len(job.kp)}
+        return None
 
     async def _configure(self, worker, task):
         """Set ``task`` on the worker's publisher and plant; check the plan equals the core's."""
@@ -232,3 +300,26 @@ class WorkerGraphs:
                 self._info(f'{worker.name}: answers again; back to work')
                 self._dispatch()
                 return
+
+    # -- the in-process backend ----------------------------------------------------------
+    def _run_inprocess(self, job):
+        """Run a job in this process (its sampled plant, its integral terms), as a worker."""
+        task = job.task if job.plant is None else self._plant_tasks[job.plant]
+        if job.ki is None:
+            record = simulate(task, job.kp, job.kd)
+        else:
+            clamp = np.asarray(self.config.settings.i_clamp, dtype=float)
+            record = simulate(task, job.kp, job.kd, job.ki, -clamp, clamp)
+        self.stats['rollouts'] += 1
+        job.worker = INPROCESS_NAMESPACE
+        if job.label is not None:
+            start_ns = (max(self._inprocess_clock_ns, self._stamp_ns) // NS_PER_S + 1) \
+                * NS_PER_S
+            trajectory = job.task.trajectory
+            self._inprocess_clock_ns = start_ns + (trajectory.n_samples - 1) * self._dt_ns
+            self._seen(self._inprocess_clock_ns)
+            self._store(job, INPROCESS_NAMESPACE, record,
+                        synthesized_streams(INPROCESS_NAMESPACE, start_ns, record, trajectory,
+                                            self.task.joints),
+                        start_ns)
+        job.future.set_result(record)
