@@ -18,6 +18,11 @@ Parameters: ``bag`` (required), ``rate`` (0 = as fast as possible, the default;
 namespaces; '/' or '/name' replays every worker there), ``labels`` (only these
 rollouts; empty = all), ``wait_subscribers`` (wait, up to ``wait_timeout``
 seconds, until each stream has that many subscribers).
+
+The robot is republished first on ``robot_description`` (std_msgs/String, transient
+local, the relative name, as robot_state_publisher does: ``/robot_description`` for
+the node in the root namespace): the bag's ``/robot_description`` if it has one, else
+the URDF of its settings (the paper arm: its shipped URDF).
 """
 
 import time
@@ -33,6 +38,7 @@ from mjopd_ros.ros.parameters import check_overrides, declare
 from mjopd_ros.ros.runner import RCLPY, run_node
 from rclpy.duration import Duration
 from rclpy.node import Node
+from std_msgs.msg import String
 
 ACK_TIMEOUT = 10.0
 """Wall seconds to wait for subscribers to acknowledge a rollout's messages."""
@@ -53,6 +59,8 @@ _WATCHED = (names.JOINT_STATES, names.DESIRED_JOINT_STATES, names.JOINT_COMMANDS
             names.PLANNED_TRAJECTORY)
 """The streams whose subscribers ``wait_subscribers`` counts."""
 _LEVELS = {'completed': DiagnosticStatus.OK, 'diverged': DiagnosticStatus.WARN}
+ROBOT_DESCRIPTION = 'robot_description'
+"""The relative topic the robot's URDF is republished on (as robot_state_publisher)."""
 
 
 class ReplayError(Exception):
@@ -64,6 +72,25 @@ def target_namespace(recorded, namespace):
     if namespace == '':
         return recorded
     return names.namespace_name(namespace)
+
+
+def robot_description(reader):
+    """
+    Return the URDF text of the bag ``reader`` opened, or None when it has none.
+
+    Its ``/robot_description`` (the last message) if recorded, else its settings' robot:
+    a URDF robot's text, the paper arm's shipped URDF.
+    """
+    from mjopd_ros.bag.tf import ROBOT_DESCRIPTION_TOPIC
+    from mjopd_ros.config.robot import description_of
+
+    text = None
+    if ROBOT_DESCRIPTION_TOPIC in reader.topics:
+        for _, msgtype, _, data in reader.messages([ROBOT_DESCRIPTION_TOPIC]):
+            text = bag.deserialize(msgtype, data).data
+    if text:
+        return text
+    return description_of(reader.task.robot) or None
 
 
 class BagReplay(Node):
@@ -90,6 +117,12 @@ class BagReplay(Node):
         check_overrides(self)
         self.reader = bag.BagReader(self.path)  # BagError for a bad bag.
         self.run_data = self.reader.read(labels=())
+        self.description = robot_description(self.reader)
+        self._description_pub = None
+        if self.description is not None:
+            self._description_pub = self.create_publisher(String, ROBOT_DESCRIPTION,
+                                                          qos.latched(1))
+            self._description_pub.publish(String(data=self.description))
         self._stream_pubs = {}
         self._ended = 0
         self._status_pubs = {}
@@ -196,7 +229,8 @@ class BagReplay(Node):
             for entry in queue:
                 self._end_rollout(entry)
         self._acknowledged(list(self._stream_pubs.values())
-                           + list(self._status_pubs.values()))
+                           + list(self._status_pubs.values())
+                           + ([self._description_pub] if self._description_pub else []))
         count = sum(len(q) for q in self.rollouts.values())
         self.get_logger().info(f'replayed {sent} messages of {count} rollouts from '
                                f'{self.path}')

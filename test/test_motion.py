@@ -104,7 +104,7 @@ def test_a_bag_without_a_urdf_gets_no_figure_and_says_why(tmp_path):
     old = SimpleNamespace(settings={}, task=SimpleNamespace(robot=SimpleNamespace(urdf=None)),
                           rollout={'mj-opd': entry}.get)
     names, note = evaluate.motion_figure(old, tmp_path)
-    assert names == [] and note.startswith('No motion figure: the bag\'s settings hold no URDF')
+    assert names == [] and note.startswith("No motion figure: the bag's settings hold no URDF")
     paper = SimpleNamespace(settings={}, task=task, rollout={'mj-opd': entry}.get)
     names, note = evaluate.motion_figure(paper, tmp_path)
     assert names == [motion.MOTION_FIGURE] and note is None

@@ -195,7 +195,7 @@ def motion_source(robot, joints):
     joints = JOINT_NAMES if paper else joints  # The shipped URDF's names, in chain order.
     urdf = description_of(robot) if paper else getattr(robot, 'urdf', None)
     if not urdf:
-        return None, None, ('no motion figure: the bag\'s settings hold no URDF of the robot '
+        return None, None, ("no motion figure: the bag's settings hold no URDF of the robot "
                             '(a bag from before URDFs were recorded)')
     try:
         kinematics = Kinematics(urdf, joints)
