@@ -247,7 +247,7 @@ def _check_field(topic, msgtype, field, names, label=None):
 def test_foxglove_layout_names_topics_of_a_tuner_bag(tuner_bag):
     layout = json.loads((LAYOUTS / 'foxglove.json').read_text())
     topics, names = _bag_topics(tuner_bag)
-    paths = [p for panel in layout['configById'].values() for p in panel['paths']]
+    paths = [p for panel in layout['configById'].values() for p in panel.get('paths', ())]
     assert len(paths) >= 10
     meanings = []
     for path in paths:
@@ -266,6 +266,31 @@ def test_foxglove_layout_names_topics_of_a_tuner_bag(tuner_bag):
             return [node]
         return panels(node['first']) + panels(node['second'])
     assert sorted(panels(layout['layout'])) == sorted(layout['configById'])
+
+
+@pytest.mark.ros
+def test_foxglove_3d_panel_shows_the_robot_of_a_tuner_bag(tuner_bag):
+    """The 3D panel: the URDF from /robot_description, the frames from /tf_static and /tf."""
+    layout = json.loads((LAYOUTS / 'foxglove.json').read_text())
+    panels = [k for k in layout['configById'] if k.startswith('3D!')]
+    assert len(panels) == 1
+    panel = layout['configById'][panels[0]]
+    urdf = [layer for layer in panel['layers'].values() if layer['layerId'] == 'foxglove.Urdf']
+    assert len(urdf) == 1 and urdf[0]['visible']
+    assert urdf[0]['sourceType'] == 'topic' and urdf[0]['topic'] == '/robot_description'
+    assert panel['topics']['/robot_description'] == {'visible': False}  # Drawn once.
+    assert 'followTf' not in panel  # The root link differs per robot: Foxglove's default.
+    topics, _ = _bag_topics(tuner_bag)
+    assert topics['/robot_description'] == 'std_msgs/msg/String'
+    assert topics['/tf'] == topics['/tf_static'] == 'tf2_msgs/msg/TFMessage'
+    with bag.BagReader(tuner_bag) as reader:
+        description = [bag.deserialize(t, d).data
+                       for _, t, _, d in reader.messages(['/robot_description'])]
+        frames = {tf.child_frame_id for _, t, _, d in reader.messages(['/tf', '/tf_static'])
+                  for tf in bag.deserialize(t, d).transforms}
+    assert len(description) == 1 and '<robot' in description[0]
+    links = {link.get('name') for link in ElementTree.fromstring(description[0]).iter('link')}
+    assert frames and frames <= links  # Every frame the 3D panel gets is a URDF link.
 
 
 @pytest.mark.ros
