@@ -90,6 +90,10 @@ RESULT_PARAMETERS = tuple(name for name in PARAMETERS if name not in (
     'resume', 'output', 'apply', 'compare', *EXPORT_PARAMETERS))
 """Parameters that change the result; a resumed run must have the same values."""
 
+ROBOT_VALUES = ('task.start_positions', 'task.goal_positions', 'joint_order', 'initial_kp',
+                'initial_kd', 'zn_kp', 'zn_kd', 'initial_ki', 'i_clamp', 'bounds', 'zn_source')
+"""Parameters whose valid values depend on the robot (checked once it is known)."""
+
 TICK = 0.05
 """Wall seconds between the executor wake-ups that check for a stop request."""
 

@@ -15,9 +15,11 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from mjopd_ros import bag
 from mjopd_ros.client.worker import RolloutError
 from mjopd_ros.config.tuner import (INPROCESS_NAMESPACE, MATCH_SETTLE, MATCH_TIMEOUT,
-                                    PARAMETERS, RECORD_ATTEMPTS, STREAM_WAIT, TICK,
+                                    PARAMETERS, RECORD_ATTEMPTS, ROBOT_VALUES,
+                                    STREAM_WAIT, TICK,
                                     tuner_config, zn_search_bounds)
 from mjopd_ros.config.tuner_controller import zn_table
+from mjopd_ros.config.values import ParameterError
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.robust import sample_plants, sampled_task
 from mjopd_ros.core.rollout import FAILED, Task
@@ -57,7 +59,13 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
                   for name, default in PARAMETERS.items()}
         check_overrides(self)
         self._raw_values = values
-        self.config = tuner_config(values)
+        try:
+            self.config = tuner_config(values)
+        except ParameterError:
+            if values['robot'] or values['urdf'] or values['backend'] != 'graph':
+                raise
+            # The robot is the first worker's (its robot_description): checked with it then.
+            self.config = tuner_config(dict(values, **{n: PARAMETERS[n] for n in ROBOT_VALUES}))
         self.stop = stop if stop is not None else RunStop()
         self.exit_status = None
         self.summary = None
@@ -150,6 +158,7 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
         reason = ''
         try:
             await self._setup()
+            config = self.config  # Rebuilt for the robot the first worker describes.
             if (config.mode in ('zn', 'zn+ga') or config.zn_first) and self.zn is None:
                 await self._zn_phase()
             if config.mode in ('ga', 'zn+ga'):
@@ -200,6 +209,7 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
             substeps = config.substeps
         else:
             robot, substeps = await self._setup_workers()
+            config = self.config  # Rebuilt for the robot the first worker describes.
         self.task = Task(start=config.start, goal=config.goal, duration=config.duration,
                          control_period=config.control_period, substeps=substeps,
                          robot=robot, sensing=config.sensing, seed=config.seed)

@@ -209,12 +209,14 @@ class WorkerGraphs:
                   for n, v in zip(names, response.values)]
         described = tuple(v if isinstance(v, str) else '' for v in values)
         if not any(described) or described[0] == 'paper_2dof' and not described[1]:
-            return  # The paper arm: the parameters' default.
+            described = None  # The paper arm: the parameters' default.
         try:
             self.config = tuner_config(getattr(self, '_raw_values', self.config.values),
                                        described)
         except ParameterError as error:
             raise TunerError(f'{worker.name}: {error}') from None
+        if described is None:
+            return
         self._info(f'robot: {robot_name(self.config.robot)} (joints '
                    f'{list(self.config.joints)}), as {worker.name}/plant describes it '
                    f'(robot_description); workers that describe another robot are refused')
