@@ -1,5 +1,7 @@
 """
 ``mjopd evaluate`` end to end on a UR5e bag: report, tables and figures, a row per joint.
+
+The bag comes from ``mjopd tune --robot ur5e`` (in-process, a small GA).
 """
 
 import json
