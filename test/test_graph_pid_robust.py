@@ -55,7 +55,11 @@ def test_graph_robust_pid_writes_the_export_and_the_warnings_as_inprocess(tmp_pa
     text_in = _tune(*args, '--ros2-control', str(tmp_path / 'in.yaml'), json_out=False)
     text_graph = _tune('--backend', 'graph', '--workers', '2', *args, '--ros2-control',
                        str(tmp_path / 'graph.yaml'), json_out=False)
-    assert text_graph == text_in
+
+    def result(text):  # In-process prints progress lines too (the node logs them).
+        return [line for line in text.splitlines()
+                if not line.startswith('reference rollout') and ' generation ' not in line]
+    assert result(text_graph) == result(text_in)
     assert (tmp_path / 'graph.yaml').read_text() == (tmp_path / 'in.yaml').read_text()
     assert 'arm_controller:' in (tmp_path / 'graph.yaml').read_text()
 
