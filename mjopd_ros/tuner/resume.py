@@ -67,7 +67,9 @@ def read_resume_run(path, on_recover=None):
         raise TunerError(f'resume: {error.first}') from None
 
 
-ADDED_PARAMETERS = ('bounds', 'kp_factors', 'kd_factors', 'zn_source')
+ADDED_PARAMETERS = ('bounds', 'kp_factors', 'kd_factors', 'zn_source', 'controller',
+                    'initial_ki', 'i_clamp', 'robust_samples', 'robust_aggregate',
+                    'robust_seed', 'seed_initial')
 """Result parameters added after the first bags were written (absent means the default)."""
 
 
