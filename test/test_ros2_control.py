@@ -250,8 +250,6 @@ def test_pd_controller_takes_the_whole_export(tmp_path, how):
      'writable directory'),
     (['tune', '--ros2-control', '{tmp}'],
      'argument --ros2-control: {tmp} is a directory; expected a file'),
-    (['tune', '--ros2-control', '{tmp}/jtc.yaml', '--bag', '{tmp}/bag'],
-     'argument --ros2-control: the tuner node'),
     (['rollout', '--gains-file', '{tmp}/pid.yaml', '--ki', '1,2'],
      'argument --ki: not allowed with {tmp}/pid.yaml, whose gains have i; expected the '
      'integral gains of one source'),

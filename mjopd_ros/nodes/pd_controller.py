@@ -29,7 +29,7 @@ import sys
 
 from mjopd_ros.config import controller
 from mjopd_ros.config import robot as robot_config
-from mjopd_ros.config.values import ParameterError, to_joints
+from mjopd_ros.config.values import ParameterError
 from mjopd_ros.core.joints import reorder_joints
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
@@ -58,15 +58,7 @@ class PdController(Node):
         self._ready = False
         self._gain_names = {}
         self.add_on_set_parameters_callback(self.parameters_callback)
-        robot = {name: parameters.declare(self, name, default, read_only=True)
-                 for name, default in robot_config.ROBOT_PARAMETERS.items()}
-        model = robot_config.node_robot(robot['robot'], robot['robot_description'])
-        default_joints = list(names.DEFAULT_JOINTS) if robot_config.is_paper(model) \
-            else list(model.joints)
-        given = parameters.declare(self, 'joints', default_joints, read_only=True)
-        self.joints = robot_config.check_joints(
-            to_joints(given, size=len(given) if isinstance(given, (list, tuple))
-                      and not robot_config.is_paper(model) else 2), model, 'pd_controller')
+        model, self.joints = parameters.declare_robot(self, 'pd_controller')
         n = len(self.joints)
         self.kp = [0.0] * n
         self.kd = [0.0] * n

@@ -16,9 +16,8 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from mjopd_ros.config import robot as robot_config
 from mjopd_ros.config import trajectory as task
-from mjopd_ros.config.values import ParameterError, to_bool, to_float, to_joints
+from mjopd_ros.config.values import ParameterError, to_bool, to_float
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
@@ -46,15 +45,7 @@ class TrajectoryPublisher(Node):
         super().__init__(self.NODE_NAME, **kwargs)
         self._ready = False
         self.add_on_set_parameters_callback(self.parameters_callback)
-        robot = {name: parameters.declare(self, name, default, read_only=True)
-                 for name, default in robot_config.ROBOT_PARAMETERS.items()}
-        model = robot_config.node_robot(robot['robot'], robot['robot_description'])
-        default_joints = list(names.DEFAULT_JOINTS) if robot_config.is_paper(model) \
-            else list(model.joints)
-        given = parameters.declare(self, 'joints', default_joints, read_only=True)
-        self.joints = robot_config.check_joints(
-            to_joints(given, size=len(given) if isinstance(given, (list, tuple))
-                      and not robot_config.is_paper(model) else 2), model, 'trajectory_publisher')
+        model, self.joints = parameters.declare_robot(self, 'trajectory_publisher')
         self.lockstep = to_bool(parameters.declare(self, 'lockstep', True, read_only=True),
                                 'lockstep')
         for name, default in task.robot_defaults(model, self.joints).items():

@@ -44,6 +44,7 @@ from mjopd_ros.config.values import ROS_BUILTIN_PARAMETERS
 from mjopd_ros.interface import names
 from mjopd_ros.params.rcl_yaml import load_params_yaml
 from mjopd_ros.params.rcl_yaml import NO_VALUE  # noqa: F401 - part of this module's API
+from mjopd_ros.params.rcl_yaml import node_names
 from mjopd_ros.params.rcl_yaml import ParamsFileError
 from mjopd_ros.params.rcl_yaml import parse_params_file
 from mjopd_ros.params.rcl_yaml import rcl_scalar  # noqa: F401 - part of this module's API
@@ -132,16 +133,7 @@ def _candidate_names(entries, node, namespaces):
     """Return the fully qualified names of ``node`` that the entries may apply to."""
     if namespaces is not None:
         return [f'{ns.rstrip("/")}/{node}' for ns in namespaces]
-    names = []
-    for key, _, _, _ in entries:
-        tokens = (key if key.startswith('/') else f'/{key}')[1:].split('/')
-        if tokens[-1] not in ('*', '**', node):
-            continue
-        namespace = ''.join(f'/{"x" if token == "*" else token}' for token in tokens[:-1]
-                            if token != '**')
-        if f'{namespace}/{node}' not in names:
-            names.append(f'{namespace}/{node}')
-    return names
+    return node_names(entries, node)
 
 
 def check_params_data(data, path, nodes=WORKER_NODES, namespaces=None):

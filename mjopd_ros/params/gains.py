@@ -27,6 +27,7 @@ import json
 import math
 
 from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.params.rcl_yaml import node_names
 from mjopd_ros.params.rcl_yaml import ParamsFileError
 from mjopd_ros.params.rcl_yaml import parse_params_text
 import yaml
@@ -72,24 +73,10 @@ def _joint_gains(values, path):
             for joint, entry in by_joint.items()}
 
 
-def _controller_names(entries):
-    """Return the node names a ``pd_controller`` may have that the entries apply to."""
-    names = []
-    for key, _, _, _ in entries:
-        tokens = (key if key.startswith('/') else f'/{key}')[1:].split('/')
-        if tokens[-1] not in ('*', '**', CONTROLLER):
-            continue
-        namespace = ''.join(f'/{"x" if token == "*" else token}' for token in tokens[:-1]
-                            if token != '**')
-        if f'{namespace}/{CONTROLLER}' not in names:
-            names.append(f'{namespace}/{CONTROLLER}')
-    return names
-
-
 def _gains_of_entries(entries, path):
     """Return the gains the entries give a ``pd_controller``, else those of the only entry."""
     found = {}
-    for fqn in _controller_names(entries):
+    for fqn in node_names(entries, CONTROLLER):
         values = {}
         for _, regex, entry_values, _ in entries:  # Later entries win, as in rclpy.
             if regex.fullmatch(fqn):

@@ -393,3 +393,22 @@ def parse_params_file(data, path):
     if isinstance(data, Entries):
         return data
     return parse_params_text(yaml.dump(data, default_flow_style=False), path)
+
+
+def node_names(entries, node):
+    """
+    Return the fully qualified names of ``node`` that parsed entries may apply to.
+
+    Each entry's key (``/**``, ``/**/node``, ``/ns/node``, ``node``, ``/*/node``) names
+    a namespace pattern; ``*`` stands for one namespace token (``x``).
+    """
+    names = []
+    for key, _, _, _ in entries:
+        tokens = (key if key.startswith('/') else f'/{key}')[1:].split('/')
+        if tokens[-1] not in ('*', '**', node):
+            continue
+        namespace = ''.join(f'/{"x" if token == "*" else token}' for token in tokens[:-1]
+                            if token != '**')
+        if f'{namespace}/{node}' not in names:
+            names.append(f'{namespace}/{node}')
+    return names
