@@ -13,6 +13,7 @@ from diagnostic_msgs.msg import KeyValue
 from mjopd_ros import bag
 from mjopd_ros.client.worker import RolloutError
 from mjopd_ros.config.tuner import SERVICE_TIMEOUT, ZN_TOPIC
+from mjopd_ros.config.tuner_controller import zn_table
 from mjopd_ros.core import gains as core_gains
 from mjopd_ros.core import ziegler_nichols
 from mjopd_ros.core.robot import JOINT_NAMES
@@ -288,17 +289,24 @@ class TunerPhases:
 
     # -- comparison, outputs -----------------------------------------------------------
     def _comparisons(self):
+        """Return ``(label, (kp, kd), ki)`` of the comparison rollouts (ki None: PD)."""
+        pid = self.config.settings.pid
         zn_gains = self.config.zn_gains
+        zn_ki = None
+        if pid and self.zn is not None:  # The baseline of PID tuning: our ZN-PID gains.
+            kp, zn_ki, kd = zn_table(self.zn, self._joints, True)
+            zn_gains = (kp, kd)
         if zn_gains is None and self.zn is not None:
             zn_gains = zn_gains_of(self.zn, self._joints)
         if zn_gains is None and self.config.paper:
             zn_gains = core_gains.preset('zn-pd-paper')
-        out = [] if zn_gains is None else [('zn-pd', zn_gains)]
+        out = [] if zn_gains is None else [('zn-pd', zn_gains, zn_ki)]
         if self.config.mode != 'zn':
-            out.append(('mj-opd', self.tuning.gains()))
+            kp, ki, kd = self.tuning.pid_gains()
+            out.append(('mj-opd', (kp, kd), ki if pid else None))
         if self.config.paper:  # The paper's gains are its arm's.
-            out += [('zn-pd-paper', core_gains.preset('zn-pd-paper')),
-                    ('mj-opd-paper', core_gains.preset('mj-opd-paper'))]
+            out += [('zn-pd-paper', core_gains.preset('zn-pd-paper'), None),
+                    ('mj-opd-paper', core_gains.preset('mj-opd-paper'), None)]
         return out
 
     async def _compare_phase(self):
@@ -306,13 +314,10 @@ class TunerPhases:
 
         self._enter('compare')
         record_it = self.recorder is not None
-        pid = self.config.settings.pid
-        ki = self.tuning.pid_gains()[1] if pid and self.config.mode != 'zn' else None
         jobs = [(label, self._submit(Job(kp, kd, self.task,
-                                         label=label if record_it else None,
-                                         ki=ki if label == 'mj-opd' else None,
+                                         label=label if record_it else None, ki=ki,
                                          what=f'comparison {label}')))
-                for label, (kp, kd) in self._comparisons()]
+                for label, (kp, kd), ki in self._comparisons()]
         for label, job in jobs:
             record = await self._await(job.future)
             if record.q.shape[0] >= 2:
