@@ -50,11 +50,14 @@ def test_robots_json_lists_every_shipped_robot(capsys):
     (['tune', '--robot', 'ur5e', '--zn-source', 'paper'],
      r"argument --zn-source: paper is the paper arm's ZN-PD gains; expected ours"),
     (['rollout', '--kp', '1,2,3', '--kd', '1,2,3'], r'argument --kp: 3 values given'),
+    (['bench', 'core', '--urdf', '/nonexistent.urdf'], r'argument --urdf: cannot read'),
+    (['bench', 'core', '--robot', 'ur5e', '--urdf', 'x.urdf'], r'not allowed with argument'),
 ])
 def test_per_joint_flags_are_counted_and_checked(argv, match, capsys):
     status, out, err = run_cli(argv, capsys)
     assert status == 2 and out == ''
-    assert err.count('\n') == 1 and err.startswith(f'mjopd {argv[0]}: error: ')
+    verb = ' '.join(argv[:2]) if argv[0] == 'bench' else argv[0]
+    assert err.count('\n') == 1 and err.startswith(f'mjopd {verb}: error: ')
     assert re.search(match, err), err
 
 

@@ -10,6 +10,7 @@ ZN intervals, as ``mjopd tune --robot NAME`` does (the ZN experiment is not time
 """
 
 import json
+import os
 import statistics
 import time
 
@@ -37,6 +38,22 @@ def tuning_settings(task):
                           bounds=zn_bounds(kp, kd, joints=task.joints))
 
 
+def _robot(parser, args):
+    """Return the robot of ``--robot`` / ``--urdf`` (one line and exit 2 if it is bad)."""
+    if args.urdf is None:
+        return robot_model(args.robot)
+    try:
+        with open(args.urdf, encoding='utf-8') as f:
+            text = f.read()
+    except (OSError, UnicodeDecodeError) as exc:
+        parser.error(f'argument --urdf: cannot read {args.urdf} '
+                     f'({getattr(exc, "strerror", None) or exc}); expected a URDF file')
+    try:
+        return robot_model(urdf=text, urdf_name=os.path.splitext(os.path.basename(args.urdf))[0])
+    except ValueError as exc:
+        parser.error(f'argument --urdf: {exc}')
+
+
 def _goal(value, unit):
     return f' (goal <= {value:g} {unit})' if value is not None else ''
 
@@ -49,14 +66,17 @@ def bench_main(argv=None):
                         help='rollouts to time (1 to 100000), default 200')
     parser.add_argument('--ga-runs', type=integer(1, 100), default=3, metavar='N',
                         help='full GA runs to time (1 to 100), default 3')
-    parser.add_argument('--robot', type=choice('robot', SHIPPED), default=PAPER,
-                        metavar='NAME', help=f'a shipped robot ({", ".join(SHIPPED)}), '
-                                             f'default {PAPER}')
+    robot = parser.add_mutually_exclusive_group()
+    robot.add_argument('--robot', type=choice('robot', SHIPPED), default=PAPER,
+                       metavar='NAME', help=f'a shipped robot ({", ".join(SHIPPED)}), '
+                                            f'default {PAPER}')
+    robot.add_argument('--urdf', default=None, metavar='FILE',
+                       help='instead of --robot: a serial arm as a URDF file')
     parser.add_argument('--json', action='store_true',
                         help='print {"robot", "joints", "rollout_ms", "ga_s", '
                              '"ga_evaluations"}')
     args = parser.parse_args(argv)
-    task = for_robot(robot_model(args.robot))
+    task = for_robot(_robot(parser, args))
     if isinstance(task.robot, RobotModel):
         kp, kd = preset('zn-pd-paper')
     else:
