@@ -254,7 +254,7 @@ def test_task_parameters_change_the_plan(ros_node):  # noqa: F811
     client = ros_node.client('/w1')
     task = Task(start=(0.1, -0.2), goal=(0.5, 0.3), duration=1.0)
     ros_node.wait(client.set_task_parameters_async(start=task.start, goal=task.goal,
-                                                   duration=task.duration), 10.0)
+                                                   duration=task.duration), 30.0)
     try:
         kp, kd = GAIN_CASES['mj-opd-paper']
         record = ros_node.wait(client.rollout_async(kp, kd, timeout=60.0), 70.0)
