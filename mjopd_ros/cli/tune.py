@@ -10,7 +10,7 @@ import json
 import os
 import sys
 
-from mjopd_ros.cli.args import add_compose_argument, bad, new_directory, UsageError
+from mjopd_ros.cli.args import add_compose_argument, bad, integer, new_directory, UsageError
 from mjopd_ros.cli.args import writable_file
 from mjopd_ros.cli.controller_options import add_integral_arguments, add_tuning_arguments
 from mjopd_ros.cli.options import add_ga_arguments, add_gains_arguments, add_task_arguments
@@ -19,6 +19,7 @@ from mjopd_ros.cli.options import settings_from_args, task_from_args, timeout_ty
 from mjopd_ros.cli.options import workers_type
 from mjopd_ros.cli.zn import run_zn
 from mjopd_ros.core.bounds import zn_gains_of
+from mjopd_ros.core.parallel import MAX_JOBS
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.tuning import tune_inprocess
 from mjopd_ros.core.ziegler_nichols import zn_pid_gains
@@ -68,6 +69,9 @@ def add_arguments(parser):
                         'default 30')
     p.add_argument('--json', action='store_true', help='print JSON')
     p.add_argument('--quiet', action='store_true', help='no progress lines')
+    p.add_argument('--jobs', type=integer(1, MAX_JOBS), default=1, metavar='N',
+                   help=f"in-process: processes to spread each generation's rollouts over (1 "
+                        f'to {MAX_JOBS}; the result is the same), default 1')
     p.add_argument('--out', metavar='FILE', type=writable_file,
                    help='write the tuned gains as a parameter file (pd_controller '
                         '--params-file; mjopd rollout --gains-file)')
@@ -293,6 +297,9 @@ def main(args):
                          '--backend graph')
     check_export_flags(args)
     if args.backend == 'graph' or args.bag or args.resume:
+        if args.jobs != 1:
+            raise UsageError('argument --jobs: spreads in-process rollouts; expected --workers '
+                             'N with --backend graph, --bag or --resume')
         return main_node(args)
     if args.mode != 'ga':
         raise UsageError(f'argument --mode: {args.mode} needs the tuner node; expected --mode '
@@ -317,7 +324,7 @@ def main(args):
         if not args.json and not args.quiet:
             print(progress_line(tuning, results), flush=True)
 
-    tuning = tune_inprocess(task, settings, callback=report)
+    tuning = tune_inprocess(task, settings, callback=report, jobs=args.jobs)
     summary = tuning.summary()
     write_export(args, task, summary)
     if args.json:

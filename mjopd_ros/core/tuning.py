@@ -21,6 +21,7 @@ own plant's costs) and a candidate's cost is the aggregate of its S costs
 from mjopd_ros.core.bounds import bound_hits, HIT_TOLERANCE
 from mjopd_ros.core.ga import GeneticSolver
 from mjopd_ros.core.objective import Evaluation, Objective
+from mjopd_ros.core.parallel import RolloutPool
 from mjopd_ros.core.robust import aggregate, sample_plants, sampled_task
 from mjopd_ros.core.rollout import simulate
 from mjopd_ros.core.tuning_settings import Candidate, CandidateResult  # noqa: F401
@@ -323,7 +324,7 @@ class SequentialTuning:
         return self
 
 
-def tune_inprocess(task, settings=None, *, callback=None):
+def tune_inprocess(task, settings=None, *, callback=None, jobs=1):
     """
     Run the whole tuning with in-process rollouts.
 
@@ -335,6 +336,9 @@ def tune_inprocess(task, settings=None, *, callback=None):
         What to run.
     callback : callable or None
         Called with the list of CandidateResults after every batch.
+    jobs : int
+        Processes to spread each batch's rollouts over (1: this process;
+        :class:`~mjopd_ros.core.parallel.RolloutPool`); the result is the same.
 
     Returns
     -------
@@ -344,21 +348,30 @@ def tune_inprocess(task, settings=None, *, callback=None):
     """
     tuning = SequentialTuning(settings)
     s = tuning.settings
-    tasks = [sampled_task(task, p) for p in sample_plants(task.robot, s.robust_samples,
-                                                          s.robust_seed)]
+    tasks = [task] + [sampled_task(task, p) for p in sample_plants(
+        task.robot, s.robust_samples, s.robust_seed)]
     clamp = None if not s.pid else np.asarray(s.i_clamp, dtype=float)
-    while not tuning.done:
-        batch = tuning.ask()
-        records = []
-        for c in batch:
-            run = task if c.sample is None else tasks[c.sample]
-            if c.ki is None:
-                records.append(simulate(run, c.kp, c.kd))
+
+    def job(c):
+        integral = None if c.ki is None else (c.ki, -clamp, clamp)
+        return (0 if c.sample is None else c.sample + 1, c.kp, c.kd, integral)
+
+    pool = None if jobs == 1 else RolloutPool(tasks, jobs)
+    try:
+        while not tuning.done:
+            batch = [job(c) for c in tuning.ask()]
+            if pool is None:
+                records = [simulate(tasks[i], kp, kd) if integral is None
+                           else simulate(tasks[i], kp, kd, *integral)
+                           for i, kp, kd, integral in batch]
             else:
-                records.append(simulate(run, c.kp, c.kd, c.ki, -clamp, clamp))
-        results = tuning.tell(records)
-        if callback is not None:
-            callback(tuning, results)
+                records = pool.run(batch)
+            results = tuning.tell(records)
+            if callback is not None:
+                callback(tuning, results)
+    finally:
+        if pool is not None:
+            pool.close()
     return tuning
 
 

@@ -1,0 +1,85 @@
+"""
+A tuning batch's rollouts spread over worker processes, each record unchanged.
+
+:class:`RolloutPool` starts ``jobs`` processes with an explicit ``spawn`` context (never
+a fork of a process that may hold DDS threads), gives each the run's tasks once (the
+nominal and the sampled plants), and sends it only the gains of a rollout; a worker
+returns the rollout's own arrays (state, torque, what the controller saw) and the
+parent rebuilds the record with the planned trajectory it already has, so the records,
+and every result built from them, equal those of a serial run bit for bit.
+"""
+
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+import multiprocessing
+
+from mjopd_ros.core.robot import RobotModel
+from mjopd_ros.core.rollout import RolloutRecord, simulate
+
+MAX_JOBS = 32
+"""The most worker processes of a pool."""
+
+_TASKS = []
+
+
+def _initialize(tasks):
+    """Keep the run's tasks in the worker process."""
+    _TASKS[:] = tasks
+
+
+def _rollout(job):
+    """Run one rollout in a worker; return its own arrays (not the planned trajectory)."""
+    index, kp, kd, integral = job
+    task = _TASKS[index]
+    record = simulate(task, kp, kd) if integral is None else simulate(task, kp, kd, *integral)
+    return record.q, record.qd, record.tau, record.status, record.qm, record.qdm, \
+        record.command, record.seed
+
+
+class RolloutPool:
+    """
+    Worker processes for the rollouts of one tuning run.
+
+    Parameters
+    ----------
+    tasks : sequence of Task
+        The run's tasks: index 0 the nominal task, then the sampled plants.
+    jobs : int
+        Worker processes (2 to :data:`MAX_JOBS`).
+
+    """
+
+    def __init__(self, tasks, jobs):
+        if isinstance(jobs, bool) or not isinstance(jobs, int) or not 2 <= jobs <= MAX_JOBS:
+            raise ValueError(f'jobs must be an integer from 2 to {MAX_JOBS}, got {jobs!r}')
+        self.tasks = list(tasks)
+        self.jobs = jobs
+        self.executor = ProcessPoolExecutor(
+            max_workers=jobs, mp_context=multiprocessing.get_context('spawn'),
+            initializer=_initialize, initargs=(self.tasks,))
+
+    def run(self, jobs):
+        """Return the records of ``(task index, kp, kd, integral or None)`` jobs, in order."""
+        chunk = max(1, len(jobs) // (4 * self.jobs))
+        records = []
+        for (index, *_), arrays in zip(jobs, self.executor.map(_rollout, jobs,
+                                                               chunksize=chunk)):
+            task = self.tasks[index]
+            q, qd, tau, status, qm, qdm, command, seed = arrays
+            joints = None if isinstance(task.robot, RobotModel) else task.joints
+            record = RolloutRecord.from_arrays(task.trajectory, q, qd, tau, status=status,
+                                               joints=joints)
+            records.append(replace(record, qm=qm, qdm=qdm, command=command, seed=seed))
+        return records
+
+    def close(self):
+        """Stop the worker processes."""
+        self.executor.shutdown(wait=True, cancel_futures=True)
+
+    def __enter__(self):
+        """Return the pool."""
+        return self
+
+    def __exit__(self, *exc):
+        """Stop the worker processes."""
+        self.close()
