@@ -54,9 +54,9 @@ class RolloutPool:
             raise ValueError(f'jobs must be an integer from 2 to {MAX_JOBS}, got {jobs!r}')
         self.tasks = list(tasks)
         self.jobs = jobs
-        self.executor = ProcessPoolExecutor(
-            max_workers=jobs, mp_context=multiprocessing.get_context('spawn'),
-            initializer=_initialize, initargs=(self.tasks,))
+        context = multiprocessing.get_context('spawn')  # Never fork: DDS may hold threads.
+        self.executor = ProcessPoolExecutor(jobs, mp_context=context,
+                                            initializer=_initialize, initargs=(self.tasks,))
 
     def run(self, jobs):
         """Return the records of ``(task index, kp, kd, integral or None)`` jobs, in order."""
