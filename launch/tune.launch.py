@@ -79,13 +79,17 @@ def tuner_node(workers, tuner_params_file, directory=None, robot=None):
     """
     Return the tuner's Node action, its ``workers`` set to those of ``workers`` graphs.
 
-    ``robot`` holds the tuner's ``robot`` / ``urdf`` parameters ('' values left out).
+    ``robot`` holds the tuner's ``robot`` / ``urdf`` parameters ('' values left out). A
+    robot other than the paper arm searches the ZN intervals of our own ZN experiment,
+    as ``mjopd tune --robot NAME`` does (the paper's box and ZN gains are its arm's).
     """
     parameters = [tuner_params_file] if tuner_params_file else []
     parameters.append(workers_params_file(workers, directory))
     robot = {name: value for name, value in (robot or {}).items() if value}
     if robot:
         parameters.append(robot)
+        if robot.get('urdf') or robot.get('robot', 'paper_2dof') != 'paper_2dof':
+            parameters.append({'bounds': 'zn', 'zn_source': 'ours'})
     return Node(package='mjopd_ros', executable='tuner', name='tuner',
                 parameters=parameters, output='screen')
 
