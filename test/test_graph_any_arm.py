@@ -9,6 +9,7 @@ the PID refusals, the ``robot_description`` topic, and a start that names joints
 URDF does not have.
 """
 
+import contextlib
 from dataclasses import replace
 import subprocess
 import sys
@@ -35,19 +36,18 @@ SENSING = Sensing(encoder_counts=2 ** 17, position_noise=1e-5, velocity_estimate
                   velocity_filter_hz=100.0, command_delay=1, torque_rate_limit=1000.0)
 
 
-@pytest.fixture(scope='module')
-def ur5e_graph(tmp_path_factory):
-    """Yield ``(ros, client, task)``: one composed UR5e worker in the root namespace."""
-    log = tmp_path_factory.mktemp('graph') / 'nodes.log'
+@contextlib.contextmanager
+def ur5e_worker(log, compose, name):
+    """Yield ``(ros, client, task)``: one UR5e worker in the root namespace, then stop it."""
     task = for_robot(robot_model(ROBOT), duration=0.3)
     with open(log, 'w') as output:
-        graph = GraphBringup(1, compose=True, node_parameters={'robot': ROBOT},
+        graph = GraphBringup(1, compose=compose, node_parameters={'robot': ROBOT},
                              stdout=output, stderr=subprocess.STDOUT)
         graph.start()
         ros = None
         try:
             assert graph.wait_ready(120.0), log.read_text()[-2000:]
-            ros = RosTestNode('mjopd_test_graph_any_arm')
+            ros = RosTestNode(name)
             client = ros.client('')
             assert client.wait_for_services(30.0)
             ros.wait(client.set_task_parameters_async(
@@ -59,6 +59,14 @@ def ur5e_graph(tmp_path_factory):
                 ros.close()
             codes = graph.stop()
     assert all(code == 0 for code in codes.values()), (codes, log.read_text()[-3000:])
+
+
+@pytest.fixture(scope='module')
+def ur5e_graph(tmp_path_factory):
+    """Yield ``(ros, client, task)``: one composed UR5e worker in the root namespace."""
+    log = tmp_path_factory.mktemp('graph') / 'nodes.log'
+    with ur5e_worker(log, True, 'mjopd_test_graph_any_arm') as graph:
+        yield graph
 
 
 def _rollout(ros, client, kp, kd):
