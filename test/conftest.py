@@ -71,13 +71,35 @@ def _live_descendants(root_pid):
     return {pid: n for pid, n in found.items() if state[pid] != 'Z'}
 
 
+def _is_resource_tracker(pid):
+    """
+    Say whether pid is multiprocessing's resource tracker of this interpreter.
+
+    A ``spawn`` pool (core/parallel.py, the study) starts it once per interpreter and it
+    ends when the interpreter does (it reads EOF on its pipe), as it does after every
+    ``mjopd tune --jobs N``: it is no process a test left behind.
+    """
+    try:
+        with open(f'/proc/{pid}/cmdline', 'rb') as cmdline:
+            words = cmdline.read().split(b'\0')
+    except OSError:
+        return False
+    return any(b'multiprocessing.resource_tracker' in word for word in words)
+
+
+def _leftovers():
+    """Return {pid: name} of the descendants a test left running."""
+    return {pid: name for pid, name in _live_descendants(os.getpid()).items()
+            if not _is_resource_tracker(pid)}
+
+
 def pytest_sessionfinish(session, exitstatus):
     """Fail the run if the tests left child processes running, then end them."""
     deadline = time.monotonic() + 2.0  # Grace for children that are already exiting.
-    leftovers = _live_descendants(os.getpid())
+    leftovers = _leftovers()
     while leftovers and time.monotonic() < deadline:
         time.sleep(0.1)
-        leftovers = _live_descendants(os.getpid())
+        leftovers = _leftovers()
     if not leftovers:
         return
     listing = ', '.join(f'{n} (pid {pid})' for pid, n in sorted(leftovers.items()))
