@@ -60,6 +60,30 @@ def test_a_worker_that_has_the_task_comes_first():
     assert pool.choose_worker(job(), ws) is ws[0]  # No worker has the task: the first.
 
 
+def test_a_worker_set_to_the_jobs_plant_comes_next():
+    ws = workers('free', 'free', 'free')
+    for w in ws:
+        w.task = TASK
+    ws[1].plant = 3
+    ws[2].plant = 5
+    assert pool.choose_worker(job(plant=5), ws) is ws[2]
+    assert pool.choose_worker(job(plant=3), ws) is ws[1]
+    assert pool.choose_worker(job(), ws) is ws[0]  # The nominal plant (None): /w0 has it.
+    assert pool.choose_worker(job(plant=7), ws) is ws[0]  # Nobody has it: the first.
+    ws[2].task = OTHER_TASK  # The task counts before the plant.
+    assert pool.choose_worker(job(plant=5), ws) is ws[0]
+
+
+def test_a_batch_is_queued_plant_by_plant_in_its_order_within_a_plant():
+    class C:
+        def __init__(self, sample):
+            self.sample = sample
+
+    batch = [C(s) for s in (0, 1, 2, 0, 1, 2, None)]
+    assert pool.queue_order(batch) == [6, 0, 3, 1, 4, 2, 5]
+    assert pool.queue_order([C(None)] * 4) == [0, 1, 2, 3]  # Nominal: the batch's order.
+
+
 def test_a_failed_job_is_retried_elsewhere_with_the_same_gains():
     ws = workers('busy', 'free')
     j = job(kp=(1234.5, 67.0), kd=(8.0, 9.0))

@@ -23,7 +23,7 @@ from mjopd_ros.params.gains import write_gains
 from mjopd_ros.params.ros2_control import ExportError, write_jtc
 from mjopd_ros.tuner import progress
 from mjopd_ros.tuner.errors import Interrupted, TunerError
-from mjopd_ros.tuner.pool import Alias, Job, PendingGeneration
+from mjopd_ros.tuner.pool import Alias, Job, PendingGeneration, queue_order
 
 
 def zn_gains_of(zn, joints=JOINT_NAMES):
@@ -127,9 +127,15 @@ class TunerPhases:
             for joint, (kp, kd) in ((j, bounds.for_joint(j)) for j in self._joints)))
         while not tuning.done:
             batch = tuning.ask()
-            jobs = [self._submit(Job(c.kp, c.kd, self.task, label=self._candidate_label(c),
-                                     ki=c.ki, plant=c.sample, what=self._candidate_name(c)))
-                    for c in batch]
+            # Queued plant by plant (a stable sort: the candidates' order within a plant),
+            # so a worker sets each sampled plant once per batch, not once per rollout;
+            # the records are taken in the batch's order, as the GA asked for them.
+            jobs = [None] * len(batch)
+            for i in queue_order(batch):
+                c = batch[i]
+                jobs[i] = self._submit(Job(c.kp, c.kd, self.task,
+                                           label=self._candidate_label(c), ki=c.ki,
+                                           plant=c.sample, what=self._candidate_name(c)))
             if pending is not None:
                 await self._finish_generation(pending)
                 pending = None

@@ -151,12 +151,26 @@ def records_equal(a, b):
             and np.array_equal(a.qd, b.qd) and np.array_equal(a.tau, b.tau))
 
 
+def queue_order(candidates):
+    """
+    Return the indices of a batch's candidates in the order to queue their jobs.
+
+    Plant by plant (the nominal first, then sampled plant 0, 1, ...), the candidates'
+    order kept within a plant: with :func:`choose_worker` preferring a worker already set
+    to the job's plant, each worker sets a sampled plant once per batch instead of once
+    per rollout. Without sampled plants the order is the batch's.
+    """
+    return sorted(range(len(candidates)), key=lambda i: (
+        -1 if candidates[i].sample is None else candidates[i].sample))
+
+
 def choose_worker(job, workers, states=None):
     """
     Return the worker that runs ``job`` next, or None to let it wait.
 
     A free worker that has not tried the job comes first, one that already has the
-    job's task before the others, then in the order of ``workers``. When every free
+    job's task before the others, then one already set to the job's plant, then in the
+    order of ``workers``. When every free
     worker has tried it, the job waits while a worker that has not is busy (it may
     become free); else it goes to a free worker that tried it.
 
@@ -180,7 +194,8 @@ def choose_worker(job, workers, states=None):
         if any(w.namespace not in job.tried and states[id(w)] == 'busy' for w in workers):
             return None
         untried = free
-    return min(untried, key=lambda w: (w.task != job.task, workers.index(w)))
+    return min(untried, key=lambda w: (w.task != job.task, w.plant != job.plant,
+                                       workers.index(w)))
 
 
 def plan_dispatch(queue, workers):
