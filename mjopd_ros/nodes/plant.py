@@ -16,8 +16,20 @@ hold interval with the compiled :func:`mjopd_ros.core.rollout.hold_interval`
 (the same function the in-process rollout uses) and publishes t_k+1. At the
 end it publishes the whole rollout once on ``executed_trajectory``. Its state
 machine is reported on ``rollout_status`` (idle, armed, running, completed,
-diverged, failed, aborted). Free-running (``lockstep: false``): a wall timer
-steps the plant at the control period with the latest command held.
+diverged, failed, aborted).
+
+Free-running (``lockstep: false``): a wall timer steps the plant at the control period
+with the latest command held, through the same sensing stages and kernels. Sample k of
+the free-running stream (:class:`mjopd_ros.ros.arm.SimulatedArm`) is the state k periods
+after the stream started at t_0: the plant's start, a reset, a return to the initial
+state after a divergence, or a plan that brings changed ``sensing.*``, seed or period.
+There the sensing state and command history are zero; the noise of sample k is row k of
+``default_rng(seed)`` drawn one row of n per sample (equal to row k of a lock-step
+rollout of that seed); the delay and rate limit carry on across steps. The start and a
+reset publish sample 0 on ``joint_states``; each step applies ``actuate(k, latest
+command)`` over [t_k, t_k+1), integrates and publishes the measured sample k + 1. A
+recorded rollout (a plan stamped t_0 + m dt) keeps the true state and the applied torque
+of stream samples m, m + 1, ..., as lock-step does.
 """
 
 import sys
@@ -28,9 +40,6 @@ from diagnostic_msgs.msg import KeyValue
 from mjopd_ros.config import robot as robot_config
 from mjopd_ros.config.plant import PARAMETERS, plant_config, robot_defaults
 from mjopd_ros.config.values import to_bool
-from mjopd_ros.core import closed_loop
-from mjopd_ros.core.chain import make_work
-from mjopd_ros.core.chain_rollout import scratch
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
@@ -81,7 +90,7 @@ class Plant(SimulatedArm, Node):
         self.config = plant_config(self._parameter_values())
         self._config_values = None  # the values self.config was applied from
         self._ready = True
-        self._n = len(self.config.joints)
+        self._init_arm(len(self.config.joints))
 
         self._status = IDLE
         self._reason = ''
@@ -95,14 +104,10 @@ class Plant(SimulatedArm, Node):
         self._record_q = self._record_qd = self._record_tau = np.empty((0, n))
         self._next_clock_ns = 0
         self._watch_k = -1
-        self._latest_tau = [0.0] * n
+        self._latest_command = [0.0] * n  # free-running: the latest command, as sent
         self._free_plan = None
         self._wall_start_ns = time.perf_counter_ns()
         self._wall_ns = 0
-        self._qa = np.zeros(n)  # the state of a URDF chain (in place)
-        self._va = np.zeros(n)
-        self._buf = scratch(n)
-        self._work = make_work(n)
         self._apply_config()
         self._set_initial_state()
 
@@ -135,6 +140,8 @@ class Plant(SimulatedArm, Node):
             self.create_timer(WATCHDOG_PERIOD, self.watchdog_callback)
         else:
             self.create_timer(self.config.control_period, self.free_run_callback)
+            self._start_stream()
+            self._publish_state([0.0] * n)
         self._publish_status()
 
     # -- parameters --------------------------------------------------------------------
@@ -158,40 +165,8 @@ class Plant(SimulatedArm, Node):
         values = self._parameter_values()
         if values == self._config_values:  # Unchanged since the last rollout: valid.
             return
-        self.config = plant_config(values)
+        self._use_config(plant_config(values))
         self._config_values = values
-        config = self.config
-        self._paper = config.paper
-        self._p = config.packed
-        self._period = config.control_period
-        self._substeps = config.substeps
-        self._dt_ns = config.dt_ns
-        self._limits = [float(v) for v in config.robot.torque_limits]
-        self._limits_array = np.asarray(self._limits, dtype=float)
-        if self._paper:
-            self._limit1, self._limit2 = self._limits
-        else:
-            r = config.robot
-            self._chain = (r.arrays, np.asarray(r.viscous, dtype=float),
-                           np.asarray(r.coulomb, dtype=float), float(r.coulomb_velocity))
-        sensing = config.sensing
-        self._sensed = not sensing.ideal
-        self._encoder_step = sensing.encoder_step()
-        self._alpha = sensing.filter_coefficient(config.control_period)
-        self._velocity_mode = closed_loop.DIFFERENCE_VELOCITY \
-            if sensing.velocity_estimate == 'difference' else closed_loop.EXACT_VELOCITY
-        self._rate_step = sensing.torque_rate_limit * config.control_period
-        self._delay = sensing.command_delay
-
-    def _set_initial_state(self):
-        initial = self.config.initial_positions
-        if self._paper:
-            self._q1, self._q2 = initial
-            self._v1 = 0.0
-            self._v2 = 0.0
-        else:
-            self._qa[:] = initial
-            self._va[:] = 0.0
 
     # -- publishing --------------------------------------------------------------------
 
@@ -234,7 +209,7 @@ class Plant(SimulatedArm, Node):
         self._record_q = np.empty((samples, n))
         self._record_qd = np.empty((samples, n))
         self._record_tau = np.empty((samples, n))
-        if self._sensed:
+        if self._sensed and self.lockstep:  # Free-running: the stream goes on.
             self._begin_sensing()
         self._running = True
         self._status = RUNNING
@@ -311,6 +286,8 @@ class Plant(SimulatedArm, Node):
                                    f'plant was not reset since it started')
             return
         self._apply_config()
+        if not self.lockstep:
+            self._restart_stream_if_changed()
         try:
             start_ns, samples = self._check_plan(summary)
             self.config.sensing.check_task(samples)
@@ -372,7 +349,7 @@ class Plant(SimulatedArm, Node):
                 self.get_logger().warning(f'dropped joint_commands: {torques}',
                                           throttle_duration_sec=1.0)
                 return
-            self._latest_tau[:] = self._saturate(torques)
+            self._latest_command[:] = torques
             return
         if not self._running:
             return
@@ -437,7 +414,7 @@ class Plant(SimulatedArm, Node):
                 self._recorded = 0
                 self._finish(FAILED, f'plan start t={names.format_ns(start_ns)} s is not on '
                                      f'the free-running plant time grid')
-        tau = list(self._latest_tau)
+        tau = self._stream_actuate(self._latest_command)
         if self._running:
             self._record(tau)
             if self._k == self._last:
@@ -450,8 +427,11 @@ class Plant(SimulatedArm, Node):
             if self._running:
                 self._finish(DIVERGED, f'state diverged at t={names.format_ns(self._time_ns)}')
             self._set_initial_state()
+            self._start_stream()
             self.get_logger().warning('free-running plant diverged; back to the initial state',
                                       throttle_duration_sec=1.0)
+        else:
+            self._stream_advance()
         self._publish_state(tau)
         self._publish_clock()
 
@@ -464,11 +444,14 @@ class Plant(SimulatedArm, Node):
         self._free_plan = None
         self._apply_config()
         self._set_initial_state()
-        self._latest_tau[:] = [0.0] * self._n
+        self._latest_command[:] = [0.0] * self._n
         self._status = ARMED
         self._reason = ''
         self._publish_status()
         self._publish_clock()
+        if not self.lockstep:  # Sample 0 of a new stream: the state reset to.
+            self._start_stream()
+            self._publish_state([0.0] * self._n)
         response.success = True
         response.message = (f'{"aborted the running rollout, " if aborted else ""}armed at '
                             f'q={list(self.config.initial_positions)}, '

@@ -8,6 +8,16 @@ integrates numpy arrays in place with
 of :mod:`mjopd_ros.core.closed_loop` measure the state and actuate the command, as
 the in-process rollout does.
 
+Lock-step, the sensing state is zeroed at each rollout's start and the noise drawn as
+:func:`mjopd_ros.core.closed_loop.noise_of` draws it. Free-running, the stages run as one
+continuous *stream* (:meth:`SimulatedArm._start_stream`): sample k counts the periods
+since the stream started (the plant's start, a reset, a return to the initial state
+after a divergence, or a plan that arrives with changed sensing, seed or period), the state
+and the command history start at zero there, and the noise of sample k is draw k (from
+0) of ``normal(0.0, sigma, size=n)`` from a ``numpy.random.default_rng(seed)`` made at
+the start: row k of the lock-step rollout's ``(N + 1, n)`` noise, bit for bit (numpy
+fills the array row by row; ``test/test_free_running_sensing.py`` holds it).
+
 A URDF chain's control step (saturate or take the actuated command, record the sample,
 integrate, check divergence) is one compiled call, :func:`chain_step`, on arrays
 allocated once per rollout: calling the chain's kernels one by one from Python cost
@@ -16,8 +26,8 @@ more in dispatch and small-array handling than the integration itself (issue 18)
 
 from mjopd_ros.core import closed_loop
 from mjopd_ros.core import rollout
-from mjopd_ros.core.chain import ChainArrays
-from mjopd_ros.core.chain_rollout import chain_diverged, chain_hold_interval
+from mjopd_ros.core.chain import ChainArrays, make_work
+from mjopd_ros.core.chain_rollout import chain_diverged, chain_hold_interval, scratch
 from numba import njit
 import numpy as np
 
@@ -64,6 +74,52 @@ class SimulatedArm:
     _step_chain = None  # the self._chain (and limits) self._step_arguments were built from
     _step_limits = None
     _step_arguments = ()
+
+    # -- configuration -----------------------------------------------------------------
+
+    def _init_arm(self, n):
+        """Allocate the state of a URDF chain of ``n`` joints (integrated in place)."""
+        self._n = n
+        self._qa = np.zeros(n)
+        self._va = np.zeros(n)
+        self._buf = scratch(n)
+        self._work = make_work(n)
+
+    def _use_config(self, config):
+        """Take a validated :class:`~mjopd_ros.config.plant.PlantConfig` into attributes."""
+        self.config = config
+        self._paper = config.paper
+        self._p = config.packed
+        self._period = config.control_period
+        self._substeps = config.substeps
+        self._dt_ns = config.dt_ns
+        self._limits = [float(v) for v in config.robot.torque_limits]
+        self._limits_array = np.asarray(self._limits, dtype=float)
+        if self._paper:
+            self._limit1, self._limit2 = self._limits
+        else:
+            r = config.robot
+            self._chain = (r.arrays, np.asarray(r.viscous, dtype=float),
+                           np.asarray(r.coulomb, dtype=float), float(r.coulomb_velocity))
+        sensing = config.sensing
+        self._sensed = not sensing.ideal
+        self._encoder_step = sensing.encoder_step()
+        self._alpha = sensing.filter_coefficient(config.control_period)
+        self._velocity_mode = closed_loop.DIFFERENCE_VELOCITY \
+            if sensing.velocity_estimate == 'difference' else closed_loop.EXACT_VELOCITY
+        self._rate_step = sensing.torque_rate_limit * config.control_period
+        self._delay = sensing.command_delay
+
+    def _set_initial_state(self):
+        """Put the arm at its initial positions, at rest."""
+        initial = self.config.initial_positions
+        if self._paper:
+            self._q1, self._q2 = initial
+            self._v1 = 0.0
+            self._v2 = 0.0
+        else:
+            self._qa[:] = initial
+            self._va[:] = 0.0
 
     # -- the arm -----------------------------------------------------------------------
 
@@ -129,24 +185,32 @@ class SimulatedArm:
 
     # -- sensing -----------------------------------------------------------------------
 
-    def _begin_sensing(self):
-        """Zero the sensing state and draw the rollout's position noise (core.closed_loop)."""
-        config = self.config
+    def _zero_sensing(self):
+        """Zero the sensing state and the command history; allocate the stage buffers."""
         n = self._n
         self._sense_state, self._history = closed_loop.state(n, self._delay)
-        sigma = config.sensing.position_noise
-        shape = (self._samples, n)
-        self._noise = np.zeros(shape) if sigma == 0 \
-            else np.random.default_rng(config.seed).normal(0.0, sigma, size=shape)
         self._qm = np.empty(n)
         self._vm = np.empty(n)
         self._applied = np.empty(n)
         self._command_row = np.empty(n)
+
+    def _begin_sensing(self):
+        """Lock-step: zero the sensing state and draw the rollout's noise (core.closed_loop)."""
+        config = self.config
+        self._zero_sensing()
+        sigma = config.sensing.position_noise
+        shape = (self._samples, self._n)
+        self._noise = np.zeros(shape) if sigma == 0 \
+            else np.random.default_rng(config.seed).normal(0.0, sigma, size=shape)
         self._measured_k = -1
 
     def _measured(self):
         """Return (qm, vm) of the current sample: what joint_states carries."""
-        if not self._sensed or not self._running or not self.lockstep:
+        if not self._sensed:
+            return self._positions(), self._velocities()
+        if not self.lockstep:  # Measured once per sample by the stream.
+            return self._qm, self._vm
+        if not self._running:
             return self._positions(), self._velocities()
         k = self._k
         if self._measured_k == k:  # A re-send (watchdog): measured once per sample.
@@ -168,3 +232,58 @@ class SimulatedArm:
         closed_loop.actuate(self._k, command, self._limits_array, self._rate_step,
                             self._delay, self._history, self._sense_state, self._applied)
         return self._applied.tolist()
+
+    # -- free-running: one continuous stream -------------------------------------------
+
+    def _stream_settings(self):
+        """Return what a free-running stream is defined by (a change restarts it)."""
+        config = self.config
+        return config.sensing, config.seed, config.control_period
+
+    def _start_stream(self):
+        """
+        Free-running: start the sensing stream at the current state, its sample 0.
+
+        Zeroes the sensing state and the command history, seeds the noise generator with
+        ``sensing.seed`` and measures sample 0 (``_measured`` returns it).
+        """
+        self._stream_k = 0
+        self._stream_of = self._stream_settings()
+        if not self._sensed:
+            return
+        self._zero_sensing()
+        sigma = self.config.sensing.position_noise
+        self._noise_sigma = sigma
+        self._noise_rng = np.random.default_rng(self.config.seed) if sigma > 0 else None
+        self._noise_row = np.zeros(self._n)
+        self._sense_stream()
+
+    def _restart_stream_if_changed(self):
+        """Free-running: restart the stream if its settings changed (a new config)."""
+        if self._stream_settings() != self._stream_of:
+            self._start_stream()
+
+    def _sense_stream(self):
+        """Measure the stream's current sample (its noise: the generator's next row)."""
+        if self._noise_rng is not None:
+            self._noise_row = self._noise_rng.normal(0.0, self._noise_sigma, size=self._n)
+        closed_loop.measure(self._stream_k, np.asarray(self._positions(), dtype=float),
+                            np.asarray(self._velocities(), dtype=float), self._noise_row,
+                            self._encoder_step, self._alpha, self._velocity_mode,
+                            self._period, self._sense_state, self._qm, self._vm)
+
+    def _stream_actuate(self, torques):
+        """Free-running: return the torque applied over the current sample's interval."""
+        if not self._sensed:
+            return self._saturate(torques)
+        command = self._command_row
+        command[:] = torques
+        closed_loop.actuate(self._stream_k, command, self._limits_array, self._rate_step,
+                            self._delay, self._history, self._sense_state, self._applied)
+        return self._applied.tolist()
+
+    def _stream_advance(self):
+        """Free-running, after the interval was integrated: measure the next sample."""
+        self._stream_k += 1
+        if self._sensed:
+            self._sense_stream()
