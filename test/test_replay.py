@@ -7,6 +7,7 @@ metrics must equal the offline metrics of the same bag and the metrics of
 the original in-process rollouts exactly.
 """
 
+from dataclasses import replace
 import json
 import os
 import subprocess
@@ -15,8 +16,12 @@ import time
 
 from mjopd_ros import bag
 from mjopd_ros.core.metrics import metrics
+from mjopd_ros.core.record import build_record
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.core.sensing import preset
+from mjopd_ros.tuner.streams import synthesized_streams
+import numpy as np
 import pytest
 from test_bag import DIVERGING_GAINS, MJ, NS_PER_S, record_rollout, write_run_bag, ZN
 
@@ -26,6 +31,12 @@ pytestmark = pytest.mark.ros
 # so this short task has one completed and two diverged rollouts.
 TASK = Task(duration=0.5, robot=RobotModel(torque_limits=(1e5, 1e5)))
 EVALUATOR_ARGS = ['-p', 'duration:=0.5', '-p', 'torque_limits:=[100000.0, 100000.0]']
+# Sensing on (DESIGN.md section 7): the typical preset with position noise, the paper's limits.
+SENSED_TASK = Task(duration=0.5, seed=4,
+                   sensing=replace(preset('typical'), position_noise=1e-5))
+SENSED_ARGS = ['-p', 'duration:=0.5', '-p', 'sensing.seed:=4'] + [
+    arg for name, value in SENSED_TASK.sensing.as_dict().items()
+    for arg in ('-p', f'sensing.{name}:={value}')]
 
 
 def _end(process):
@@ -39,6 +50,30 @@ def _end(process):
             process.wait(timeout=10)
     out, err = process.communicate(timeout=10)
     return out, err
+
+
+def _live_metrics(path, namespace, count, evaluator_args):
+    """Return (metrics_json documents, evaluator log) of a live evaluator on a replay."""
+    listener = Listener(f'{namespace}/evaluator/metrics_json')
+    evaluator = _spawn(['-m', 'mjopd_ros.nodes.evaluator', '--ros-args', '-r',
+                        f'__ns:={namespace}', '-p', f'count:={count}', *evaluator_args])
+    replay = None
+    try:
+        listener.wait_for_publisher(30)
+        replay = _spawn(['-m', 'mjopd_ros.cli', 'replay', str(path), '--namespace', namespace,
+                         '--wait-subscribers', '1', '--wait-timeout', '30'])
+        out, err = replay.communicate(timeout=60)
+        assert replay.returncode == 0, err
+        assert 'replayed' in err and f'of {count} rollouts' in err
+        live = listener.wait_for(count, timeout=30)
+        evaluator.wait(timeout=30)
+        assert evaluator.returncode == 0
+    finally:
+        listener.close()
+        if replay is not None:
+            _end(replay)
+        log = _end(evaluator)[1]
+    return live, log
 
 
 def _spawn(args):
@@ -106,26 +141,7 @@ def test_live_metrics_of_a_replay_equal_offline_and_in_process_metrics(replay_ba
     offline = {entry['start_ns']: (entry['label'], metrics(entry['record']))
                for entry in run.rollouts}
     assert [e['status'] for e in run.rollouts] == ['completed', 'diverged', 'diverged']
-
-    listener = Listener('/replay/evaluator/metrics_json')
-    evaluator = _spawn(['-m', 'mjopd_ros.nodes.evaluator', '--ros-args', '-r',
-                        '__ns:=/replay', '-p', 'count:=3', *EVALUATOR_ARGS])
-    replay = None
-    try:
-        listener.wait_for_publisher(30)
-        replay = _spawn(['-m', 'mjopd_ros.cli', 'replay', str(path), '--namespace', '/replay',
-                         '--wait-subscribers', '1', '--wait-timeout', '30'])
-        out, err = replay.communicate(timeout=60)
-        assert replay.returncode == 0, err
-        assert 'replayed' in err and 'of 3 rollouts' in err
-        live = listener.wait_for(3, timeout=30)
-        evaluator.wait(timeout=30)
-        assert evaluator.returncode == 0
-    finally:
-        listener.close()
-        if replay is not None:
-            _end(replay)
-        log = _end(evaluator)[1]
+    live, log = _live_metrics(path, '/replay', 3, EVALUATOR_ARGS)
     assert len(live) == 3, log
     assert log.count('[replay.evaluator]: rollout t=') == 3
     for document in live:
@@ -136,6 +152,128 @@ def test_live_metrics_of_a_replay_equal_offline_and_in_process_metrics(replay_ba
         assert document['metrics'] == expected  # Live == offline, exactly.
         assert document['metrics'] == metrics(simulate(TASK, *{
             'zn-pd': ZN, 'mj-opd': MJ, 'candidate/joint2/1/0': DIVERGING_GAINS}[label]))
+
+
+def test_live_metrics_of_a_sensed_replay_are_those_of_the_true_state(tmp_path):
+    """
+    With the plant's sensing parameters the evaluator measures the true state.
+
+    The bag holds what the in-process backend writes (the streams a sensed graph sends:
+    ``joint_states`` is what the controller saw, ``executed_trajectory`` the truth).
+    """
+    path = tmp_path / 'sensed'
+    recorder = bag.BagRecorder(path, {'task': SENSED_TASK})
+    references = {}
+    dt_ns = round(SENSED_TASK.control_period * NS_PER_S)
+    for i, (label, gains) in enumerate((('zn-pd', ZN), ('mj-opd', MJ))):
+        record = simulate(SENSED_TASK, *gains)
+        start_ns = (i + 1) * NS_PER_S
+        for topic, msgtype, data, stamp in synthesized_streams(
+                '/w0', start_ns, record, SENSED_TASK.trajectory):
+            recorder.write_raw(topic, msgtype, data, stamp)
+        count = record.q.shape[0]
+        recorder.rollout(label, '/w0', start_ns, start_ns + (count - 1) * dt_ns,
+                         count, record.status, *gains)
+        references[start_ns] = record
+    recorder.close('completed')
+    run = bag.read_run(path)
+    live, log = _live_metrics(path, '/sensed', 2, SENSED_ARGS)
+    assert sorted(d['start_ns'] for d in live) == sorted(references), log
+    for document in live:
+        record = references[document['start_ns']]
+        assert (document['status'], document['reason']) == ('completed', ''), log
+        assert document['samples'] == record.q.shape[0] == SENSED_TASK.trajectory.n_samples
+        expected = metrics(record)
+        assert document['metrics'] == expected  # Live == in-process, exactly.
+        entry = next(e for e in run.rollouts if e['start_ns'] == document['start_ns'])
+        assert metrics(entry['record']) == expected  # == offline (the bag reader)
+        # Measuring what the controller saw instead would give other numbers.
+        seen = build_record(SENSED_TASK.trajectory, SENSED_TASK.robot.torque_limits,
+                            record.qm, record.qdm, record.q_des, record.qd_des,
+                            record.command, record.status)
+        assert metrics(seen) != expected
+
+
+@pytest.mark.slow
+def test_live_metrics_of_a_sensed_graph_are_those_of_the_true_state(tmp_path):
+    """An evaluator beside a sensed graph (executed_trajectory comes last) measures the truth."""
+    from graph_fixtures import RosTestNode
+
+    from mjopd_ros.graph.bringup import GraphBringup
+
+    sensing = {f'sensing.{name}': value for name, value in SENSED_TASK.sensing.as_dict().items()}
+    log = tmp_path / 'nodes.log'
+    evaluator = ros = listener = None
+    with open(log, 'w') as output:
+        graph = GraphBringup(1, compose=True, stdout=output, stderr=subprocess.STDOUT,
+                             node_parameters=dict(sensing, **{'sensing.seed': SENSED_TASK.seed}))
+        graph.start()
+        try:
+            assert graph.wait_ready(120.0), log.read_text()[-2000:]
+            ros = RosTestNode('mjopd_test_sensed_evaluator')
+            client = ros.client('')
+            assert client.wait_for_services(30.0)
+            ros.wait(client.set_task_parameters_async(duration=SENSED_TASK.duration))
+            before = ros.node.count_subscribers('/executed_trajectory')
+            listener = Listener('/evaluator/metrics_json')
+            evaluator = _spawn(['-m', 'mjopd_ros.nodes.evaluator', '--ros-args', '-p',
+                                'count:=2', *SENSED_ARGS])
+            listener.wait_for_publisher(30)
+            assert ros.spin_until(
+                lambda: ros.node.count_subscribers('/executed_trajectory') > before, 30.0)
+            time.sleep(1.0)  # Until the graph's publishers matched the evaluator too.
+            records = [ros.wait(client.rollout_async(*gains, timeout=60.0), 70.0)
+                       for gains in (ZN, MJ)]
+            live = listener.wait_for(2, timeout=30)
+            evaluator.wait(timeout=30)
+        finally:
+            if listener is not None:
+                listener.close()
+            if ros is not None:
+                ros.close()
+            evaluator_log = _end(evaluator)[1] if evaluator is not None else ''
+            codes = graph.stop()
+    assert all(code == 0 for code in codes.values()), (codes, log.read_text()[-3000:])
+    assert len(live) == 2, evaluator_log
+    for document, record, gains in zip(sorted(live, key=lambda d: d['start_ns']), records,
+                                       (ZN, MJ)):
+        expected = simulate(SENSED_TASK, *gains)
+        assert np.array_equal(record.q, expected.q)  # The graph ran the in-process rollout.
+        assert (document['status'], document['reason']) == ('completed', ''), evaluator_log
+        assert document['metrics'] == metrics(expected)  # Live == in-process, exactly.
+
+
+def test_the_evaluator_checks_sensing_as_the_plant_does():
+    """The plant's ``sensing.*`` names, defaults and messages, at start and on a change."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from mjopd_ros.config.plant import SENSING_PARAMETERS
+    from mjopd_ros.config.values import ParameterError
+    from mjopd_ros.nodes.evaluator import Evaluator
+
+    rclpy.init(args=['--ros-args', '-p', 'sensing.command_delay:=-1'])
+    try:
+        with pytest.raises(ParameterError, match=r'^sensing.command_delay must be >= 0, got -1$'):
+            Evaluator()
+    finally:
+        rclpy.try_shutdown()
+    rclpy.init()
+    try:
+        node = Evaluator()
+        try:
+            assert {name: node.get_parameter(name).value for name in SENSING_PARAMETERS} \
+                == SENSING_PARAMETERS
+            result, = node.set_parameters([Parameter('sensing.velocity_estimate', value='fast')])
+            assert (result.successful, result.reason) == (
+                False, "sensing.velocity_estimate must be one of ['exact', 'difference'], got "
+                       "'fast'")
+            result, = node.set_parameters([Parameter('sensing.command_delay', value=2)])
+            assert result.successful and node.get_parameter('sensing.command_delay').value == 2
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
 
 
 def test_bag_replay_node_with_labels_and_rate(replay_bag):

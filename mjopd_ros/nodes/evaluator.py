@@ -22,6 +22,14 @@ trajectory parameters (same names and defaults as ``trajectory_publisher``);
 ``torque_limits`` must match the plant's. ``count`` > 0 makes the node exit
 after that many rollouts.
 
+With sensing on (the plant's ``sensing.*`` parameters, same names, defaults and
+validation: :func:`mjopd_ros.config.plant.sensing_of`; give the evaluator the
+plant's values) ``joint_states`` carries what the controller saw, and the true state
+and the applied torque come from the plant's ``executed_trajectory`` (also
+subscribed, kept only for sensed rollouts): the record is the bag reader's, so the
+metrics are those of the true state, as in-process. The sensing of a rollout is read
+when its plan arrives, as the plant applies its parameters between rollouts.
+
 Offline (``-p bag:=DIR``, optionally ``-p out:=OUTDIR``) it does what
 ``mjopd evaluate DIR`` does and exits.
 """
@@ -33,7 +41,9 @@ import time
 from diagnostic_msgs.msg import DiagnosticStatus
 from diagnostic_msgs.msg import KeyValue
 from mjopd_ros import bag
+from mjopd_ros.bag.executed import executed_arrays
 from mjopd_ros.config import trajectory as task
+from mjopd_ros.config.plant import sensing_of, SENSING_PARAMETERS
 from mjopd_ros.config.values import ParameterError, to_float, to_float_list, to_int, \
     to_joints, to_string
 from mjopd_ros.core.joints import reorder_joints
@@ -42,15 +52,17 @@ from mjopd_ros.core.objective import TERMS
 from mjopd_ros.core.record import build_record
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.robot import RobotModel
+from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
 from mjopd_ros.interface.messages import metrics_values
 from mjopd_ros.interface.names import TERMINAL
 from mjopd_ros.ros import shutdown
-from mjopd_ros.ros.parameters import check_overrides, declare
+from mjopd_ros.ros.parameters import check_overrides, check_result, declare
 from mjopd_ros.ros.runner import RCLPY, run_node
 import numpy as np
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -69,7 +81,7 @@ PLAN_TOLERANCE = 1e-9
 class Pending:
     """A rollout being collected: its window, what has arrived, how it ended."""
 
-    def __init__(self, start_ns, samples, dt_ns, now):
+    def __init__(self, start_ns, samples, dt_ns, now, sensing=None, seed=0):
         self.start_ns = start_ns
         self.samples = samples
         self.end_ns = start_ns + (samples - 1) * dt_ns
@@ -77,6 +89,8 @@ class Pending:
         self.expected = None  # Samples reported by a terminal rollout_status.
         self.status = None
         self.last_activity = now
+        self.sensing = sensing  # None: ideal (joint_states is the true state)
+        self.seed = seed
 
 
 class Evaluator(Node):
@@ -86,6 +100,8 @@ class Evaluator(Node):
 
     def __init__(self):
         super().__init__(self.NODE_NAME)
+        self._ready = False
+        self.add_on_set_parameters_callback(self.parameters_callback)
         self.bag = to_string(declare(self, 'bag', '', read_only=True,
                                      description='bag directory to evaluate offline'), 'bag')
         self.out = to_string(declare(self, 'out', '', read_only=True,
@@ -105,6 +121,10 @@ class Evaluator(Node):
         self.limits = tuple(to_float_list(
             declare(self, 'torque_limits', list(RobotModel().torque_limits)),
             'torque_limits', len(self.joints), nonnegative=True))
+        for name, default in SENSING_PARAMETERS.items():
+            declare(self, name, default)
+        sensing_of(self._sensing_values())  # ParameterError naming a bad one
+        self._ready = True
         check_overrides(self)
         self.finished = Future()  # Done after ``count`` rollouts (never when count is 0).
         self.evaluated = 0
@@ -115,6 +135,7 @@ class Evaluator(Node):
         self._states = {}
         self._desired = {}
         self._commands = {}
+        self._executed = {}  # start_ns -> raw executed_trajectory (sensed rollouts)
         self._pending = {}
         self._terminal = {}  # start_ns -> (status, samples) seen before the plan
         self._warned = set()
@@ -126,6 +147,8 @@ class Evaluator(Node):
                                  qos.burst())
         self.create_subscription(JointState, names.JOINT_COMMANDS, self.command_callback,
                                  qos.burst())
+        self.create_subscription(JointTrajectory, names.EXECUTED_TRAJECTORY,
+                                 self.executed_callback, qos.latched(100), raw=True)
         self.create_subscription(DiagnosticStatus, names.ROLLOUT_STATUS, self.status_callback,
                                  qos.reliable(100))
         self._metrics_pub = self.create_publisher(DiagnosticStatus, names.METRICS,
@@ -134,6 +157,18 @@ class Evaluator(Node):
         self._values_pub = self.create_publisher(Float64MultiArray, names.METRICS_VALUES,
                                                  qos.latched(100))
         self.create_timer(0.5, self.timer_callback)
+
+    # -- parameters --------------------------------------------------------------------
+    def _sensing_values(self, changes=()):
+        values = {name: self.get_parameter(name).value for name in SENSING_PARAMETERS}
+        values.update((p.name, p.value) for p in changes if p.name in SENSING_PARAMETERS)
+        return values
+
+    def parameters_callback(self, changes):
+        """Accept a sensing change only if the plant would accept it."""
+        if not self._ready or not any(p.name in SENSING_PARAMETERS for p in changes):
+            return check_result(None)
+        return check_result(sensing_of, self._sensing_values(changes))
 
     # -- helpers -----------------------------------------------------------------------
     def _warn_once(self, key, text):
@@ -195,7 +230,9 @@ class Evaluator(Node):
             self._warn_once('plan', f'planned_trajectory differs from the trajectory '
                                     f'parameters by {gap:.3g} rad: desired acceleration and '
                                     f'jerk come from the parameters')
-        pending = Pending(start_ns, samples, self.dt_ns, time.monotonic())
+        sensing, seed = sensing_of(self._sensing_values())
+        pending = Pending(start_ns, samples, self.dt_ns, time.monotonic(),
+                          None if sensing.ideal else sensing, seed)
         for kind, buffer in (('state', self._states), ('desired', self._desired),
                              ('command', self._commands)):
             pending.counts[kind] = sum(
@@ -219,6 +256,20 @@ class Evaluator(Node):
         """Store a commanded (unsaturated) torque."""
         self._store(self._commands, 'command', names.stamp_ns(msg.header.stamp),
                     self._ordered(msg.name, msg.effort))
+
+    def executed_callback(self, data):
+        """Keep the (raw) executed_trajectory of a sensed rollout: its true state."""
+        try:
+            start_ns = cdr.header_stamp(data)
+        except Exception:  # noqa: B902 - too short for a header: not a plant's message
+            return
+        pending = self._pending.get(start_ns)
+        if pending is not None and pending.sensing is None:
+            return  # Ideal: joint_states is the true state.
+        self._executed[start_ns] = data
+        if pending is not None:
+            pending.last_activity = time.monotonic()
+            self._try_finish(pending)
 
     def _pair(self, names, position, velocity):
         p = self._ordered(names, position)
@@ -263,14 +314,28 @@ class Evaluator(Node):
         counts = pending.counts
         target = pending.samples if pending.expected is None else pending.expected
         if counts['state'] >= target and counts['command'] >= target \
-                and counts['desired'] >= target:
+                and counts['desired'] >= target \
+                and (pending.sensing is None or pending.start_ns in self._executed):
             self._finish(pending)
+
+    def _true_state(self, pending):
+        """Return ``(q, qd, tau)`` of a sensed rollout's executed_trajectory, or why not."""
+        data = self._executed.get(pending.start_ns)
+        if data is None:
+            return 'sensing is on and executed_trajectory (the true state) did not arrive'
+        try:
+            return executed_arrays(deserialize_message(data, JointTrajectory), self.joints)
+        except Exception as error:  # noqa: B902 - any decoding failure: no true state
+            return f'bad executed_trajectory: {error}'.splitlines()[0]
 
     def _finish(self, pending, force=False, reason=''):
         del self._pending[pending.start_ns]
         start = pending.start_ns
         dt_ns = self.dt_ns
         limit = pending.samples if pending.expected is None else pending.expected
+        truth = None if pending.sensing is None else self._true_state(pending)
+        if isinstance(truth, tuple):
+            limit = min(limit, truth[0].shape[0])
         count = 0
         while count < limit:
             t = start + count * dt_ns
@@ -283,6 +348,9 @@ class Evaluator(Node):
         if force and count < limit:
             reason = reason or f'{count} of {limit} samples arrived'
             status = 'failed'
+        if isinstance(truth, str):
+            reason = f'{reason}; {truth}' if reason else truth
+            status = 'failed'
         stamps = [start + k * dt_ns for k in range(count)]
         q = [self._states[s][0] for s in stamps]
         qd = [self._states[s][1] for s in stamps]
@@ -290,9 +358,11 @@ class Evaluator(Node):
         qd_des = [self._desired[s][1] for s in stamps]
         command = [self._commands[s] for s in stamps]
         values = None
-        if count >= 2:
+        if count >= 2 and not isinstance(truth, str):
+            executed = None if truth is None else tuple(a[:count] for a in truth)
             record = build_record(self.trajectory, self.limits, q, qd, q_des, qd_des, command,
-                                  status)
+                                  status, sensing=pending.sensing, seed=pending.seed,
+                                  executed=executed)
             values = metrics(record)
         self._publish(start, count, pending.samples, status, values, reason)
         self._prune(pending.end_ns)
@@ -303,7 +373,7 @@ class Evaluator(Node):
     def _prune(self, end_ns):
         """Drop buffered samples up to ``end_ns`` that no pending rollout needs."""
         windows = [(p.start_ns, p.end_ns) for p in self._pending.values()]
-        for buffer in (self._states, self._desired, self._commands):
+        for buffer in (self._states, self._desired, self._commands, self._executed):
             for stamp in [s for s in buffer if s <= end_ns]:
                 if not any(a <= stamp <= b for a, b in windows):
                     del buffer[stamp]

@@ -39,10 +39,15 @@ def synthesized_streams(namespace, start_ns, record, trajectory, joints=JOINT_NA
     """
     Yield ``(topic, msgtype, data, stamp_ns)`` of the streams a graph would have sent.
 
-    For the in-process backend: ``joint_states`` (effort = the torque applied over
-    the interval that ended at the stamp), ``desired_joint_states``,
-    ``joint_commands`` (the saturated torque), ``planned_trajectory``,
-    ``executed_trajectory`` and ``clock``, stamped ``start_ns + k dt``.
+    For the in-process backend, stamped ``start_ns + k dt``: ``joint_states`` as the
+    plant publishes it (what the controller saw: the true state, or with sensing on
+    the record's measured position ``qm`` and velocity estimate ``qdm``; effort = the
+    torque applied over the interval that ended at the stamp, zeros at t_0),
+    ``desired_joint_states``, ``joint_commands`` (the controller's command when the
+    record keeps it, a delay or a rate limit being on; otherwise the saturated
+    torque, which is the command unless the command went past the limits),
+    ``planned_trajectory``, ``executed_trajectory`` (the true state and the applied
+    torque) and ``clock``.
     """
     dt_ns = int(round(trajectory.dt * names.NS_PER_S))
     joints = list(joints)
@@ -73,13 +78,16 @@ def synthesized_streams(namespace, start_ns, record, trajectory, joints=JOINT_NA
         yield (topic['desired_joint_states'], names.JOINT_STATE_TYPE, serialize_message(msg),
                start_ns + k * dt_ns)
     q, qd, tau = record.q.tolist(), record.qd.tolist(), record.tau.tolist()
+    seen_q = q if record.qm is None else record.qm.tolist()
+    seen_qd = qd if record.qdm is None else record.qdm.tolist()
+    command = tau if record.command is None else record.command.tolist()
     for k in range(count):
         stamp = start_ns + k * dt_ns
-        applied = tau[k - 1] if k > 0 else [0.0, 0.0]
-        msg = stamped(JointState(name=joints, position=q[k], velocity=qd[k], effort=applied),
-                      stamp)
+        applied = tau[k - 1] if k > 0 else [0.0] * len(joints)
+        msg = stamped(JointState(name=joints, position=seen_q[k], velocity=seen_qd[k],
+                                 effort=applied), stamp)
         yield topic['joint_states'], names.JOINT_STATE_TYPE, serialize_message(msg), stamp
-        msg = stamped(JointState(name=joints, effort=tau[k]), stamp)
+        msg = stamped(JointState(name=joints, effort=command[k]), stamp)
         yield topic['joint_commands'], names.JOINT_STATE_TYPE, serialize_message(msg), stamp
     end_ns = start_ns + max(count - 1, 0) * dt_ns
     for stamp in list(range(start_ns, end_ns, CLOCK_PERIOD_NS)) + [end_ns]:
