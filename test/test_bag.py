@@ -285,6 +285,24 @@ def test_rollout_entry_without_streams_has_no_record(tmp_path):
     assert entry['record'] is None and entry['samples'] == 2001
 
 
+def test_rollout_entry_keeps_integral_gains_sampled_plant_and_seed(tmp_path):
+    path = tmp_path / 'bag'
+    seed = 2 ** 62 + 12345  # More digits than a float keeps.
+    with bag.BagRecorder(path, {'task': Task()}) as recorder:
+        recorder.rollout('best/joint1/2', '/w0', NS_PER_S, 2 * NS_PER_S, 1001, 'completed',
+                         (100.0, 50.0), (10.0, 5.0), ki=(7.5, 0.0), plant=3, seed=seed)
+        recorder.rollout('mj-opd', '/w0', 3 * NS_PER_S, 4 * NS_PER_S, 1001, 'completed',
+                         (100.0, 50.0), (10.0, 5.0))
+    run = bag.read_run(path)
+    pid = run.rollout('best/joint1/2')
+    assert pid['ki'] == (7.5, 0.0) and pid['plant'] == 3 and pid['seed'] == seed
+    assert pid['gains'] == {'joint1': {'p': 100.0, 'd': 10.0, 'i': 7.5},
+                            'joint2': {'p': 50.0, 'd': 5.0, 'i': 0.0}}
+    pd = run.rollout('mj-opd')
+    assert pd['ki'] is None and pd['plant'] is None and 'seed' not in pd
+    assert pd['gains'] == {'joint1': {'p': 100.0, 'd': 10.0}, 'joint2': {'p': 50.0, 'd': 5.0}}
+
+
 def test_write_accepts_dicts_and_rosbags_messages(tmp_path):
     path = tmp_path / 'bag'
     with bag.BagRecorder(path, {'task': Task()}) as recorder:

@@ -12,6 +12,7 @@ import json
 import subprocess
 import sys
 
+from mjopd_ros import bag
 import pytest
 from tuner_fixtures import logged_process, wait_for_line
 
@@ -51,17 +52,30 @@ def test_graph_robust_tuning_equals_inprocess(robot, extra):
 
 def test_graph_robust_pid_writes_the_export_and_the_warnings_as_inprocess(tmp_path):
     args = ['--controller', 'pid', '--robust-samples', '2', '--seed-initial',
-            '--controller-name', 'arm_controller', *SMALL]
-    text_in = _tune(*args, '--ros2-control', str(tmp_path / 'in.yaml'), json_out=False)
+            '--controller-name', 'arm_controller', '--position-noise', '1e-5', *SMALL]
+    text_in = _tune(*args, '--ros2-control', str(tmp_path / 'in.yaml'), '--bag',
+                    str(tmp_path / 'in-bag'), json_out=False)
     text_graph = _tune('--backend', 'graph', '--workers', '2', *args, '--ros2-control',
-                       str(tmp_path / 'graph.yaml'), json_out=False)
+                       str(tmp_path / 'graph.yaml'), '--bag', str(tmp_path / 'graph-bag'),
+                       json_out=False)
 
     def result(text):  # In-process prints progress lines too (the node logs them).
         return [line for line in text.splitlines()
-                if not line.startswith('reference rollout') and ' generation ' not in line]
+                if not line.startswith(('reference rollout', 'bag: '))
+                and ' generation ' not in line]
     assert result(text_graph) == result(text_in)
     assert (tmp_path / 'graph.yaml').read_text() == (tmp_path / 'in.yaml').read_text()
     assert 'arm_controller:' in (tmp_path / 'graph.yaml').read_text()
+    # The bags index each recorded rollout with its Ki, its sampled plant and noise seed.
+    entries = {}
+    for name in ('in', 'graph'):
+        rollouts = bag.read_run(tmp_path / f'{name}-bag').rollouts
+        entries[name] = sorted(({key: r.get(key) for key in ('label', 'ki', 'plant', 'seed')}
+                                for r in rollouts), key=lambda e: e['label'])
+    assert entries['graph'] == entries['in']
+    best = [e for e in entries['graph'] if e['label'].startswith('best/')]
+    assert best and all(e['plant'] == 0 and e['seed'] is not None and len(e['ki']) == 2
+                        for e in best)
 
 
 def test_graph_warns_when_a_joint_ended_no_better(tmp_path):

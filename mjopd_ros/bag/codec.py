@@ -17,7 +17,8 @@ import numpy as np
 from rosbags.interfaces import Nodetype
 from rosbags.typesys import get_typestore, Stores
 
-_INT_KEYS = frozenset(('generation', 'index', 'evaluations', 'start_ns', 'end_ns', 'samples'))
+_INT_KEYS = frozenset(('generation', 'index', 'evaluations', 'start_ns', 'end_ns', 'samples',
+                       'plant', 'seed'))
 _BOOL_KEYS = frozenset(('diverged',))
 _TEXT_KEYS = frozenset(('joint', 'status', 'worker', 'label', 'namespace', 'reason'))
 

@@ -315,6 +315,12 @@ class BagReader:
             entry['kd'] = kd
             entry['gains'] = {name: {'p': kp[j], 'd': kd[j]}
                               for j, name in enumerate(joints)}
+            entry['ki'] = None
+            if any(f'ki_{joint}' in entry for joint in joints):  # A PID rollout.
+                entry['ki'] = tuple(entry.get(f'ki_{joint}') for joint in joints)
+                for j, name in enumerate(joints):
+                    entry['gains'][name]['i'] = entry['ki'][j]
+            entry.setdefault('plant', None)  # The sampled plant (robust tuning), or None.
             entry['record'] = None
             entry['executed'] = 'absent'
             for key in ('start_ns', 'end_ns', 'samples'):
@@ -464,7 +470,8 @@ class BagReader:
                            f'{qm.shape[0]} samples recorded')
         return build_record(self.task.trajectory, self.task.robot.torque_limits, qm, qdm,
                             q_des, qd_des, command, status, joints=joints,
-                            sensing=self.task.sensing, seed=self.task.seed, executed=arrays)
+                            sensing=self.task.sensing, seed=entry.get('seed', self.task.seed),
+                            executed=arrays)
 
     def close(self):
         """Close the underlying rosbags reader."""

@@ -258,7 +258,8 @@ class BagRecorder:
                        stamp_ns)
         self.flush()
 
-    def rollout(self, label, namespace, start_ns, end_ns, samples, status, kp, kd):
+    def rollout(self, label, namespace, start_ns, end_ns, samples, status, kp, kd, *, ki=None,
+                plant=None, seed=None):
         """
         Record that a rollout ended (its streams are written with :meth:`write_raw`).
 
@@ -276,6 +277,12 @@ class BagRecorder:
             completed, diverged, failed or aborted.
         kp, kd : sequence of float
             Gains of (joint1, joint2).
+        ki : sequence of float or None
+            Integral gains of a PID rollout (written as ``ki_<joint>``; None: PD).
+        plant : int or None
+            The sampled plant it ran on (robust tuning; None: the nominal plant).
+        seed : int or None
+            Its position noise seed, when the sensing has noise.
 
         """
         values = [('label', label), ('namespace', namespace_name(namespace)),
@@ -284,6 +291,10 @@ class BagRecorder:
         joints = self._joints if len(self._joints) == len(kp) else JOINT_NAMES
         values += [(f'kp_{joint}', float(kp[j])) for j, joint in enumerate(joints)]
         values += [(f'kd_{joint}', float(kd[j])) for j, joint in enumerate(joints)]
+        if ki is not None:
+            values += [(f'ki_{joint}', float(ki[j])) for j, joint in enumerate(joints)]
+        values += [(key, int(value)) for key, value in (('plant', plant), ('seed', seed))
+                   if value is not None]
         self.write_raw(ROLLOUTS_TOPIC, STATUS,
                        _status('rollout', label, values, _LEVELS.get(status, 2)), end_ns)
 

@@ -231,29 +231,53 @@ class PdController(Node):
             self._plans.append((start_ns, dt_ns, start_ns + int(times[-1]), q.tolist(),
                                 qd.tolist()))
             del self._plans[:-MAX_PLANS]
-        else:
-            self._desired.update(zip((start_ns + times).tolist(),
-                                     zip(map(tuple, q.tolist()), map(tuple, qd.tolist()))))
+        else:  # Each point with its place in the plan (the integral state needs it).
+            stamps = (start_ns + times).tolist()
+            periods = np.diff(times, prepend=times[0] - (steps[0] if len(steps) else 1))
+            self._desired.update(
+                (stamp, (tuple(a), tuple(b), (start_ns, k, int(period))))
+                for k, (stamp, a, b, period) in enumerate(zip(stamps, q.tolist(), qd.tolist(),
+                                                              periods.tolist())))
         self._trim_and_answer(None)
 
     def _lookup(self, stamp):
-        """Return the desired point ``(q, qd)`` stamped ``stamp``, or None."""
-        point = self._desired.get(stamp)
+        """
+        Return the desired point ``(q, qd)`` stamped ``stamp``, or None.
+
+        The evenly spaced plans first: they also say where in its rollout the point is
+        (``self._found``: start, index, period), which the integral state needs; then
+        the points of irregular plans (their place kept with them) and of
+        ``desired_joint_states`` (place unknown: ``self._found`` None).
+        """
         self._found = None
-        if point is not None:
-            return point
         for start_ns, dt_ns, end_ns, q, qd in reversed(self._plans):
             if start_ns <= stamp <= end_ns:
                 k, off = divmod(stamp - start_ns, dt_ns)
                 if off == 0:
                     self._found = (start_ns, k, dt_ns)
                     return q[k], qd[k]
-        return None
+        point = self._desired.get(stamp)
+        if point is not None and len(point) == 3:
+            self._found = point[2]
+            return point[:2]
+        return point
+
+    def _usable(self, point):
+        """
+        Return True when ``point`` (from :meth:`_lookup`) can answer its state now.
+
+        With an integral term, a point whose place in its plan is unknown (it came on
+        ``desired_joint_states`` before the plan did) waits for the plan, so the integral
+        state starts at 0 on the rollout's first sample; a controller that never got a
+        plan (desired points alone) answers at once, its integral never reset.
+        """
+        return point is not None and (self._found is not None or not self._plans
+                                      or not any(self.gains['i']))
 
     def desired_callback(self, data):
         """Store a (raw) desired point by stamp; answer a pending state that waited for it."""
         template = self._desired_cdr
-        if template.matches(data) and self._lookup(template.stamp(data)) is not None:
+        if template.matches(data) and self._usable(self._lookup(template.stamp(data))):
             self._inline.serve()  # Known from the plan already.
             return
         stamp = self._read_raw(data, template, 'desired point')
@@ -270,7 +294,7 @@ class PdController(Node):
         pending = self._pending
         if pending is not None and (stamp is None or pending[0] == stamp):
             point = self._lookup(pending[0])
-            if point is not None:
+            if self._usable(point):
                 self._pending = None
                 self._answer(pending[0], point, pending[1], pending[2])
         self._inline.serve()
@@ -284,7 +308,7 @@ class PdController(Node):
         # discard the desired points the plant still needs (the plant ignores off-time
         # commands).
         point = self._lookup(stamp)
-        if point is not None:
+        if self._usable(point):
             self._answer(stamp, point, self._q, self._qd)
         else:
             self._pending = (stamp, tuple(self._q), tuple(self._qd))
@@ -298,11 +322,12 @@ class PdController(Node):
         ki = self.gains['i']
         if any(ki):
             found = self._found
-            if found is not None and (found[1] == 0 or found[0] != self._integral_plan):
-                # The first sample of a rollout: the integral state starts at 0.
-                self._integral_plan = found[0]
-                self._integral = [0.0] * self._n
-                self._dt = found[2] / 1e9
+            if found is not None:
+                if found[1] == 0 or found[0] != self._integral_plan:
+                    # The first sample of a rollout: the integral state starts at 0.
+                    self._integral_plan = found[0]
+                    self._integral = [0.0] * self._n
+                self._dt = found[2] / 1e9  # The plan's period (irregular: to this point).
             # core.closed_loop.pid_command's operations, in its order.
             low = self.gains['i_clamp_min']
             high = self.gains['i_clamp_max']

@@ -452,13 +452,18 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
         self._check_expected(job, record)
         samples = record.q.shape[0]
         end_ns = start_ns + max(samples - 1, 0) * self._dt_ns
-        job.window = pool.Window(namespace, start_ns, end_ns, samples, record.status)
+        task = job.task if job.plant is None else self._plant_tasks[job.plant]
+        seed = task.seed if task.sensing.position_noise > 0 else None  # As the record's.
+        window = pool.Window(namespace, start_ns, end_ns, samples, record.status, ki=job.ki,
+                             plant=job.plant, seed=seed)
+        job.window = window
         if self.recorder is None:
             return
         for topic, msgtype, data, stamp in messages:
             self.recorder.write_raw(topic, msgtype, data, stamp)
         self.recorder.rollout(job.label, namespace, start_ns, end_ns, samples, record.status,
-                              job.kp, job.kd)
+                              job.kp, job.kd, ki=window.ki, plant=window.plant,
+                              seed=window.seed)
         self._write_tf(record, start_ns)
         self.stats['recorded'] += 1
 

@@ -257,7 +257,8 @@ class TunerPhases:
         window = alias.window
         if self.recorder is not None and window is not None:
             self.recorder.rollout(alias.label, window.namespace, window.start_ns, window.end_ns,
-                                  window.samples, window.status, alias.kp, alias.kd)
+                                  window.samples, window.status, alias.kp, alias.kd,
+                                  ki=window.ki, plant=window.plant, seed=window.seed)
 
     async def _finish_generation(self, pending):
         job = pending.job

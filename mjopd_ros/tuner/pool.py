@@ -21,13 +21,21 @@ ATTEMPTS = 2
 
 @dataclass(frozen=True)
 class Window:
-    """Where a recorded rollout is in the bag: its streams' namespace and time window."""
+    """
+    Where a recorded rollout is in the bag: its streams' namespace and time window.
+
+    ``ki`` are its integral gains (None: PD), ``plant`` the sampled plant it ran on
+    (None: the nominal one) and ``seed`` its position noise seed (None: no noise).
+    """
 
     namespace: str
     start_ns: int
     end_ns: int
     samples: int
     status: str
+    ki: tuple = None
+    plant: int = None
+    seed: int = None
 
 
 @dataclass(frozen=True)

@@ -221,7 +221,8 @@ def best_windows(rollouts, part, done):
         if match and int(match.group(2)) <= done.get(match.group(1), 0):
             windows[match.group(1)] = Window(
                 part_namespace(entry['namespace'], part), entry['start_ns'], entry['end_ns'],
-                entry['samples'], entry['status'])
+                entry['samples'], entry['status'], ki=entry.get('ki'),
+                plant=entry.get('plant'), seed=entry.get('seed'))
     return windows
 
 
