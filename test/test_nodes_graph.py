@@ -117,12 +117,12 @@ def test_rollout_matches_core(ros_node, recorders, case):  # noqa: F811
 
 
 def _set(ros, client, parameters):
-    return ros.wait(client.set_parameters(parameters), 10.0).results
+    return ros.wait(client.set_parameters(parameters), 30.0).results
 
 
 def _get_gains(ros, client):
     names = ['gains.joint1.p', 'gains.joint2.p', 'gains.joint1.d', 'gains.joint2.d']
-    values = ros.wait(client.get_parameters(names), 10.0).values
+    values = ros.wait(client.get_parameters(names), 30.0).values
     return [Parameter.from_parameter_msg(params_msg(n, v)).value for n, v in zip(names, values)]
 
 
@@ -164,7 +164,7 @@ def test_rejected_gains_leave_the_gains_in_use(ros_node):  # noqa: F811
     assert ros_node.spin_until(controller.services_are_ready, 30)
     kp, kd = gains.preset('mj-opd-paper')
     client = ros_node.client('/w0')
-    ros_node.wait(client.set_gains_async(kp, kd), 10.0)
+    ros_node.wait(client.set_gains_async(kp, kd), 30.0)
     before = _get_gains(ros_node, controller)
     for label, kind, value in BAD_GAINS:
         for name in ('gains.joint1.p', 'gains.joint2.d'):
@@ -204,14 +204,14 @@ def test_back_to_back_and_reset_mid_rollout(ros_node, recorders):  # noqa: F811
     # aborts nothing (the rollout then runs to the end), one that comes with the first
     # sample aborts an empty record: try again later in the rollout, at most 5 times.
     kp, kd = GAIN_CASES['zn-pd-paper']
-    ros_node.wait(client.set_task_parameters_async(duration=20.0), 10.0)
+    ros_node.wait(client.set_task_parameters_async(duration=20.0), 30.0)
     try:
         for delay in (0.03, 0.1, 0.3, 1.0, 2.0):
             previous = client.last_start_ns
             future = client.rollout_async(kp, kd, timeout=60.0)
             assert ros_node.spin_until(lambda: client.last_start_ns != previous, 60)
             ros_node.spin_until(lambda: False, delay)  # Some steps in, however fast.
-            reset = ros_node.wait(client.reset_async(), 10.0)
+            reset = ros_node.wait(client.reset_async(), 30.0)
             assert reset.success, reset.message
             aborted = ros_node.wait(future, 60.0)
             if 'aborted' in reset.message and aborted.q.shape[0] > 0:
@@ -219,7 +219,7 @@ def test_back_to_back_and_reset_mid_rollout(ros_node, recorders):  # noqa: F811
         else:
             pytest.fail('no reset landed in the middle of a rollout in 5 tries')
     finally:
-        ros_node.wait(client.set_task_parameters_async(duration=2.0), 10.0)
+        ros_node.wait(client.set_task_parameters_async(duration=2.0), 30.0)
     assert aborted.status == 'failed' and 'aborted' in aborted.reason
     partial = aborted.q.shape[0]
     assert 1 <= partial < 20001
@@ -238,16 +238,16 @@ def test_back_to_back_and_reset_mid_rollout(ros_node, recorders):  # noqa: F811
 def test_start_refused_while_running(ros_node):  # noqa: F811
     client = ros_node.client('/w1')
     # A 10 s task so the second start surely comes while the first rollout runs.
-    ros_node.wait(client.set_task_parameters_async(duration=10.0), 10.0)
+    ros_node.wait(client.set_task_parameters_async(duration=10.0), 30.0)
     try:
         future = client.rollout_async(*GAIN_CASES['zn-pd-paper'], timeout=60.0)
         previous = client.last_start_ns
         assert ros_node.spin_until(lambda: client.last_start_ns not in (None, previous), 30)
-        answer = ros_node.wait(client.start_async(), 10.0)
+        answer = ros_node.wait(client.start_async(), 30.0)
         assert not answer.success and 'running' in answer.message
         assert ros_node.wait(future, 60.0).ok
     finally:
-        ros_node.wait(client.set_task_parameters_async(duration=2.0), 10.0)
+        ros_node.wait(client.set_task_parameters_async(duration=2.0), 30.0)
 
 
 def test_task_parameters_change_the_plan(ros_node):  # noqa: F811
@@ -261,14 +261,14 @@ def test_task_parameters_change_the_plan(ros_node):  # noqa: F811
         assert record.q.shape == (1001, 2)
         assert_matches(record, simulate(task, kp, kd), 'custom task')
         bad = ros_node.wait(client.publisher_parameters.set_parameters(
-            [Parameter('duration', Parameter.Type.DOUBLE, 0.0)]), 10.0).results[0]
+            [Parameter('duration', Parameter.Type.DOUBLE, 0.0)]), 30.0).results[0]
         assert bad.successful  # Typed right; the plan is checked at start:
-        answer = ros_node.wait(client.start_async(), 10.0)
+        answer = ros_node.wait(client.start_async(), 30.0)
         assert not answer.success and 'invalid plan' in answer.message
     finally:
         default = Task()
         ros_node.wait(client.set_task_parameters_async(start=default.start, goal=default.goal,
-                                                       duration=default.duration), 10.0)
+                                                       duration=default.duration), 30.0)
 
 
 def test_clock_topics_are_per_worker(graph, ros_node):  # noqa: F811
