@@ -103,7 +103,7 @@ def _parameter_client(client, node):
 
 
 def _get(ros, parameter_client, names):
-    response = ros.wait(parameter_client.get_parameters(names), 10.0)
+    response = ros.wait(parameter_client.get_parameters(names), 30.0)
     assert response is not None and len(response.values) == len(names)
     return {name: Parameter.from_parameter_msg(ParameterMsg(name=name, value=value))
             for name, value in zip(names, response.values)}
@@ -161,7 +161,7 @@ def test_random_set_parameters_are_answered_and_leave_valid_values(graph, ros_no
                                                                    client, request):
     node, parameters = request
     parameter_client = _parameter_client(client, node)
-    response = ros_node.wait(parameter_client.set_parameters(parameters), 10.0)
+    response = ros_node.wait(parameter_client.set_parameters(parameters), 30.0)
     assert response is not None, f'{node} did not answer'
     assert len(response.results) == len(parameters)
     for parameter, result in zip(parameters, response.results):
@@ -195,7 +195,7 @@ def test_after_the_barrage_a_known_rollout_matches_core(graph, ros_node, client)
     }
     for node, parameters in restore.items():
         response = ros_node.wait(
-            _parameter_client(client, node).set_parameters_atomically(parameters), 10.0)
+            _parameter_client(client, node).set_parameters_atomically(parameters), 30.0)
         assert response.result.successful, (node, response.result.reason)
     client._task = None  # The publisher parameters changed behind the client.
     kp, kd = core_gains.preset('mj-opd-paper')

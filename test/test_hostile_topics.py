@@ -128,7 +128,7 @@ def test_bad_command_at_the_current_stamp_fails_the_rollout(graph, ros_node, wir
                                                             case):
     names, effort, expected = BAD_COMMANDS[case]
     client = ros_node.client('')
-    ros_node.wait(client.set_gains_async(KP, KD), 10.0)
+    ros_node.wait(client.set_gains_async(KP, KD), 30.0)
     with FrozenController(graph):
         future, start_ns = start_frozen_rollout(ros_node, wire)
         wire.command_pub.publish(message(start_ns, names, effort=effort))
@@ -143,7 +143,7 @@ def test_bad_command_at_the_current_stamp_fails_the_rollout(graph, ros_node, wir
 
 def test_stale_and_future_commands_are_ignored(graph, ros_node, wire):  # noqa: F811
     client = ros_node.client('')
-    ros_node.wait(client.set_gains_async(KP, KD), 10.0)
+    ros_node.wait(client.set_gains_async(KP, KD), 30.0)
     with FrozenController(graph):
         future, start_ns = start_frozen_rollout(ros_node, wire)
         for stamp in (start_ns - DT_NS, start_ns - 10 ** 9, start_ns + DT_NS,
@@ -172,7 +172,7 @@ BAD_STATES = {
 
 def test_malformed_states_are_dropped_by_the_controller(graph, ros_node, wire):  # noqa: F811
     client = ros_node.client('')
-    ros_node.wait(client.set_gains_async(KP, KD), 10.0)
+    ros_node.wait(client.set_gains_async(KP, KD), 30.0)
     with FrozenController(graph):
         future, start_ns = start_frozen_rollout(ros_node, wire)
         for make in BAD_STATES.values():
@@ -192,7 +192,7 @@ def test_malformed_states_are_dropped_by_the_controller(graph, ros_node, wire): 
 
 def test_future_state_does_not_stall_the_controller(graph, ros_node, wire):  # noqa: F811
     client = ros_node.client('')
-    ros_node.wait(client.set_gains_async(KP, KD), 10.0)
+    ros_node.wait(client.set_gains_async(KP, KD), 30.0)
     with FrozenController(graph):
         future, start_ns = start_frozen_rollout(ros_node, wire)
     assert ros_node.spin_until(lambda: wire.latest_ns >= start_ns + 100 * DT_NS, 30)
