@@ -62,22 +62,45 @@ def _result(text):
     return json.loads(lines[-1])
 
 
-def test_ga_on_two_worker_hosts_found_by_auto(netns_hosts, tmp_path):  # noqa: F811
-    from tuner_fixtures import inprocess_summary, SMALL
+def _expected(robot, values):
+    """Return the in-process summary of the tuner with ``values`` for ``robot``."""
+    from tuner_fixtures import inprocess_summary
 
-    expected = json.loads(json.dumps(inprocess_summary()))
+    if robot == 'paper_2dof':
+        return json.loads(json.dumps(inprocess_summary()))
+    inprocess = dict(values, backend='inprocess', robot=robot)
+    del inprocess['workers'], inprocess['min_workers']
+    run = subprocess.run([sys.executable, '-c', TUNER, json.dumps(inprocess)],
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-3000:]
+    status, summary, _ = _result(run.stdout)
+    assert status == 0, run.stderr[-3000:]
+    return summary
+
+
+@pytest.mark.parametrize('robot', ['paper_2dof', 'ur5e'])
+def test_ga_on_two_worker_hosts_found_by_auto(netns_hosts, tmp_path, robot):  # noqa: F811
+    """
+    Run the GA on two hosts' workers found by ``workers: [auto]``; then kill one host.
+
+    The UR5e's tuner names no robot: it tunes the one its first worker describes
+    (``robot_description``), for six joints, and equals the in-process tuner.
+    """
+    from tuner_fixtures import SMALL
+
+    values = dict(SMALL, workers=['auto'], min_workers=2, rollout_timeout=10.0,
+                  ready_timeout=60.0)
+    expected = _expected(robot, values)
     sims = {}
     for host, prefix in ((1, 'hostA'), (2, 'hostB')):
         log = tmp_path / f'sim-{prefix}.log'
         with open(log, 'w') as output:
             sims[host] = (netns_hosts.popen(
-                host, [MJOPD, 'sim', '--workers', '1', '--prefix', prefix],
+                host, [MJOPD, 'sim', '--workers', '1', '--prefix', prefix, '--robot', robot],
                 stdout=output, stderr=subprocess.STDOUT), log)
     for host, (process, log) in sims.items():
         _wait_for(log, 'ready:', process, 180.0)
     assert 'ready: 1 worker (/hostA)' in sims[1][1].read_text()
-    values = dict(SMALL, workers=['auto'], min_workers=2, rollout_timeout=10.0,
-                  ready_timeout=60.0)
 
     # 1. Both hosts' workers, found by the tuner: the in-process result.
     before = netns_hosts.all_counters()
@@ -87,6 +110,7 @@ def test_ga_on_two_worker_hosts_found_by_auto(netns_hosts, tmp_path):  # noqa: F
     status, summary, stats = _result(run.stdout)
     assert status == 0, run.stderr[-3000:]
     assert summary == expected
+    assert len(summary['gains']) == (2 if robot == 'paper_2dof' else 6)
     assert 'workers [auto]: found 2: /hostA, /hostB' in run.stderr, run.stderr[-3000:]
     assert _grown(before, after, 0)['rx_bytes'] >= MESSAGE_VOLUME
     for host in (1, 2):  # Each worker host sent rollouts' worth over its link.
