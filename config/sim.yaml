@@ -47,3 +47,11 @@
       coulomb: [0.0, 0.0]                            # N m (off)
       coulomb_velocity: 0.01                         # rad/s, tanh smoothing
     torque_limits: [150.0, 15.0]                     # N m
+    sensing:                                         # DESIGN.md section 7; all off = ideal
+      encoder_counts: 0                              # counts/rev; 0 = exact position
+      position_noise: 0.0                            # rad, standard deviation
+      velocity_estimate: exact                       # exact | difference
+      velocity_filter_hz: 0.0                        # Hz; 0 = no filter
+      command_delay: 0                               # control periods
+      torque_rate_limit: 0.0                         # N m/s; 0 = none
+      seed: 0                                        # position noise seed

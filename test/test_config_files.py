@@ -63,6 +63,19 @@ def test_shipped_config_files_pass_the_check():
         check_params_file(SIM_YAML, params_file.WORKER_NODES, namespaces=namespaces)
 
 
+def test_the_tuner_file_lists_every_parameter_with_its_default():
+    from mjopd_ros.config.tuner import PARAMETERS
+
+    tuner = check_params_file(TUNER_YAML, ['tuner'])[0][2]
+    # Empty lists cannot be written in a ROS parameters file (the header says so).
+    unlisted = {name for name, value in PARAMETERS.items() if value == []}
+    assert unlisted == {'initial_kp', 'initial_kd', 'zn_kp', 'zn_kd', 'initial_ki', 'i_clamp'}
+    assert set(tuner) == set(PARAMETERS) - unlisted
+    assert {name: tuner[name] for name in tuner} == {
+        name: list(value) if isinstance(value, tuple) else value
+        for name, value in PARAMETERS.items() if name in tuner}
+
+
 # -- bad files: one line naming the key -----------------------------------------------------
 PLANT = '/**/plant:\n  ros__parameters:\n'
 BAD_FILES = [
