@@ -4,7 +4,8 @@ Replay + live evaluator end to end on this session's isolated DDS domain.
 A bag is written from in-process rollouts; ``mjopd replay`` publishes it under
 another namespace, a live ``evaluator`` there measures every rollout, and its
 metrics must equal the offline metrics of the same bag and the metrics of
-the original in-process rollouts exactly.
+the original in-process rollouts exactly: for the paper arm, with sensing on, and for
+the UR5e (a ``mjopd tune --robot ur5e`` bag, the evaluator given the bag's robot).
 """
 
 from dataclasses import replace
@@ -37,6 +38,8 @@ SENSED_TASK = Task(duration=0.5, seed=4,
 SENSED_ARGS = ['-p', 'duration:=0.5', '-p', 'sensing.seed:=4'] + [
     arg for name, value in SENSED_TASK.sensing.as_dict().items()
     for arg in ('-p', f'sensing.{name}:={value}')]
+# A small UR5e tuning run (in-process backend) recorded into a bag.
+UR5E_TUNE = ['--robot', 'ur5e', '--duration', '0.3', '--population', '4', '--generations', '1']
 
 
 def _end(process):
@@ -52,20 +55,28 @@ def _end(process):
     return out, err
 
 
-def _live_metrics(path, namespace, count, evaluator_args):
-    """Return (metrics_json documents, evaluator log) of a live evaluator on a replay."""
+def _live_metrics(path, namespace, count, evaluator_args, replay_args=(), values=None):
+    """
+    Return (metrics_json documents, evaluator log) of a live evaluator on a replay.
+
+    ``values``: a :class:`Listener` of another evaluator output, also waited for.
+    """
     listener = Listener(f'{namespace}/evaluator/metrics_json')
     evaluator = _spawn(['-m', 'mjopd_ros.nodes.evaluator', '--ros-args', '-r',
                         f'__ns:={namespace}', '-p', f'count:={count}', *evaluator_args])
     replay = None
     try:
         listener.wait_for_publisher(30)
+        if values is not None:
+            values.wait_for_publisher(30)
         replay = _spawn(['-m', 'mjopd_ros.cli', 'replay', str(path), '--namespace', namespace,
-                         '--wait-subscribers', '1', '--wait-timeout', '30'])
+                         '--wait-subscribers', '1', '--wait-timeout', '30', *replay_args])
         out, err = replay.communicate(timeout=60)
         assert replay.returncode == 0, err
         assert 'replayed' in err and f'of {count} rollouts' in err
         live = listener.wait_for(count, timeout=30)
+        if values is not None:
+            values.wait_for(count, timeout=30)
         evaluator.wait(timeout=30)
         assert evaluator.returncode == 0
     finally:
@@ -96,22 +107,25 @@ def replay_bag(tmp_path_factory):
 
 
 class Listener:
-    """An rclpy subscriber of the evaluator's ~/metrics_json, in its own context."""
+    """An rclpy subscriber of the evaluator's ~/metrics_json (or ``kind``), in its own context."""
 
-    def __init__(self, topic):
+    def __init__(self, topic, kind=None, convert=None):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from std_msgs.msg import String
 
+        if kind is None:
+            kind, convert = String, (lambda m: json.loads(m.data))
+        convert = convert or (lambda m: m)
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node('metrics_listener', context=self.context)
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.received = []
-        self.node.create_subscription(String, topic,
-                                      lambda m: self.received.append(json.loads(m.data)), qos)
+        self.node.create_subscription(kind, topic,
+                                      lambda m: self.received.append(convert(m)), qos)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.topic = topic
@@ -194,6 +208,89 @@ def test_live_metrics_of_a_sensed_replay_are_those_of_the_true_state(tmp_path):
         assert metrics(seen) != expected
 
 
+@pytest.fixture(scope='module')
+def ur5e_bag(tmp_path_factory):
+    """Return the path of the bag of ``mjopd tune --robot ur5e`` (a small GA, in-process)."""
+    path = tmp_path_factory.mktemp('ur5e') / 'bag'
+    done = subprocess.run([sys.executable, '-m', 'mjopd_ros.cli', 'tune', *UR5E_TUNE, '--bag',
+                           str(path)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return path
+
+
+def test_live_metrics_of_a_ur5e_replay_equal_evaluate_and_in_process(ur5e_bag, tmp_path,
+                                                                     capsys):
+    """
+    A UR5e bag replayed to an evaluator given the bag's robot: six joints' metrics.
+
+    The evaluator gets the robot the way a worker's nodes do (``robot`` and the bag's URDF
+    text as ``robot_description``); its joints, torque limits and task come from it.
+    """
+    from mjopd_ros import cli
+    from mjopd_ros.graph.processes import robot_params_text
+    from mjopd_ros.interface.messages import metrics_labels, metrics_values
+    from std_msgs.msg import Float64MultiArray
+
+    run = bag.read_run(ur5e_bag)
+    robot = run.task.robot
+    joints = list(robot.joints)
+    assert len(joints) == 6 and run.settings['task']['robot']['urdf'] == robot.urdf
+    assert cli.main(['evaluate', str(ur5e_bag), '--json', '--out',
+                     str(tmp_path / 'report')]) == 0
+    evaluated = {e['start_ns']: e for e in json.loads(capsys.readouterr().out)['rollouts']}
+    labels = ['zn-pd', 'mj-opd']
+    entries = {e['start_ns']: e for e in run.rollouts if e['label'] in labels}
+    assert sorted(e['label'] for e in entries.values()) == sorted(labels)
+    params = tmp_path / 'evaluator.yaml'
+    params.write_text(robot_params_text({'robot': robot.name, 'robot_description': robot.urdf,
+                                         'duration': run.task.duration}))
+    arrays = Listener('/ur5e/evaluator/metrics_values', Float64MultiArray)
+    try:
+        live, log = _live_metrics(ur5e_bag, '/ur5e', 2, ['--params-file', str(params)],
+                                  [arg for label in labels for arg in ('--label', label)],
+                                  values=arrays)
+    finally:
+        arrays.close()
+    assert sorted(d['start_ns'] for d in live) == sorted(entries), log
+    assert len(arrays.received) == 2, log
+    for document in live:
+        start_ns = document['start_ns']
+        entry = entries[start_ns]
+        assert (document['status'], document['reason']) == ('completed', ''), log
+        assert document['samples'] == entry['samples'] == run.task.trajectory.n_samples
+        expected = metrics(entry['record'])  # What mjopd evaluate measures (the bag reader).
+        assert list(document['metrics']) == joints
+        assert document['metrics'] == expected == evaluated[start_ns]['metrics']  # Exactly.
+        assert expected == metrics(simulate(run.task, entry['kp'], entry['kd']))  # In-process.
+        msg = next(m for m in arrays.received if m.data[0] == float(start_ns))
+        assert [d.label for d in msg.layout.dim] == metrics_labels(joints)
+        assert list(msg.data) == list(metrics_values(joints, start_ns, entry['samples'],
+                                                     entry['samples'], 0, expected).data)
+    assert log.count('[ur5e.evaluator]: rollout t=') == 2
+
+
+def test_metrics_values_need_the_metrics_of_every_joint():
+    """~/metrics_values of a UR5e names 6 x 14 numbers; metrics of other joints are refused."""
+    from mjopd_ros.core.rollout import for_robot
+    from mjopd_ros.core.ziegler_nichols import holding_gains
+    from mjopd_ros.interface.messages import metrics_labels, metrics_pairs, metrics_values
+    from mjopd_ros.robots.models import robot_model
+
+    task = for_robot(robot_model('ur5e'), duration=0.05)
+    values = metrics(simulate(task, *holding_gains(task)))
+    joints = list(task.joints)
+    msg = metrics_values(joints[::-1], 1, 51, 51, 0, values)
+    labels = metrics_labels(joints[::-1])
+    assert [d.label for d in msg.layout.dim] == labels and len(labels) == 4 + 6 * 14
+    got = dict(zip(labels, msg.data))
+    assert got['wrist_3_joint.jerk_max'] == values['wrist_3_joint']['jerk_max']
+    assert got['shoulder_pan_joint.cost.dT'] == values['shoulder_pan_joint']['cost_terms']['dT']
+    assert labels[4] == 'wrist_3_joint.accel_sq_error'
+    with pytest.raises(ValueError, match=r"^metrics of joints \['shoulder_pan_joint', .*\] "
+                                         r"have no joint 'joint1'$"):
+        metrics_pairs(['joint1', 'joint2'], values)
+
+
 @pytest.mark.slow
 def test_live_metrics_of_a_sensed_graph_are_those_of_the_true_state(tmp_path):
     """An evaluator beside a sensed graph (executed_trajectory comes last) measures the truth."""
@@ -274,6 +371,52 @@ def test_the_evaluator_checks_sensing_as_the_plant_does():
             node.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+def _evaluator(args):
+    """Return (joints, torque_limits, trajectory) of an Evaluator built with ``args``."""
+    import rclpy
+
+    from mjopd_ros.nodes.evaluator import Evaluator
+
+    rclpy.init(args=['--ros-args', *args])
+    try:
+        node = Evaluator()
+        try:
+            return (node.joints, list(node.get_parameter('torque_limits').value),
+                    node.trajectory)
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
+def test_the_evaluator_takes_the_robot_as_the_worker_nodes_do():
+    """Joints, torque limits and task from ``robot``; the paper arm's as before by default."""
+    from mjopd_ros.config.values import ParameterError
+    from mjopd_ros.core.rollout import for_robot
+    from mjopd_ros.robots.models import robot_model
+
+    joints, limits, trajectory = _evaluator([])
+    assert (joints, limits) == (['joint1', 'joint2'], [150.0, 15.0])
+    paper = Task().trajectory
+    assert np.array_equal(trajectory.jerk, paper.jerk) and trajectory.n_samples == 2001
+    ur5e = robot_model('ur5e')
+    task = for_robot(ur5e)
+    for order in (list(ur5e.joints), list(ur5e.joints)[::-1]):
+        columns = [list(ur5e.joints).index(j) for j in order]
+        joints, limits, trajectory = _evaluator(['-p', 'robot:=ur5e', '-p',
+                                                 f'joints:=[{", ".join(order)}]'])
+        assert joints == order
+        assert limits == [ur5e.torque_limits[i] for i in columns]
+        assert np.array_equal(trajectory.acceleration, task.trajectory.acceleration[:, columns])
+        assert np.array_equal(trajectory.jerk, task.trajectory.jerk[:, columns])
+    with pytest.raises(ParameterError, match=r"^joints \['joint1', 'joint2'\] of evaluator does "
+                                             r'not name shoulder_pan_joint, .*: the robot ur5e '
+                                             r'has joints \[.*\]$'):
+        _evaluator(['-p', 'robot:=ur5e', '-p', 'joints:=[joint1, joint2]'])
+    with pytest.raises(ParameterError, match=r"^robot must be one of .*, got 'ur6'$"):
+        _evaluator(['-p', 'robot:=ur6'])
 
 
 def test_bag_replay_node_with_labels_and_rate(replay_bag):

@@ -4,7 +4,8 @@ The rclpy message classes of the wire, and building a trajectory point and metri
 :data:`STREAM_CLASSES` maps every stream of :data:`mjopd_ros.interface.names.STREAMS`
 to its message class; :func:`message_class` imports the class of any
 ``pkg/msg/Type`` name; :func:`metrics_values` builds the evaluator's
-``~/metrics_values``.
+``~/metrics_values`` (labels :func:`metrics_labels`, numbers :func:`metrics_pairs`, one
+set per joint of the robot).
 """
 
 import importlib
@@ -12,7 +13,6 @@ import importlib
 from builtin_interfaces.msg import Duration
 from mjopd_ros.core.metrics import UNITS
 from mjopd_ros.core.objective import TERMS
-from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface.names import NS_PER_S
 from mjopd_ros.interface.names import STREAMS
@@ -54,6 +54,35 @@ def metrics_labels(joints):
     return labels
 
 
+def metrics_pairs(joints, values):
+    """
+    Return ``[(label, value)]`` of per joint metrics, in the order of :func:`metrics_labels`.
+
+    Parameters
+    ----------
+    joints : sequence of str
+        The joint names, in the order wanted.
+    values : dict
+        :func:`mjopd_ros.core.metrics.metrics` of a rollout whose record names these
+        joints (any number of them).
+
+    Raises
+    ------
+    ValueError
+        If ``values`` lacks one of ``joints`` (naming the joints it has).
+
+    """
+    missing = [joint for joint in joints if joint not in values]
+    if missing:
+        raise ValueError(f'metrics of joints {list(values)} have no joint {missing[0]!r}')
+    pairs = []
+    for joint in joints:
+        per_joint = values[joint]
+        pairs += [(f'{joint}.{key}', per_joint[key]) for key in UNITS]
+        pairs += [(f'{joint}.cost.{term}', per_joint['cost_terms'][term]) for term in TERMS]
+    return pairs
+
+
 def metrics_values(joints, start_ns, count, planned, level, values):
     """
     Return the ``~/metrics_values`` Float64MultiArray of one evaluated rollout.
@@ -65,7 +94,8 @@ def metrics_values(joints, start_ns, count, planned, level, values):
     start_ns, count, planned, level : int
         Plan stamp, samples evaluated, samples planned, DiagnosticStatus level.
     values : dict or None
-        :func:`mjopd_ros.core.metrics.metrics` of the rollout (None: NaN metrics).
+        :func:`mjopd_ros.core.metrics.metrics` of the rollout, keyed by ``joints``
+        (None: NaN metrics).
 
     Returns
     -------
@@ -76,16 +106,14 @@ def metrics_values(joints, start_ns, count, planned, level, values):
     """
     if isinstance(level, bytes):  # rclpy's DiagnosticStatus.OK, ... are bytes.
         level = int.from_bytes(level, 'little')
+    labels = metrics_labels(joints)
     numbers = [float(start_ns), float(count), float(planned), float(level)]
-    for _, name in zip(joints, JOINT_NAMES):
-        per_joint = None if values is None else values[name]
-        numbers += [float('nan') if per_joint is None else float(per_joint[key])
-                    for key in UNITS]
-        numbers += [float('nan') if per_joint is None else float(per_joint['cost_terms'][term])
-                    for term in TERMS]
+    if values is None:
+        numbers += [float('nan')] * (len(labels) - len(numbers))
+    else:
+        numbers += [float(value) for _, value in metrics_pairs(joints, values)]
     msg = Float64MultiArray(data=numbers)
-    msg.layout.dim = [MultiArrayDimension(label=label, size=1, stride=1)
-                      for label in metrics_labels(joints)]
+    msg.layout.dim = [MultiArrayDimension(label=label, size=1, stride=1) for label in labels]
     return msg
 
 

@@ -17,10 +17,14 @@ plotting tools: ``layout.dim[i].label`` names ``data[i]``, the labels of
 :func:`mjopd_ros.interface.messages.metrics_labels`; NaN for metrics a
 too-short rollout lacks), and logged in one line.
 
-The desired acceleration and jerk come from the core plan of the node's
-trajectory parameters (same names and defaults as ``trajectory_publisher``);
-``torque_limits`` must match the plant's. ``count`` > 0 makes the node exit
-after that many rollouts.
+The robot is the worker's, taken as its other nodes take it: the read-only ``robot``
+(a shipped name) and ``robot_description`` (URDF text) parameters
+(:func:`mjopd_ros.ros.parameters.declare_robot`; '' and '': the paper arm), with
+``joints`` defaulting to the robot's. The desired acceleration and jerk come from the
+core plan of the node's trajectory parameters (same names as ``trajectory_publisher``,
+the robot's task as their defaults); ``torque_limits`` (default: the robot's, in the
+order of ``joints``) must match the plant's. Metrics are labelled per joint, one set for
+each of the robot's joints. ``count`` > 0 makes the node exit after that many rollouts.
 
 With sensing on (the plant's ``sensing.*`` parameters, same names, defaults and
 validation: :func:`mjopd_ros.config.plant.sensing_of`; give the evaluator the
@@ -42,23 +46,22 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from diagnostic_msgs.msg import KeyValue
 from mjopd_ros import bag
 from mjopd_ros.bag.executed import executed_arrays
+from mjopd_ros.config import robot as robot_config
 from mjopd_ros.config import trajectory as task
 from mjopd_ros.config.plant import sensing_of, SENSING_PARAMETERS
 from mjopd_ros.config.values import ParameterError, to_float, to_float_list, to_int, \
-    to_joints, to_string
+    to_string
 from mjopd_ros.core.joints import reorder_joints
 from mjopd_ros.core.metrics import metrics
-from mjopd_ros.core.objective import TERMS
 from mjopd_ros.core.record import build_record
 from mjopd_ros.core.robot import JOINT_NAMES
-from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
-from mjopd_ros.interface.messages import metrics_values
+from mjopd_ros.interface.messages import metrics_pairs, metrics_values
 from mjopd_ros.interface.names import TERMINAL
 from mjopd_ros.ros import shutdown
-from mjopd_ros.ros.parameters import check_overrides, check_result, declare
+from mjopd_ros.ros.parameters import check_overrides, check_result, declare, declare_robot
 from mjopd_ros.ros.runner import RCLPY, run_node
 import numpy as np
 from rclpy.node import Node
@@ -76,6 +79,14 @@ period (3 s): samples a slow reader dropped are re-sent only after the next hear
 
 PLAN_TOLERANCE = 1e-9
 """Largest |planned - parameter plan| position difference (rad) accepted silently."""
+
+
+def robot_limits(model, joints):
+    """Return the torque limits of the robot ``model`` in the order of ``joints``."""
+    if robot_config.is_paper(model):  # Any two names: the paper arm's own order.
+        return [float(v) for v in model.torque_limits]
+    limits = dict(zip(model.joints, model.torque_limits))
+    return [float(limits[joint]) for joint in joints]
 
 
 class Pending:
@@ -109,17 +120,19 @@ class Evaluator(Node):
         self.count = to_int(declare(self, 'count', 0), 'count', minimum=0)
         self.timeout = to_float(declare(self, 'timeout', 10.0), 'timeout',
                                 positive=True)
-        self.joints = to_joints(
-            declare(self, 'joints', list(names.DEFAULT_JOINTS), read_only=True))
+        model, self.joints = declare_robot(self, self.NODE_NAME)
+        self.robot = robot_config.robot_name(model)
+        # The record's joint names, as the bag reader gives them (None: the paper arm's).
+        self._record_joints = None if tuple(self.joints) == JOINT_NAMES else tuple(self.joints)
         values = {name: declare(self, name, default)
-                  for name, default in task.PARAMETERS.items()}
+                  for name, default in task.robot_defaults(model, self.joints).items()}
         try:
             self.trajectory = task.plan_from_values(values, len(self.joints))
         except ValueError as error:
             raise ParameterError(str(error)) from None
         self.dt_ns = int(round(self.trajectory.dt * names.NS_PER_S))
         self.limits = tuple(to_float_list(
-            declare(self, 'torque_limits', list(RobotModel().torque_limits)),
+            declare(self, 'torque_limits', robot_limits(model, self.joints)),
             'torque_limits', len(self.joints), nonnegative=True))
         for name, default in SENSING_PARAMETERS.items():
             declare(self, name, default)
@@ -180,6 +193,10 @@ class Evaluator(Node):
         """Return the message's values in the node's joint order, or None."""
         n = len(self.joints)
         if len(values) != n:
+            self._warn_once(('size', len(values)),
+                            f'dropping messages with {len(values)} values per field; this '
+                            f'evaluator has {n} joints {self.joints} (robot {self.robot}: '
+                            f"give it the plant's robot / robot_description)")
             return None
         if not names:
             return tuple(values)
@@ -223,8 +240,8 @@ class Evaluator(Node):
                             f'samples, the trajectory parameters give '
                             f'{self.trajectory.n_samples}')
             return
-        planned = np.array([self._ordered(msg.joint_names, p.positions) or (np.nan,) * 2
-                            for p in msg.points])
+        planned = np.array([self._ordered(msg.joint_names, p.positions)
+                            or (np.nan,) * len(self.joints) for p in msg.points])
         gap = float(np.max(np.abs(planned - self.trajectory.position[:samples])))
         if not gap <= PLAN_TOLERANCE:
             self._warn_once('plan', f'planned_trajectory differs from the trajectory '
@@ -361,8 +378,8 @@ class Evaluator(Node):
         if count >= 2 and not isinstance(truth, str):
             executed = None if truth is None else tuple(a[:count] for a in truth)
             record = build_record(self.trajectory, self.limits, q, qd, q_des, qd_des, command,
-                                  status, sensing=pending.sensing, seed=pending.seed,
-                                  executed=executed)
+                                  status, self._record_joints, sensing=pending.sensing,
+                                  seed=pending.seed, executed=executed)
             values = metrics(record)
         self._publish(start, count, pending.samples, status, values, reason)
         self._prune(pending.end_ns)
@@ -388,13 +405,7 @@ class Evaluator(Node):
         pairs = [('start_ns', str(start_ns)), ('samples', str(count)),
                  ('planned', str(planned)), ('status', status), ('reason', reason)]
         if values is not None:
-            for joint, per_joint in zip(self.joints, (values[j] for j in JOINT_NAMES)):
-                for key, value in per_joint.items():
-                    if key == 'cost_terms':
-                        pairs += [(f'{joint}.cost.{term}', repr(value[term]))
-                                  for term in TERMS]
-                    else:
-                        pairs.append((f'{joint}.{key}', repr(value)))
+            pairs += [(label, repr(value)) for label, value in metrics_pairs(self.joints, values)]
         msg.values = [KeyValue(key=k, value=v) for k, v in pairs]
         self._metrics_pub.publish(msg)
         document = {'start_ns': start_ns, 'samples': count, 'planned': planned,
@@ -407,9 +418,9 @@ class Evaluator(Node):
             self.get_logger().warning(f'{summary}: too few samples for metrics'
                                       f'{": " + reason if reason else ""}')
             return
-        jerk = ', '.join(f'{values[j]["jerk_max"]:.4g}' for j in JOINT_NAMES)
-        torque = ', '.join(f'{values[j]["torque_max"]:.4g}' for j in JOINT_NAMES)
-        error = ', '.join(f'{values[j]["pos_err_rms"]:.3g}' for j in JOINT_NAMES)
+        jerk = ', '.join(f'{values[j]["jerk_max"]:.4g}' for j in self.joints)
+        torque = ', '.join(f'{values[j]["torque_max"]:.4g}' for j in self.joints)
+        error = ', '.join(f'{values[j]["pos_err_rms"]:.3g}' for j in self.joints)
         self.get_logger().info(f'{summary}; jerk max {jerk} rad/s^3, torque max {torque} '
                                f'N m, position RMS error {error} rad')
 
