@@ -38,6 +38,10 @@ REVIEW = [
     (['tune', '--population', '0'], '--population', []),
     (['sim', '--workers', '0'], '--workers', []),
     (['tune', '--workers', '0'], '--workers', []),
+    (['tune', '--jobs', '0'], '--jobs', []),
+    (['tune', '--jobs', '33'], '--jobs', []),
+    (['tune', '--jobs', 'many'], '--jobs', []),
+    (['tune', '--backend', 'graph', '--jobs', '2'], '--jobs', []),
     (['rollout', '--bogus'], None, []),
     (['bench'], 'BENCHMARK', []),
     (['compare', '--gains-fil', 'x'], None, []),  # no abbreviations

@@ -1,6 +1,6 @@
 """A tuning batch spread over worker processes gives the serial run's result bit for bit."""
 
-from mjopd_ros.core.parallel import RolloutPool
+from mjopd_ros.core.parallel import auto_jobs, RolloutPool
 from mjopd_ros.core.rollout import for_robot, simulate, Task
 from mjopd_ros.core.sensing import preset
 from mjopd_ros.core.tuning import tune_inprocess, TuningSettings
@@ -36,3 +36,25 @@ def test_pool_records_equal_simulate_for_a_urdf_arm():
 def test_bad_job_counts_name_themselves(jobs):
     with pytest.raises(ValueError, match=r'jobs must be an integer from 2 to 32'):
         RolloutPool([Task()], jobs)
+
+
+def test_auto_jobs_is_one_per_core_for_robust_tuning_only():
+    assert auto_jobs(16, cores=2) == 2
+    assert auto_jobs(16, cores=1) == 1
+    assert auto_jobs(16, cores=64) == 32  # At most MAX_JOBS.
+    assert auto_jobs(0, cores=8) == 1  # Nominal: this process.
+    assert 1 <= auto_jobs(16) <= 32  # This machine's usable cores.
+
+
+def test_cli_default_jobs_gives_the_serial_json():
+    import json
+    import subprocess
+    import sys
+
+    args = [sys.executable, '-m', 'mjopd_ros.cli', 'tune', '--robust-samples', '3',
+            '--duration', '0.3', '--population', '4', '--generations', '1', '--json']
+    default = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    serial = subprocess.run([*args, '--jobs', '1'], capture_output=True, text=True,
+                            timeout=300)
+    assert default.returncode == 0 and serial.returncode == 0, default.stderr + serial.stderr
+    assert json.loads(default.stdout) == json.loads(serial.stdout)

@@ -19,7 +19,7 @@ from mjopd_ros.cli.options import settings_from_args, task_from_args, timeout_ty
 from mjopd_ros.cli.options import workers_type
 from mjopd_ros.cli.zn import run_zn
 from mjopd_ros.core.bounds import zn_gains_of
-from mjopd_ros.core.parallel import MAX_JOBS
+from mjopd_ros.core.parallel import auto_jobs, MAX_JOBS
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.tuning import tune_inprocess
 from mjopd_ros.core.ziegler_nichols import zn_pid_gains
@@ -37,6 +37,19 @@ def controller_name(text):
         return check_controller_name(text)
     except ExportError as exc:
         raise bad(str(exc), NAME_RULE) from None
+
+
+_JOBS = integer(1, MAX_JOBS)
+
+
+def jobs_type(text):
+    """Parse ``--jobs``: ``auto`` or an integer from 1 to :data:`MAX_JOBS`."""
+    if text == 'auto':
+        return text
+    try:
+        return _JOBS(text)
+    except argparse.ArgumentTypeError as error:
+        raise bad(str(error).split(';')[0], f'{_JOBS.allowed} or auto') from None
 
 
 def add_arguments(parser):
@@ -69,9 +82,10 @@ def add_arguments(parser):
                         'default 30')
     p.add_argument('--json', action='store_true', help='print JSON')
     p.add_argument('--quiet', action='store_true', help='no progress lines')
-    p.add_argument('--jobs', type=integer(1, MAX_JOBS), default=1, metavar='N',
+    p.add_argument('--jobs', type=jobs_type, default='auto', metavar='N',
                    help=f"in-process: processes to spread each generation's rollouts over (1 "
-                        f'to {MAX_JOBS}; the result is the same), default 1')
+                        f'to {MAX_JOBS}, or auto: one per core with --robust-samples, else 1; '
+                        f'the result is the same), default auto')
     p.add_argument('--out', metavar='FILE', type=writable_file,
                    help='write the tuned gains as a parameter file (pd_controller '
                         '--params-file; mjopd rollout --gains-file)')
@@ -297,7 +311,7 @@ def main(args):
                          '--backend graph')
     check_export_flags(args)
     if args.backend == 'graph' or args.bag or args.resume:
-        if args.jobs != 1:
+        if args.jobs not in (1, 'auto'):
             raise UsageError('argument --jobs: spreads in-process rollouts; expected --workers '
                              'N with --backend graph, --bag or --resume')
         return main_node(args)
@@ -324,7 +338,8 @@ def main(args):
         if not args.json and not args.quiet:
             print(progress_line(tuning, results), flush=True)
 
-    tuning = tune_inprocess(task, settings, callback=report, jobs=args.jobs)
+    jobs = auto_jobs(settings.robust_samples) if args.jobs == 'auto' else args.jobs
+    tuning = tune_inprocess(task, settings, callback=report, jobs=jobs)
     summary = tuning.summary()
     write_export(args, task, summary)
     if args.json:

@@ -167,7 +167,7 @@ class Objective:
             return {name: float(raw[name][joint]) for name in TERMS}
         return {name: float(raw[name][joint] / self.reference[name][joint]) for name in TERMS}
 
-    def evaluate(self, record, joint):
+    def evaluate(self, record, joint, raw_all=None):
         """
         Return the :class:`Evaluation` of ``record`` for joint index ``joint``.
 
@@ -177,9 +177,13 @@ class Objective:
             A rollout (any status).
         joint : int
             0 for joint1, 1 for joint2.
+        raw_all : dict or None
+            ``cost_terms(record)`` when it was computed already (a worker process of
+            :class:`~mjopd_ros.core.parallel.RolloutPool`); None: computed here.
 
         """
-        raw_all = cost_terms(record)
+        if raw_all is None:
+            raw_all = cost_terms(record)
         raw = {name: float(raw_all[name][joint]) for name in TERMS}
         normalized = self.normalize(raw_all, joint)
         if not record.ok:

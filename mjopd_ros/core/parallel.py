@@ -12,12 +12,28 @@ and every result built from them, equal those of a serial run bit for bit.
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 import multiprocessing
+import os
 
+from mjopd_ros.core.objective import cost_terms
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.rollout import RolloutRecord, simulate
 
 MAX_JOBS = 32
 """The most worker processes of a pool."""
+
+
+def auto_jobs(robust_samples, cores=None):
+    """
+    Return the processes ``--jobs auto`` means: one per usable core for robust tuning.
+
+    A nominal run (``robust_samples`` 0: 20 rollouts of about 2 ms per batch) gains less
+    than a pool's start costs, so it stays in this process (1).
+    """
+    if cores is None:
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') \
+            else os.cpu_count() or 1
+    return max(1, min(cores, MAX_JOBS)) if robust_samples > 0 else 1
+
 
 _TASKS = []
 
@@ -28,12 +44,12 @@ def _initialize(tasks):
 
 
 def _rollout(job):
-    """Run one rollout in a worker; return its own arrays (not the planned trajectory)."""
+    """Run one rollout in a worker; return its own arrays and its Eq. 14 terms."""
     index, kp, kd, integral = job
     task = _TASKS[index]
     record = simulate(task, kp, kd) if integral is None else simulate(task, kp, kd, *integral)
-    return record.q, record.qd, record.tau, record.status, record.qm, record.qdm, \
-        record.command, record.seed
+    return (record.q, record.qd, record.tau, record.status, record.qm, record.qdm,
+            record.command, record.seed), cost_terms(record)
 
 
 class RolloutPool:
@@ -58,19 +74,26 @@ class RolloutPool:
         self.executor = ProcessPoolExecutor(jobs, mp_context=context,
                                             initializer=_initialize, initargs=(self.tasks,))
 
-    def run(self, jobs):
-        """Return the records of ``(task index, kp, kd, integral or None)`` jobs, in order."""
-        chunk = max(1, len(jobs) // (4 * self.jobs))
+    def run(self, jobs, terms=False):
+        """
+        Return the records of ``(task index, kp, kd, integral or None)`` jobs, in order.
+
+        With ``terms`` return ``(records, terms)``: also each record's
+        :func:`~mjopd_ros.core.objective.cost_terms`, computed in the workers.
+        """
+        chunk = max(1, len(jobs) // (16 * self.jobs))  # Small: little idle at a batch end.
         records = []
-        for (index, *_), arrays in zip(jobs, self.executor.map(_rollout, jobs,
-                                                               chunksize=chunk)):
+        all_terms = []
+        for (index, *_), (arrays, record_terms) in zip(jobs, self.executor.map(
+                _rollout, jobs, chunksize=chunk)):
             task = self.tasks[index]
             q, qd, tau, status, qm, qdm, command, seed = arrays
             joints = None if isinstance(task.robot, RobotModel) else task.joints
             record = RolloutRecord.from_arrays(task.trajectory, q, qd, tau, status=status,
                                                joints=joints)
             records.append(replace(record, qm=qm, qdm=qdm, command=command, seed=seed))
-        return records
+            all_terms.append(record_terms)
+        return (records, all_terms) if terms else records
 
     def close(self):
         """Stop the worker processes."""

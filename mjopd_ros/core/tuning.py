@@ -148,7 +148,7 @@ class SequentialTuning:
         self._pending = batch
         return list(batch)
 
-    def tell(self, records):
+    def tell(self, records, terms=None):
         """
         Give the records of the last :meth:`ask` (same order); return CandidateResults.
 
@@ -157,6 +157,8 @@ class SequentialTuning:
         records : sequence of RolloutRecord
             One per candidate rollout (with sampled plants: one per candidate and
             plant, as asked). The results are one per candidate (its aggregate cost).
+        terms : sequence of dict or None
+            ``cost_terms`` of each record, when computed already (the same values).
 
         """
         if self._pending is None:
@@ -176,7 +178,7 @@ class SequentialTuning:
                                     for j, name in enumerate(self.settings.joints)}
             return results
         j = self.settings.joints.index(self.current_joint)
-        results = self._results(batch, records, j)
+        results = self._results(batch, records, j, terms)
         if self.settings.seed_initial and self.solver.generation == 0:
             # The seeded initial gains, beside the joints tuned so far: the GA's start.
             self.initial_costs[self.current_joint] = results[0].evaluation.cost
@@ -195,16 +197,19 @@ class SequentialTuning:
         terms = [{k: v.tolist() for k, v in o.reference.items()} for o in objectives]
         return terms[0] if not self.settings.robust_samples else terms
 
-    def _results(self, batch, records, joint):
+    def _results(self, batch, records, joint, terms=None):
         """Return one CandidateResult per candidate, its cost aggregated over the plants."""
+        terms = [None] * len(records) if terms is None else terms
         if not self.settings.robust_samples:
-            return [CandidateResult(c, self.objective.evaluate(r, joint))
-                    for c, r in zip(batch, records)]
+            return [CandidateResult(c, self.objective.evaluate(r, joint, t))
+                    for c, r, t in zip(batch, records, terms)]
         s = self.settings.robust_samples
         out = []
         for start in range(0, len(batch), s):
-            evaluations = [self.objectives[c.sample].evaluate(r, joint)
-                           for c, r in zip(batch[start:start + s], records[start:start + s])]
+            end = start + s
+            evaluations = [self.objectives[c.sample].evaluate(r, joint, t)
+                           for c, r, t in zip(batch[start:end], records[start:end],
+                                              terms[start:end])]
             out.append(CandidateResult(batch[start], robust_evaluation(
                 evaluations, self.settings.robust_aggregate)))
         return out
@@ -360,13 +365,14 @@ def tune_inprocess(task, settings=None, *, callback=None, jobs=1):
     try:
         while not tuning.done:
             batch = [job(c) for c in tuning.ask()]
+            terms = None
             if pool is None:
                 records = [simulate(tasks[i], kp, kd) if integral is None
                            else simulate(tasks[i], kp, kd, *integral)
                            for i, kp, kd, integral in batch]
-            else:
-                records = pool.run(batch)
-            results = tuning.tell(records)
+            else:  # Eq. 14's terms computed in the workers too, beside the rollouts.
+                records, terms = pool.run(batch, terms=True)
+            results = tuning.tell(records, terms)
             if callback is not None:
                 callback(tuning, results)
     finally:
