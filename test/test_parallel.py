@@ -1,5 +1,6 @@
 """A tuning batch spread over worker processes gives the serial run's result bit for bit."""
 
+from mjopd_ros.core.objective import cost_terms
 from mjopd_ros.core.parallel import auto_jobs, RolloutPool
 from mjopd_ros.core.rollout import for_robot, simulate, Task
 from mjopd_ros.core.sensing import preset
@@ -30,6 +31,20 @@ def test_pool_records_equal_simulate_for_a_urdf_arm():
         assert record.joints == reference.joints and record.status == reference.status
         for name in ('t', 'q', 'qd', 'tau', 'q_des', 'qd_des', 'qdd_des', 'jerk_des'):
             assert np.array_equal(getattr(record, name), getattr(reference, name)), name
+
+
+def test_pool_outcomes_are_the_status_and_terms_of_simulate():
+    task = Task(duration=0.2)
+    jobs = [(0, (5000.0, 5000.0), (300.0, 30.0), None), (0, (50.0, 5.0), (1.0, 0.1), None)]
+    with RolloutPool([task], 2) as pool:
+        outcomes, terms = pool.outcomes(jobs)
+    for outcome, got, (_, kp, kd, _) in zip(outcomes, terms, jobs):
+        reference = simulate(task, kp, kd)
+        assert outcome.status == reference.status and outcome.ok == reference.ok
+        want = cost_terms(reference)
+        assert got.keys() == want.keys()
+        assert all(np.array_equal(got[k], want[k], equal_nan=True) for k in want)
+    assert terms[0]['E'][0] != terms[1]['E'][0]  # Each job's own terms, in order.
 
 
 @pytest.mark.parametrize('jobs', [0, 1, 33, True, 2.0])

@@ -10,13 +10,13 @@ and every result built from them, equal those of a serial run bit for bit.
 """
 
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import replace
+from dataclasses import dataclass, replace
 import multiprocessing
 import os
 
 from mjopd_ros.core.objective import cost_terms
 from mjopd_ros.core.robot import RobotModel
-from mjopd_ros.core.rollout import RolloutRecord, simulate
+from mjopd_ros.core.rollout import COMPLETED, RolloutRecord, simulate
 
 MAX_JOBS = 32
 """The most worker processes of a pool."""
@@ -43,13 +43,35 @@ def _initialize(tasks):
     _TASKS[:] = tasks
 
 
-def _rollout(job):
-    """Run one rollout in a worker; return its own arrays and its Eq. 14 terms."""
+def _simulate(job):
     index, kp, kd, integral = job
     task = _TASKS[index]
-    record = simulate(task, kp, kd) if integral is None else simulate(task, kp, kd, *integral)
+    return simulate(task, kp, kd) if integral is None else simulate(task, kp, kd, *integral)
+
+
+def _rollout(job):
+    """Run one rollout in a worker; return its own arrays and its Eq. 14 terms."""
+    record = _simulate(job)
     return (record.q, record.qd, record.tau, record.status, record.qm, record.qdm,
             record.command, record.seed), cost_terms(record)
+
+
+def _outcome(job):
+    """Run one rollout in a worker; return only its status and its Eq. 14 terms."""
+    record = _simulate(job)
+    return record.status, cost_terms(record)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What the cost of a rollout needs besides its terms: its status."""
+
+    status: str
+
+    @property
+    def ok(self):
+        """Return True when every planned sample was produced."""
+        return self.status == COMPLETED
 
 
 class RolloutPool:
@@ -94,6 +116,17 @@ class RolloutPool:
             records.append(replace(record, qm=qm, qdm=qdm, command=command, seed=seed))
             all_terms.append(record_terms)
         return (records, all_terms) if terms else records
+
+    def outcomes(self, jobs):
+        """
+        Return ``(outcomes, terms)`` of the jobs, in order: no arrays come back.
+
+        For the GA's batches, whose costs need only each rollout's status
+        (:class:`Outcome`) and :func:`~mjopd_ros.core.objective.cost_terms`.
+        """
+        chunk = max(1, len(jobs) // (16 * self.jobs))
+        results = list(self.executor.map(_outcome, jobs, chunksize=chunk))
+        return [Outcome(status) for status, _ in results], [terms for _, terms in results]
 
     def close(self):
         """Stop the worker processes."""

@@ -370,8 +370,10 @@ def tune_inprocess(task, settings=None, *, callback=None, jobs=1):
                 records = [simulate(tasks[i], kp, kd) if integral is None
                            else simulate(tasks[i], kp, kd, *integral)
                            for i, kp, kd, integral in batch]
-            else:  # Eq. 14's terms computed in the workers too, beside the rollouts.
-                records, terms = pool.run(batch, terms=True)
+            elif tuning.phase == 'reference':  # Its objectives are built from the records.
+                records = pool.run(batch)
+            else:  # Eq. 14's terms computed in the workers: only they and the status return.
+                records, terms = pool.outcomes(batch)
             results = tuning.tell(records, terms)
             if callback is not None:
                 callback(tuning, results)
