@@ -223,14 +223,19 @@ class SimulatedArm:
                             self._vm)
         return self._qm, self._vm
 
-    def _actuate(self, torques):
-        """Return the torque applied over the coming interval for the command ``torques``."""
+    def _actuate(self, torques, k=None):
+        """
+        Return the torque applied over the coming interval for the command ``torques``.
+
+        ``k`` is the sample (None: the lock-step rollout's; free-running: the stream's).
+        """
         if not self._sensed:
             return self._saturate(torques)
         command = self._command_row
         command[:] = torques
-        closed_loop.actuate(self._k, command, self._limits_array, self._rate_step,
-                            self._delay, self._history, self._sense_state, self._applied)
+        closed_loop.actuate(self._k if k is None else k, command, self._limits_array,
+                            self._rate_step, self._delay, self._history, self._sense_state,
+                            self._applied)
         return self._applied.tolist()
 
     # -- free-running: one continuous stream -------------------------------------------
@@ -274,13 +279,7 @@ class SimulatedArm:
 
     def _stream_actuate(self, torques):
         """Free-running: return the torque applied over the current sample's interval."""
-        if not self._sensed:
-            return self._saturate(torques)
-        command = self._command_row
-        command[:] = torques
-        closed_loop.actuate(self._stream_k, command, self._limits_array, self._rate_step,
-                            self._delay, self._history, self._sense_state, self._applied)
-        return self._applied.tolist()
+        return self._actuate(torques, self._stream_k)
 
     def _stream_advance(self):
         """Free-running, after the interval was integrated: measure the next sample."""
