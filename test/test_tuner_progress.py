@@ -27,26 +27,30 @@ SMALL = TuningSettings(population=4, generations=3)
     (SMALL, 2, 0, False, False, 0),  # The tuning is done.
     (TuningSettings(population=5, generations=2, elitism=False), 0, 0, False, False, 20),
     (TuningSettings(), 0, 0, False, False, 2 * (20 + 14 * 19)),
+    # Sampled plants: each candidate on 16 of them; a recorded best and a comparison once.
+    (TuningSettings(robust_samples=16), 0, 0, True, True, 16 * 2 * (20 + 14 * 19) + 30 + 4),
 ])
 def test_remaining_rollouts(settings, joint_index, generation, record_best, compare, expected):
     assert progress.remaining_rollouts(settings, joint_index, generation,
                                        record_best=record_best, compare=compare) == expected
 
 
-def test_remaining_rollouts_count_what_a_real_tuning_still_asks():
+@pytest.mark.parametrize('settings, per_candidate', [
+    (SMALL, 1), (TuningSettings(population=4, generations=3, robust_samples=3), 3)])
+def test_remaining_rollouts_count_what_a_real_tuning_still_asks(settings, per_candidate):
     task = Task(duration=0.05)
-    tuning = SequentialTuning(SMALL)
+    tuning = SequentialTuning(settings)
     tuning.tell([simulate(task, c.kp, c.kd) for c in tuning.ask()])  # The reference rollout.
     counts = []
     left = []
     while not tuning.done:
         left.append(progress.remaining_rollouts(
-            SMALL, tuning.joint_index, tuning.solver.generation if tuning.solver else 0,
+            settings, tuning.joint_index, tuning.solver.generation if tuning.solver else 0,
             record_best=False, compare=False))
         batch = tuning.ask()
         counts.append(len(batch))
         tuning.tell([simulate(task, c.kp, c.kd) for c in batch])
-    assert counts == [4, 3, 3, 4, 3, 3]
+    assert counts == [n * per_candidate for n in (4, 3, 3, 4, 3, 3)]
     assert left == [sum(counts[i:]) for i in range(len(counts))]
 
 

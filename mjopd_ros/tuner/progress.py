@@ -57,6 +57,9 @@ def remaining_rollouts(settings, joint_index, generation, *, record_best, compar
     """
     Return the rollouts left in the run.
 
+    With sampled plants (``robust_samples`` S > 0) each GA candidate is S rollouts; a
+    recorded best and a comparison are one.
+
     Parameters
     ----------
     settings : TuningSettings
@@ -78,8 +81,9 @@ def remaining_rollouts(settings, joint_index, generation, *, record_best, compar
             continue
         done = generation if i == joint_index else 0
         left = settings.generations - done
-        remaining += left * per_generation + (settings.population - per_generation
+        candidates = left * per_generation + (settings.population - per_generation
                                               if done == 0 else 0)
+        remaining += candidates * max(1, settings.robust_samples)
         if record_best:
             remaining += left
     if compare:
