@@ -171,6 +171,26 @@ def test_each_rollout_once():
     assert 'M + (N - 1)(M - 1) = 4 + 2 x 3 = 10 evaluations' in text
 
 
+def test_pid_and_sampled_plant_rollouts_get_their_columns():
+    plain = run_with({'tuning': {'population': 4, 'generations': 3}},
+                     [entry('best/joint2/1', 10**9)], candidates=[{'joint': ''}])
+    header = '| labels | namespace | start (s) | samples | status | Kp | Kd | ' \
+             'executed_trajectory |'
+    assert header in run_report.rollouts_lines(plain)  # PD on the nominal plant: as before.
+    best = dict(entry('best/joint2/1', 10**9), ki=(5.0, 6.0), plant=0)
+    comparison = dict(entry('zn-pd', 4 * 10**9), ki=None, plant=None)
+    run = run_with({'tuning': {'population': 4, 'generations': 3}}, [best, comparison],
+                   candidates=[{'joint': ''}])
+    lines = run_report.rollouts_lines(run)
+    assert '| labels | namespace | start (s) | samples | status | Kp | Kd | Ki | plant | ' \
+           'executed_trajectory |' in lines
+    assert '| best/joint2/1 | /w0 | 1.000 | 2001 | completed | 1, 2 | 3, 4 | 5, 6 | ' \
+           'sampled 0 | match |' in lines
+    assert '| zn-pd | /w0 | 4.000 | 2001 | completed | 1, 2 | 3, 4 | - | nominal | match |' \
+        in lines
+    assert "Robust tuning: a candidate's cost aggregates" in '\n'.join(lines)
+
+
 def test_settings_are_compact_without_repeated_keys():
     settings = {'task': {'start': [0.0, 0.0], 'duration': 2.0, 'robot': {'m1': 23.9}},
                 'tuner': {'seed': 0, 'kp_bounds': [0.0, 1e4], 'task.duration': 2.0,

@@ -426,14 +426,27 @@ def rollouts_lines(run):
              f'{len(run.candidates) - reference} GA evaluations + {reference} reference '
              'rollout(s) of the initial gains (normalization reference); the elite of '
              'each generation keeps its cost, so a joint costs M + (N - 1)(M - 1)'
-             f'{per_joint} evaluations.', '',
-             '| labels | namespace | start (s) | samples | status | Kp | Kd | '
-             'executed_trajectory |', '|---|---|---|---|---|---|---|---|']
+             f'{per_joint} evaluations.']
+    pid = any(entry.get('ki') is not None for _, entry in unique)
+    sampled = any(entry.get('plant') is not None for _, entry in unique)
+    if sampled:
+        lines[-1] += (" Robust tuning: a candidate's cost aggregates its rollouts on the "
+                      'sampled plants; the recorded best of a generation is its rollout on '
+                      'the plant in the plant column (the others are not recorded).')
+    extra = (['Ki'] if pid else []) + (['plant'] if sampled else [])
+    columns = ['labels', 'namespace', 'start (s)', 'samples', 'status', 'Kp', 'Kd', *extra,
+               'executed_trajectory']
+    lines += ['', '| ' + ' | '.join(columns) + ' |', '|' + '---|' * len(columns)]
     for labels, entry in unique:
-        lines.append(f'| {", ".join(labels)} | {entry["namespace"] or "/"} | '
-                     f'{entry["start_ns"] / 1e9:.3f} | {entry["samples"]} | '
-                     f'{entry["status"]} | {_fmt_gains(entry["kp"], joints)} | '
-                     f'{_fmt_gains(entry["kd"], joints)} | {entry["executed"]} |')
+        cells = [', '.join(labels), entry['namespace'] or '/', f'{entry["start_ns"] / 1e9:.3f}',
+                 str(entry['samples']), entry['status'], _fmt_gains(entry['kp'], joints),
+                 _fmt_gains(entry['kd'], joints)]
+        if pid:
+            cells.append(_fmt_gains(entry.get('ki'), joints) if entry.get('ki') else '-')
+        if sampled:
+            plant = entry.get('plant')
+            cells.append('nominal' if plant is None else f'sampled {plant}')
+        lines.append('| ' + ' | '.join(cells + [str(entry['executed'])]) + ' |')
     return lines + ['']
 
 
