@@ -1,5 +1,11 @@
 """A tuning batch spread over worker processes gives the serial run's result bit for bit."""
 
+import os
+import signal
+import subprocess
+import sys
+import time
+
 from mjopd_ros.core.objective import cost_terms
 from mjopd_ros.core.parallel import auto_jobs, RolloutPool
 from mjopd_ros.core.rollout import for_robot, simulate, Task
@@ -63,8 +69,6 @@ def test_auto_jobs_is_one_per_core_for_robust_tuning_only():
 
 def test_cli_default_jobs_gives_the_serial_json():
     import json
-    import subprocess
-    import sys
 
     args = [sys.executable, '-m', 'mjopd_ros.cli', 'tune', '--robust-samples', '3',
             '--duration', '0.3', '--population', '4', '--generations', '1', '--json']
@@ -73,3 +77,67 @@ def test_cli_default_jobs_gives_the_serial_json():
                             timeout=300)
     assert default.returncode == 0 and serial.returncode == 0, default.stderr + serial.stderr
     assert json.loads(default.stdout) == json.loads(serial.stdout)
+
+
+def pool_children(pid):
+    """Return the pids of the processes whose parent is ``pid``."""
+    found = []
+    for entry in os.listdir('/proc'):
+        try:
+            with open(f'/proc/{entry}/stat') as handle:
+                fields = handle.read().rsplit(')', 1)[1].split()
+        except OSError:
+            continue
+        if fields[1] == str(pid) and fields[0] != 'Z':
+            found.append(int(entry))
+    return found
+
+
+def alive(pid):
+    """Return True if process ``pid`` exists and is not a zombie."""
+    try:
+        with open(f'/proc/{pid}/stat') as handle:
+            return handle.read().rsplit(')', 1)[1].split()[0] != 'Z'
+    except OSError:
+        return False
+
+
+def gone(pids, timeout=10.0):
+    """Return True once none of ``pids`` is a live process (within ``timeout`` s)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if not any(alive(pid) for pid in pids):
+            return True
+        time.sleep(0.05)
+    return False
+
+
+@pytest.mark.parametrize('sig, to_group, status', [
+    (signal.SIGINT, True, 130), (signal.SIGTERM, False, 143), (signal.SIGKILL, False, -9)],
+    ids=['ctrl-c-to-the-group', 'SIGTERM', 'SIGKILL'])
+def test_a_signal_to_a_pooled_tune_ends_every_worker_without_a_traceback(
+        sig, to_group, status, tmp_path):
+    log = tmp_path / 'tune.log'
+    args = [sys.executable, '-m', 'mjopd_ros.cli', 'tune', '--robust-samples', '4',
+            '--jobs', '2', '--generations', '200']
+    with open(log, 'w') as output:
+        process = subprocess.Popen(args, stdout=output, stderr=subprocess.STDOUT,
+                                   start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while 'generation 2:' not in log.read_text():  # The pool is at work.
+            assert process.poll() is None and time.monotonic() < deadline, log.read_text()
+            time.sleep(0.05)
+        workers = pool_children(process.pid)
+        assert len(workers) >= 2, workers  # The two workers (and the resource tracker).
+        if to_group:  # What a terminal does on Ctrl-C.
+            os.killpg(process.pid, sig)
+        else:
+            os.kill(process.pid, sig)
+        assert process.wait(60) == status, log.read_text()[-2000:]
+        assert gone(workers), f'workers left running: {workers}'
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+    assert 'Traceback' not in log.read_text(), log.read_text()[-3000:]

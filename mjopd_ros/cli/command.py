@@ -11,7 +11,9 @@ what a shell reports for a command a pipe closed).
 """
 
 import os
+import signal
 import sys
+import threading
 
 from mjopd_ros import __version__
 from mjopd_ros.cli import bench, compare, demo, evaluate, replay, robots, rollout, sim, study
@@ -67,8 +69,31 @@ def _quiet_stdout():
         pass
 
 
+def _exit_on_sigterm(signum, frame):
+    """Unwind the command on SIGTERM (its ``finally`` blocks stop what it started)."""
+    del frame
+    raise SystemExit(128 + signum)
+
+
 def main(argv=None):
-    """Run ``mjopd``; return the exit status."""
+    """
+    Run ``mjopd``; return the exit status.
+
+    SIGTERM ends a command the way Ctrl-C does, through its clean-up, with status 143
+    (commands that bring up graphs handle both signals themselves).
+    """
+    install = threading.current_thread() is threading.main_thread() \
+        and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+    if install:
+        signal.signal(signal.SIGTERM, _exit_on_sigterm)
+    try:
+        return _run(argv)
+    finally:
+        if install:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _run(argv):
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     args, extra = parser.parse_known_args(join_negative_values(argv))

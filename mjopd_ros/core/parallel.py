@@ -13,6 +13,9 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 import multiprocessing
 import os
+import signal
+import threading
+import time
 
 from mjopd_ros.core.objective import cost_terms
 from mjopd_ros.core.robot import RobotModel
@@ -37,9 +40,27 @@ def auto_jobs(robust_samples, cores=None):
 
 _TASKS = []
 
+PARENT_POLL_S = 0.2
+"""How often a worker process checks that the process that started it is alive (s)."""
 
-def _initialize(tasks):
-    """Keep the run's tasks in the worker process."""
+
+def _watch_parent(parent):
+    """End this worker process as soon as ``parent`` is no longer its parent."""
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)
+
+
+def _initialize(tasks, parent):
+    """
+    Keep the run's tasks in the worker process; tie its life to the parent's.
+
+    Ctrl-C reaches the whole process group: the worker ignores SIGINT and the parent,
+    which gets it too, shuts the pool down. A parent that dies without doing so (SIGTERM
+    by default, SIGKILL) takes its workers with it within :data:`PARENT_POLL_S`.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
     _TASKS[:] = tasks
 
 
@@ -94,7 +115,8 @@ class RolloutPool:
         self.jobs = jobs
         context = multiprocessing.get_context('spawn')  # Never fork: DDS may hold threads.
         self.executor = ProcessPoolExecutor(jobs, mp_context=context,
-                                            initializer=_initialize, initargs=(self.tasks,))
+                                            initializer=_initialize,
+                                            initargs=(self.tasks, os.getpid()))
 
     def run(self, jobs, terms=False):
         """
