@@ -32,7 +32,8 @@ from domains import reserve_domain
 from graph_fixtures import node_processes, RosTestNode, wait_no_node_processes
 import numpy as np
 import pytest
-from tuner_fixtures import inprocess_summary, logged_process, QUIET, SMALL, tuner_command
+from tuner_fixtures import alive, inprocess_summary, logged_process, QUIET, SMALL
+from tuner_fixtures import tuner_command
 from tuner_fixtures import wait_for_line
 
 from sensor_msgs.msg import JointState  # noqa: I100
@@ -135,15 +136,6 @@ def kill_during_rollout(ros, sim, namespace, node, process):
         return time.time(), pid
     finally:
         ros.node.destroy_subscription(subscription)
-
-
-def alive(pid):
-    """Return True if process ``pid`` exists and is not a zombie."""
-    try:
-        with open(f'/proc/{pid}/stat') as handle:
-            return handle.read().rsplit(')', 1)[1].split()[0] != 'Z'
-    except OSError:
-        return False
 
 
 def log_times(text, pattern):

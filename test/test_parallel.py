@@ -15,6 +15,7 @@ from mjopd_ros.core.ziegler_nichols import holding_gains
 from mjopd_ros.robots.models import robot_model
 import numpy as np
 import pytest
+from tuner_fixtures import alive
 
 
 def test_robust_pid_tuning_with_two_jobs_equals_the_serial_run():
@@ -91,15 +92,6 @@ def pool_children(pid):
         if fields[1] == str(pid) and fields[0] != 'Z':
             found.append(int(entry))
     return found
-
-
-def alive(pid):
-    """Return True if process ``pid`` exists and is not a zombie."""
-    try:
-        with open(f'/proc/{pid}/stat') as handle:
-            return handle.read().rsplit(')', 1)[1].split()[0] != 'Z'
-    except OSError:
-        return False
 
 
 def gone(pids, timeout=10.0):

@@ -29,6 +29,15 @@ def inprocess_summary(population=4, generations=3, duration=0.5):
     return tune_inprocess(Task(duration=duration), settings).summary()
 
 
+def alive(pid):
+    """Return True if process ``pid`` exists and is not a zombie."""
+    try:
+        with open(f'/proc/{pid}/stat') as handle:
+            return handle.read().rsplit(')', 1)[1].split()[0] != 'Z'
+    except OSError:
+        return False
+
+
 def wait_for_line(path, text, process, timeout=120.0):
     """Wait until the file at ``path`` holds ``text``; fail if ``process`` exits first."""
     deadline = time.monotonic() + timeout
