@@ -27,7 +27,7 @@ LAYERS = (
     ('interface',),
     ('config',),
     ('bag', 'params.rcl_yaml', 'params.gains', 'params.ros2_control', 'report.tables',
-     'report.robustness', 'study'),
+     'report.robustness', 'report.settings', 'study'),
     ('params.files', 'report.figures', 'report.motion', 'report.run'),
     ('ros',),
     ('client',),

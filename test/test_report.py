@@ -11,6 +11,7 @@ from mjopd_ros.core.metrics import UNITS
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.report import run as run_report
 from mjopd_ros.report import tables as report
+from mjopd_ros.report.settings import settings_lines
 import pytest
 
 
@@ -197,7 +198,7 @@ def test_settings_are_compact_without_repeated_keys():
                           'task.start_positions': [0.0, 0.0], 'mode': 'zn+ga'},
                 'tuning': {'seed': 0, 'kp_bounds': [0.0, 1e4], 'weights': {'alpha': 10.0}},
                 'version': '0.1.0', 'layout': 'mjopd-bag/1'}
-    lines = run_report.settings_lines(settings)
+    lines = settings_lines(settings)
     body = lines[lines.index('```') + 1:-2]
     text = '\n'.join(body)
     assert text.count('seed=') == 1 and text.count('kp_bounds=') == 1

@@ -31,8 +31,8 @@ from pathlib import Path
 import sys
 
 from mjopd_ros.report.run import (costs_markdown, landscape_data, reference_costs,
-                                  rollouts_lines, run_joints, run_paper, settings_lines,
-                                  summary_markdown)
+                                  rollouts_lines, run_joints, run_paper, summary_markdown)
+from mjopd_ros.report.settings import settings_lines
 from mjopd_ros.report.tables import (column, column_joints, csv_text, LABELS, markdown, PAPER,
                                      paper_arm, rows)
 

@@ -1,5 +1,5 @@
 """
-The run-level sections of ``report.md``: summary, costs, rollouts, settings.
+The run-level sections of ``report.md``: summary, costs, rollouts.
 
 From a bag's run (:class:`mjopd_ros.bag.RunData` as :func:`mjopd_ros.bag.read_run`
 returns it) and the report columns (:func:`mjopd_ros.report.tables.column`): the tuned
@@ -7,16 +7,14 @@ gains and whether they hit their search interval (within :data:`BOUND_TOLERANCE`
 of its width from an edge, using the per-joint intervals the run's settings
 record: :func:`search_intervals`), the
 final cost against the reference cost, the Eq. 14 cost of every comparison
-rollout, each recorded rollout once, the settings without repeated keys.
+rollout, each recorded rollout once (the settings: :mod:`mjopd_ros.report.settings`).
 
 Any serial arm: the joints are the settings' ``task.joints`` (:func:`run_joints`;
 the paper's two for an older bag), in chain order, and the paper's numbers
 appear only for the paper's arm (:func:`run_paper`).
 """
 
-import json
 import math
-import textwrap
 
 from mjopd_ros.core.bounds import zn_bounds
 from mjopd_ros.core.objective import TERMS
@@ -454,41 +452,6 @@ def _fmt_gains(values, joints):
     """Return gains (a list in joint order or ``{joint: gain}``) comma-separated."""
     values = [values.get(j) for j in joints] if isinstance(values, dict) else values or ()
     return ', '.join(_fmt(v) for v in values)
-
-
-def _flat(prefix, value, out):
-    if isinstance(value, dict) and value:
-        for k, v in value.items():
-            _flat(f'{prefix}.{k}' if prefix else str(k), v, out)
-    else:
-        out[prefix] = value
-    return out
-
-
-def settings_lines(settings):
-    """
-    Return the settings compactly: one wrapped ``key=value`` paragraph per section.
-
-    Tuner parameters that repeat the GA settings (``tuning``) or the task are left out.
-    """
-    flat = {k: _flat('', v, {}) if isinstance(v, dict) else v for k, v in settings.items()}
-    tuning, task = flat.get('tuning') or {}, flat.get('task') or {}
-    task_names = {'start_positions': 'start', 'goal_positions': 'goal'}
-    if isinstance(flat.get('tuner'), dict) and isinstance(tuning, dict):
-        flat['tuner'] = {
-            k: v for k, v in flat['tuner'].items()
-            if not (tuning.get(k, object()) == v or (k.startswith('task.') and task.get(
-                task_names.get(k[5:], k[5:]), object()) == v))}
-    lines = ['## Settings', '', 'From `/mjopd/settings` (tuner parameters that repeat the GA '
-             'settings or the task are left out).', '', '```']
-    sections = {k: v for k, v in flat.items() if isinstance(v, dict)}
-    sections['run'] = {k: v for k, v in flat.items() if not isinstance(v, dict)}
-    for section, values in sections.items():
-        text = ' '.join(f'{k}={json.dumps(v, separators=(",", ":"))}'
-                        for k, v in values.items())
-        lines += textwrap.wrap(f'{section}: {text}', 99, subsequent_indent='  ',
-                               break_on_hyphens=False, break_long_words=False)
-    return lines + ['```', '']
 
 
 def landscape_data(run, columns):
