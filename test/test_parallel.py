@@ -104,29 +104,36 @@ def gone(pids, timeout=10.0):
     return False
 
 
-@pytest.mark.parametrize('sig, to_group, status', [
-    (signal.SIGINT, True, 130), (signal.SIGTERM, False, 143), (signal.SIGKILL, False, -9)],
-    ids=['ctrl-c-to-the-group', 'SIGTERM', 'SIGKILL'])
-def test_a_signal_to_a_pooled_tune_ends_every_worker_without_a_traceback(
-        sig, to_group, status, tmp_path):
-    log = tmp_path / 'tune.log'
-    args = [sys.executable, '-m', 'mjopd_ros.cli', 'tune', '--robust-samples', '4',
-            '--jobs', '2', '--generations', '200']
+TUNE = ['tune', '--robust-samples', '4', '--jobs', '2', '--generations', '200']
+STUDY = ['study', '--seeds', '0,1,2,3', '--workers', '2']
+
+
+@pytest.mark.parametrize('verb, sig, to_group, status', [
+    (TUNE, signal.SIGINT, True, 130), (TUNE, signal.SIGTERM, False, 143),
+    (TUNE, signal.SIGKILL, False, -9), (STUDY, signal.SIGTERM, False, 143),
+    (STUDY, signal.SIGKILL, False, -9)],
+    ids=['tune-ctrl-c-to-the-group', 'tune-SIGTERM', 'tune-SIGKILL', 'study-SIGTERM',
+         'study-SIGKILL'])
+def test_a_signal_to_a_pooled_command_ends_every_worker_without_a_traceback(
+        verb, sig, to_group, status, tmp_path):
+    log = tmp_path / 'command.log'
     with open(log, 'w') as output:
-        process = subprocess.Popen(args, stdout=output, stderr=subprocess.STDOUT,
+        process = subprocess.Popen([sys.executable, '-m', 'mjopd_ros.cli', *verb],
+                                   stdout=output, stderr=subprocess.STDOUT,
                                    start_new_session=True)
     try:
         deadline = time.monotonic() + 120
-        while 'generation 2:' not in log.read_text():  # The pool is at work.
+        # The pool at work: its two workers and the resource tracker; then a moment more.
+        while len(pool_children(process.pid)) < 3:
             assert process.poll() is None and time.monotonic() < deadline, log.read_text()
             time.sleep(0.05)
+        time.sleep(2.0)
         workers = pool_children(process.pid)
-        assert len(workers) >= 2, workers  # The two workers (and the resource tracker).
         if to_group:  # What a terminal does on Ctrl-C.
             os.killpg(process.pid, sig)
         else:
             os.kill(process.pid, sig)
-        assert process.wait(60) == status, log.read_text()[-2000:]
+        assert process.wait(90) == status, log.read_text()[-2000:]
         assert gone(workers), f'workers left running: {workers}'
     finally:
         if process.poll() is None:

@@ -93,7 +93,7 @@ def test_pool_never_forks(monkeypatch):
     seen = []
 
     class Pool:
-        def __init__(self, max_workers, mp_context):
+        def __init__(self, max_workers, mp_context, **options):
             seen.append(mp_context.get_start_method())
             raise RuntimeError('stop here')
 

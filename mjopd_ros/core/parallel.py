@@ -51,16 +51,28 @@ def _watch_parent(parent):
     os._exit(1)
 
 
+def end_with_parent(parent):
+    """
+    Tie a pool worker's life to the process that started it (a pool's initializer).
+
+    A parent that dies without shutting its pool down (SIGKILL, or a signal it does not
+    handle) takes the worker with it within :data:`PARENT_POLL_S` s; without this the
+    worker would wait for work on its queue for ever.
+    """
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
 def _initialize(tasks, parent):
     """
     Keep the run's tasks in the worker process; tie its life to the parent's.
 
     Ctrl-C reaches the whole process group: the worker ignores SIGINT and the parent,
-    which gets it too, shuts the pool down. A parent that dies without doing so (SIGTERM
-    by default, SIGKILL) takes its workers with it within :data:`PARENT_POLL_S`.
+    which gets it too, shuts the pool down after the chunks in progress (a few
+    rollouts). A parent that dies without doing so takes its workers with it
+    (:func:`end_with_parent`).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    end_with_parent(parent)
     _TASKS[:] = tasks
 
 

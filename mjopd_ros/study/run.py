@@ -29,6 +29,7 @@ import os
 from mjopd_ros.core.bounds import zn_bounds, ZN_KD_FACTORS, ZN_KP_FACTORS
 from mjopd_ros.core.gains import preset
 from mjopd_ros.core.metrics import metrics
+from mjopd_ros.core.parallel import end_with_parent
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import simulate
 from mjopd_ros.core.sensing import preset as sensing_preset
@@ -178,7 +179,9 @@ def run_jobs(jobs, workers=None, progress=None):
     tracker_was_running = _tracker_pid() is not None
     # Longest first: the run's cost grows with its samples per rollout.
     order = sorted(range(total), key=lambda i: (jobs[i][0].control_period, i))
-    pool = ProcessPoolExecutor(max_workers=min(workers, total), mp_context=context)
+    # Its workers end with this process even if it is killed (SIGKILL) mid-study.
+    pool = ProcessPoolExecutor(max_workers=min(workers, total), mp_context=context,
+                               initializer=end_with_parent, initargs=(os.getpid(),))
     try:
         futures = {pool.submit(run_one, jobs[i]): i for i in order}
         results = [None] * total
