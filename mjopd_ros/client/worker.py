@@ -34,7 +34,7 @@ from trajectory_msgs.msg import JointTrajectory
 START_RETRY_PERIOD = 0.02
 """Seconds between retries of a start the publisher refused as busy or not ready."""
 
-_RETRYABLE = ('still running', 'is running', 'no pd_controller')
+_RETRYABLE = ('still running', 'is running', 'no pd_controller', names.NO_PLANT_TIME)
 
 REQUEST_RETRY_PERIOD = 2.0
 """Seconds after which a rollout re-sends a service request that got no answer.

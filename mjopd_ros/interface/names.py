@@ -107,6 +107,12 @@ START_MESSAGE = re.compile(r'started rollout at t=(\d+)\.(\d{9}) s, (\d+) sample
 """Parses the success message of ``~/start``."""
 
 
+NO_PLANT_TIME = 'no sim time from the free-running plant yet'
+"""Why a free-running ``~/start`` is refused before the publisher has heard the plant's
+clock or status (just after bring-up): a plan stamped from a clock still at 0 would start
+in the plant's past and be ignored. Transient: a client retries it."""
+
+
 def start_message(start_ns, samples):
     """Return the success message of ``~/start`` for a rollout at ``start_ns``."""
     return f'started rollout at t={format_ns(start_ns)} s, {samples} samples'

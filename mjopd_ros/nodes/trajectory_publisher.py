@@ -9,7 +9,10 @@ point from it) and, in lock-step mode, every desired point at once on
 ``desired_joint_states`` (stamps T + k dt) for the recorders: when anyone but
 the worker's own pd_controller subscribes it (the tuner's capture, the
 evaluator, ``ros2 bag record``, ``ros2 topic echo``). Free-running, it publishes
-the desired points on a timer a little ahead of the sim clock.
+the desired points on a timer a little ahead of the sim clock, plans only once it
+has heard the plant's time (before that ``~/start`` is refused as
+:data:`~mjopd_ros.interface.names.NO_PLANT_TIME`, which clients retry) and starts
+on the first whole second :data:`FREE_START_MARGIN_NS` past it.
 """
 
 import sys
@@ -34,6 +37,9 @@ ACCEPT_TIMEOUT = 5.0
 
 LOOKAHEAD_NS = 100_000_000
 """Free-running: desired points are published this far ahead of the sim clock."""
+
+FREE_START_MARGIN_NS = 200_000_000
+"""Free-running: a rollout starts on the first whole second at least this far ahead."""
 
 
 class TrajectoryPublisher(Node):
@@ -143,8 +149,16 @@ class TrajectoryPublisher(Node):
             return response
         period = float(self.get_parameter('control_period').value)
         dt_ns = int(round(period * names.NS_PER_S))
-        now_ns = max(self.get_clock().now().nanoseconds, self._previous_end_ns,
-                     self._plant_time_ns)
+        plant_ns = max(self.get_clock().now().nanoseconds, self._plant_time_ns)
+        now_ns = max(plant_ns, self._previous_end_ns)
+        if not self.lockstep:
+            # The plant's time runs on by itself: plan only from a time heard from it, and
+            # leave a margin for a clock a few messages behind, so that the plan's start is
+            # never in the plant's past (it would ignore the plan and the rollout never run).
+            if plant_ns == 0:
+                response.message = f'rejected: {names.NO_PLANT_TIME}'
+                return response
+            now_ns += FREE_START_MARGIN_NS
         start_ns = (now_ns // names.NS_PER_S + 1) * names.NS_PER_S
         samples = trajectory.n_samples
         self._previous_end_ns = start_ns + (samples - 1) * dt_ns
