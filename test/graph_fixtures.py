@@ -7,6 +7,7 @@ optionally ``GRAPH_FREE_RUNNING`` and ``GRAPH_COMPOSE`` (one process per worker;
 default one per node). One graph is started per module.
 """
 
+import contextlib
 import os
 import subprocess
 import sys
@@ -23,6 +24,24 @@ from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from mjopd_ros.client.worker import WorkerClient  # noqa: E402, I100
 from mjopd_ros.graph.bringup import GraphBringup  # noqa: E402
 from mjopd_ros.graph.bringup import node_processes  # noqa: E402, F401
+
+
+@contextlib.contextmanager
+def own_context():
+    """
+    Yield ``(context, nodes)``: an rclpy context of its own in this process.
+
+    The nodes a test appends to ``nodes`` are destroyed, then the context is shut down.
+    """
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    nodes = []
+    try:
+        yield context, nodes
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
 
 
 def wait_no_node_processes(timeout=10.0, root=None):

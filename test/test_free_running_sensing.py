@@ -178,33 +178,24 @@ class Collector:
 @pytest.fixture
 def free_plant():
     """Yield a function that builds a free-running Plant (this process, own context)."""
-    rclpy = pytest.importorskip('rclpy')
+    from graph_fixtures import own_context
     from rclpy.parameter import Parameter
-    from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory
 
     from mjopd_ros.nodes.plant import Plant
 
-    context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    nodes = []
+    with own_context() as (context, nodes):
+        def build(values):
+            overrides = [Parameter('lockstep', value=False)]
+            overrides += [Parameter(name, value=value) for name, value in values.items()]
+            plant = Plant(context=context, parameter_overrides=overrides)
+            nodes.append(plant)
+            plant._state_pub = Collector(JointState)
+            plant._executed_pub = Collector(JointTrajectory)
+            return plant
 
-    def build(values):
-        overrides = [Parameter('lockstep', value=False)]
-        overrides += [Parameter(name, value=value) for name, value in values.items()]
-        plant = Plant(context=context, parameter_overrides=overrides)
-        nodes.append(plant)
-        plant._state_pub = Collector(JointState)
-        plant._executed_pub = Collector(JointTrajectory)
-        return plant
-
-    try:
         yield build
-    finally:
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 def _reset(plant):

@@ -21,28 +21,19 @@ pytestmark = pytest.mark.ros
 @pytest.fixture
 def publisher():
     """Yield a builder of trajectory_publisher nodes (in this process, own context)."""
-    import rclpy
+    from graph_fixtures import own_context
     from rclpy.parameter import Parameter
-    from rclpy.signals import SignalHandlerOptions
 
     from mjopd_ros.nodes.trajectory_publisher import TrajectoryPublisher
 
-    context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    nodes = []
+    with own_context() as (context, nodes):
+        def build(lockstep):
+            node = TrajectoryPublisher(context=context, parameter_overrides=[
+                Parameter('lockstep', value=lockstep), Parameter('use_sim_time', value=True)])
+            nodes.append(node)
+            return node
 
-    def build(lockstep):
-        node = TrajectoryPublisher(context=context, parameter_overrides=[
-            Parameter('lockstep', value=lockstep), Parameter('use_sim_time', value=True)])
-        nodes.append(node)
-        return node
-
-    try:
         yield build
-    finally:
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 def start(node):
