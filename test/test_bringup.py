@@ -153,7 +153,10 @@ def test_sim_two_workers_isolated_clocks_child_exit_sigterm():
         assert new_pid not in (None, pid)
         assert process.poll() is None
         # The restarted controller serves /w1 exactly (its gains come from the rollout).
-        record = ros.wait(w1.rollout_async(kp, kd, timeout=60.0), 70.0)
+        # Fast DDS may keep the killed participant in the graph for a minute, and the new
+        # controller gets no joint_states until it leaves (docs/reliability.md; one fresh-
+        # clone CI run timed out at 60 s): give the rollout the time a tuner's retry would.
+        record = ros.wait(w1.rollout_async(kp, kd, timeout=150.0), 160.0)
         reference = simulate(Task(), kp, kd)
         assert np.array_equal(record.q, reference.q)
         assert np.array_equal(record.tau, reference.tau)
