@@ -68,5 +68,8 @@ def test_the_free_running_start_leaves_a_margin_for_a_clock_behind(publisher):
 
 
 def test_a_lockstep_start_plans_from_time_zero(publisher):
-    response = start(publisher(True))  # The plant's time jumps to the plan's start.
-    assert response.success or 'no pd_controller' in response.message, response.message
+    node = publisher(True)  # The plant's time jumps to the plan's start: no wait, no margin.
+    node._desired_pub.get_subscription_count = lambda: 1  # A pd_controller listens.
+    response = start(node)
+    assert response.success, response.message
+    assert names.parse_start_message(response.message)[0] == 1_000_000_000
