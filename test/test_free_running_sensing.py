@@ -192,6 +192,7 @@ def free_plant():
             plant = Plant(context=context, parameter_overrides=overrides)
             nodes.append(plant)
             plant._state_pub = Collector(JointState)
+            plant._publish_bytes = plant._state_pub.publish  # (the per-step publish)
             plant._executed_pub = Collector(JointTrajectory)
             return plant
 

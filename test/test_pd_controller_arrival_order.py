@@ -52,6 +52,7 @@ def controller():
     rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = PdController(context=context)
     node._publisher = Captured()
+    node._publish_bytes = node._publisher.publish  # (the per-step publish)
     try:
         yield node
     finally:

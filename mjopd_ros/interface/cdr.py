@@ -104,32 +104,68 @@ class JointStateTemplate:
                 writer.align(8)
                 self.offsets[field] = 4 + writer.size
                 writer.raw(b'\x00' * (8 * n))
-        self.buffer = bytearray(writer.data())
+        self.buffer = bytes(writer.data())
         fields = ('position', 'velocity', 'effort')
-        self._where = tuple(self.offsets.get(field) for field in fields)
         self.n = n
+        self._present = tuple(i for i, field in enumerate(fields) if field in self.offsets)
+        # One struct for the whole message: the constant bytes between the stamp and the
+        # values (frame_id, names, counts, padding) are 's' fields, ``chunks`` (the last one
+        # after the values); a reader skips them ('x') and checks them by comparison.
+        chunks = []
+        packing = ['<4siI']
+        reading = ['<iI']
+        cursor = 12
+        for index in self._present:
+            offset = self.offsets[fields[index]]
+            chunks.append((cursor, self.buffer[cursor:offset]))
+            packing.append(f'{offset - cursor}s{n}d')
+            reading.append(f'{offset - cursor}x{n}d')
+            cursor = offset + 8 * n
+        chunks.append((cursor, self.buffer[cursor:]))
+        packing.append(f'{len(self.buffer) - cursor}s')
+        self._chunks = tuple(chunk for _, chunk in chunks)
+        self._checks = tuple((start, start + len(chunk), chunk) for start, chunk in chunks
+                             if chunk)
+        self._packer = struct.Struct(''.join(packing))
+        self._reader = struct.Struct(''.join(reading))
         self._values = struct.Struct(f'<{n}d')
         # Everything from the end of the stamp to the first value: names and counts.
-        first = min(self.offsets.values()) if self.offsets else len(self.buffer)
-        self.prefix = bytes(self.buffer[12:first])
+        self.prefix = self._chunks[0]
         self.size = len(self.buffer)
 
     def pack(self, stamp_ns, position=None, velocity=None, effort=None):
-        """Return the message bytes with this stamp and these values."""
-        buffer = self.buffer
-        _STAMP.pack_into(buffer, 4, stamp_ns // NS_PER_S, stamp_ns % NS_PER_S)
-        pack_into = self._values.pack_into
-        for given, offset in zip((position, velocity, effort), self._where):
-            if given is not None and offset is not None:
-                if type(given) is np.ndarray:  # Floats, not numpy scalars, to struct: faster.
-                    given = given.tolist()
-                pack_into(buffer, offset, *given)
-        return bytes(buffer)
+        """Return the message bytes with this stamp and the values of its present fields."""
+        given = (position, velocity, effort)
+        chunks = self._chunks
+        args = [HEADER, stamp_ns // NS_PER_S, stamp_ns % NS_PER_S]
+        for chunk, index in zip(chunks, self._present):
+            values = given[index]
+            args.append(chunk)
+            # Floats, not numpy scalars, to struct: faster.
+            args.extend(values.tolist() if type(values) is np.ndarray else values)
+        args.append(chunks[-1])
+        return self._packer.pack(*args)
 
     def matches(self, data):
         """Return True if ``data`` has exactly this layout (names, frame, counts)."""
-        return len(data) == self.size and data[12:12 + len(self.prefix)] == self.prefix \
-            and data[:4] == HEADER
+        if len(data) != self.size or data[:4] != HEADER:
+            return False
+        for start, end, chunk in self._checks:
+            if data[start:end] != chunk:
+                return False
+        return True
+
+    def read(self, data):
+        """
+        Return ``(stamp_ns, values)`` of bytes in this layout, or None for another layout.
+
+        ``values`` is one tuple of the present fields' values, in the order position,
+        velocity, effort.
+        """
+        if not self.matches(data):
+            return None
+        values = self._reader.unpack_from(data, 4)
+        return values[0] * NS_PER_S + values[1], values[2:]
 
     def stamp(self, data):
         """Return the header stamp in ns of matching bytes."""

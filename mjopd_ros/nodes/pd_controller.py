@@ -35,7 +35,7 @@ from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
 from mjopd_ros.ros import parameters
-from mjopd_ros.ros.inline import InlineServer
+from mjopd_ros.ros.inline import InlineServer, raw_publisher
 from mjopd_ros.ros.runner import run_node
 import numpy as np
 from rclpy.node import Node
@@ -107,6 +107,7 @@ class PdController(Node):
         # A whole rollout deep, like joint_states: a reliable recorder in another process
         # (the tuner's capture, the evaluator) may lag behind by that much (issue 10).
         self._publisher = self.create_publisher(JointState, names.JOINT_COMMANDS, qos.burst())
+        self._publish_bytes = raw_publisher(self._publisher)
         desired_sub = self.create_subscription(JointState, names.DESIRED_JOINT_STATES,
                                                self.desired_callback, qos.burst(), raw=True)
         state_sub = self.create_subscription(JointState, names.JOINT_STATES,
@@ -115,7 +116,7 @@ class PdController(Node):
         # for the 2001 desired_joint_states (still published, for the recorders).
         plan_sub = self.create_subscription(JointTrajectory, names.PLANNED_TRAJECTORY,
                                             self.plan_callback, qos.live(), raw=True)
-        self._inline = InlineServer(self, [state_sub, desired_sub, plan_sub])
+        self._inline = InlineServer(self, [state_sub], rare=[desired_sub, plan_sub])
 
     def _declare_gain(self, name, default, kind):
         value = parameters.declare(self, name, float(default))
@@ -301,6 +302,24 @@ class PdController(Node):
 
     def state_callback(self, data):
         """Answer a (raw) state with the PD torque, or keep it pending until its desired."""
+        state = self._state_cdr.read(data)
+        if state is not None and self._plans and not any(self.gains['i']):
+            # The control step: a PD answer from the latest plan (what _lookup finds first).
+            stamp, values = state
+            start_ns, dt_ns, end_ns, q_rows, qd_rows = self._plans[-1]
+            n = self._n
+            if start_ns <= stamp <= end_ns and math.isfinite(sum(values[:2 * n])):
+                k, off = divmod(stamp - start_ns, dt_ns)
+                if off == 0:
+                    # Eq. 13, the operations of _answer.
+                    self._publish_bytes(self._command.pack(stamp, effort=[
+                        p * (a - b) + d * (c - e) for p, d, a, b, c, e
+                        in zip(self.kp, self.kd, q_rows[k], values[:n], qd_rows[k],
+                               values[n:2 * n])]))
+                    if stamp == end_ns:
+                        self._inline.release()  # The plan's last sample: nothing more comes.
+                    self._inline.serve()
+                    return
         stamp = self._read_raw(data, self._state_cdr, 'joint state')
         if stamp is None:
             return
@@ -342,7 +361,7 @@ class PdController(Node):
         else:  # Eq. 13, the same operations in the same order, one joint after the other.
             effort[:] = [p * (a - b) + d * (c - e) for p, d, a, b, c, e
                          in zip(kp, kd, q_des, q, qd_des, qd)]
-        self._publisher.publish(self._command.pack(stamp, effort=effort))
+        self._publish_bytes(self._command.pack(stamp, effort=effort))
 
 
 def main(args=None):

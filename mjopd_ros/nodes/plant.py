@@ -40,6 +40,7 @@ from diagnostic_msgs.msg import KeyValue
 from mjopd_ros.config import robot as robot_config
 from mjopd_ros.config.plant import PARAMETERS, plant_config, robot_defaults
 from mjopd_ros.config.values import to_bool
+from mjopd_ros.core.rollout_kernels import plant_sample
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
@@ -47,7 +48,7 @@ from mjopd_ros.interface.names import ABORTED, ARMED, COMPLETED, DIVERGED, FAILE
     RUNNING
 from mjopd_ros.ros import parameters
 from mjopd_ros.ros.arm import SimulatedArm
-from mjopd_ros.ros.inline import InlineServer
+from mjopd_ros.ros.inline import InlineServer, raw_publisher
 from mjopd_ros.ros.runner import run_node
 import numpy as np
 from rclpy.node import Node
@@ -121,6 +122,7 @@ class Plant(SimulatedArm, Node):
         # Deep writer histories: a slow reliable reader (a recorder, ros2 topic echo) must
         # not lose samples of a rollout that runs faster than it can take them.
         self._state_pub = self.create_publisher(JointState, names.JOINT_STATES, qos.burst())
+        self._publish_bytes = raw_publisher(self._state_pub)
         self._clock_pub = self.create_publisher(Clock, names.CLOCK, qos.burst())
         self._executed_pub = self.create_publisher(JointTrajectory, names.EXECUTED_TRAJECTORY,
                                                    qos.latched())
@@ -134,6 +136,7 @@ class Plant(SimulatedArm, Node):
         command_sub = self.create_subscription(JointState, names.JOINT_COMMANDS,
                                                self.command_callback, qos.step(), raw=True)
         self._inline = InlineServer(self, [command_sub])
+        self._fast = False  # a lock-step rollout of the paper arm without sensing: plant_sample
         self._inline.enabled = self.lockstep
         self.create_service(Trigger, f'~/{names.RESET}', self.reset_callback)
         if self.lockstep:
@@ -172,7 +175,7 @@ class Plant(SimulatedArm, Node):
 
     def _publish_state(self, tau):
         q, v = self._measured()
-        self._state_pub.publish(self._state.pack(self._time_ns, q, v, tau))
+        self._publish_bytes(self._state.pack(self._time_ns, q, v, tau))
 
     def _publish_clock(self):
         names.set_stamp(self._clock_msg.clock, self._time_ns)
@@ -211,6 +214,7 @@ class Plant(SimulatedArm, Node):
         self._record_tau = np.empty((samples, n))
         if self._sensed and self.lockstep:  # Free-running: the stream goes on.
             self._begin_sensing()
+        self._fast = self.lockstep and self._paper and not self._sensed
         self._running = True
         self._status = RUNNING
         self._reason = ''
@@ -221,6 +225,7 @@ class Plant(SimulatedArm, Node):
     def _finish(self, status, reason=''):
         self._wall_ns = time.perf_counter_ns() - self._wall_start_ns
         self._running = False
+        self._inline.release()  # Nothing more comes inline: the executor's turn, at once.
         self._status = status
         self._reason = reason
         self._publish_executed()
@@ -333,10 +338,14 @@ class Plant(SimulatedArm, Node):
 
     def command_callback(self, data):
         """Apply the (raw) command stamped at the current sample; step the lock-step plant."""
-        command = self._command
-        if command.matches(data):  # Our joints in our order, efforts only: no decoding.
-            t = command.stamp(data)
-            torques = command.values(data, 'effort')
+        command = self._command.read(data)  # Our joints in our order, efforts only: no decoding.
+        if command is not None:
+            t, torques = command
+            if self._fast and t == self._time_ns and self._running:
+                e1, e2 = torques
+                if e1 - e1 == 0.0 and e2 - e2 == 0.0:  # False for NaN and infinities.
+                    self._paper_sample(t, e1, e2)
+                    return
             total = sum(torques)  # Finite if every effort is (an overflow: checked one by one).
             if total - total != 0.0 and not all(e - e == 0.0 for e in torques):
                 torques = f'non-finite effort {list(torques)}'
@@ -386,6 +395,33 @@ class Plant(SimulatedArm, Node):
             return
         self._publish_state(tau)
         if self._time_ns >= self._next_clock_ns:
+            self._publish_clock()
+            self._next_clock_ns += self.config.clock_period_ns
+        self._inline.serve()
+
+    def _paper_sample(self, t, e1, e2):
+        """Step the paper arm's lock-step rollout by the finite command (e1, e2) stamped t."""
+        k = self._k
+        last = k == self._last
+        q1, q2, v1, v2, tau1, tau2, diverged = plant_sample(
+            self._p, self._q1, self._q2, self._v1, self._v2, e1, e2, self._limit1,
+            self._limit2, self._record_q, self._record_qd, self._record_tau, k, not last,
+            self._period, self._substeps)
+        self._recorded = k + 1
+        if last:
+            self._finish(COMPLETED)
+            return
+        self._q1 = q1
+        self._q2 = q2
+        self._v1 = v1
+        self._v2 = v2
+        self._k = k + 1
+        time_ns = self._time_ns = t + self._dt_ns
+        if diverged:
+            self._finish(DIVERGED, f'state diverged at t={names.format_ns(time_ns)} s')
+            return
+        self._publish_bytes(self._state.pack(time_ns, (q1, q2), (v1, v2), (tau1, tau2)))
+        if time_ns >= self._next_clock_ns:
             self._publish_clock()
             self._next_clock_ns += self.config.clock_period_ns
         self._inline.serve()

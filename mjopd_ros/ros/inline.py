@@ -10,6 +10,14 @@ subscriptions, takes each message and calls the subscription's own callback,
 until nothing arrives for ``idle`` seconds or ``budget`` seconds have passed.
 Then it returns to the executor, which handles services, parameters and
 timers as usual (so a gain set during a rollout applies within ``budget``).
+A node whose rollout ended calls :meth:`InlineServer.release`: the loop returns
+at once instead of idling (the next rollout's requests go through the executor).
+
+A server's *rare* subscriptions (a plan, the desired points a recorder asked for)
+are taken only when its per-step ones had nothing: a control step then costs no
+take of an empty topic. The nodes publish their per-step bytes with
+:func:`raw_publisher` (no type check and handle guard per message: the nodes are
+spun by one thread, and destroyed after the spin ends).
 
 The servers of the nodes of one context (one process) share one loop: when a
 worker's nodes run in one process (``mjopd sim --compose``), the plant's
@@ -34,6 +42,7 @@ class _Group:
     def __init__(self):
         self.servers = []
         self.active = False
+        self.released = False
         self.paused_until = 0.0
 
 
@@ -49,7 +58,10 @@ class InlineServer:
     node : rclpy.node.Node
         The node that owns the subscriptions.
     subscriptions : list of rclpy.subscription.Subscription
-        The per-step subscriptions (non-raw, message-only callbacks).
+        The per-step subscriptions (message-only callbacks).
+    rare : list of rclpy.subscription.Subscription
+        Subscriptions served in the same loop, taken only when the per-step ones had
+        nothing waiting.
     budget : float
         Longest time (s) spent inline before returning to the executor.
     idle : float
@@ -57,9 +69,10 @@ class InlineServer:
 
     """
 
-    def __init__(self, node, subscriptions, *, budget=0.05, idle=0.005):
+    def __init__(self, node, subscriptions, *, rare=(), budget=0.05, idle=0.005):
         self._context = node.context
         self._subscriptions = list(subscriptions)
+        self._rare = list(rare)
         self._budget = float(budget)
         self._idle_ns = int(idle * 1e9)
         self._group = _GROUPS.setdefault(node.context, _Group())
@@ -72,23 +85,31 @@ class InlineServer:
         if self in self._group.servers:
             self._group.servers.remove(self)
 
+    def release(self):
+        """End the process's inline loop after the running callback (no idle wait)."""
+        self._group.released = True
+
     def serve(self):
         """Serve messages inline until idle or out of budget (re-entrant calls return)."""
         group = self._group
         if not self.enabled or group.active or time.monotonic() < group.paused_until:
             return
         group.active = True
+        group.released = False
+        servers = [server for server in group.servers if server.enabled]
         try:
-            if self._serve([sub for server in group.servers if server.enabled
-                            for sub in server._subscriptions]):
+            if self._serve([sub for server in servers for sub in server._subscriptions],
+                           [sub for server in servers for sub in server._rare]):
                 group.paused_until = time.monotonic() + PAUSE
         finally:
             group.active = False
 
-    def _serve(self, subs):
-        """Serve ``subs``; return True if the budget ran out."""
+    def _serve(self, hot, rare):
+        """Serve ``hot`` and ``rare``; return True if the budget ran out."""
         deadline = time.monotonic() + self._budget
         context = self._context
+        group = self._group
+        subs = hot + rare
         with context.handle:
             handles = [sub.handle for sub in subs]
             entered = []  # Only the handles entered are exited, whatever is raised.
@@ -98,18 +119,21 @@ class InlineServer:
                     entered.append(handle)
                 wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, context.handle)
                 pairs = list(zip(subs, handles))
+                hot_pairs = pairs[:len(hot)]
+                rare_pairs = pairs[len(hot):]
                 while context.ok():
                     # Take what is there first: within one process a publish is delivered
                     # at once, so the next message of the loop is usually waiting already.
-                    taken_any = False
-                    for sub, handle in pairs:
-                        taken = handle.take_message(sub.msg_type, sub.raw)
-                        if taken is not None:
-                            taken_any = True
-                            sub.callback(taken[0])
-                    if time.monotonic() > deadline:
-                        return True  # Out of budget: let the executor have a turn.
-                    if taken_any:
+                    if _take(hot_pairs) or _take(rare_pairs):
+                        if group.released:
+                            return False  # The rollout ended: back to the executor now.
+                        if time.monotonic() > deadline:
+                            return True  # Out of budget: let the executor have a turn.
+                        while _take(hot_pairs):  # The control loop, without the checks.
+                            if group.released:
+                                return False
+                            if time.monotonic() > deadline:
+                                return True
                         continue
                     wait_set.clear_entities()
                     for handle in handles:
@@ -120,3 +144,25 @@ class InlineServer:
             finally:
                 for handle in reversed(entered):
                     handle.__exit__(None, None, None)
+
+
+def _take(pairs):
+    """Take one message of each subscription that has one, run its callback; True if any."""
+    taken_any = False
+    for sub, handle in pairs:
+        taken = handle.take_message(sub.msg_type, sub.raw)
+        if taken is not None:
+            taken_any = True
+            sub.callback(taken[0])
+    return taken_any
+
+
+def raw_publisher(publisher):
+    """
+    Return a function that publishes serialized bytes on ``publisher``.
+
+    The same call :meth:`rclpy.publisher.Publisher.publish` makes for bytes, without its
+    per-message type check and handle guard (for a node spun by one thread and destroyed
+    after its spin ended).
+    """
+    return publisher.handle.publish_raw
