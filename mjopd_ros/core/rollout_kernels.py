@@ -121,25 +121,26 @@ def is_diverged(q1, q2, v1, v2):
 
 
 @njit(cache=True)
-def plant_sample(p, q1, q2, v1, v2, command1, command2, limit1, limit2, record_q, record_qd,
-                 record_tau, k, integrate, period, substeps):
+def plant_sample(p, q1, q2, v1, v2, command1, command2, records, k, integrate, period,
+                 substeps):
     """
     One lock-step sample of the plant node's paper arm; return the state, torque, divergence.
 
-    Saturates the command at the limits, records the state and the torque as row ``k``
-    and, with ``integrate``, integrates the hold interval (:func:`hold_interval`);
+    Saturates the command at the torque limits ``p[13]``, ``p[14]``, records the state
+    and the torque as row ``k`` of ``records`` (q, qd, tau: shape (3, samples, 2)) and,
+    with ``integrate``, integrates the hold interval (:func:`hold_interval`);
     returns ``(q1, q2, v1, v2, tau1, tau2, diverged)`` (the state unchanged and
     ``diverged`` False without ``integrate``). The operations of
     :func:`_rollout_kernel`'s sample, so the node graph equals the in-process rollout.
     """
-    tau1 = saturate(command1, limit1)
-    tau2 = saturate(command2, limit2)
-    record_q[k, 0] = q1
-    record_q[k, 1] = q2
-    record_qd[k, 0] = v1
-    record_qd[k, 1] = v2
-    record_tau[k, 0] = tau1
-    record_tau[k, 1] = tau2
+    tau1 = saturate(command1, p[13])
+    tau2 = saturate(command2, p[14])
+    records[0, k, 0] = q1
+    records[0, k, 1] = q2
+    records[1, k, 0] = v1
+    records[1, k, 1] = v2
+    records[2, k, 0] = tau1
+    records[2, k, 1] = tau2
     if not integrate:
         return q1, q2, v1, v2, tau1, tau2, False
     q1, q2, v1, v2 = hold_interval(p, q1, q2, v1, v2, tau1, tau2, period, substeps)

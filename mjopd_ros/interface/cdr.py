@@ -127,6 +127,7 @@ class JointStateTemplate:
         self._checks = tuple((start, start + len(chunk), chunk) for start, chunk in chunks
                              if chunk)
         self._packer = struct.Struct(''.join(packing))
+        self.pack_values = _values_packer(self._packer, self._chunks)
         self._reader = struct.Struct(''.join(reading))
         self._values = struct.Struct(f'<{n}d')
         # Everything from the end of the stamp to the first value: names and counts.
@@ -136,15 +137,10 @@ class JointStateTemplate:
     def pack(self, stamp_ns, position=None, velocity=None, effort=None):
         """Return the message bytes with this stamp and the values of its present fields."""
         given = (position, velocity, effort)
-        chunks = self._chunks
-        args = [HEADER, stamp_ns // NS_PER_S, stamp_ns % NS_PER_S]
-        for chunk, index in zip(chunks, self._present):
-            values = given[index]
-            args.append(chunk)
-            # Floats, not numpy scalars, to struct: faster.
-            args.extend(values.tolist() if type(values) is np.ndarray else values)
-        args.append(chunks[-1])
-        return self._packer.pack(*args)
+        # Floats, not numpy scalars, to struct: faster.
+        return self.pack_values(stamp_ns, *[
+            given[index].tolist() if type(given[index]) is np.ndarray else given[index]
+            for index in self._present])
 
     def matches(self, data):
         """Return True if ``data`` has exactly this layout (names, frame, counts)."""
@@ -175,6 +171,39 @@ class JointStateTemplate:
     def values(self, data, field):
         """Return the tuple of one field's values of matching bytes."""
         return self._values.unpack_from(data, self.offsets[field])
+
+
+def _values_packer(packer, chunks):
+    """
+    Return ``pack_values(stamp_ns, *fields)`` of a layout with ``len(chunks) - 1`` fields.
+
+    ``pack_values`` takes one sequence of floats per present field (position, velocity,
+    effort, in this order) and returns the message bytes: one call of ``packer``, its
+    arguments unpacked in place (the fastest way to give them here).
+    """
+    high = NS_PER_S
+    if len(chunks) == 4:
+        c0, c1, c2, c3 = chunks
+
+        def pack_values(stamp_ns, a, b, c):
+            return packer.pack(HEADER, stamp_ns // high, stamp_ns % high, c0, *a, c1, *b,
+                               c2, *c, c3)
+    elif len(chunks) == 3:
+        c0, c1, c2 = chunks
+
+        def pack_values(stamp_ns, a, b):
+            return packer.pack(HEADER, stamp_ns // high, stamp_ns % high, c0, *a, c1, *b, c2)
+    elif len(chunks) == 2:
+        c0, c1 = chunks
+
+        def pack_values(stamp_ns, a):
+            return packer.pack(HEADER, stamp_ns // high, stamp_ns % high, c0, *a, c1)
+    else:
+        (c0,) = chunks
+
+        def pack_values(stamp_ns):
+            return packer.pack(HEADER, stamp_ns // high, stamp_ns % high, c0)
+    return pack_values
 
 
 def header_stamp(data):

@@ -85,6 +85,7 @@ class PdController(Node):
         controller.check_clamps(self.gains['i_clamp_min'], self.gains['i_clamp_max'],
                                 self.joints)
         self._ready = True
+        self._pid = any(self.gains['i'])  # an integral term: the PID law of _answer
         self._integral = [0.0] * n
         self._integral_plan = None  # start_ns of the plan the integral state belongs to
         self._dt = 0.001
@@ -93,7 +94,9 @@ class PdController(Node):
         self._index = {joint: i for i, joint in enumerate(self.joints)}
         self._n = len(self.joints)
         self._desired = {}  # stamp -> (q, qd): points of desired_joint_states, irregular plans
-        self._plans = []  # (start, dt, end, q rows, qd rows) of the latest evenly spaced plans
+        # (start, dt, end, q, qd) of the latest evenly spaced plans, q and qd flat lists of
+        # floats (point k: items k n to k n + n), not thousands of small lists per rollout.
+        self._plans = []
         self._pending = None
         # Serialized in and out (interface.cdr: the bytes of serialize_message); a message
         # in another layout (other joint order, a frame_id) is decoded the usual way.
@@ -153,6 +156,7 @@ class PdController(Node):
             for name, value in accepted.items():
                 index, kind = self._gain_names[name]
                 self.gains[kind][index] = value
+            self._pid = any(self.gains['i'])
         return result
 
     def _read_raw(self, data, template, what):
@@ -229,8 +233,8 @@ class PdController(Node):
             # Evenly spaced (as the trajectory_publisher plans): looked up by index, no
             # dict of thousands of points to build per rollout.
             dt_ns = int(steps[0]) if len(steps) else 1
-            self._plans.append((start_ns, dt_ns, start_ns + int(times[-1]), q.tolist(),
-                                qd.tolist()))
+            self._plans.append((start_ns, dt_ns, start_ns + int(times[-1]), q.ravel().tolist(),
+                                qd.ravel().tolist()))
             del self._plans[:-MAX_PLANS]
         else:  # Each point with its place in the plan (the integral state needs it).
             stamps = (start_ns + times).tolist()
@@ -251,12 +255,13 @@ class PdController(Node):
         ``desired_joint_states`` (place unknown: ``self._found`` None).
         """
         self._found = None
+        n = self._n
         for start_ns, dt_ns, end_ns, q, qd in reversed(self._plans):
             if start_ns <= stamp <= end_ns:
                 k, off = divmod(stamp - start_ns, dt_ns)
                 if off == 0:
                     self._found = (start_ns, k, dt_ns)
-                    return q[k], qd[k]
+                    return q[k * n:k * n + n], qd[k * n:k * n + n]
         point = self._desired.get(stamp)
         if point is not None and len(point) == 3:
             self._found = point[2]
@@ -273,7 +278,7 @@ class PdController(Node):
         plan (desired points alone) answers at once, its integral never reset.
         """
         return point is not None and (self._found is not None or not self._plans
-                                      or not any(self.gains['i']))
+                                      or not self._pid)
 
     def desired_callback(self, data):
         """Store a (raw) desired point by stamp; answer a pending state that waited for it."""
@@ -303,18 +308,19 @@ class PdController(Node):
     def state_callback(self, data):
         """Answer a (raw) state with the PD torque, or keep it pending until its desired."""
         state = self._state_cdr.read(data)
-        if state is not None and self._plans and not any(self.gains['i']):
+        if state is not None and self._plans and not self._pid:
             # The control step: a PD answer from the latest plan (what _lookup finds first).
             stamp, values = state
-            start_ns, dt_ns, end_ns, q_rows, qd_rows = self._plans[-1]
+            start_ns, dt_ns, end_ns, q_des, qd_des = self._plans[-1]
             n = self._n
             if start_ns <= stamp <= end_ns and math.isfinite(sum(values[:2 * n])):
                 k, off = divmod(stamp - start_ns, dt_ns)
                 if off == 0:
+                    i = k * n
                     # Eq. 13, the operations of _answer.
-                    self._publish_bytes(self._command.pack(stamp, effort=[
+                    self._publish_bytes(self._command.pack_values(stamp, [
                         p * (a - b) + d * (c - e) for p, d, a, b, c, e
-                        in zip(self.kp, self.kd, q_rows[k], values[:n], qd_rows[k],
+                        in zip(self.kp, self.kd, q_des[i:i + n], values[:n], qd_des[i:i + n],
                                values[n:2 * n])]))
                     if stamp == end_ns:
                         self._inline.release()  # The plan's last sample: nothing more comes.
@@ -339,7 +345,7 @@ class PdController(Node):
         kd = self.kd
         effort = self._effort
         ki = self.gains['i']
-        if any(ki):
+        if self._pid:
             found = self._found
             if found is not None:
                 if found[1] == 0 or found[0] != self._integral_plan:

@@ -209,9 +209,9 @@ class Plant(SimulatedArm, Node):
         self._k = 0
         self._recorded = 0
         n = self._n
-        self._record_q = np.empty((samples, n))
-        self._record_qd = np.empty((samples, n))
-        self._record_tau = np.empty((samples, n))
+        # One array (q, qd, tau rows): one argument to the compiled plant_sample.
+        self._records = np.empty((3, samples, n))
+        self._record_q, self._record_qd, self._record_tau = self._records
         if self._sensed and self.lockstep:  # Free-running: the stream goes on.
             self._begin_sensing()
         self._fast = self.lockstep and self._paper and not self._sensed
@@ -320,22 +320,6 @@ class Plant(SimulatedArm, Node):
         self._finish(FAILED, f'bad joint_commands at t={names.format_ns(self._time_ns)} s: '
                              f'{reason}')
 
-    def _command_torques(self, msg):
-        """Return the command's torques mapped by joint name (chain order), or a reason."""
-        names = list(msg.name)
-        effort = list(msg.effort)
-        n = self._n
-        joints = list(self.config.joints)
-        if len(names) != n or len(effort) != n:
-            return f'need {n} names and {n} efforts, got {len(names)} and {len(effort)}'
-        if sorted(names) != sorted(joints) or len(set(names)) != n:
-            return f'joint names {names} differ from {joints}'
-        by_name = dict(zip(names, effort))
-        torques = [by_name[j] for j in joints]
-        if not all(e - e == 0.0 for e in torques):  # False for NaN and infinities.
-            return f'non-finite effort {torques}'
-        return torques
-
     def command_callback(self, data):
         """Apply the (raw) command stamped at the current sample; step the lock-step plant."""
         command = self._command.read(data)  # Our joints in our order, efforts only: no decoding.
@@ -404,9 +388,8 @@ class Plant(SimulatedArm, Node):
         k = self._k
         last = k == self._last
         q1, q2, v1, v2, tau1, tau2, diverged = plant_sample(
-            self._p, self._q1, self._q2, self._v1, self._v2, e1, e2, self._limit1,
-            self._limit2, self._record_q, self._record_qd, self._record_tau, k, not last,
-            self._period, self._substeps)
+            self._p, self._q1, self._q2, self._v1, self._v2, e1, e2, self._records, k,
+            not last, self._period, self._substeps)
         self._recorded = k + 1
         if last:
             self._finish(COMPLETED)
@@ -420,7 +403,7 @@ class Plant(SimulatedArm, Node):
         if diverged:
             self._finish(DIVERGED, f'state diverged at t={names.format_ns(time_ns)} s')
             return
-        self._publish_bytes(self._state.pack(time_ns, (q1, q2), (v1, v2), (tau1, tau2)))
+        self._publish_bytes(self._state.pack_values(time_ns, (q1, q2), (v1, v2), (tau1, tau2)))
         if time_ns >= self._next_clock_ns:
             self._publish_clock()
             self._next_clock_ns += self.config.clock_period_ns

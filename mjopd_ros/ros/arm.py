@@ -1,5 +1,5 @@
 """
-The simulated arm of the plant node: its state, integrator, divergence and sensing.
+The simulated arm of the plant node: its state, commands, integrator, divergence, sensing.
 
 A mixin of :class:`mjopd_ros.nodes.plant.Plant` (no rclpy here): the paper arm keeps
 plain floats and the compiled :func:`mjopd_ros.core.rollout.hold_interval`; a URDF chain
@@ -95,9 +95,7 @@ class SimulatedArm:
         self._dt_ns = config.dt_ns
         self._limits = [float(v) for v in config.robot.torque_limits]
         self._limits_array = np.asarray(self._limits, dtype=float)
-        if self._paper:
-            self._limit1, self._limit2 = self._limits
-        else:
+        if not self._paper:  # (The paper arm's limits are config.packed[13:15] too.)
             r = config.robot
             self._chain = (r.arrays, np.asarray(r.viscous, dtype=float),
                            np.asarray(r.coulomb, dtype=float), float(r.coulomb_velocity))
@@ -173,6 +171,22 @@ class SimulatedArm:
                               self._buf, self._work)
         self._recorded = k + 1
         return diverged
+
+    def _command_torques(self, msg):
+        """Return the command's torques mapped by joint name (chain order), or a reason."""
+        names = list(msg.name)
+        effort = list(msg.effort)
+        n = self._n
+        joints = list(self.config.joints)
+        if len(names) != n or len(effort) != n:
+            return f'need {n} names and {n} efforts, got {len(names)} and {len(effort)}'
+        if sorted(names) != sorted(joints) or len(set(names)) != n:
+            return f'joint names {names} differ from {joints}'
+        by_name = dict(zip(names, effort))
+        torques = [by_name[j] for j in joints]
+        if not all(e - e == 0.0 for e in torques):  # False for NaN and infinities.
+            return f'non-finite effort {torques}'
+        return torques
 
     def _diverged(self):
         if self._paper:
