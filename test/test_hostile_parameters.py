@@ -21,6 +21,7 @@ from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: I100
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.msg import ParameterValue
 from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
 
 from mjopd_ros.config import plant as plant_node  # noqa: I100
 from mjopd_ros.config import trajectory as publisher_node
@@ -96,10 +97,17 @@ def _requests():
     return st.sampled_from(sorted(NODE_NAMES)).flatmap(for_node)
 
 
-def _parameter_client(client, node):
-    return {'pd_controller': client.controller_parameters,
-            'plant': client.plant_parameters,
-            'trajectory_publisher': client.publisher_parameters}[node]
+_PARAMETER_CLIENTS = {}
+
+
+def _parameter_client(ros, client, node):
+    """Return rclpy's AsyncParameterClient of ``node`` (every parameter service, atomic too)."""
+    key = (id(ros), node)
+    if key not in _PARAMETER_CLIENTS:
+        parameters = AsyncParameterClient(ros.node, f'{client.namespace}/{node}')
+        assert ros.spin_until(parameters.services_are_ready, 30), node
+        _PARAMETER_CLIENTS[key] = parameters
+    return _PARAMETER_CLIENTS[key]
 
 
 def _get(ros, parameter_client, names):
@@ -160,7 +168,7 @@ def client(graph, ros_node):  # noqa: F811
 def test_random_set_parameters_are_answered_and_leave_valid_values(graph, ros_node,  # noqa
                                                                    client, request):
     node, parameters = request
-    parameter_client = _parameter_client(client, node)
+    parameter_client = _parameter_client(ros_node, client, node)
     response = ros_node.wait(parameter_client.set_parameters(parameters), 30.0)
     assert response is not None, f'{node} did not answer'
     assert len(response.results) == len(parameters)
@@ -195,7 +203,8 @@ def test_after_the_barrage_a_known_rollout_matches_core(graph, ros_node, client)
     }
     for node, parameters in restore.items():
         response = ros_node.wait(
-            _parameter_client(client, node).set_parameters_atomically(parameters), 30.0)
+            _parameter_client(ros_node, client, node).set_parameters_atomically(parameters),
+            30.0)
         assert response.result.successful, (node, response.result.reason)
     client._task = None  # The publisher parameters changed behind the client.
     kp, kd = core_gains.preset('mj-opd-paper')

@@ -17,6 +17,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from mjopd_ros.client.futures import all_of
 from mjopd_ros.client.futures import chain
 from mjopd_ros.client.futures import retrying
+from mjopd_ros.client.parameters import NodeParameters
 from mjopd_ros.client.records import record_from_message, RolloutError  # noqa: F401, I101
 from mjopd_ros.config import trajectory as task_config
 from mjopd_ros.core import rollout as core_rollout
@@ -26,7 +27,6 @@ from mjopd_ros.interface import qos
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.parameter_client import AsyncParameterClient
 from rclpy.task import Future
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -74,11 +74,11 @@ class WorkerClient:
         self._executor = executor
         ns = self.namespace
         before = list(node.clients)
-        self.controller_parameters = AsyncParameterClient(
+        self.controller_parameters = NodeParameters(
             node, names.stream_topic(ns, names.PD_CONTROLLER))
-        self.publisher_parameters = AsyncParameterClient(
+        self.publisher_parameters = NodeParameters(
             node, names.stream_topic(ns, names.TRAJECTORY_PUBLISHER))
-        self.plant_parameters = AsyncParameterClient(node, names.stream_topic(ns, names.PLANT))
+        self.plant_parameters = NodeParameters(node, names.stream_topic(ns, names.PLANT))
         self._reset = node.create_client(
             Trigger, names.service_name(ns, names.PLANT, names.RESET))
         self._start = node.create_client(
