@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState
 
 from mjopd_ros.core import gains  # noqa: I100
 from mjopd_ros.core.rollout import simulate, Task
-from mjopd_ros.interface.names import BURST_DEPTH, stamp_ns
+from mjopd_ros.interface.names import BURST_DEPTH, format_ns, stamp_ns
 from mjopd_ros.interface.qos import reliable
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -214,7 +214,14 @@ def test_back_to_back_and_reset_mid_rollout(ros_node, recorders):  # noqa: F811
             reset = ros_node.wait(client.reset_async(), 30.0)
             assert reset.success, reset.message
             aborted = ros_node.wait(future, 60.0)
-            if 'aborted' in reset.message and aborted.q.shape[0] > 0:
+            ours = (f'aborted the running rollout started at '
+                    f't={format_ns(client.last_start_ns)} s')
+            if 'aborted' in reset.message and ours not in reset.message:
+                # A start re-sent after REQUEST_RETRY_PERIOD without an answer (a stalled
+                # machine) can start a second rollout after ours: not what this checks.
+                print(f'the reset aborted another rollout than ours: {reset.message}')
+                continue
+            if ours in reset.message and aborted.q.shape[0] > 0:
                 break
         else:
             pytest.fail('no reset landed in the middle of a rollout in 5 tries')

@@ -3,10 +3,18 @@ Composing :class:`rclpy.task.Future` objects without blocking.
 
 :func:`chain` runs a step when a future is done and routes its exception to a
 result future; :func:`retrying` re-sends a request until one answer comes;
-:func:`all_of` waits for several futures.
+:func:`all_of` waits for several futures; awaiting :class:`Yield` hands an executor
+task's turn back to the executor once.
 """
 
 from rclpy.task import Future
+
+
+class Yield:
+    """An awaitable that hands control back to the executor once."""
+
+    def __await__(self):
+        yield
 
 
 def chain(future, on_done, result):

@@ -35,7 +35,7 @@ from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
 from mjopd_ros.ros import parameters
-from mjopd_ros.ros.inline import InlineServer, raw_publisher
+from mjopd_ros.ros.inline import InlineServer, local_publisher
 from mjopd_ros.ros.runner import run_node
 import numpy as np
 from rclpy.node import Node
@@ -110,7 +110,7 @@ class PdController(Node):
         # A whole rollout deep, like joint_states: a reliable recorder in another process
         # (the tuner's capture, the evaluator) may lag behind by that much (issue 10).
         self._publisher = self.create_publisher(JointState, names.JOINT_COMMANDS, qos.burst())
-        self._publish_bytes = raw_publisher(self._publisher)
+        self._publish_bytes = local_publisher(self, self._publisher)
         desired_sub = self.create_subscription(JointState, names.DESIRED_JOINT_STATES,
                                                self.desired_callback, qos.burst(), raw=True)
         state_sub = self.create_subscription(JointState, names.JOINT_STATES,

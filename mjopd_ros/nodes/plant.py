@@ -48,7 +48,7 @@ from mjopd_ros.interface.names import ABORTED, ARMED, COMPLETED, DIVERGED, FAILE
     RUNNING
 from mjopd_ros.ros import parameters
 from mjopd_ros.ros.arm import SimulatedArm
-from mjopd_ros.ros.inline import InlineServer, raw_publisher
+from mjopd_ros.ros.inline import InlineServer, local_publisher
 from mjopd_ros.ros.runner import run_node
 import numpy as np
 from rclpy.node import Node
@@ -122,7 +122,7 @@ class Plant(SimulatedArm, Node):
         # Deep writer histories: a slow reliable reader (a recorder, ros2 topic echo) must
         # not lose samples of a rollout that runs faster than it can take them.
         self._state_pub = self.create_publisher(JointState, names.JOINT_STATES, qos.burst())
-        self._publish_bytes = raw_publisher(self._state_pub)
+        self._publish_bytes = local_publisher(self, self._state_pub)
         self._clock_pub = self.create_publisher(Clock, names.CLOCK, qos.burst())
         self._executed_pub = self.create_publisher(JointTrajectory, names.EXECUTED_TRAJECTORY,
                                                    qos.latched())
@@ -457,8 +457,10 @@ class Plant(SimulatedArm, Node):
     def reset_callback(self, request, response):
         """Abort a running rollout, return to the initial positions at rest, arm."""
         del request
-        aborted = self._running
-        if aborted:
+        aborted = ''
+        if self._running:
+            aborted = (f'aborted the running rollout started at '
+                       f't={names.format_ns(self._start_ns)} s, ')
             self._finish(ABORTED, 'reset during the rollout')
         self._free_plan = None
         self._apply_config()
@@ -472,7 +474,7 @@ class Plant(SimulatedArm, Node):
             self._start_stream()
             self._publish_state([0.0] * self._n)
         response.success = True
-        response.message = (f'{"aborted the running rollout, " if aborted else ""}armed at '
+        response.message = (f'{aborted}armed at '
                             f'q={list(self.config.initial_positions)}, '
                             f't={names.format_ns(self._time_ns)} s')
         return response

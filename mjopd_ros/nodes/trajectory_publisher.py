@@ -19,6 +19,7 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
+from mjopd_ros.client.futures import Yield
 from mjopd_ros.config import trajectory as task
 from mjopd_ros.config.values import ParameterError, to_bool, to_float
 from mjopd_ros.interface import cdr
@@ -37,6 +38,9 @@ ACCEPT_TIMEOUT = 5.0
 
 LOOKAHEAD_NS = 100_000_000
 """Free-running: desired points are published this far ahead of the sim clock."""
+
+POINTS_CHUNK = 500
+"""Desired points published per executor turn (a 20 s plan has 20001 of them)."""
 
 FREE_START_MARGIN_NS = 200_000_000
 """Free-running: a rollout starts on the first whole second at least this far ahead."""
@@ -180,9 +184,9 @@ class TrajectoryPublisher(Node):
             # recorders once the start is answered (the rollout runs meanwhile).
             executor = self.executor
             if executor is None:
-                self._publish_points(start_ns, dt_ns, position, velocity)
+                self._publish_points(start_ns, dt_ns, position, velocity, 0, len(position))
             else:
-                executor.create_task(self._publish_points, start_ns, dt_ns, position, velocity)
+                executor.create_task(self._points_task, start_ns, dt_ns, position, velocity)
         response.success = True
         response.message = names.start_message(start_ns, samples)
         return response
@@ -203,11 +207,18 @@ class TrajectoryPublisher(Node):
             if info.node_name == names.PD_CONTROLLER and info.node_namespace == namespace)
         return matched > controllers
 
-    def _publish_points(self, start_ns, dt_ns, position, velocity):
+    def _publish_points(self, start_ns, dt_ns, position, velocity, first, count):
         pack = self._desired.pack
         publish = self._desired_pub.publish
-        for k in range(len(position)):
+        for k in range(first, min(first + count, len(position))):
             publish(pack(start_ns + k * dt_ns, position[k], velocity[k]))
+
+    async def _points_task(self, start_ns, dt_ns, position, velocity):
+        # In chunks, the executor's turn between them: the worker's services (a reset, the
+        # next start) are not kept waiting by a long plan's points.
+        for first in range(0, len(position), POINTS_CHUNK):
+            self._publish_points(start_ns, dt_ns, position, velocity, first, POINTS_CHUNK)
+            await Yield()
 
     def _publish_desired(self, stamp, position, velocity):
         self._desired_pub.publish(self._desired.pack(stamp, position, velocity))

@@ -15,16 +15,19 @@ at once instead of idling (the next rollout's requests go through the executor).
 
 A server's *rare* subscriptions (a plan, the desired points a recorder asked for)
 are taken only when its per-step ones had nothing: a control step then costs no
-take of an empty topic. The nodes publish their per-step bytes with
-:func:`raw_publisher` (no type check and handle guard per message: the nodes are
-spun by one thread, and destroyed after the spin ends).
+take of an empty topic.
 
 The servers of the nodes of one context (one process) share one loop: when a
 worker's nodes run in one process (``mjopd sim --compose``), the plant's
 state and the controller's command go to each other within the loop, without
-a thread switch (Fast DDS delivers within a participant directly).
+a thread switch. A node that publishes with :func:`local_publisher` hands its
+bytes within the loop straight to the per-step subscriptions of the same loop
+when the DDS writer has no other reader (nobody records or echoes the topic),
+as rclcpp's intra-process communication does; with any other reader matched,
+and outside the loop, they go through DDS.
 """
 
+import collections
 import time
 import weakref
 
@@ -44,6 +47,9 @@ class _Group:
         self.active = False
         self.released = False
         self.paused_until = 0.0
+        self.targets = {}  # topic -> callbacks of the loop's per-step subscriptions on it
+        # (callbacks, bytes, publish_raw): published within the loop, delivered in turn.
+        self.queue = collections.deque()
 
 
 _GROUPS = weakref.WeakKeyDictionary()  # context -> _Group (gone with its context)
@@ -97,18 +103,26 @@ class InlineServer:
         group.active = True
         group.released = False
         servers = [server for server in group.servers if server.enabled]
+        hot = [sub for server in servers for sub in server._subscriptions]
+        targets = group.targets = {}
+        for sub in hot:
+            targets.setdefault(sub.topic_name, []).append(sub.callback)
         try:
-            if self._serve([sub for server in servers for sub in server._subscriptions],
-                           [sub for server in servers for sub in server._rare]):
+            if self._serve(hot, [sub for server in servers for sub in server._rare]):
                 group.paused_until = time.monotonic() + PAUSE
         finally:
             group.active = False
+            queue = group.queue
+            while queue:  # Published in the loop, not delivered yet: through DDS after all.
+                _, data, publish_raw = queue.popleft()
+                publish_raw(data)
 
     def _serve(self, hot, rare):
         """Serve ``hot`` and ``rare``; return True if the budget ran out."""
         deadline = time.monotonic() + self._budget
         context = self._context
         group = self._group
+        queue = group.queue
         subs = hot + rare
         with context.handle:
             handles = [sub.handle for sub in subs]
@@ -124,12 +138,13 @@ class InlineServer:
                 while context.ok():
                     # Take what is there first: within one process a publish is delivered
                     # at once, so the next message of the loop is usually waiting already.
-                    if _take(hot_pairs) or _take(rare_pairs):
+                    if _deliver(queue) or _take(hot_pairs) or _take(rare_pairs):
                         if group.released:
                             return False  # The rollout ended: back to the executor now.
                         if time.monotonic() > deadline:
                             return True  # Out of budget: let the executor have a turn.
-                        while _take(hot_pairs):  # The control loop, without the checks.
+                        # The control loop, without the checks.
+                        while _deliver(queue) or _take(hot_pairs):
                             if group.released:
                                 return False
                             if time.monotonic() > deadline:
@@ -157,12 +172,40 @@ def _take(pairs):
     return taken_any
 
 
-def raw_publisher(publisher):
-    """
-    Return a function that publishes serialized bytes on ``publisher``.
+def _deliver(queue):
+    """Run the callbacks of the first message published within the loop; True if any."""
+    if not queue:
+        return False
+    callbacks, data, _ = queue.popleft()
+    for callback in callbacks:
+        callback(data)
+    return True
 
-    The same call :meth:`rclpy.publisher.Publisher.publish` makes for bytes, without its
-    per-message type check and handle guard (for a node spun by one thread and destroyed
-    after its spin ended).
+
+def local_publisher(node, publisher):
     """
-    return publisher.handle.publish_raw
+    Return a function that publishes serialized bytes on ``publisher``, in the process if it can.
+
+    Called within the process's inline loop, while every reader the DDS writer has
+    matched is a per-step subscription of that loop (a composed worker that nobody
+    else listens to), the bytes are queued for those subscriptions' callbacks, which
+    the loop runs next; a message still queued when the loop returns is published
+    through DDS then. Otherwise the bytes go through DDS at once, with the call
+    :meth:`rclpy.publisher.Publisher.publish` makes for bytes, without its per-message
+    type check and handle guard (the nodes are spun by one thread, and destroyed after
+    their spin ended).
+    """
+    group = _GROUPS.setdefault(node.context, _Group())
+    topic = publisher.topic_name
+    publish_raw = publisher.handle.publish_raw
+    matched = publisher.handle.get_subscription_count
+    queue = group.queue
+
+    def publish(data):
+        if group.active:
+            targets = group.targets.get(topic)
+            if targets and matched() == len(targets):
+                queue.append((targets, data, publish_raw))
+                return
+        publish_raw(data)
+    return publish

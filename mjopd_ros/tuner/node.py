@@ -13,6 +13,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from mjopd_ros import bag
+from mjopd_ros.client.futures import Yield
 from mjopd_ros.client.worker import RolloutError
 from mjopd_ros.config.tuner import (INPROCESS_NAMESPACE, MATCH_SETTLE, MATCH_TIMEOUT,
                                     PARAMETERS, RECORD_ATTEMPTS, ROBOT_VALUES,
@@ -33,7 +34,7 @@ from mjopd_ros.tuner.errors import Interrupted, TunerError
 from mjopd_ros.tuner.phases import TunerPhases
 from mjopd_ros.tuner.stop import RunStop
 from mjopd_ros.tuner.streams import StreamCapture
-from mjopd_ros.tuner.workers import WorkerGraphs, Yield
+from mjopd_ros.tuner.workers import WorkerGraphs
 from rclpy.node import Node
 from rclpy.task import Future
 

@@ -7,6 +7,7 @@ A mixin of :class:`mjopd_ros.tuner.node.Tuner` (it uses the node's ``_await``,
 
 import time
 
+from mjopd_ros.client.futures import Yield
 from mjopd_ros.client.worker import RolloutError, WorkerClient
 from mjopd_ros.config import plant as plant_config_mod
 from mjopd_ros.config.robot import robot_name
@@ -36,13 +37,6 @@ def _describe(robot):
         return str(robot)
     return (f'{robot.name} joints {list(robot.joints)} limits {list(robot.torque_limits)} '
             f'damping {list(robot.viscous)} friction {list(robot.coulomb)}')
-
-
-class Yield:
-    """An awaitable that hands control back to the executor once."""
-
-    def __await__(self):
-        yield
 
 
 class WorkerGraphs:
