@@ -48,9 +48,7 @@ def test_joint_state_bytes(names):
         packed = template.pack(ns, *values)
         assert packed == ours
         assert template.matches(packed)
-        assert template.stamp(packed) == ns
-        if n:
-            assert list(template.values(packed, 'effort')) == values[2]
+        assert template.read(packed) == (ns, tuple(values[0] + values[1] + values[2]))
     effort_only = cdr.JointStateTemplate(names, position=False, velocity=False)
     msg = stamp(JointState(name=names, effort=values[2]), 5)
     assert_same_bytes(effort_only.pack(5, effort=values[2]), msg)

@@ -129,9 +129,6 @@ class JointStateTemplate:
         self._packer = struct.Struct(''.join(packing))
         self.pack_values = _values_packer(self._packer, self._chunks)
         self._reader = struct.Struct(''.join(reading))
-        self._values = struct.Struct(f'<{n}d')
-        # Everything from the end of the stamp to the first value: names and counts.
-        self.prefix = self._chunks[0]
         self.size = len(self.buffer)
 
     def pack(self, stamp_ns, position=None, velocity=None, effort=None):
@@ -162,15 +159,6 @@ class JointStateTemplate:
             return None
         values = self._reader.unpack_from(data, 4)
         return values[0] * NS_PER_S + values[1], values[2:]
-
-    def stamp(self, data):
-        """Return the header stamp in ns of matching bytes."""
-        sec, nanosec = _STAMP.unpack_from(data, 4)
-        return sec * NS_PER_S + nanosec
-
-    def values(self, data, field):
-        """Return the tuple of one field's values of matching bytes."""
-        return self._values.unpack_from(data, self.offsets[field])
 
 
 def _values_packer(packer, chunks):

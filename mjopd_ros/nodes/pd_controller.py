@@ -161,19 +161,22 @@ class PdController(Node):
 
     def _read_raw(self, data, template, what):
         """Return the stamp of a raw JointState read into self._q/_qd, or None if bad."""
-        if template.matches(data):
-            position = template.values(data, 'position')
-            velocity = template.values(data, 'velocity')
+        read = template.read(data)
+        if read is not None:
+            stamp, values = read
+            n = self._n
+            position = values[:n]
+            velocity = values[n:2 * n]
             # A finite sum means every value is finite (NaN and infinities propagate); an
             # overflowing sum of finite values is checked one by one.
             if not math.isfinite(sum(position) + sum(velocity)):
-                for i in range(self._n):
+                for i in range(n):
                     if not (math.isfinite(position[i]) and math.isfinite(velocity[i])):
                         self._warn(f'dropped {what}: non-finite value for {self.joints[i]}')
                         return None
             self._q[:] = position
             self._qd[:] = velocity
-            return template.stamp(data)
+            return stamp
         msg = deserialize_message(data, JointState)
         if not self._read(msg, what, True):
             return None
@@ -283,7 +286,8 @@ class PdController(Node):
     def desired_callback(self, data):
         """Store a (raw) desired point by stamp; answer a pending state that waited for it."""
         template = self._desired_cdr
-        if template.matches(data) and self._usable(self._lookup(template.stamp(data))):
+        read = template.read(data)
+        if read is not None and self._usable(self._lookup(read[0])):
             self._inline.serve()  # Known from the plan already.
             return
         stamp = self._read_raw(data, template, 'desired point')
