@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
 from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
@@ -53,6 +54,13 @@ def test_joint_state_bytes(names):
     msg = stamp(JointState(name=names, effort=values[2]), 5)
     assert_same_bytes(effort_only.pack(5, effort=values[2]), msg)
     assert not effort_only.matches(ours) or n == 0
+
+
+@pytest.mark.parametrize('ns', [0, 7, 3 * NS + 999_999_999, 2**31 * NS - 1])
+def test_clock_bytes(ns):
+    msg = Clock()
+    msg.clock.sec, msg.clock.nanosec = divmod(ns, NS)
+    assert cdr.clock(ns) == serialize_message(msg)
 
 
 def test_joint_state_template_rejects_other_layouts():

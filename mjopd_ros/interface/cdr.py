@@ -200,6 +200,14 @@ def header_stamp(data):
     return sec * NS_PER_S + nanosec
 
 
+_CLOCK = struct.Struct('<4siI')
+
+
+def clock(time_ns):
+    """Return the serialized rosgraph_msgs/Clock of ``time_ns``."""
+    return _CLOCK.pack(HEADER, time_ns // NS_PER_S, time_ns % NS_PER_S)
+
+
 def joint_state(stamp_ns, names, position=(), velocity=(), effort=(), frame_id=''):
     """Return the serialized sensor_msgs/JointState."""
     writer = _Writer()

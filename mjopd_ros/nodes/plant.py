@@ -117,13 +117,13 @@ class Plant(SimulatedArm, Node):
         self._state = cdr.JointStateTemplate(self.config.joints)
         self._command = cdr.JointStateTemplate(self.config.joints, position=False,
                                                velocity=False)
-        self._clock_msg = Clock()
 
         # Deep writer histories: a slow reliable reader (a recorder, ros2 topic echo) must
         # not lose samples of a rollout that runs faster than it can take them.
         self._state_pub = self.create_publisher(JointState, names.JOINT_STATES, qos.burst())
         self._publish_bytes = local_publisher(self, self._state_pub)
         self._clock_pub = self.create_publisher(Clock, names.CLOCK, qos.burst())
+        self._publish_clock_bytes = self._clock_pub.handle.publish_raw
         self._executed_pub = self.create_publisher(JointTrajectory, names.EXECUTED_TRAJECTORY,
                                                    qos.latched())
         self._status_pub = self.create_publisher(DiagnosticStatus, names.ROLLOUT_STATUS,
@@ -178,8 +178,7 @@ class Plant(SimulatedArm, Node):
         self._publish_bytes(self._state.pack(self._time_ns, q, v, tau))
 
     def _publish_clock(self):
-        names.set_stamp(self._clock_msg.clock, self._time_ns)
-        self._clock_pub.publish(self._clock_msg)
+        self._publish_clock_bytes(cdr.clock(self._time_ns))
 
     def _publish_status(self):
         level = {DIVERGED: DiagnosticStatus.WARN, FAILED: DiagnosticStatus.ERROR,
