@@ -86,6 +86,9 @@ class PingPong:
 
     def ping_callback(self, data):
         self.pong(data)
+        if deserialize_message(data, String).data == str(ROUNDS - 1):
+            # Like the controller at a plan's last sample: the loop still delivers this pong.
+            self.server_b.release()
         self.server_b.serve()
 
     def pong_callback(self, data):
@@ -140,6 +143,9 @@ def test_another_reader_gets_every_message_through_dds(context):
     try:
         game.wait_matched(pongs=2)
         game.start()
+        # b releases the loop with its last pong on the wire: the executor delivers that one.
+        assert len(game.received) >= ROUNDS - 1
+        assert _spin_until(game.executor, lambda: len(game.received) == ROUNDS)
         assert game.received == [str(i) for i in range(ROUNDS)]
         assert len(game.pong_dds.handle.sent) == ROUNDS  # Through DDS: the recorder listens.
         assert len(game.ping_dds.handle.sent) == 1  # Nobody else listens to the pings.

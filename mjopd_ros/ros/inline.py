@@ -92,7 +92,7 @@ class InlineServer:
             self._group.servers.remove(self)
 
     def release(self):
-        """End the process's inline loop after the running callback (no idle wait)."""
+        """End the process's inline loop once the messages published in it are delivered."""
         self._group.released = True
 
     def serve(self):
@@ -139,13 +139,15 @@ class InlineServer:
                     # Take what is there first: within one process a publish is delivered
                     # at once, so the next message of the loop is usually waiting already.
                     if _deliver(queue) or _take(hot_pairs) or _take(rare_pairs):
-                        if group.released:
-                            return False  # The rollout ended: back to the executor now.
+                        # The rollout ended: back to the executor now, once what was
+                        # published for the loop (the plan's last command) is delivered.
+                        if group.released and not queue:
+                            return False
                         if time.monotonic() > deadline:
                             return True  # Out of budget: let the executor have a turn.
                         # The control loop, without the checks.
                         while _deliver(queue) or _take(hot_pairs):
-                            if group.released:
+                            if group.released and not queue:
                                 return False
                             if time.monotonic() > deadline:
                                 return True
