@@ -1,5 +1,5 @@
 """
-Bags recorded with sensing on (DESIGN.md section 7): settings, rebuilt records, evaluate.
+Bags recorded with sensing on (docs/design.md section 7): settings, rebuilt records, evaluate.
 
 With sensing on, ``joint_states`` carries what the controller saw; the bag's settings
 record the task's sensing and noise seed, and the record rebuilt from the bag takes the

@@ -106,7 +106,8 @@ def test_controller_defaults_and_validate():
     assert list(defaults) == ['joints', 'gains.joint1.p', 'gains.joint1.d', 'gains.joint2.p',
                               'gains.joint2.d']
     controller.validate(defaults)
-    # Beyond the defaults: the robot, the integral term and ros2_control's keys (DESIGN 9).
+    # Beyond the defaults: the robot, the integral term and ros2_control's keys
+    # (docs/design.md section 9).
     per_joint = {f'gains.{j}.{k}' for j in ('joint1', 'joint2')
                  for k in ('i', 'i_clamp_max', 'i_clamp_min', 'ff_velocity_scale')}
     assert controller.known_parameters(defaults) == set(defaults) | per_joint | {

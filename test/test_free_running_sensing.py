@@ -1,5 +1,5 @@
 """
-Sensing and actuation on the free-running plant (DESIGN.md section 7, ``lockstep: false``).
+Sensing and actuation on the free-running plant (docs/design.md section 7, ``lockstep: false``).
 
 The free-running plant runs the stages of :mod:`mjopd_ros.core.closed_loop` as one
 continuous stream from its start or last reset. Driven by a controller that answers every

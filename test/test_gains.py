@@ -1,7 +1,7 @@
 """
 Unit tests of :mod:`mjopd_ros.core.gains`: the paper's Table I presets and gain checks.
 
-The preset values are the ones written in DESIGN.md section 3.
+The preset values are the ones written in docs/design.md section 3.
 """
 
 import math

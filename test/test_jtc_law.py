@@ -4,7 +4,7 @@ Our controller against joint_trajectory_controller's own effort law (issue 20, i
 The law is written here from ros2_controllers and control_toolbox, branch jazzy, as a
 separate small function (:func:`jtc_effort`), and applied to the samples of recorded
 in-process rollouts: sample by sample, its command before saturation, saturated with the
-plant's limits, is the torque our controller recorded. Then the integral of DESIGN.md
+plant's limits, is the torque our controller recorded. Then the integral of docs/design.md
 section 9 on constructed errors (a constant set point the arm sags from, both clamps),
 and ``i = 0`` giving today's PD records byte for byte.
 """
@@ -130,7 +130,7 @@ def test_pid_is_the_jtc_law_sample_by_sample(robot):
 
 # -- the integral on constructed errors ---------------------------------------------------------
 def _integral_formula(errors, ki, dt, low, high):
-    """Return DESIGN.md 9's I_k = clip(I_{k-1} + Ki e_k dt, min, max), I_{-1} = 0."""
+    """Return docs/design.md section 9's I_k = clip(I_{k-1} + Ki e_k dt, min, max), I_{-1} = 0."""
     out = np.empty_like(errors)
     state = np.zeros(errors.shape[1])
     for k, e in enumerate(errors):

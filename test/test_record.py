@@ -1,7 +1,7 @@
 """
 Unit tests of :mod:`mjopd_ros.core.record`: joint reordering and the rebuilt record.
 
-:func:`~mjopd_ros.core.record.build_record` is DESIGN.md's one definition of a
+:func:`~mjopd_ros.core.record.build_record` is docs/design.md section 2's one definition of a
 record rebuilt from the wire; fed the samples of an in-process
 :func:`~mjopd_ros.core.rollout.simulate` it must give that record back.
 """

@@ -32,7 +32,8 @@ pytestmark = pytest.mark.ros
 # so this short task has one completed and two diverged rollouts.
 TASK = Task(duration=0.5, robot=RobotModel(torque_limits=(1e5, 1e5)))
 EVALUATOR_ARGS = ['-p', 'duration:=0.5', '-p', 'torque_limits:=[100000.0, 100000.0]']
-# Sensing on (DESIGN.md section 7): the typical preset with position noise, the paper's limits.
+# Sensing on (docs/design.md section 7): the typical preset with position noise, the paper's
+# limits.
 SENSED_TASK = Task(duration=0.5, seed=4,
                    sensing=replace(preset('typical'), position_noise=1e-5))
 SENSED_ARGS = ['-p', 'duration:=0.5', '-p', 'sensing.seed:=4'] + [

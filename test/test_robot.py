@@ -1,5 +1,5 @@
 """
-Unit tests of :mod:`mjopd_ros.core.robot`, the 2-DOF arm of DESIGN.md section 3.
+Unit tests of :mod:`mjopd_ros.core.robot`, the 2-DOF arm of docs/design.md section 3.
 
 The dynamics are checked against independent physics: kinetic energy from the
 links' centre-of-mass velocities, gravity as the gradient of the potential
@@ -42,7 +42,7 @@ def _kinetic_energy_from_links(m, q, qd):
 
 
 def test_default_parameters_match_design(model):
-    """Check the default arm has the parameters of DESIGN.md section 3."""
+    """Check the default arm has the parameters of docs/design.md section 3."""
     assert (model.l1, model.lc1, model.lc2) == (0.45, 0.091, 0.048)
     assert (model.m1, model.m2, model.i1, model.i2) == (23.902, 3.880, 1.266, 0.093)
     assert model.gravity == 9.81

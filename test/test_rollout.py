@@ -1,5 +1,5 @@
 """
-Unit tests of :mod:`mjopd_ros.core.rollout` against DESIGN.md section 3.
+Unit tests of :mod:`mjopd_ros.core.rollout` against docs/design.md section 3.
 
 The compiled rollout is compared with an independent pure-numpy reference
 written here from the design: ``tau_k = sat(Kp (q_des,k - q_k) + Kd (qd_des,k -

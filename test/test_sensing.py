@@ -1,4 +1,4 @@
-"""Sensing and actuation stages (DESIGN.md section 7) against their formulas."""
+"""Sensing and actuation stages (docs/design.md section 7) against their formulas."""
 
 from dataclasses import replace
 import math

@@ -1,5 +1,5 @@
 """
-Unit tests of :mod:`mjopd_ros.core.trajectory` (Eqs. 3-10, DESIGN.md section 3).
+Unit tests of :mod:`mjopd_ros.core.trajectory` (Eqs. 3-10, docs/design.md section 3).
 
 Boundary states are checked on the sampled trajectory (representation
 independent) and with :mod:`numpy.polynomial` on the coefficients; minimality

@@ -5,7 +5,7 @@ Small GAs (population 4, 3 generations) on the default task keep the run
 short. The batches a run asks for are recorded with the ``callback`` of
 :func:`~mjopd_ros.core.tuning.tune_inprocess`: the reference rollout first,
 then joint2's GA, then joint1's, with the other joint on its tuned gains when
-it has them (DESIGN.md section 3, GA).
+it has them (docs/design.md section 3, GA).
 """
 
 import json

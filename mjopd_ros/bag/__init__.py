@@ -24,7 +24,7 @@ topic                         type                              what
 
 :class:`BagRecorder` writes a bag, :func:`read_run` reads one back and rebuilds
 each recorded rollout as a core :class:`~mjopd_ros.core.rollout.RolloutRecord`
-the one way DESIGN.md defines: q and qd from ``joint_states`` at each t_k, the
+the one way docs/design.md section 2 defines: q and qd from ``joint_states`` at each t_k, the
 desired point from ``desired_joint_states`` (acceleration and jerk from the
 core plan of the recorded task) and tau_k = ``joint_commands`` effort saturated
 with the recorded torque limits. :func:`recover` makes an interrupted recording

@@ -1,7 +1,7 @@
 """
 The plant's ``executed_trajectory`` of a rollout: its arrays and the check against a record.
 
-With sensing on (DESIGN.md section 7) ``joint_states`` carries what the controller saw,
+With sensing on (docs/design.md section 7) ``joint_states`` carries what the controller saw,
 and the true state and the applied torque are only in ``executed_trajectory``: the
 bag reader rebuilds the record from it (:func:`executed_arrays`); with sensing off it
 compares it with the record rebuilt from the per-step streams (:func:`check_executed`).

@@ -49,7 +49,7 @@ def task_settings(task, joints=None):
     """
     Return the JSON-ready ``task`` settings of a core :class:`Task`.
 
-    With sensing on (DESIGN.md section 7) they add ``sensing`` (every stage's value) and
+    With sensing on (docs/design.md section 7) they add ``sensing`` (every stage's value) and
     ``seed`` (the position noise seed); the ideal plant's settings are as before.
     """
     robot = robot_settings(task.robot)

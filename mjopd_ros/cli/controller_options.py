@@ -1,5 +1,5 @@
 """
-Flags of the integral term (DESIGN.md section 9) and of the robust objective (section 8).
+Flags of the integral term (docs/design.md section 9) and of the robust objective (section 8).
 
 ``--ki``, ``--i-clamp-max`` and ``--i-clamp-min`` take one value per joint (N m for the
 clamps); ``--controller pid`` tunes [Kp, Ki, Kd]; ``--robust-samples`` S > 0 scores each

@@ -1,5 +1,5 @@
 """
-``mjopd robustness``: gains sets on fresh sampled plants (DESIGN.md section 8).
+``mjopd robustness``: gains sets on fresh sampled plants (docs/design.md section 8).
 
 Evaluates the gains sets in the order given (``--gains PRESET`` and ``--gains-file
 FILE``, each repeatable, and one ``--kp/--kd`` set) on the nominal plant and on

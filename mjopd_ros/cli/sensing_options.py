@@ -1,5 +1,5 @@
 """
-The sensing flags of every command with a task (DESIGN.md section 7).
+The sensing flags of every command with a task (docs/design.md section 7).
 
 ``--sensing ideal|typical`` picks a preset (:func:`mjopd_ros.core.sensing.preset`, per
 robot); each explicit flag overrides it. All off by default: the paper's ideal plant.

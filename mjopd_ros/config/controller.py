@@ -37,7 +37,7 @@ def gain_parameter_names(joints):
 
 
 PID_KINDS = ('i', 'i_clamp_max', 'i_clamp_min')
-"""The PID parameters of a joint beside p and d (DESIGN.md section 9)."""
+"""The PID parameters of a joint beside p and d (docs/design.md section 9)."""
 
 
 def pid_parameter_names(joints):

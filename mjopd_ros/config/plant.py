@@ -7,7 +7,7 @@ them into a :class:`PlantConfig`. The robot comes from the read-only ``robot``
 and ``robot_description`` parameters (:mod:`mjopd_ros.config.robot`): the ``link.*``
 and ``gravity`` parameters are the paper arm's; ``friction.*``, ``torque_limits`` and
 ``initial_positions`` hold one value per joint of any robot. ``payload_kg`` is a point
-mass at a URDF robot's tool point (the robust objective's sampled plants, DESIGN.md
+mass at a URDF robot's tool point (the robust objective's sampled plants, docs/design.md
 section 8; the paper arm has none, so only 0).
 """
 
@@ -37,7 +37,7 @@ SENSING_PARAMETERS = {
     'sensing.torque_rate_limit': 0.0,
     'sensing.seed': 0,
 }
-"""Sensing and actuation (DESIGN.md section 7; all off: the ideal plant) and the noise seed."""
+"""Sensing and actuation (docs/design.md section 7; all off: the ideal plant), the noise seed."""
 
 PARAMETERS = {
     'initial_positions': [0.0, 0.0],

@@ -3,7 +3,7 @@ The tuner's controller, robust-objective and export parameters (no rclpy).
 
 ``controller`` (pd | pid), ``initial_ki``, ``i_clamp`` (per joint, N m; the integral
 clamps are ``[-i_clamp, i_clamp]``, default the joint's torque limit), ``robust_samples``,
-``robust_aggregate``, ``robust_seed``, ``seed_initial`` (DESIGN.md sections 8 and 9) and
+``robust_aggregate``, ``robust_seed``, ``seed_initial`` (docs/design.md sections 8 and 9) and
 the ros2_control export (``ros2_control_out``, ``ros2_control_name``).
 """
 

@@ -1,5 +1,5 @@
 """
-Rigid-body dynamics of a fixed-base serial chain of revolute joints (DESIGN section 6).
+Rigid-body dynamics of a fixed-base serial chain of revolute joints (docs/design.md section 6).
 
 :class:`ChainArrays` holds the chain as Pinocchio models it after parsing a URDF (fixed
 joints merged): per joint ``i`` the placement of its frame in its parent joint's frame,
@@ -22,7 +22,7 @@ from numba import njit
 import numpy as np
 
 GRAVITY = (0.0, 0.0, -9.81)
-"""Gravity in the base frame (m/s^2), DESIGN section 6."""
+"""Gravity in the base frame (m/s^2), docs/design.md section 6."""
 
 COULOMB_VELOCITY = 0.01
 """Smoothing velocity of the Coulomb term ``friction tanh(qd / 0.01)`` (rad/s)."""

@@ -2,7 +2,7 @@
 Compiled rollouts of a URDF chain (:class:`~mjopd_ros.core.chain.ChainRobot`).
 
 The same semantics as the paper arm's kernel in :mod:`mjopd_ros.core.rollout`
-(DESIGN.md sections 3 and 6), for n joints: at each sample the state is checked
+(docs/design.md sections 3 and 6), for n joints: at each sample the state is checked
 for divergence, ``tau_k`` is the PD law of Eq. 13 saturated with the joint's
 effort limit, held over ``[t_k, t_k+1)`` while ``substeps`` classical RK4 steps
 integrate ``M(q) qdd + h(q, qd) = tau - damping qd - friction tanh(qd / 0.01)``
@@ -36,7 +36,7 @@ def scratch(n_joints):
 def chain_accelerations(arrays, damping, friction, friction_velocity, q, v, tau, qdd,
                         tau_eff, work):
     """
-    Write ``qdd`` of the chain for one state and held torque (DESIGN.md section 6).
+    Write ``qdd`` of the chain for one state and held torque (docs/design.md section 6).
 
     Parameters
     ----------

@@ -1,5 +1,5 @@
 """
-A rollout record rebuilt from what went over the wire (DESIGN.md section 3).
+A rollout record rebuilt from what went over the wire (docs/design.md section 3).
 
 :func:`build_record` is the one definition the bag reader and the live
 evaluator share (the one way to reorder a message's per-joint values is
@@ -16,7 +16,7 @@ def build_record(trajectory, torque_limits, q, qd, q_des, qd_des, command, statu
     """
     Return the RolloutRecord of K samples rebuilt from what went over the wire.
 
-    This is DESIGN.md's one definition, shared by the bag reader and the live
+    This is docs/design.md section 2's one definition, shared by the bag reader and the live
     evaluator: q, qd from ``joint_states`` at t_k, the desired point from
     ``desired_joint_states``, desired acceleration and jerk from the core plan,
     and tau_k = the ``joint_commands`` effort stamped t_k saturated with the
@@ -35,7 +35,7 @@ def build_record(trajectory, torque_limits, q, qd, q_des, qd_des, command, statu
     joints : sequence of str or None
         The joint names in that order (None: the paper arm's).
     sensing : Sensing or None
-        The task's sensing (DESIGN.md section 7). None or ideal: the record above.
+        The task's sensing (docs/design.md section 7). None or ideal: the record above.
         On: ``q, qd`` are what ``joint_states`` carried (the measured position and
         the velocity estimate, kept as ``qm, qdm``), the record's true state and
         applied torque are ``executed``, ``command`` is kept as the record's

@@ -1,5 +1,5 @@
 """
-The robust objective (DESIGN.md section 8): sampled plants and the aggregates.
+The robust objective (docs/design.md section 8): sampled plants and the aggregates.
 
 A run draws its S plants once from ``robust_seed`` (the same plants for every
 candidate): per plant, with ``rng = numpy.random.default_rng(robust_seed)`` and in

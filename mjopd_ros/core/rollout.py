@@ -58,7 +58,7 @@ class Task:
         The arm: the paper's (closed-form dynamics, :mod:`mjopd_ros.core.robot`) or a
         URDF chain (:mod:`mjopd_ros.core.chain`); :func:`for_robot` gives its default task.
     sensing : Sensing
-        Encoder, velocity estimate, delay and torque-rate limit (DESIGN.md section 7;
+        Encoder, velocity estimate, delay and torque-rate limit (docs/design.md section 7;
         default all off, the paper's ideal plant).
     seed : int
         Seed of the position noise (used only when ``sensing.position_noise`` > 0).
@@ -298,7 +298,7 @@ def simulate(task, kp, kd, ki=None, i_clamp_min=None, i_clamp_max=None):
     kp, kd : sequence of float
         Proportional and derivative gains, one per joint in chain order.
     ki : sequence of float or None
-        Integral gains (None: PD, Eq. 13; DESIGN.md section 9).
+        Integral gains (None: PD, Eq. 13; docs/design.md section 9).
     i_clamp_min, i_clamp_max : sequence of float or None
         The integral state's clamps (N m; default minus and plus the torque limits).
 

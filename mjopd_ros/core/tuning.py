@@ -11,7 +11,7 @@ initial gains comes first (its raw terms normalize every later cost); then a
 GA for each joint in ``joint_order`` (default from the tip to the base: joint2,
 then joint1). While one joint is tuned, the others use their tuned gains if they
 have them, else their initial gains; a candidate's cost uses that joint's terms
-only. With ``controller='pid'`` the chromosome is [Kp, Ki, Kd] (DESIGN.md section
+only. With ``controller='pid'`` the chromosome is [Kp, Ki, Kd] (docs/design.md section
 9). With ``robust_samples`` S > 0 every rollout asked for is asked once per sampled
 plant (``Candidate.sample``; the reference too, one per plant, each normalizing its
 own plant's costs) and a candidate's cost is the aggregate of its S costs

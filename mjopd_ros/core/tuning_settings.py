@@ -2,7 +2,7 @@
 Settings of an MJ-OPD tuning run and the rollouts it asks for.
 
 :class:`TuningSettings` holds the GA, the search intervals, the objective, the
-initial gains, the controller (``pd`` or ``pid``, DESIGN.md section 9) and the
+initial gains, the controller (``pd`` or ``pid``, docs/design.md section 9) and the
 robust objective (section 8); :class:`Candidate` is one rollout the tuning wants.
 """
 
@@ -51,7 +51,7 @@ class TuningSettings:
     joints : tuple of str
         The robot's joints in chain order, base to tip (default the paper arm's).
     controller : str
-        'pd' (the paper's chromosome [Kp, Kd]) or 'pid' ([Kp, Ki, Kd], DESIGN.md
+        'pd' (the paper's chromosome [Kp, Kd]) or 'pid' ([Kp, Ki, Kd], docs/design.md
         section 9; ``bounds`` then needs Ki intervals, default the fixed box's
         :data:`~mjopd_ros.core.bounds.FIXED_KI`).
     initial_ki : tuple of float or None

@@ -2,7 +2,7 @@
 Names and values both sides of a worker graph's wire agree on (no rclpy).
 
 Topic and service names are relative (a worker graph runs under a namespace,
-see DESIGN.md section 2); :func:`stream_topic` makes the absolute name of a
+see docs/design.md section 2); :func:`stream_topic` makes the absolute name of a
 stream in a worker namespace. Also here: the rollout states the plant reports
 on ``rollout_status``, the ``~/start`` answer of the trajectory publisher, the
 history depth of one rollout burst and the integer-nanosecond stamp helpers.

@@ -8,7 +8,7 @@ or, all at once, from the points of ``planned_trajectory``), with exactly the op
 :func:`mjopd_ros.core.pd_law.pd_torques`. Gains ``gains.<joint>.p`` and
 ``gains.<joint>.d`` can be set at run time (integers accepted) and apply from
 the next control step; invalid values are rejected with a reason. With
-``gains.<joint>.i`` > 0 on any joint the law is the PID of DESIGN.md section 9
+``gains.<joint>.i`` > 0 on any joint the law is the PID of docs/design.md section 9
 (:func:`mjopd_ros.core.closed_loop.pid_command`'s operations: the integral state
 ``I = clip(I + Ki e dt, i_clamp_min, i_clamp_max)``, reset at the first sample of
 every rollout, dt the plan's sample period). The joints are the robot's (the

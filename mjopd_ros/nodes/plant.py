@@ -4,7 +4,7 @@ Simulated arm node: owns sim time, integrates the arm, records rollouts.
 The arm is the paper's 2-DOF arm or any URDF chain (read-only parameters ``robot``,
 a shipped name, or ``robot_description``, the URDF text; published on the latched
 ``robot_description`` topic, as robot_state_publisher does). With sensing on
-(``sensing.*``, DESIGN.md section 7) ``joint_states`` carries what a driver would
+(``sensing.*``, docs/design.md section 7) ``joint_states`` carries what a driver would
 publish (the measured position and the velocity estimate) and the command is
 delayed, rate-limited and saturated by the core's compiled stages
 (:mod:`mjopd_ros.core.closed_loop`), so the graph equals the in-process rollout.

@@ -1,7 +1,7 @@
 """
 Write tuned gains as a ros2_control joint_trajectory_controller parameter file.
 
-The file of DESIGN.md section 9, for every joint of the robot::
+The file of docs/design.md section 9, for every joint of the robot::
 
     joint_trajectory_controller:
       ros__parameters:

@@ -2,7 +2,7 @@
 How gains sets fare on fresh sampled plants: ``mjopd robustness``'s numerics (no rclpy).
 
 Every gains set is rolled out on the nominal plant and on the same ``samples`` plants
-of DESIGN.md section 8, drawn with :func:`evaluation_plants`:
+of docs/design.md section 8, drawn with :func:`evaluation_plants`:
 ``sample_plants(robot, samples, seed + 2**32)``. Tuning draws its plants with a
 ``robust_seed`` from 0 to 2**32 - 1, so an evaluation seed from 0 to 2**32 - 1 never
 names a tuning seed's stream: the gains are never scored on the plants they were

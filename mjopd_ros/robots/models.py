@@ -2,7 +2,7 @@
 The one way from a robot's name or URDF text to the model the core integrates.
 
 ``paper_2dof`` (the default) is the paper's arm on the closed-form equations of
-DESIGN.md section 3 (:class:`~mjopd_ros.core.robot.RobotModel`), so its results
+docs/design.md section 3 (:class:`~mjopd_ros.core.robot.RobotModel`), so its results
 stay bit-identical to the reproduction; its shipped URDF gives the same M, C and
 g to 1e-12 (test/test_urdf.py). Every other robot is a
 :class:`~mjopd_ros.core.chain.ChainRobot` loaded from its URDF with Pinocchio.

@@ -2,7 +2,7 @@
 Load a fixed-base serial arm from URDF text into a :class:`~mjopd_ros.core.chain.ChainRobot`.
 
 The text is checked with :mod:`xml.etree` first (Pinocchio's parser prints to stderr and
-loads some broken files anyway), so that everything DESIGN section 6 refuses is one
+loads some broken files anyway), so that everything docs/design.md section 6 refuses is one
 :class:`UrdfError` line naming the joint or link; the rigid-body model is then built by
 ``pinocchio.buildModelFromXML`` (fixed joints merged), so Pinocchio is the reference for
 parsing. An optional element directly under ``<robot>`` gives the default task and the
@@ -32,7 +32,7 @@ _NUMBER = re.compile(r'^[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|inf|infinit
 
 
 class UrdfError(ValueError):
-    """A URDF that DESIGN section 6 refuses; the message is one line naming the element."""
+    """A URDF that docs/design.md section 6 refuses; the message is one line naming the element."""
 
 
 def _fail(message):

@@ -5,7 +5,7 @@ A *reading* of the paper is one control period (with its RK4 substeps), one
 kind of search interval (``fixed``: the Eq. 15 box; ``zn``: multiples of the
 paper's ZN-PD gains, :func:`mjopd_ros.core.bounds.zn_bounds`) and one
 normalization of Eq. 14 (``reference`` or ``none``), on a plant with ``ideal`` or
-``typical`` sensing (DESIGN.md section 7, :func:`mjopd_ros.core.sensing.preset`; default
+``typical`` sensing (docs/design.md section 7, :func:`mjopd_ros.core.sensing.preset`; default
 ``ideal`` only, the paper's plant). Each reading is tuned with several GA seeds.
 
 Substeps: the fewest that keep the RK4 step ``dt / substeps`` at or below

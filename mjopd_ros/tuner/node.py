@@ -215,7 +215,7 @@ class Tuner(TunerPhases, WorkerGraphs, Node):
                          control_period=config.control_period, substeps=substeps,
                          robot=robot, sensing=config.sensing, seed=config.seed)
         self._dt_ns = bag.dt_ns_of(self.task)
-        # The robust objective's plants (DESIGN.md section 8): drawn once, set per rollout.
+        # The robust objective's plants (docs/design.md section 8): drawn once, set per rollout.
         self._plants = sample_plants(self.task.robot, config.settings.robust_samples,
                                      config.settings.robust_seed)
         self._plant_tasks = [sampled_task(self.task, p) for p in self._plants]

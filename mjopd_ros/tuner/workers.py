@@ -146,7 +146,7 @@ class WorkerGraphs:
         client = worker.client
         config = self.config
         updates = [Parameter('substeps', Parameter.Type.INTEGER, int(config.substeps))]
-        # The task's sensing and noise seed (DESIGN.md section 7), the same for every rollout.
+        # The task's sensing and noise seed (docs/design.md section 7), the same for every rollout.
         updates += [Parameter(name, value=config.values[name])
                     for name in plant_config_mod.SENSING_PARAMETERS]
         robot = getattr(self, '_robot', None)
