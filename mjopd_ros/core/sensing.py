@@ -53,12 +53,6 @@ TYPICAL_RATE = 1000.0
 used for the other arms too, whose makers publish none."""
 
 
-def np_bool():
-    """Return numpy's bool type (imported here only: the module has no numpy otherwise)."""
-    import numpy
-    return numpy.bool_
-
-
 def _number(value, name, low, high, integer=False):
     kind = 'an integer' if integer else 'a number'
     if isinstance(value, bool) or not isinstance(value, numbers.Real) \
@@ -89,9 +83,6 @@ class Sensing:
         Control periods between a command and its application.
     torque_rate_limit : float
         Largest torque change per second (N m/s, 0 = none).
-    gravity_compensation : bool
-        The robot adds ``g(q)`` of the true state to the applied torque itself
-        (docs/design.md section 10; libfranka's torque interface does).
 
     """
 
@@ -101,7 +92,6 @@ class Sensing:
     velocity_filter_hz: float = 0.0
     command_delay: int = 0
     torque_rate_limit: float = 0.0
-    gravity_compensation: bool = False
 
     def __post_init__(self):
         """Validate every setting (ValueError naming it and what is allowed)."""
@@ -119,10 +109,6 @@ class Sensing:
                                             integer=True))
         set_(self, 'torque_rate_limit', _number(self.torque_rate_limit, 'torque_rate_limit', 0,
                                                 MAX_RATE))
-        if not isinstance(self.gravity_compensation, (bool, np_bool())):
-            raise ValueError(f'gravity_compensation must be true or false, got '
-                             f'{self.gravity_compensation!r}')
-        set_(self, 'gravity_compensation', bool(self.gravity_compensation))
 
     @property
     def ideal(self):
