@@ -110,6 +110,14 @@ def test_noise_drawn_row_by_row_equals_the_rollout_draw():
         assert np.array_equal(rows, whole)
 
 
+def _pinocchio_gravity(task):
+    """Return g(q_start) of a URDF robot by Pinocchio (the reference, rnea at rest)."""
+    import pinocchio as pin
+    model = pin.buildModelFromXML(task.robot.urdf)
+    return pin.rnea(model, model.createData(), np.asarray(task.start, dtype=float),
+                    np.zeros(model.nv), np.zeros(model.nv))
+
+
 @pytest.mark.parametrize('robot', ['paper_2dof', 'ur5e'])
 @pytest.mark.parametrize('sensing', [SENSED, Sensing()], ids=['sensed', 'ideal'])
 def test_the_arm_stream_equals_the_closed_loop(robot, sensing):
@@ -131,7 +139,10 @@ def test_the_arm_stream_equals_the_closed_loop(robot, sensing):
         assert np.array_equal(got['qm'], got['q'])
     else:
         assert not np.array_equal(got['qm'], got['q'])
-        assert np.array_equal(tau[:2], np.zeros((2, len(task.joints))))  # the delay of 2
+        # The delay of 2: the actuator holds the arm at its start (docs/design.md section 10).
+        held = _pinocchio_gravity(task) if robot == 'ur5e' else np.zeros(len(task.joints))
+        assert np.allclose(tau[:2], [held, held], rtol=1e-12, atol=1e-9)
+        assert robot != 'ur5e' or np.abs(held).max() > 1.0
 
 
 def test_a_restarted_stream_starts_again_from_zero():

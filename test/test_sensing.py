@@ -40,7 +40,7 @@ def applied(commands, limit, sensing):
     for k, c in enumerate(commands):
         closed_loop.actuate(k, np.array([c]), np.array([limit]),
                             sensing.torque_rate_limit * DT, sensing.command_delay, history,
-                            state, u)
+                            state, u, np.zeros(1), np.zeros(1))
         out[k] = u[0]
     return out
 

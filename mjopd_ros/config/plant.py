@@ -35,9 +35,11 @@ SENSING_PARAMETERS = {
     'sensing.velocity_filter_hz': 0.0,
     'sensing.command_delay': 0,
     'sensing.torque_rate_limit': 0.0,
+    'sensing.gravity_compensation': False,
     'sensing.seed': 0,
 }
-"""Sensing and actuation (docs/design.md section 7; all off: the ideal plant), the noise seed."""
+"""Sensing and actuation (docs/design.md sections 7 and 10; all off: the ideal plant), the noise
+seed."""
 
 PARAMETERS = {
     'initial_positions': [0.0, 0.0],
@@ -114,13 +116,16 @@ def sensing_of(values):
     delay = to_int(values['sensing.command_delay'], 'sensing.command_delay', minimum=0)
     rate = to_float(values['sensing.torque_rate_limit'], 'sensing.torque_rate_limit',
                     nonnegative=True)
+    compensated = to_bool(values['sensing.gravity_compensation'],
+                          'sensing.gravity_compensation')
     seed = to_int(values['sensing.seed'], 'sensing.seed', minimum=0)
     if seed >= 2 ** 63:
         raise ParameterError(f'sensing.seed must be below 2^63, got {seed}')
     try:
         sensing = Sensing(encoder_counts=counts, position_noise=noise,
                           velocity_estimate=estimate, velocity_filter_hz=cutoff,
-                          command_delay=delay, torque_rate_limit=rate)
+                          command_delay=delay, torque_rate_limit=rate,
+                          gravity_compensation=compensated)
     except ValueError as error:
         raise ParameterError(f'sensing.{error}') from None
     return sensing, seed

@@ -10,11 +10,16 @@ equal), which stay as the fast path of the ideal PD loop.
 The per-step stages are separate compiled functions that the plant and the
 controller nodes call too (:func:`measure`, :func:`actuate`, :func:`pid_command`),
 so a rollout through the graph equals this one to the last bit.
+
+The start (section 10): the actuator holds the arm. Without the robot's own gravity
+compensation ``u_{-1} = g(q_start)`` and every command before the first one arrives is
+``g(q_start)`` (:func:`hold_torque`); with it ``u_{-1} = 0`` and the plant applies
+``sat(u_k + g(q_k))`` (:func:`gravity`, of the true state).
 """
 
 import functools
 
-from mjopd_ros.core.chain import make_work
+from mjopd_ros.core.chain import make_work, rnea_gravity
 from mjopd_ros.core.chain_rollout import chain_diverged, chain_hold_interval, scratch
 from mjopd_ros.core.rollout_kernels import hold_interval
 from numba import njit
@@ -33,9 +38,50 @@ _QM_PREVIOUS, _V_ESTIMATE, _INTEGRAL, _APPLIED = range(4)
 STATE_ROWS = 4
 
 
-def state(n_joints, delay):
-    """Return ``(joint_state, command_history)`` zeroed for a new rollout."""
-    return np.zeros((STATE_ROWS, n_joints)), np.zeros((delay + 1, n_joints))
+def state(n_joints, delay, hold=None):
+    """
+    Return ``(joint_state, command_history)`` for a new rollout.
+
+    Everything is zero but the applied torque ``u_{-1}``, which is ``hold`` (the torque
+    that holds the arm at its start, :func:`hold_torque`; None: zero).
+    """
+    joint_state = np.zeros((STATE_ROWS, n_joints))
+    if hold is not None:
+        joint_state[_APPLIED, :] = hold
+    return joint_state, np.zeros((delay + 1, n_joints))
+
+
+@njit(cache=True)
+def paper_gravity(packed, q1, q2):
+    """Return the paper arm's gravity torques ``(g1, g2)`` (docs/design.md section 3)."""
+    lc2 = packed[2]
+    m2 = packed[4]
+    g = packed[7]
+    g2 = m2 * lc2 * g * np.sin(q1 + q2)
+    return (packed[3] * packed[1] + m2 * packed[0]) * g * np.sin(q1) + g2, g2
+
+
+@njit(cache=True)
+def gravity(kind, packed, arrays, q, out, work):
+    """Write the gravity torques ``g(q)`` of either robot kind into ``out``."""
+    if kind == PAPER_KIND:
+        out[0], out[1] = paper_gravity(packed, q[0], q[1])
+    else:
+        rnea_gravity(arrays, q, out, work)
+
+
+def hold_torque(kind, packed, arrays, q_start, compensated):
+    """
+    Return the torque that holds the arm at ``q_start`` before the first command.
+
+    ``g(q_start)`` without the robot's gravity compensation, zeros with it
+    (docs/design.md section 10, "The start").
+    """
+    q = np.asarray(q_start, dtype=float)
+    out = np.zeros(q.shape[0])
+    if not compensated:
+        gravity(kind, packed, arrays, q, out, make_work(q.shape[0]))
+    return out
 
 
 @njit(cache=True)
@@ -104,22 +150,27 @@ def pid_command(gains, integral_on, q_des, qd_des, qm, vm, dt, joint_state, comm
 
 
 @njit(cache=True)
-def actuate(k, command, limits, rate_step, delay, history, joint_state, applied):
+def actuate(k, command, limits, rate_step, delay, history, joint_state, applied, hold,
+            compensation):
     """
     Write the torque applied over ``[t_k, t_k+1)``: delayed, rate-limited, saturated.
 
     ``rate_step`` is ``R dt`` (0: no rate limit); ``history`` holds the last
-    ``delay + 1`` commands (a ring).
+    ``delay + 1`` commands (a ring); ``hold`` is the command before the first one
+    arrives (:func:`hold_torque`); ``compensation`` the robot's own gravity
+    compensation ``g(q_k)`` added before the saturation (zeros without it).
     """
     size = delay + 1
     for j in range(command.shape[0]):
         history[k % size, j] = command[j]
-        delayed = history[(k - delay) % size, j] if k >= delay else 0.0
+        delayed = history[(k - delay) % size, j] if k >= delay else hold[j]
         if rate_step > 0.0:
             previous = joint_state[_APPLIED, j]
             delayed = previous + min(max(delayed - previous, -rate_step), rate_step)
         u = min(max(delayed, -limits[j]), limits[j])
         joint_state[_APPLIED, j] = u
+        if compensation[j] != 0.0:
+            u = min(max(u + compensation[j], -limits[j]), limits[j])
         applied[j] = u
 
 
@@ -127,7 +178,7 @@ def actuate(k, command, limits, rate_step, delay, history, joint_state, applied)
 def closed_loop_kernel(kind, packed, arrays, damping, friction, friction_velocity, limits,
                        q_des, qd_des, gains, integral_on, noise, step, alpha, velocity_mode,
                        rate_step, delay, q0, period, substeps, q_out, qd_out, tau_out, qm_out,
-                       vm_out, command_out, buf, work):
+                       vm_out, command_out, buf, work, hold, compensated):
     """Run one rollout with every stage; return the number of valid samples."""
     n_samples = q_des.shape[0]
     n = q0.shape[0]
@@ -136,18 +187,24 @@ def closed_loop_kernel(kind, packed, arrays, damping, friction, friction_velocit
     for j in range(n):
         q[j] = q0[j]
     joint_state = np.zeros((STATE_ROWS, n))
+    for j in range(n):
+        joint_state[_APPLIED, j] = hold[j]
     history = np.zeros((delay + 1, n))
     qm = np.empty(n)
     vm = np.empty(n)
     command = np.empty(n)
     applied = np.empty(n)
+    compensation = np.zeros(n)
     for k in range(n_samples):
         if chain_diverged(q, v):
             return k
         measure(k, q, v, noise[k], step, alpha, velocity_mode, period, joint_state, qm, vm)
         pid_command(gains, integral_on, q_des[k], qd_des[k], qm, vm, period, joint_state,
                     command)
-        actuate(k, command, limits, rate_step, delay, history, joint_state, applied)
+        if compensated:
+            gravity(kind, packed, arrays, q, compensation, work)
+        actuate(k, command, limits, rate_step, delay, history, joint_state, applied, hold,
+                compensation)
         for j in range(n):
             q_out[k, j] = q[j]
             qd_out[k, j] = v[j]
@@ -180,7 +237,7 @@ def noise_of(task):
 
 
 @functools.lru_cache(maxsize=None)
-def _dummy_chain(n):
+def dummy_chain(n):
     """Return ChainArrays of zeros (the unused argument of the paper arm's kernel), once per n."""
     from mjopd_ros.core.chain import make_arrays
     return make_arrays(np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 3)),
@@ -208,15 +265,18 @@ def run_closed_loop(task, gains, integral_on):
         arrays, damping, friction, velocity, limits = task.chain_parameters
     else:
         kind, packed = PAPER_KIND, task.packed_robot
-        arrays, damping, friction, velocity = _dummy_chain(n), np.zeros(n), np.zeros(n), 0.01
+        arrays, damping, friction, velocity = dummy_chain(n), np.zeros(n), np.zeros(n), 0.01
         limits = np.asarray(robot.torque_limits, dtype=float)
     out = [np.empty((n_samples, n)) for _ in range(6)]
     mode = DIFFERENCE_VELOCITY if sensing.velocity_estimate == 'difference' \
         else EXACT_VELOCITY
+    compensated = sensing.gravity_compensation
+    hold = hold_torque(kind, packed, arrays, task.x0[:n], compensated)
     count = closed_loop_kernel(
         kind, packed, arrays, damping, friction, velocity, limits, traj.position,
         traj.velocity, gains, integral_on, noise_of(task), sensing.encoder_step(),
         sensing.filter_coefficient(task.control_period), mode,
         sensing.torque_rate_limit * task.control_period, sensing.command_delay,
-        task.x0[:n], task.control_period, task.substeps, *out, scratch(n), make_work(n))
+        task.x0[:n], task.control_period, task.substeps, *out, scratch(n), make_work(n), hold,
+        compensated)
     return (count, *out)

@@ -26,6 +26,8 @@ from dataclasses import asdict, dataclass, replace
 import math
 import numbers
 
+import numpy as np
+
 VELOCITY_ESTIMATES = ('exact', 'difference')
 PRESETS = ('ideal', 'typical')
 MAX_COUNTS = 2 ** 40
@@ -83,6 +85,9 @@ class Sensing:
         Control periods between a command and its application.
     torque_rate_limit : float
         Largest torque change per second (N m/s, 0 = none).
+    gravity_compensation : bool
+        The robot adds ``g(q)`` of the true state to the applied torque itself
+        (docs/design.md section 10; libfranka's torque interface does).
 
     """
 
@@ -92,6 +97,7 @@ class Sensing:
     velocity_filter_hz: float = 0.0
     command_delay: int = 0
     torque_rate_limit: float = 0.0
+    gravity_compensation: bool = False
 
     def __post_init__(self):
         """Validate every setting (ValueError naming it and what is allowed)."""
@@ -109,6 +115,10 @@ class Sensing:
                                             integer=True))
         set_(self, 'torque_rate_limit', _number(self.torque_rate_limit, 'torque_rate_limit', 0,
                                                 MAX_RATE))
+        if not isinstance(self.gravity_compensation, (bool, np.bool_)):
+            raise ValueError(f'gravity_compensation must be true or false, got '
+                             f'{self.gravity_compensation!r}')
+        set_(self, 'gravity_compensation', bool(self.gravity_compensation))
 
     @property
     def ideal(self):

@@ -107,6 +107,12 @@ class SimulatedArm:
             if sensing.velocity_estimate == 'difference' else closed_loop.EXACT_VELOCITY
         self._rate_step = sensing.torque_rate_limit * config.control_period
         self._delay = sensing.command_delay
+        self._compensated = sensing.gravity_compensation
+        if self._paper:
+            self._gravity_of = (closed_loop.PAPER_KIND, self._p,
+                                closed_loop.dummy_chain(2))
+        else:
+            self._gravity_of = (closed_loop.CHAIN_KIND, np.zeros(15), self._chain[0])
 
     def _set_initial_state(self):
         """Put the arm at its initial positions, at rest."""
@@ -159,7 +165,8 @@ class SimulatedArm:
             command = self._command_row
             command[:] = torques
             closed_loop.actuate(self._k, command, self._limits_array, self._rate_step,
-                                self._delay, self._history, self._sense_state, self._applied)
+                                self._delay, self._history, self._sense_state, self._applied,
+                                self._hold, self._compensation_now())
             command = self._applied
         else:
             command = self._tau_command
@@ -199,10 +206,30 @@ class SimulatedArm:
 
     # -- sensing -----------------------------------------------------------------------
 
+    def _compensation_now(self):
+        """Return the robot's own gravity compensation g(q_k) of the true state (or zeros)."""
+        if self._compensated:
+            kind, packed, arrays = self._gravity_of
+            closed_loop.gravity(kind, packed, arrays, np.asarray(self._positions(), dtype=float),
+                                self._compensation, self._gravity_work)
+        return self._compensation
+
     def _zero_sensing(self):
-        """Zero the sensing state and the command history; allocate the stage buffers."""
+        """
+        Start the sensing state at the current state, held (docs/design.md section 10).
+
+        The command history is zero, the applied torque ``u_{-1}`` and the commands before
+        the first one arrives are the torque that holds the arm where it is
+        (:func:`~mjopd_ros.core.closed_loop.hold_torque`); the stage buffers are allocated.
+        """
         n = self._n
-        self._sense_state, self._history = closed_loop.state(n, self._delay)
+        kind, packed, arrays = self._gravity_of
+        self._hold = closed_loop.hold_torque(kind, packed, arrays,
+                                             np.asarray(self._positions(), dtype=float),
+                                             self._compensated)
+        self._sense_state, self._history = closed_loop.state(n, self._delay, self._hold)
+        self._compensation = np.zeros(n)
+        self._gravity_work = make_work(n)
         self._qm = np.empty(n)
         self._vm = np.empty(n)
         self._applied = np.empty(n)
@@ -249,7 +276,7 @@ class SimulatedArm:
         command[:] = torques
         closed_loop.actuate(self._k if k is None else k, command, self._limits_array,
                             self._rate_step, self._delay, self._history, self._sense_state,
-                            self._applied)
+                            self._applied, self._hold, self._compensation_now())
         return self._applied.tolist()
 
     # -- free-running: one continuous stream -------------------------------------------
