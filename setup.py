@@ -26,7 +26,7 @@ data_files = [
     ('share/' + package_name, ['package.xml']),
 ]
 for folder, pattern in (('config', 'config/*.yaml'), ('launch', 'launch/*'),
-                        ('layouts', 'layouts/*'), ('robots', 'robots/*.urdf')):
+                        ('layouts', 'layouts/*'), ('robots', 'robots/*.*')):
     matched = files(pattern)
     if matched:
         data_files.append((os.path.join('share', package_name, folder), matched))

@@ -14,7 +14,7 @@ from mjopd_ros.cli.args import bad, choice, gain_pair, integer, MAX_LIST, number
 from mjopd_ros.cli.args import UsageError
 from mjopd_ros.cli.controller_options import integral_from_args, joint_values, tuning_extras
 from mjopd_ros.cli.sensing_options import add_sensing_arguments, check_delay
-from mjopd_ros.cli.sensing_options import sensing_from_args
+from mjopd_ros.cli.sensing_options import profile_from_args, profile_name
 from mjopd_ros.config.tuner import ZN_SOURCES
 from mjopd_ros.core import gains as gains_mod
 from mjopd_ros.core.bounds import (check_factors, fixed_bounds, FIXED_KI, KINDS, zn_bounds,
@@ -75,9 +75,9 @@ def add_task_arguments(parser):
                             "the robot's task (2)")
     group.add_argument('--control-period', type=number(0.0, MAX_CONTROL_PERIOD, low_open=True,
                                                        unit='seconds'),
-                       default=0.001, metavar='S',
+                       default=None, metavar='S',
                        help=f'control period dt (s, > 0 and <= {MAX_CONTROL_PERIOD:g}), '
-                            'default 0.001')
+                            "default the robot's hardware profile (paper arm 0.001)")
     group.add_argument('--substeps', type=integer(1, MAX_SUBSTEPS), default=None, metavar='N',
                        help=f'RK4 steps per control period (1 to {MAX_SUBSTEPS}), default the '
                             "robot's (paper arm 4; a URDF's <mjopd substeps>, else 4)")
@@ -123,7 +123,9 @@ def task_from_args(args, robot=None):
     robot = robot_from_args(args) if robot is None else robot
     default = for_robot(robot)
     duration = default.duration if args.duration is None else args.duration
-    check_samples(duration, args.control_period)
+    profile = profile_from_args(args, profile_name(args))
+    period = profile.control_period
+    check_samples(duration, period)
     start = default.start if args.start is None else joint_values(args.start, robot, '--start')
     goal = default.goal if args.goal is None else joint_values(args.goal, robot, '--goal')
     for flag, what, values in (('--start', 'start', start), ('--goal', 'goal', goal)):
@@ -132,9 +134,9 @@ def task_from_args(args, robot=None):
         except ValueError as exc:
             raise UsageError(f'argument {flag}: {exc}; expected positions within the '
                              "URDF's <limit lower upper>") from None
-    sensing = sensing_from_args(args, robot.name)
+    sensing = profile.sensing
     try:
-        n_samples = sample_count(duration, args.control_period) + 1
+        n_samples = sample_count(duration, period) + 1
     except ValueError:
         n_samples = None
     if n_samples is not None:
@@ -142,7 +144,7 @@ def task_from_args(args, robot=None):
     substeps = default.substeps if args.substeps is None else args.substeps
     try:
         return Task(start=start, goal=goal, duration=duration,
-                    control_period=args.control_period, substeps=substeps, robot=robot,
+                    control_period=period, substeps=substeps, robot=robot,
                     sensing=sensing, seed=getattr(args, 'noise_seed', 0) or 0)
     except ValueError as exc:
         raise UsageError(f'argument --control-period: {exc}; expected a control period '

@@ -1,24 +1,42 @@
 """
-The sensing flags of every command with a task (docs/design.md section 7).
+The hardware-profile and sensing flags of every command with a task.
 
-``--sensing ideal|typical`` picks a preset (:func:`mjopd_ros.core.sensing.preset`, per
-robot); each explicit flag overrides it. All off by default: the paper's ideal plant.
+The default plant is the robot's hardware profile (docs/design.md section 10,
+:func:`mjopd_ros.robots.profiles.robot_profile`): the paper arm's ideal plant, a shipped
+robot's ``robots/<name>.profile.yaml``, ``typical`` for a user's URDF; ``--profile FILE``
+reads another. ``--sensing ideal`` gives the ideal plant (every stage and the gravity
+compensation off), ``--sensing typical`` the typical values of section 7 (the
+profile's gravity compensation kept); each explicit flag overrides, and
+``--control-period`` overrides the profile's period.
 """
 
 from mjopd_ros.cli.args import choice, integer, number, UsageError
+from mjopd_ros.core import profile as profile_mod
 from mjopd_ros.core import sensing as sensing_mod
+from mjopd_ros.robots.profiles import load_profile_file, ProfileError, robot_profile
 
 MAX_NOISE_SEED = 2 ** 63 - 1
 
 
 def add_sensing_arguments(parser):
     """Add ``--sensing`` and the flags of each sensing and actuation stage."""
-    group = parser.add_argument_group('sensing and actuation (default: ideal, all off)')
+    group = parser.add_argument_group(
+        "hardware profile, sensing and actuation (default: the robot's profile; mjopd robots "
+        'shows it)')
+    group.add_argument('--profile', default=None, metavar='FILE',
+                       help='a hardware profile YAML (keys: ' + ', '.join(profile_mod.KEYS)
+                            + "; keys left out keep the robot's profile)")
     group.add_argument('--sensing', type=choice('sensing preset', sensing_mod.PRESETS),
                        default=None, metavar='{' + ','.join(sensing_mod.PRESETS) + '}',
-                       help='a preset: ideal (exact state, no delay) or typical (a 2^17-count '
-                            'encoder, differenced velocity low-passed at 100 Hz, 1 period of '
-                            'delay, 1000 N m/s rate limit); the flags below override it')
+                       help='instead of the profile: ideal (exact state, no delay, no gravity '
+                            'compensation) or typical (a 2^17-count encoder, differenced '
+                            'velocity low-passed at 100 Hz, 1 period of delay, 1000 N m/s '
+                            'rate limit); the flags below override it')
+    group.add_argument('--gravity-compensation', type=choice('gravity compensation',
+                                                             ('on', 'off')),
+                       default=None, metavar='{on,off}',
+                       help='whether the robot adds its own gravity compensation to the '
+                            "torque (default the profile's)")
     group.add_argument('--encoder-counts', type=integer(0, sensing_mod.MAX_COUNTS),
                        default=None, metavar='N',
                        help=f'encoder counts per revolution (0 = exact, up to '
@@ -56,14 +74,54 @@ FLAGS = {'encoder_counts': '--encoder-counts', 'position_noise': '--position-noi
          'torque_rate_limit': '--torque-rate-limit'}
 
 
-def sensing_from_args(args, robot_name='paper_2dof'):
-    """Return the :class:`~mjopd_ros.core.sensing.Sensing` of the flags."""
-    base = sensing_mod.preset(getattr(args, 'sensing', None) or 'ideal', robot_name)
-    values = {key: getattr(args, key, None) for key in FLAGS}
+def profile_name(args):
+    """Return the name whose profile is the default: ``--robot``'s, a URDF's (None)."""
+    if getattr(args, 'urdf', None) is not None:
+        return None
+    return getattr(args, 'robot', None) or 'paper_2dof'
+
+
+def base_profile(args, name):
+    """Return the profile the flags start from: ``--profile FILE`` or ``name``'s."""
+    default = robot_profile(name) if name is not None else profile_mod.typical()
+    path = getattr(args, 'profile', None)
+    if path is None:
+        return default
     try:
-        return sensing_mod.with_overrides(base, **values)
+        return load_profile_file(path, base=default)
+    except ProfileError as exc:
+        raise UsageError(f'argument --profile: {exc}') from None
+
+
+def profile_from_args(args, name='paper_2dof'):
+    """Return the :class:`~mjopd_ros.core.profile.Profile` the flags describe."""
+    base = base_profile(args, name)
+    preset = getattr(args, 'sensing', None)
+    if preset == 'ideal':
+        base = profile_mod.ideal(base.control_period)
+    elif preset == 'typical':
+        compensated = base.sensing.gravity_compensation
+        base = profile_mod.typical(base.control_period)
+        base = base.with_sensing(sensing_mod.with_overrides(
+            base.sensing, gravity_compensation=compensated))
+    values = {key: getattr(args, key, None) for key in FLAGS}
+    switch = getattr(args, 'gravity_compensation', None)
+    values['gravity_compensation'] = None if switch is None else switch == 'on'
+    try:
+        sensing = sensing_mod.with_overrides(base.sensing, **values)
     except ValueError as exc:
         raise UsageError(f'argument --sensing: {exc}') from None
+    period = getattr(args, 'control_period', None)
+    profile = base.with_sensing(sensing)
+    if period is not None:
+        profile = profile_mod.Profile(control_period=period, sensing=sensing,
+                                      name=profile.name, source=profile.source)
+    return profile
+
+
+def sensing_from_args(args, robot_name='paper_2dof'):
+    """Return the :class:`~mjopd_ros.core.sensing.Sensing` of the flags (of the profile)."""
+    return profile_from_args(args, robot_name).sensing
 
 
 def check_delay(sensing, n_samples):

@@ -140,7 +140,7 @@ def tuner_parameters(args, task=None):
                   'seed': args.seed, 'normalization': args.normalization,
                   'task.start_positions': list(task.start),
                   'task.goal_positions': list(task.goal), 'task.duration': task.duration,
-                  'task.control_period': args.control_period, 'task.substeps': task.substeps,
+                  'task.control_period': task.control_period, 'task.substeps': task.substeps,
                   'task.friction': args.friction or ('viscous' if paper else ''),
                   'mode': args.mode, **bounds_parameters(args, paper),
                   **{f'sensing.{name}': value for name, value in task.sensing.as_dict().items()},
