@@ -7,6 +7,7 @@ candidate on S sampled plants.
 """
 
 from mjopd_ros.cli.args import choice, integer, number_list, UsageError
+from mjopd_ros.config.controller import check_integral_clamp
 from mjopd_ros.core.robust import AGGREGATES, MAX_SAMPLES
 from mjopd_ros.core.tuning_settings import CONTROLLERS
 import numpy as np
@@ -69,6 +70,13 @@ def integral_from_args(args, task):
     if np.any(low > high):
         raise UsageError(f'argument --i-clamp-min: {low.tolist()} is above --i-clamp-max '
                          f'{high.tolist()}; expected min <= max per joint')
+    for flag, kind, values in (('--i-clamp-min', 'i_clamp_min', low),
+                               ('--i-clamp-max', 'i_clamp_max', high)):
+        for joint, value in zip(robot.joints, values.tolist()):
+            try:
+                check_integral_clamp(kind, value, f'the clamp of {joint}')
+            except ValueError as error:
+                raise UsageError(f'argument {flag}: {error}') from None
     return ki, low, high
 
 

@@ -7,6 +7,7 @@ from mjopd_ros.cli.args import UsageError, writable_file
 from mjopd_ros.cli.controller_options import add_integral_arguments, integral_from_args
 from mjopd_ros.cli.options import add_gains_arguments, add_task_arguments, gains_from_args
 from mjopd_ros.cli.options import task_from_args
+from mjopd_ros.cli.task_goal import add_task_goal_argument, write_task_goal_file
 from mjopd_ros.core.metrics import metrics, UNITS
 from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
 from mjopd_ros.core.rollout import simulate
@@ -50,6 +51,7 @@ def add_arguments(parser):
                              '--out FILE) or of mjopd tune --json')
     parser.add_argument('--csv', metavar='FILE', type=writable_file,
                         help='write every sample to FILE')
+    add_task_goal_argument(parser)
     parser.add_argument('--json', action='store_true',
                         help='print the gains, the samples and the metrics (with units) as '
                              'JSON')
@@ -190,6 +192,7 @@ def main(args):
     joints = task.joints
     kp, kd, integral = controller_or_file(args, task)
     record = simulate(task, kp, kd) if integral is None else simulate(task, kp, kd, *integral)
+    write_task_goal_file(args, task)
     if args.csv:
         try:
             write_record_csv(args.csv, record)

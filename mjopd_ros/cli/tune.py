@@ -17,6 +17,7 @@ from mjopd_ros.cli.options import add_ga_arguments, add_gains_arguments, add_tas
 from mjopd_ros.cli.options import bounds_parameters, gains_from_args, MAX_WORKERS
 from mjopd_ros.cli.options import settings_from_args, task_from_args, timeout_type
 from mjopd_ros.cli.options import workers_type
+from mjopd_ros.cli.task_goal import add_task_goal_argument, write_task_goal_file
 from mjopd_ros.cli.zn import run_zn
 from mjopd_ros.core.bounds import zn_gains_of
 from mjopd_ros.core.parallel import auto_jobs, MAX_JOBS
@@ -26,7 +27,7 @@ from mjopd_ros.core.ziegler_nichols import zn_pid_gains
 from mjopd_ros.params.files import worker_params_file
 from mjopd_ros.params.gains import write_gains
 from mjopd_ros.params.ros2_control import check_controller_name, DEFAULT_CONTROLLER
-from mjopd_ros.params.ros2_control import ExportError, NAME_RULE, write_jtc
+from mjopd_ros.params.ros2_control import ExportError, NAME_RULE, task_context, write_jtc
 
 HELP = "the paper's GA, one joint at a time from the tip to the base"
 
@@ -98,6 +99,7 @@ def add_arguments(parser):
     p.add_argument('--controller-name', metavar='NAME', type=controller_name, default=None,
                    help='the node name of the --ros2-control entry (letters, digits, '
                         f'underscores), default {DEFAULT_CONTROLLER}')
+    add_task_goal_argument(p)
     add_gains_arguments(p, 'the initial gains (reference rollout, the joint not being tuned)',
                         aliases=('--initial-gains',))
     add_ga_arguments(p)
@@ -272,6 +274,7 @@ def main_node(args):
         print_gains(summary)
         if node.bag_path:
             print(f'bag: {node.bag_path}')
+    write_task_goal_file(args, node.task, args.controller_name)
     return 0
 
 
@@ -295,13 +298,14 @@ def write_export(args, task, summary):
         try:
             write_jtc(args.ros2_control, summary['gains'], task.joints,
                       task.robot.torque_limits, args.controller_name or DEFAULT_CONTROLLER,
-                      robot=task.robot.name)
+                      robot=task.robot.name, **task_context(task))
         except ExportError as exc:
             raise UsageError(f'argument --ros2-control: {exc}; expected finite gains of '
                              'every joint') from None
         except OSError as exc:
             raise UsageError(f'argument --ros2-control: cannot write {args.ros2_control} '
                              f'({exc.strerror}); expected a writable file') from None
+    write_task_goal_file(args, task, args.controller_name)
 
 
 def main(args):

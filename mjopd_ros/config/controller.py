@@ -92,12 +92,34 @@ def default_pid(joints, torque_limits):
 
 
 def check_clamp_value(parameter_type, value, name):
-    """Return an integral clamp as a finite float (any sign) or raise ParameterError."""
+    """Return an integral clamp as a finite float on control_toolbox's side of 0, or raise."""
     if parameter_type not in _NUMBER_TYPES:
         raise ParameterError(f'{name} must be an integer or double, got {value!r}')
     value = float(value)
     if not math.isfinite(value):
         raise ParameterError(f'{name} must be finite, got {value}')
+    return check_integral_clamp(name.rsplit('.', 1)[-1], value, name)
+
+
+CLAMP_RULE = 'control_toolbox requires i_clamp_min <= 0 <= i_clamp_max'
+"""Why a clamp on the wrong side of 0 is refused, as the messages say it."""
+
+
+def check_integral_clamp(kind, value, name):
+    """
+    Return the clamp ``value`` if it is on control_toolbox's side of 0, else raise.
+
+    The one place of the rule (every flag, parameter, gains file and export
+    calls it): control_toolbox (jazzy, ``AntiWindupStrategy::validate``) throws
+    for ``i_min > 0`` or ``i_max < 0``, the controller at its first update.
+    ``kind`` is ``'i_clamp_min'`` (<= 0) or ``'i_clamp_max'`` (>= 0); ``name``
+    what the message calls the value. Raises ParameterError ``'<name> must be <= 0
+    (control_toolbox requires i_clamp_min <= 0 <= i_clamp_max), got <value>'``.
+    """
+    low = kind == 'i_clamp_min'
+    if (value > 0.0) if low else (value < 0.0):
+        raise ParameterError(f'{name} must be {"<= 0" if low else ">= 0"} ({CLAMP_RULE}), '
+                             f'got {value!r}')
     return value
 
 

@@ -26,6 +26,7 @@ from the file.
 import json
 import math
 
+from mjopd_ros.config.controller import check_integral_clamp
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.params.rcl_yaml import node_names
 from mjopd_ros.params.rcl_yaml import ParamsFileError
@@ -69,6 +70,11 @@ def _joint_gains(values, path):
             raise GainsFileError(f'{path}: gains.{joint}: i_clamp_min '
                                  f'{entry["i_clamp_min"]!r} is above i_clamp_max '
                                  f'{entry["i_clamp_max"]!r}')
+        for kind in ('i_clamp_min', 'i_clamp_max'):
+            try:
+                check_integral_clamp(kind, entry.get(kind, 0.0), f'gains.{joint}.{kind}')
+            except ValueError as error:
+                raise GainsFileError(f'{path}: {error}') from None
     return {joint: {key: entry[key] for key in REQUIRED + OPTIONAL if key in entry}
             for joint, entry in by_joint.items()}
 
