@@ -9,6 +9,7 @@ from types import SimpleNamespace
 
 from mjopd_ros.core.metrics import UNITS
 from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.report import claims
 from mjopd_ros.report import run as run_report
 from mjopd_ros.report import tables as report
 from mjopd_ros.report.settings import settings_lines
@@ -80,9 +81,9 @@ def test_direction_mark_flips_with_the_metrics():
     assert row['lower'][at] == 'yes (both lower)'  # The paper's jerk error falls too.
     assert row['higher'][at] == 'no (ours higher, paper lower)'
     assert row['same'][at] == 'no (ours same, paper lower)'
-    _, changed = report.changes(columns(tuned_scale=0.5))
-    assert report.verdict(changed)[0] > report.verdict(report.changes(
-        columns(tuned_scale=2.0))[1])[0]
+    _, changed = claims.changes(columns(tuned_scale=0.5))
+    assert claims.claims_held(changed) == (6, 8)  # The 2 peak torques: the paper's 'same'.
+    assert claims.claims_held(claims.changes(columns(tuned_scale=2.0))[1]) == (0, 8)
 
 
 @pytest.mark.parametrize('ours, paper, mark', [
@@ -95,12 +96,12 @@ def test_as_paper(ours, paper, mark):
 
 
 def test_summary_changes_table_in_percent():
-    lines = report.changes_markdown(columns(tuned_scale=0.5))
-    assert 'Direction as the paper in 9 of 12 rows' in lines[0]  # 3 paper torques 'same'.
+    lines = claims.changes_markdown(columns(tuned_scale=0.5))
+    assert "6 of the paper's 8 claims hold" in lines[0]  # 2 paper peak torques 'same'.
     rows = [line for line in lines if line.startswith('| Table')]
     assert len(rows) == 12
     assert all('| -50 % |' in r for r in rows)
-    assert report.changes_markdown(columns()[:1]) == []  # No tuned column: no summary.
+    assert claims.changes_markdown(columns()[:1]) == []  # No tuned column: no summary.
 
 
 def test_old_column_names_map_to_the_one_scheme():

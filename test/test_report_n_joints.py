@@ -13,6 +13,7 @@ from types import SimpleNamespace
 from matplotlib.image import imread
 from mjopd_ros.core.metrics import UNITS
 from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.report import claims
 from mjopd_ros.report import evaluate
 from mjopd_ros.report import figures
 from mjopd_ros.report import run as run_report
@@ -90,7 +91,7 @@ def test_csv_json_and_summary_without_the_paper():
     document = evaluate.tables_json(cols)
     assert document['paper'] == {}
     assert [r['joint'] for r in document['rows'][:6]] == list(UR5E)
-    summary = tables.changes_markdown(cols)
+    summary = claims.changes_markdown(cols)
     assert 'Lower in 36 of 36 rows' in summary[0] and "the paper's" not in summary[0]
     rows = [line for line in summary if line.startswith('| Table')]
     assert len(rows) == 6 * 6 and all(r.endswith('| -50 % |') for r in rows)

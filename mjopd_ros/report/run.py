@@ -19,9 +19,9 @@ import math
 from mjopd_ros.core.bounds import zn_bounds
 from mjopd_ros.core.objective import TERMS
 from mjopd_ros.core.robot import JOINT_NAMES
-from mjopd_ros.report.tables import (changes_markdown, entry_gains, fmt_column, fmt_number,
-                                     pair, paper_arm, per_joint, percent, robot_name, value,
-                                     WHY_VALUES_DIFFER)
+from mjopd_ros.report.claims import changes_markdown
+from mjopd_ros.report.tables import (entry_gains, fmt_column, fmt_number, pair, paper_arm,
+                                     per_joint, percent, robot_name, value, WHY_VALUES_DIFFER)
 
 BOUND_TOLERANCE = 0.01
 """A gain within this fraction of its interval's width from an edge hits the bound."""

@@ -8,7 +8,10 @@ gains), ``zn-pd`` (our Ziegler-Nichols gains), ``mj-opd`` (our tuned gains)
 and ``mj-opd-paper`` (the paper's MJ-OPD gains). Every table puts, beside our
 values and the paper's, the ratio MJ-OPD / ZN-PD of the paper and ours
 (tuned / each ZN-PD baseline) and whether ours changes in the paper's
-direction: lower, the same (within :data:`SAME_WITHIN`) or higher.
+direction: lower, the same or higher, by the study's rule
+(:mod:`mjopd_ros.study.paper`: a ratio within [0.95, 1.05] is the same). The
+summary's change of every metric and its count of the paper's claims are in
+:mod:`mjopd_ros.report.claims`.
 
 Any serial arm: a row per joint in chain order, the joints taken from the
 columns (their metrics' keys, or ``joints=``). The paper's columns appear only
@@ -21,6 +24,7 @@ import math
 
 from mjopd_ros.core.metrics import UNITS
 from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.study.paper import HIGH, LOW
 
 # The paper's published numbers (ZN-PD, MJ-OPD) per joint.
 PAPER = {
@@ -53,8 +57,8 @@ _LEGACY = {'ZN-PD (paper gains)': 'zn-pd-paper', 'ZN-PD (our ZN)': 'zn-pd',
            'ZN-PD': 'zn-pd', 'MJ-OPD (our GA)': 'mj-opd', 'MJ-OPD': 'mj-opd',
            'MJ-OPD (paper gains)': 'mj-opd-paper'}
 
-SAME_WITHIN = 0.01
-"""A ratio within 1 +- this counts as 'same' (the paper's torques differ by 0.03 %)."""
+SAME_BAND = (LOW, HIGH)
+"""A ratio within this band counts as 'same' (the study's rule; the paper's torques 0.03 %)."""
 
 METRIC_TABLES = ('Table II', 'Table III', 'Table IV', 'Table V')
 """The tables whose rows are metrics the paper compares (lower is better)."""
@@ -247,9 +251,9 @@ def trend(r):
     """Return 'lower', 'same' or 'higher' for a ratio (None for None)."""
     if r is None:
         return None
-    if abs(r - 1.0) <= SAME_WITHIN:
+    if LOW <= r <= HIGH:
         return 'same'
-    return 'lower' if r < 1.0 else 'higher'
+    return 'lower' if r < LOW else 'higher'
 
 
 def as_paper(ours, paper):
@@ -303,11 +307,13 @@ def fmt_column(values, digits=4):
     return [fmt_number(v, digits, scientific) for v in values]
 
 
-def _by_role(columns):
+def columns_by_role(columns):
+    """Return the columns that have a role, by role."""
     return {c['role']: c for c in columns if c.get('role')}
 
 
-def _with_paper(columns, joints, paper):
+def with_paper(columns, joints, paper):
+    """Return ``(joints, paper)``: the joints (default the columns') and whether the paper's."""
     joints = column_joints(columns) if joints is None else tuple(joints)
     return joints, paper_arm(joints) if paper is None else bool(paper)
 
@@ -330,8 +336,8 @@ def rows(columns, joints=None, paper=None):
         Whether to give the paper's numbers (default: :func:`paper_arm` of the joints).
 
     """
-    joints, paper_numbers = _with_paper(columns, joints, paper)
-    by_role = _by_role(columns)
+    joints, paper_numbers = with_paper(columns, joints, paper)
+    by_role = columns_by_role(columns)
     tuned = by_role.get(TUNED)
     for title, quantities in TABLES:
         for key, name, unit in quantities:
@@ -395,80 +401,6 @@ def markdown(columns, joints=None, paper=None):
     return '\n'.join(out) + '\n'
 
 
-def changes(columns, baseline=None, joints=None, paper=None):
-    """
-    Return the change of every metric of Tables II-V, tuned against a ZN-PD baseline.
-
-    Parameters
-    ----------
-    columns : list
-        Report columns; the tuned one has role ``mj-opd``.
-    baseline : str, optional
-        The baseline role; default the first of :data:`BASELINES` present.
-    joints, paper : optional
-        As :func:`rows` takes them.
-
-    Returns
-    -------
-    tuple
-        (baseline role or None, list of row dicts of :func:`rows` with ``ratio``
-        and ``mark`` of that baseline), empty without a tuned or baseline column.
-
-    """
-    by_role = _by_role(columns)
-    if baseline is None:
-        baseline = next((role for role in BASELINES if role in by_role), None)
-    if TUNED not in by_role or baseline not in by_role:
-        return None, []
-    out = []
-    for row in rows(columns, joints, paper):
-        if row['table'].split(':')[0] in METRIC_TABLES:
-            r, mark = row['ratios'][baseline]
-            out.append(dict(row, ratio=r, mark=mark))
-    return baseline, out
-
-
-def verdict(changed):
-    """Return 'n of m' style counts ``(same direction, comparable rows)`` of :func:`changes`."""
-    comparable = [row for row in changed if row['mark'] != '-']
-    return sum(row['mark'].startswith('yes') for row in comparable), len(comparable)
-
-
-def changes_markdown(columns, joints=None, paper=None):
-    """
-    Return the summary's '% change of every metric' table (empty list if not possible).
-
-    ``joints`` and ``paper`` as :func:`rows` takes them; without the paper's
-    numbers, the table has our change only and counts the rows that went lower.
-    """
-    joints, paper = _with_paper(columns, joints, paper)
-    baseline, changed = changes(columns, None, joints, paper)
-    if not changed:
-        return []
-    if not paper:
-        lower = sum(trend(row['ratio']) == 'lower' for row in changed)
-        known = sum(row['ratio'] is not None for row in changed)
-        lines = [f'MJ-OPD (tuned) against {LABELS[baseline]}: the change of every metric '
-                 f'of Tables II-V (lower is better). **Lower in {lower} of {known} rows.**',
-                 '', '| metric | unit | joint | ours: change |', '|---|---|---|---|']
-        for row in changed:
-            name = row['table'].split(':')[0] + ' ' + row['quantity'].lower()
-            lines.append(f'| {name} | {row["unit"]} | {row["joint"]} | '
-                         f'{percent(row["ratio"])} |')
-        return lines
-    same, total = verdict(changed)
-    lines = [f"MJ-OPD (tuned) against {LABELS[baseline]}, the paper's MJ-OPD against its "
-             f'ZN-PD: the change of every metric of Tables II-V (lower is better). '
-             f'**Direction as the paper in {same} of {total} rows.**', '',
-             '| metric | unit | joint | ours: change | paper: change | direction as paper |',
-             '|---|---|---|---|---|---|']
-    for row in changed:
-        name = row['table'].split(':')[0] + ' ' + row['quantity'].lower()
-        lines.append(f'| {name} | {row["unit"]} | {row["joint"]} | {percent(row["ratio"])} | '
-                     f'{percent(row["paper_ratio"])} | {row["mark"]} |')
-    return lines
-
-
 def csv_text(columns, joints=None, paper=None):
     """
     Return the same rows as CSV text (full precision), with the paper's and the ratios.
@@ -476,11 +408,11 @@ def csv_text(columns, joints=None, paper=None):
     ``joints`` and ``paper`` as :func:`rows` takes them; without the paper's
     numbers, its columns and the 'as paper' marks are left out.
     """
-    joints, paper = _with_paper(columns, joints, paper)
+    joints, paper = with_paper(columns, joints, paper)
     buffer = io.StringIO()
     writer = csv.writer(buffer)
-    baselines = [role for role in BASELINES if role in _by_role(columns)
-                 and TUNED in _by_role(columns)]
+    baselines = [role for role in BASELINES if role in columns_by_role(columns)
+                 and TUNED in columns_by_role(columns)]
     marks = ('as paper',) if paper else ()
     writer.writerow(['table', 'quantity', 'unit', 'joint'] + [c['label'] for c in columns]
                     + (list(PAPER_LABELS) + [PAPER_RATIO] if paper else [])
