@@ -70,3 +70,81 @@ def test_section_references_resolve():
         problems += [f'{name}: {line.strip()}' for line in text.splitlines()
                      if OUTSIDE_FILE.search(line)]
     assert not problems, '\n'.join(problems)
+
+
+README = ROOT / 'README.md'
+README_MAX_LINES = 300
+LINK = re.compile(r'!?\[[^\]]*\]\(([^)\s]+)(?:\s+"[^"]*")?\)')
+
+
+def _prose(text):
+    """Return ``text`` without fenced code blocks and inline code spans."""
+    text = re.sub(r'^```.*?^```', '', text, flags=re.MULTILINE | re.DOTALL)
+    return re.sub(r'`[^`\n]*`', '', text)
+
+
+def anchors(text):
+    """
+    Return the anchors GitHub gives the headings of a markdown text.
+
+    Lowercase, punctuation removed (letters, digits, spaces, '-' and '_' stay), spaces to
+    '-'; a repeated anchor gets '-1', '-2', ... as on GitHub; ``<a id="x">`` gives ``x``.
+    """
+    text = re.sub(r'^```.*?^```', '', text, flags=re.MULTILINE | re.DOTALL)
+    seen = {}
+    out = set()
+    for heading in re.findall(r'^#{1,6}\s+(.+?)\s*#*\s*$', text, re.MULTILINE):
+        slug = re.sub(r'[^\w\- ]', '', heading.lower()).replace(' ', '-')
+        count = seen.get(slug, 0)
+        seen[slug] = count + 1
+        out.add(slug if count == 0 else f'{slug}-{count}')
+    return out | set(re.findall(r'<a (?:id|name)="([^"]+)"', text))
+
+
+def _markdown_files():
+    return [README] + sorted((ROOT / 'docs').glob('*.md'))
+
+
+def broken_links(path):
+    """Return the relative links and anchors of a markdown file that do not resolve."""
+    broken = []
+    for target in LINK.findall(_prose(path.read_text())):
+        if re.match(r'[a-z][a-z0-9+.-]*:', target):
+            continue
+        file_part, _, anchor = target.partition('#')
+        linked = (path.parent / file_part).resolve() if file_part else path
+        if not linked.exists():
+            broken.append(target)
+        elif anchor and linked.suffix == '.md' and anchor not in anchors(linked.read_text()):
+            broken.append(target)
+    return broken
+
+
+def test_anchor_rules():
+    """Check the anchors on headings like ours, and a link checker that can fail."""
+    text = ("# Reading report.md\n## 7. Sensing (off by default: the paper's plant)\n"
+            '## `make demo` on 2 joints\n## The ros2_control file\n## Measured\n### Measured\n'
+            '```sh\n# not a heading\n```\n<a id="soak"></a>\n')
+    assert anchors(text) == {'reading-reportmd', '7-sensing-off-by-default-the-papers-plant',
+                             'make-demo-on-2-joints', 'the-ros2_control-file', 'measured',
+                             'measured-1', 'soak'}
+
+
+def test_broken_links_found(tmp_path):
+    """Check that a missing file, a missing anchor and a good link are told apart."""
+    (tmp_path / 'a.md').write_text('# Top\n[ok](#top) [ok](b.md#there) [bad](#nowhere)\n'
+                                   '[bad](c.md) [web](https://example.com/x) `[code](d.md)`\n')
+    (tmp_path / 'b.md').write_text('## There\n')
+    assert broken_links(tmp_path / 'a.md') == ['#nowhere', 'c.md']
+
+
+def test_links_resolve():
+    """Check every relative link and anchor of README.md and docs/*.md resolves."""
+    broken = {str(p.relative_to(ROOT)): broken_links(p) for p in _markdown_files()}
+    assert not {name: links for name, links in broken.items() if links}
+
+
+def test_readme_length():
+    """Check README.md fits on a few screens."""
+    lines = len(README.read_text().splitlines())
+    assert lines <= README_MAX_LINES, f'README.md has {lines} lines'
