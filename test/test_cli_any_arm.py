@@ -23,7 +23,7 @@ def test_robots_json_lists_every_shipped_robot(capsys):
     assert [e['name'] for e in entries] == list(SHIPPED)
     ur5e = entries[SHIPPED.index('ur5e')]
     assert set(ur5e) == {'name', 'urdf', 'joints', 'torque_limits', 'payload_kg',
-                         'default_task'}
+                         'default_task', 'profile'}
     assert tuple(ur5e['joints']) == UR5E
     assert ur5e['torque_limits'] == [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]
     assert ur5e['payload_kg'] == 5.0 and ur5e['urdf'] == str(robot_path('ur5e'))

@@ -58,13 +58,25 @@ class Profile:
         object.__setattr__(self, 'control_period', float(period))
 
     def as_dict(self):
-        """Return the flat JSON-ready mapping of :data:`KEYS`."""
-        values = self.sensing.as_dict()
-        return {'control_period': self.control_period, **{k: values[k] for k in SENSING_KEYS}}
+        """Return the flat JSON-ready mapping of :data:`KEYS` (:func:`profile_dict`)."""
+        return profile_dict(self)
 
     def with_sensing(self, sensing):
         """Return this profile with other sensing values."""
         return replace(self, sensing=sensing)
+
+
+def profile_dict(hardware):
+    """
+    Return the ``"profile"`` JSON of what is applied: ``{control_period, ...}`` (:data:`KEYS`).
+
+    ``hardware`` is a :class:`Profile` or anything with ``control_period`` and ``sensing``
+    (a :class:`~mjopd_ros.core.rollout.Task`: the period and sensing it runs on). The one
+    mapping of ``mjopd robots --json``, ``mjopd margins --json`` and ``mjopd tune --json``.
+    """
+    values = hardware.sensing.as_dict()
+    return {'control_period': float(hardware.control_period),
+            **{key: values[key] for key in SENSING_KEYS}}
 
 
 def ideal(control_period=DEFAULT_CONTROL_PERIOD):
