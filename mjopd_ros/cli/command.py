@@ -17,7 +17,7 @@ import threading
 
 from mjopd_ros import __version__
 from mjopd_ros.cli import bench, compare, demo, evaluate, replay, robots, rollout, sim, study
-from mjopd_ros.cli import robustness, tune, zn
+from mjopd_ros.cli import margins, robustness, tune, zn
 from mjopd_ros.cli.args import ArgumentParser, join_negative_values, UsageError
 
 #: The verbs in the order of ``mjopd --help``. Each module has ``HELP``,
@@ -32,6 +32,7 @@ VERBS = {
     'compare': compare,
     'study': study,
     'robustness': robustness,
+    'margins': margins,
     'sim': sim,
     'demo': demo,
     'bench': bench,
