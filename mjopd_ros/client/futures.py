@@ -1,11 +1,16 @@
 """
-Composing :class:`rclpy.task.Future` objects without blocking.
+Coroutines over :class:`rclpy.task.Future` objects, run as executor tasks.
 
-:func:`chain` runs a step when a future is done and routes its exception to a
-result future; :func:`retrying` re-sends a request until one answer comes;
-:func:`all_of` waits for several futures; awaiting :class:`Yield` hands an executor
-task's turn back to the executor once.
+The one async style of the client and the tuner: a coroutine awaits rclpy futures
+(service answers, timers, other tasks). :func:`spawn` runs one as a task of an
+executor and returns a Future of its outcome (an executor re-raises the exception of
+a task it runs, so the coroutine's exception goes into that Future instead);
+:func:`first_of` is done when one of several futures is; :class:`TimerFutures` makes
+one-shot timer futures of a node and destroys them together; awaiting
+:class:`Yield` hands an executor task's turn back to the executor once.
 """
+
+from functools import partial
 
 from rclpy.task import Future
 
@@ -17,67 +22,78 @@ class Yield:
         yield
 
 
-def chain(future, on_done, result):
-    """Call ``on_done(future)`` when done; turn its exception into ``result``'s."""
-    def callback(done):
-        if result.done():
-            return
-        try:
-            on_done(done)
-        except Exception as error:  # noqa: B902 - surfaced through the result future
-            if not result.done():
-                result.set_exception(error)
-    future.add_done_callback(callback)
+async def settle(result, coroutine):
+    """Await ``coroutine``; put its value or its exception into ``result`` (never raise)."""
+    try:
+        value = await coroutine
+    except Exception as error:  # noqa: B902 - surfaced through the result future
+        if not result.done():
+            result.set_exception(error)
+        return
+    if not result.done():
+        result.set_result(value)
 
 
-def retrying(node, make, period, timers):
-    """
-    Return a Future of the first answer to ``make()``, called again every ``period`` s.
-
-    ``make`` returns a Future (one service request). The repeat timer is
-    appended to ``timers`` (the caller destroys them) and cancelled once a
-    request is answered; later answers are ignored.
-    """
+def spawn(executor, coroutine):
+    """Run ``coroutine`` as a task of ``executor``; return a Future of its outcome."""
     result = Future()
-
-    def attempt():
-        if result.done():
-            return
-        future = make()
-
-        def done(finished):
-            if result.done():
-                return
-            error = finished.exception()
-            if error is not None:
-                result.set_exception(error)
-            else:
-                result.set_result(finished.result())
-        future.add_done_callback(done)
-
-    timer = node.create_timer(period, attempt)
-    timers.append(timer)
-    result.add_done_callback(lambda _: timer.cancel())
-    attempt()
+    executor.create_task(settle(result, coroutine))
     return result
 
 
-def all_of(futures):
-    """Return a Future of the list of results of ``futures`` (first exception wins)."""
+def first_of(*futures):
+    """Return a Future of the first of ``futures`` to be done (the future itself)."""
     result = Future()
-    if not futures:
-        result.set_result([])
-        return result
-    results = [None] * len(futures)
-    remaining = [len(futures)]
-
-    def make(index):
-        def done(future):
-            results[index] = future.result()
-            remaining[0] -= 1
-            if remaining[0] == 0:
-                result.set_result(results)
-        return done
-    for index, future in enumerate(futures):
-        chain(future, make(index), result)
+    for future in futures:
+        if future.done():
+            result.set_result(future)
+            return result
+    for future in futures:
+        future.add_done_callback(partial(_first_done, result))
     return result
+
+
+def _first_done(result, future):
+    if not result.done():
+        result.set_result(future)
+
+
+class TimerFutures:
+    """
+    One-shot timer futures of a node, destroyed together.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node the timers are made on (its executor fires them).
+
+    """
+
+    def __init__(self, node):
+        self.node = node
+        self._timers = {}
+
+    def after(self, seconds):
+        """Return a Future done (result None) ``seconds`` wall seconds from now."""
+        future = Future()
+        self._timers[id(future)] = (future, self.node.create_timer(
+            seconds, partial(self._fire, future)))
+        return future
+
+    def cancel(self, future):
+        """Stop the timer of ``future`` (it stays not done)."""
+        entry = self._timers.get(id(future))
+        if entry is not None:
+            entry[1].cancel()
+
+    def _fire(self, future):
+        self.cancel(future)
+        if not future.done():
+            future.set_result(None)
+
+    def destroy(self):
+        """Cancel and destroy every timer made here."""
+        for _, timer in self._timers.values():
+            timer.cancel()
+            self.node.destroy_timer(timer)
+        self._timers.clear()

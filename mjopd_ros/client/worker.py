@@ -5,18 +5,21 @@ Drive one worker graph (plant, pd_controller, trajectory_publisher) from an rclp
 calls ``plant/reset`` and ``trajectory_publisher/start``, waits for the
 rollout's ``executed_trajectory`` and terminal ``rollout_status``, and
 rebuilds a core :class:`~mjopd_ros.core.rollout.RolloutRecord` from them.
-Every ``*_async`` method returns an :class:`rclpy.task.Future` and never
-blocks, so one node (one executor) can drive several workers at once; the
-blocking wrappers (:meth:`WorkerClient.rollout`, ...) spin the client's
-executor until the future is done.
+Every ``*_async`` method runs a coroutine as a task of the node's executor
+(:func:`mjopd_ros.client.futures.spawn`) and returns an :class:`rclpy.task.Future`
+of its outcome without blocking, so one node (one executor) can drive several
+workers at once; a rollout is the steps of :class:`_Rollout`, each awaiting rclpy
+futures. The blocking wrappers (:meth:`WorkerClient.rollout`, ...) spin the
+client's executor until the future is done.
 """
 
+from functools import partial
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from mjopd_ros.client.futures import all_of
-from mjopd_ros.client.futures import chain
-from mjopd_ros.client.futures import retrying
+from mjopd_ros.client.futures import first_of
+from mjopd_ros.client.futures import spawn
+from mjopd_ros.client.futures import TimerFutures
 from mjopd_ros.client.parameters import NodeParameters
 from mjopd_ros.client.records import record_from_message, RolloutError  # noqa: F401, I101
 from mjopd_ros.config import trajectory as task_config
@@ -140,7 +143,19 @@ class WorkerClient:
         waiter = self._waiting.get(start_ns)
         if waiter is not None and start_ns in self._executed and start_ns in self._terminal:
             del self._waiting[start_ns]
-            waiter(self._executed[start_ns], *self._terminal[start_ns])
+            if not waiter.done():
+                waiter.set_result((self._executed[start_ns], *self._terminal[start_ns]))
+
+    def _finished(self, start_ns):
+        """Return a Future of ``(executed_trajectory, status, reason)`` of a rollout."""
+        waiter = Future()
+        self._waiting[start_ns] = waiter
+        self._check_waiting(start_ns)
+        return waiter
+
+    def _spawn(self, coroutine):
+        """Run ``coroutine`` on the node's executor (else the blocking wrappers'); a Future."""
+        return spawn(self.node.executor or self.executor, coroutine)
 
     # -- services ----------------------------------------------------------------------
 
@@ -151,48 +166,32 @@ class WorkerClient:
                 and self.publisher_parameters.services_are_ready()
                 and self.plant_parameters.services_are_ready())
 
-    def _trigger(self, client, what):
-        """Return a Future of the Trigger response; fails if the service refuses."""
-        result = Future()
-
-        def done(future):
-            response = future.result()
-            if response is None:
-                raise RolloutError(f'{what} did not answer')
-            result.set_result(response)
-        chain(client.call_async(Trigger.Request()), done, result)
-        return result
+    @staticmethod
+    async def _trigger(client, what):
+        """Return the Trigger response of ``client``; RolloutError if none comes."""
+        response = await client.call_async(Trigger.Request())
+        if response is None:
+            raise RolloutError(f'{what} did not answer')
+        return response
 
     def reset_async(self):
         """Call ``plant/reset``; a Future of the Trigger response."""
-        return self._trigger(self._reset, names.service_name(self.namespace, names.PLANT,
-                                                             names.RESET))
+        return self._spawn(self._trigger(self._reset, names.service_name(
+            self.namespace, names.PLANT, names.RESET)))
 
     def start_async(self):
         """Call ``trajectory_publisher/start``; a Future of the Trigger response."""
-        return self._trigger(self._start, names.service_name(
-            self.namespace, names.TRAJECTORY_PUBLISHER, names.START))
+        return self._spawn(self._trigger(self._start, names.service_name(
+            self.namespace, names.TRAJECTORY_PUBLISHER, names.START)))
 
-    @staticmethod
-    def set_parameters_async(parameter_client, parameters, what):
+    def set_parameters_async(self, parameter_client, parameters, what):
         """
         Set parameters through ``parameter_client``; a Future of None.
 
         It fails with RolloutError naming ``what`` (the node) and the first
         rejected parameter with its reason.
         """
-        result = Future()
-
-        def done(future):
-            response = future.result()
-            if response is None:
-                raise RolloutError(f'setting {what} parameters got no answer')
-            for parameter, outcome in zip(parameters, response.results):
-                if not outcome.successful:
-                    raise RolloutError(f'{what} rejected {parameter.name}: {outcome.reason}')
-            result.set_result(None)
-        chain(parameter_client.set_parameters(parameters), done, result)
-        return result
+        return self._spawn(_set_parameters([(parameter_client, parameters, what)]))
 
     def set_gains_async(self, kp, kd, joints=None, *, ki=None, i_clamp_min=None,
                         i_clamp_max=None):
@@ -245,13 +244,9 @@ class WorkerClient:
             plant.append(Parameter('control_period', Parameter.Type.DOUBLE,
                                    float(control_period)))
         self._task = None
-        futures = []
-        if publisher:
-            futures.append(self.set_parameters_async(self.publisher_parameters, publisher,
-                                                     'trajectory_publisher'))
-        if plant:
-            futures.append(self.set_parameters_async(self.plant_parameters, plant, 'plant'))
-        return all_of(futures)
+        requests = [(self.publisher_parameters, publisher, 'trajectory_publisher'),
+                    (self.plant_parameters, plant, 'plant')]
+        return self._spawn(_set_parameters([r for r in requests if r[1]]))
 
     def task_async(self):
         """
@@ -260,24 +255,21 @@ class WorkerClient:
         Read from the trajectory publisher's parameters once, then cached
         until :meth:`set_task_parameters_async` changes them.
         """
-        result = Future()
-        if self._task is not None:
-            result.set_result(self._task)
-            return result
-        wanted = ['joints'] + _TASK_PARAMETERS
+        return self._spawn(self._read_task())
 
-        def done(future):
-            response = future.result()
-            if response is None or len(response.values) != len(wanted):
-                raise RolloutError('trajectory_publisher parameters got no answer')
-            values = {name: Parameter.from_parameter_msg(ParameterMsg(
-                name=name, value=value)).value for name, value in zip(wanted, response.values)}
-            joints = list(values.pop('joints'))
-            trajectory = task_config.plan_from_values(values, len(joints))
-            self._task = (joints, values, trajectory)
-            result.set_result(self._task)
-        chain(self.publisher_parameters.get_parameters(wanted), done, result)
-        return result
+    async def _read_task(self):
+        if self._task is not None:
+            return self._task
+        wanted = ['joints'] + _TASK_PARAMETERS
+        response = await self.publisher_parameters.get_parameters(wanted)
+        if response is None or len(response.values) != len(wanted):
+            raise RolloutError('trajectory_publisher parameters got no answer')
+        values = {name: Parameter.from_parameter_msg(ParameterMsg(
+            name=name, value=value)).value for name, value in zip(wanted, response.values)}
+        joints = list(values.pop('joints'))
+        trajectory = task_config.plan_from_values(values, len(joints))
+        self._task = (joints, values, trajectory)
+        return self._task
 
     # -- rollouts ----------------------------------------------------------------------
 
@@ -304,109 +296,8 @@ class WorkerClient:
             with the plant's reason) or fails with RolloutError.
 
         """
-        result = Future()
-        node = self.node
-        timers = []
-        deadline = time.monotonic() + timeout
-
-        def cleanup(_):
-            for timer in timers:
-                timer.cancel()
-                node.destroy_timer(timer)
-            timers.clear()
-
-        result.add_done_callback(cleanup)
-
-        def on_timeout():
-            if not result.done():
-                result.set_exception(RolloutError(
-                    f'{self.namespace or "/"}: rollout timed out after {timeout} s'))
-        timers.append(node.create_timer(timeout, on_timeout))
-
-        def step_ready():
-            # A request sent before its service is discovered is lost: wait for them.
-            if self.services_ready():
-                step_task()
-                return
-            poll = node.create_timer(START_RETRY_PERIOD, lambda: retry_ready(poll))
-            timers.append(poll)
-
-        def retry_ready(timer):
-            timer.cancel()
-            if not result.done():
-                step_ready()
-
-        def request(make, period=REQUEST_RETRY_PERIOD):
-            return retrying(node, make, period, timers)
-
-        def step_task():
-            chain(request(self.task_async), lambda f: step_gains(f.result()), result)
-
-        def step_gains(task):
-            # The gains (controller) and the reset (plant) go to different nodes: both at
-            # once, then the start once both are answered.
-            steps = []
-            if kp is not None:
-                steps.append(request(lambda: self.set_gains_async(kp, kd, task[0],
-                                                                  **(pid or {}))))
-            if reset:
-                steps.append(request(self.reset_async, RESET_RETRY_PERIOD))
-            chain(all_of(steps), lambda done: check_reset(done.result()), result)
-
-        def check_reset(answers):
-            if reset and not answers[-1].success:
-                raise RolloutError(f'plant/reset refused: {answers[-1].message}')
-            step_start()
-
-        def step_start():
-            # Nothing kept so far belongs to the rollout this start begins: a worker that was
-            # restarted counts its sim time from 0 again, so an old record can carry the
-            # stamp the new rollout gets.
-            self._executed.clear()
-            self._terminal.clear()
-            chain(request(self.start_async), check_start, result)
-
-        def check_start(future):
-            response = future.result()
-            if not response.success:
-                if any(text in response.message for text in _RETRYABLE) \
-                        and time.monotonic() < deadline:
-                    retry = node.create_timer(START_RETRY_PERIOD, lambda: retry_start(retry))
-                    timers.append(retry)
-                    return
-                raise RolloutError(f'trajectory_publisher/start refused: {response.message}')
-            parsed = names.parse_start_message(response.message)
-            if parsed is None:
-                raise RolloutError(f'cannot parse the start answer {response.message!r}')
-            start_ns, samples = parsed
-            self.last_start_ns = start_ns
-            trajectory = self._task[2]
-            if samples != trajectory.n_samples:
-                raise RolloutError(f'the publisher planned {samples} samples, its parameters '
-                                   f'give {trajectory.n_samples} (changed behind the client?)')
-            self._waiting[start_ns] = lambda msg, status, reason: finish(
-                msg, status, reason, trajectory)
-            self._check_waiting(start_ns)
-
-        def retry_start(timer):
-            timer.cancel()
-            if not result.done():
-                step_start()
-
-        def finish(msg, status, reason, trajectory):
-            if result.done():
-                return
-            if status == names.ABORTED:
-                status, reason = core_rollout.FAILED, f'aborted: {reason}'
-            try:
-                record = record_from_message(msg, trajectory, self._task[0], status, reason)
-            except Exception as error:  # noqa: B902 - surfaced through the future
-                result.set_exception(error)
-                return
-            result.set_result(record)
-
-        step_ready()
-        return result
+        rollout = _Rollout(self, timeout)
+        return self._spawn(rollout.run(kp, kd, reset, pid))
 
     # -- blocking wrappers -------------------------------------------------------------
 
@@ -462,3 +353,122 @@ class WorkerClient:
     def start(self, timeout=10.0):
         """Blocking :meth:`start_async`; return the Trigger response."""
         return self.wait(self.start_async(), timeout)
+
+
+async def _set_parameters(requests):
+    """Send every ``(parameter client, parameters, what)`` at once; check every answer."""
+    sent = [(client.set_parameters(parameters), parameters, what)
+            for client, parameters, what in requests]
+    for future, parameters, what in sent:
+        response = await future
+        if response is None:
+            raise RolloutError(f'setting {what} parameters got no answer')
+        for parameter, outcome in zip(parameters, response.results):
+            if not outcome.successful:
+                raise RolloutError(f'{what} rejected {parameter.name}: {outcome.reason}')
+
+
+def _fetched(future):
+    """Mark the exception of an abandoned step as seen (rclpy prints unseen ones)."""
+    future.exception()
+
+
+class _Rollout:
+    """
+    One rollout of a :class:`WorkerClient`, step by step (:meth:`WorkerClient.rollout_async`).
+
+    Every step awaits rclpy futures through :meth:`until`, which fails with
+    RolloutError once the rollout's ``timeout`` (wall seconds, counted from its
+    creation) is over; the timers it made are destroyed when it ends.
+    """
+
+    def __init__(self, client, timeout):
+        self.client = client
+        self.timeout = timeout
+        self.deadline = time.monotonic() + timeout
+        self.timers = TimerFutures(client.node)
+        self.expired = self.timers.after(timeout)
+
+    async def run(self, kp, kd, reset, pid):
+        """Run the rollout: (set gains), reset, start, wait for its data; its record."""
+        client = self.client
+        try:
+            # A request sent before its service is discovered is lost: wait for them.
+            while not client.services_ready():
+                await self.until(self.timers.after(START_RETRY_PERIOD))
+            joints, _, trajectory = await self.answer(client.task_async)
+            await self.gains_and_reset(kp, kd, joints, pid, reset)
+            start_ns = await self.start(trajectory)
+            data, status, reason = await self.until(client._finished(start_ns))
+        finally:
+            self.timers.destroy()
+        if status == names.ABORTED:
+            status, reason = core_rollout.FAILED, f'aborted: {reason}'
+        return record_from_message(data, trajectory, joints, status, reason)
+
+    async def until(self, future):
+        """Return the result of ``future``; RolloutError if the rollout's time runs out first."""
+        await first_of(future, self.expired)
+        if not future.done():
+            raise RolloutError(f'{self.client.namespace or "/"}: rollout timed out after '
+                               f'{self.timeout} s')
+        return future.result()
+
+    async def answer(self, make, period=REQUEST_RETRY_PERIOD):
+        """
+        Return the first answer to ``make()`` (a Future), sent again every ``period`` s.
+
+        See :data:`REQUEST_RETRY_PERIOD`; later answers are ignored.
+        """
+        sent = []
+        while True:
+            sent.append(make())
+            again = self.timers.after(period)
+            await self.until(first_of(*sent, again))
+            self.timers.cancel(again)
+            answered = next((future for future in sent if future.done()), None)
+            if answered is not None:
+                return answered.result()
+
+    async def gains_and_reset(self, kp, kd, joints, pid, reset):
+        """Set the gains (controller) and reset the plant: both at once, both answered."""
+        client = self.client
+        steps = []
+        if kp is not None:
+            steps.append(client._spawn(self.answer(partial(
+                client.set_gains_async, kp, kd, joints, **(pid or {})))))
+        if reset:
+            steps.append(client._spawn(self.answer(client.reset_async, RESET_RETRY_PERIOD)))
+        try:
+            answers = [await self.until(step) for step in steps]
+        finally:
+            for step in steps:
+                step.add_done_callback(_fetched)
+        if reset and not answers[-1].success:
+            raise RolloutError(f'plant/reset refused: {answers[-1].message}')
+
+    async def start(self, trajectory):
+        """Start the rollout (again while the publisher is busy); return its start stamp."""
+        client = self.client
+        while True:
+            # Nothing kept so far belongs to the rollout this start begins: a worker that was
+            # restarted counts its sim time from 0 again, so an old record can carry the
+            # stamp the new rollout gets.
+            client._executed.clear()
+            client._terminal.clear()
+            response = await self.answer(client.start_async)
+            if response.success:
+                break
+            if not any(text in response.message for text in _RETRYABLE) \
+                    or time.monotonic() >= self.deadline:
+                raise RolloutError(f'trajectory_publisher/start refused: {response.message}')
+            await self.until(self.timers.after(START_RETRY_PERIOD))
+        parsed = names.parse_start_message(response.message)
+        if parsed is None:
+            raise RolloutError(f'cannot parse the start answer {response.message!r}')
+        start_ns, samples = parsed
+        client.last_start_ns = start_ns
+        if samples != trajectory.n_samples:
+            raise RolloutError(f'the publisher planned {samples} samples, its parameters '
+                               f'give {trajectory.n_samples} (changed behind the client?)')
+        return start_ns

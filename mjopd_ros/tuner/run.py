@@ -94,7 +94,7 @@ def run_tuner(overrides=None, *, args=None, stop=None, log_level=None):
             try:
                 executor.spin_until_future_complete(job)
             except (KeyboardInterrupt, ExternalShutdownException):
-                node._close('interrupted', 'interrupted (forced)')
+                node.close_bag('interrupted', 'interrupted (forced)')
                 node.exit_status = 0
             if job.done():
                 job.result()  # A bug in the job surfaces here.
