@@ -109,11 +109,42 @@ def test_controller_defaults_and_validate():
     # Beyond the defaults: the robot, the integral term and ros2_control's keys
     # (docs/design.md section 9).
     per_joint = {f'gains.{j}.{k}' for j in ('joint1', 'joint2')
-                 for k in ('i', 'i_clamp_max', 'i_clamp_min', 'ff_velocity_scale')}
+                 for k in ('i', 'i_clamp_max', 'i_clamp_min', 'i_clamp', 'u_clamp_max',
+                           'u_clamp_min', 'ff_velocity_scale')}
     assert controller.known_parameters(defaults) == set(defaults) | per_joint | {
-        'robot', 'robot_description', 'command_interfaces', 'state_interfaces'}
+        'robot', 'robot_description', 'command_interfaces', 'state_interfaces', 'type'}
     with pytest.raises(ParameterError, match=r'^gains.joint2.d must be an integer or double'):
         controller.validate(dict(defaults, **{'gains.joint2.d': 'x'}))
+
+
+@pytest.mark.parametrize('name, value, match', [
+    ('gains.joint1.i_clamp_min', 0.5, r'^gains.joint1.i_clamp_min must be <= 0 \(control_toolbox '
+     r'requires i_clamp_min <= 0 <= i_clamp_max\), got 0.5$'),
+    ('gains.joint2.i_clamp_max', -1, r'^gains.joint2.i_clamp_max must be >= 0 \(control_toolbox'),
+    ('gains.joint1.i_clamp', -2.0, r'^gains.joint1.i_clamp must be >= 0 \(control_toolbox'),
+    ('gains.joint1.u_clamp_max', 100.0, r'^gains.joint1.u_clamp_max must be >= 150 \(the '
+     r"joint's torque limit in N m: the plant saturates there, a narrower output clamp is "
+     r'not modelled\), got 100.0$'),
+    ('gains.joint2.u_clamp_min', -14.0, r'^gains.joint2.u_clamp_min must be <= -15 \(the'),
+    ('gains.joint2.u_clamp_min', float('nan'), r'^gains.joint2.u_clamp_min must be a number'),
+    ('type', 'effort_controllers/JointGroupEffortController', r'^type must be '
+     r'joint_trajectory_controller/JointTrajectoryController: pd_controller runs that '
+     r"controller's effort law, got 'effort_controllers/JointGroupEffortController'$"),
+])
+def test_controller_validate_refuses_clamps_control_toolbox_refuses(name, value, match):
+    """control_toolbox's side of 0 (issue 27), the output clamps outside the torque limit."""
+    with pytest.raises(ParameterError, match=match):
+        controller.validate(dict(controller.defaults(), **{name: value}))
+
+
+def test_controller_validate_takes_a_jtc_files_keys():
+    """The exported keys: +-inf output clamps (the JTC's defaults) and the torque limit."""
+    values = dict(controller.defaults(), **{
+        'type': controller.JTC_TYPE, 'gains.joint1.i_clamp': 150.0,
+        'gains.joint1.u_clamp_max': 150.0, 'gains.joint1.u_clamp_min': -150.0,
+        'gains.joint2.u_clamp_max': float('inf'), 'gains.joint2.u_clamp_min': -float('inf'),
+        'gains.joint1.i_clamp_min': 0.0, 'gains.joint1.i_clamp_max': 0})
+    controller.validate(values)
 
 
 def test_plant_validate():

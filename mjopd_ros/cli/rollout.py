@@ -108,7 +108,7 @@ def controller_of_file(path, joints, torque_limits):
     None when no joint has one or every ``i`` is 0 with clamps around 0 (the same
     rollout as PD, on the PD path). UsageError if the file cannot be used.
     """
-    gains = _file_gains(path, joints)
+    gains = _file_gains(path, joints, torque_limits)
     kp, kd = gains_of_file(path, joints)
     if not any('i' in gains[j] for j in joints):
         return kp, kd, None
@@ -123,10 +123,16 @@ def controller_of_file(path, joints, torque_limits):
     return kp, kd, (ki, low, high)
 
 
-def _file_gains(path, joints):
-    """Return ``{joint: {p, d, ...}}`` of the gains file ``path`` (UsageError if not)."""
+def _file_gains(path, joints, torque_limits=None):
+    """
+    Return ``{joint: {p, d, ...}}`` of the gains file ``path`` (UsageError if not).
+
+    ``torque_limits`` (of ``joints``) bound a joint_trajectory_controller file's output
+    clamps (:func:`mjopd_ros.params.gains.read_gains_by_joint`).
+    """
+    limits = None if torque_limits is None else dict(zip(joints, map(float, torque_limits)))
     try:
-        gains = read_gains_by_joint(path)
+        gains = read_gains_by_joint(path, limits)
     except GainsFileError as exc:
         raise UsageError(f'argument --gains-file: {exc}; expected a gains parameter file or '
                          'tune JSON') from None

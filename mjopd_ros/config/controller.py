@@ -6,12 +6,18 @@ The pd_controller's parameters (no rclpy).
 integral state's clamps as control_toolbox has them; default plus and minus the joint's
 torque limit), which may be set at run time (integers accepted). A joint_trajectory_controller
 file is taken as it is: the read-only ``command_interfaces`` (only ``[effort]``) and
-``state_interfaces`` (``position`` and ``velocity``), and ``gains.<joint>.ff_velocity_scale``
-(only 0.0: no velocity feed-forward).
+``state_interfaces`` (``position`` and ``velocity``), ``gains.<joint>.ff_velocity_scale``
+(only 0.0: no velocity feed-forward), the read-only ``type`` (only
+:data:`JTC_TYPE`), the deprecated ``gains.<joint>.i_clamp`` (>= 0; as in
+joint_trajectory_controller 4.33.1 and later, ``i_clamp_max``/``i_clamp_min`` take
+precedence, and a side the file does not give is ``+-i_clamp``) and the output clamps
+``gains.<joint>.u_clamp_max``/``u_clamp_min`` (default +-inf as in the JTC; never inside the
+joint's torque limit, where the plant saturates).
 """
 
 import math
 
+from mjopd_ros.config import robot as robot_config
 from mjopd_ros.config.values import ParameterError
 from mjopd_ros.config.values import to_joints
 from mjopd_ros.core import gains as core_gains
@@ -44,6 +50,62 @@ def pid_parameter_names(joints):
     """Return {'gains.<joint>.i' / '.i_clamp_max' / '.i_clamp_min': (joint index, kind)}."""
     return {f'gains.{joint}.{kind}': (index, kind) for index, joint in enumerate(joints)
             for kind in PID_KINDS}
+
+
+LEGACY_CLAMP = 'i_clamp'
+"""The deprecated symmetric integral clamp of a joint_trajectory_controller file."""
+OUTPUT_KINDS = ('u_clamp_max', 'u_clamp_min')
+"""The output clamps of a joint_trajectory_controller file (N m)."""
+
+
+def legacy_clamp_names(joints):
+    """Return {'gains.<joint>.i_clamp': (joint index, 'i_clamp')}."""
+    return {f'gains.{joint}.{LEGACY_CLAMP}': (index, LEGACY_CLAMP)
+            for index, joint in enumerate(joints)}
+
+
+def output_clamp_names(joints):
+    """Return {'gains.<joint>.u_clamp_max' / '.u_clamp_min': (joint index, kind)}."""
+    return {f'gains.{joint}.{kind}': (index, kind) for index, joint in enumerate(joints)
+            for kind in OUTPUT_KINDS}
+
+
+def check_output_clamp(parameter_type, value, name, limit=None):
+    """
+    Return an output clamp (``u_clamp_max``/``u_clamp_min``, N m, may be infinite) or raise.
+
+    control_toolbox clamps the PID's output to ``[u_clamp_min, u_clamp_max]``; the plant
+    saturates the torque at the joint's limit (docs/design.md section 3), so the clamps
+    must not be inside it: ``u_clamp_max >= limit`` and ``u_clamp_min <= -limit`` (the
+    exported file's ``+-limit`` and the controller's default ``+-inf`` give the same law).
+    ``limit`` None checks only the value.
+    """
+    if parameter_type not in _NUMBER_TYPES:
+        raise ParameterError(f'{name} must be an integer or double, got {value!r}')
+    value = float(value)
+    if math.isnan(value):
+        raise ParameterError(f'{name} must be a number (inf allowed), got nan')
+    if limit is not None:
+        high = name.endswith('u_clamp_max')
+        bound = float(limit) if high else -float(limit)
+        if (value < bound) if high else (value > bound):
+            raise ParameterError(
+                f'{name} must be {">=" if high else "<="} {bound:g} (the joint\'s torque limit '
+                f'in N m: the plant saturates there, a narrower output clamp is not '
+                f'modelled), got {value!r}')
+    return value
+
+
+JTC_TYPE = 'joint_trajectory_controller/JointTrajectoryController'
+"""The ``type`` of a joint_trajectory_controller file (the controller manager's plugin)."""
+
+
+def check_type(value):
+    """Return the read-only ``type`` (only :data:`JTC_TYPE`) or raise ParameterError."""
+    if value != JTC_TYPE:
+        raise ParameterError(f"type must be {JTC_TYPE}: pd_controller runs that controller's "
+                             f'effort law, got {value!r}')
+    return value
 
 
 INTERFACES = {'command_interfaces': ['effort'], 'state_interfaces': ['position', 'velocity']}
@@ -157,7 +219,7 @@ def check_gain_value(parameter_type, value, name):
         raise ParameterError(str(error)) from None
 
 
-def gain_updates(changes, gain_names):
+def gain_updates(changes, gain_names, torque_limits=None):
     """
     Return {name: float gain} of the gain changes; raise ParameterError at the first bad one.
 
@@ -167,14 +229,21 @@ def gain_updates(changes, gain_names):
         ``(name, parameter type, value)`` of the parameters about to be set;
         names not in ``gain_names`` are skipped.
     gain_names : dict
-        From :func:`gain_parameter_names`.
+        From :func:`gain_parameter_names` (and the other ``*_names`` functions).
+    torque_limits : sequence of float, optional
+        The joints' torque limits, by index: the bounds of the output clamps
+        (:func:`check_output_clamp`).
 
     """
     accepted = {}
     for name, parameter_type, value in changes:
         if name in gain_names:
-            check = check_clamp_value if gain_names[name][1].startswith('i_clamp') \
-                else check_gain_value
+            index, kind = gain_names[name]
+            if kind in OUTPUT_KINDS:
+                limit = None if torque_limits is None else torque_limits[index]
+                accepted[name] = check_output_clamp(parameter_type, value, name, limit)
+                continue
+            check = check_clamp_value if kind.startswith('i_clamp') else check_gain_value
             accepted[name] = check(parameter_type, value, name)
     return accepted
 
@@ -198,20 +267,49 @@ def known_parameters(values):
     """Return the parameter names the controller declares for ``values['joints']``."""
     joints = values['joints']
     joints = to_joints(joints, size=len(joints) if isinstance(joints, (list, tuple)) else 2)
-    return {'joints', 'robot', 'robot_description'} | set(gain_parameter_names(joints)) \
-        | set(pid_parameter_names(joints)) | set(ff_parameter_names(joints)) | set(INTERFACES)
+    return {'joints', 'robot', 'robot_description', 'type'} \
+        | set(gain_parameter_names(joints)) | set(pid_parameter_names(joints)) \
+        | set(legacy_clamp_names(joints)) | set(output_clamp_names(joints)) \
+        | set(ff_parameter_names(joints)) | set(INTERFACES)
+
+
+def joint_torque_limits(model, joints):
+    """Return the torque limits (N m) of ``joints`` of a robot model (the paper arm's in order)."""
+    if robot_config.is_paper(model):
+        return [float(v) for v in model.torque_limits]
+    limits = dict(zip(model.joints, model.torque_limits))
+    return [float(limits[j]) for j in joints]
+
+
+def _file_torque_limits(values, joints):
+    """Return the torque limits of the ``robot``/``robot_description`` values, or None."""
+    try:
+        model = robot_config.node_robot(values.get('robot', ''),
+                                        values.get('robot_description', ''))
+        return joint_torque_limits(model, joints)
+    except (ValueError, KeyError, TypeError):  # Reported by the robot's own checks.
+        return None
 
 
 def validate(values):
     """Check {parameter: value} as the controller does at start (every gain given)."""
-    names = pid_parameter_names(values['joints'])
-    ff = ff_parameter_names(values['joints'])
+    joints = values['joints']
+    ff = ff_parameter_names(joints)
+    output = output_clamp_names(joints)
+    limits = _file_torque_limits(values, joints) if any(n in values for n in output) else None
     for name in sorted(known_parameters(values) - {'joints', 'robot', 'robot_description'}):
-        if name in INTERFACES and name in values:
+        if name not in values:
+            continue
+        if name == 'type':
+            check_type(values[name])
+        elif name in INTERFACES:
             check_interfaces(name, values[name])
-        elif name in ff and name in values:
+        elif name in ff:
             check_ff_value(value_type(values[name]), values[name], name)
-        elif name in values:
-            check = check_clamp_value if name in names and names[name][1] != 'i' \
+        elif name in output:
+            check_output_clamp(value_type(values[name]), values[name], name,
+                               None if limits is None else limits[output[name][0]])
+        else:
+            check = check_clamp_value if 'i_clamp' in name.rsplit('.', 1)[-1] \
                 else check_gain_value
             check(value_type(values[name]), values[name], name)

@@ -14,8 +14,12 @@ the next control step; invalid values are rejected with a reason. With
 every rollout, dt the plan's sample period). The joints are the robot's (the
 read-only ``robot`` / ``robot_description`` parameters, as the plant's); a
 ``joints`` parameter must name the same joints. A joint_trajectory_controller file loads
-as it is (read-only ``command_interfaces``: only ``[effort]``; ``state_interfaces``;
-``gains.<joint>.ff_velocity_scale``: only 0.0).
+as it is (read-only ``type``: only the JTC's; read-only ``command_interfaces``: only
+``[effort]``; ``state_interfaces``; ``gains.<joint>.ff_velocity_scale``: only 0.0; the
+read-only, deprecated ``gains.<joint>.i_clamp``: plus and minus it are the defaults of
+``i_clamp_max``/``i_clamp_min``, which take precedence as in the JTC from 4.33.1 on;
+``gains.<joint>.u_clamp_max``/``u_clamp_min``: not inside the torque limit, where the plant
+saturates, so they leave the law as it is; :mod:`mjopd_ros.config.controller`).
 
 A controller never joins a rollout that was planned before it matched the
 plan: it reads ``planned_trajectory`` VOLATILE, so a plan latched from before a
@@ -28,7 +32,6 @@ import math
 import sys
 
 from mjopd_ros.config import controller
-from mjopd_ros.config import robot as robot_config
 from mjopd_ros.config.values import ParameterError
 from mjopd_ros.core.joints import reorder_joints
 from mjopd_ros.interface import cdr
@@ -60,20 +63,15 @@ class PdController(Node):
         self.add_on_set_parameters_callback(self.parameters_callback)
         model, self.joints = parameters.declare_robot(self, 'pd_controller')
         n = len(self.joints)
-        self.kp = [0.0] * n
-        self.kd = [0.0] * n
-        self.gains = {'p': self.kp, 'd': self.kd, 'i': [0.0] * n,
-                      'i_clamp_max': [0.0] * n, 'i_clamp_min': [0.0] * n}
-        limits = dict(zip(model.joints, model.torque_limits)) \
-            if not robot_config.is_paper(model) else dict(zip(self.joints, model.torque_limits))
-        self._gain_names = dict(controller.gain_parameter_names(self.joints),
-                                **controller.pid_parameter_names(self.joints))
-        defaults = dict(controller.default_gains(self.joints), **controller.default_pid(
-            self.joints, [limits[j] for j in self.joints]))
-        for name, default in defaults.items():
-            index, kind = self._gain_names[name]
-            self.gains[kind][index] = self._declare_gain(name, default, kind)
-        # A joint_trajectory_controller file as it is: its interfaces and feed-forward scale.
+        kinds = ('p', 'd', 'i', 'i_clamp_max', 'i_clamp_min', 'i_clamp', 'u_clamp_max',
+                 'u_clamp_min')
+        self.gains = {kind: [0.0] * n for kind in kinds}
+        self.kp, self.kd = self.gains['p'], self.gains['d']
+        self._limits = controller.joint_torque_limits(model, self.joints)
+        self._declare_gains()
+        # A joint_trajectory_controller file as it is: its type, interfaces and feed-forward.
+        controller.check_type(parameters.declare(self, 'type', controller.JTC_TYPE,
+                                                 read_only=True))
         for name, default in controller.INTERFACES.items():
             controller.check_interfaces(name, parameters.declare(self, name, default,
                                                                  read_only=True))
@@ -121,16 +119,45 @@ class PdController(Node):
                                             self.plan_callback, qos.live(), raw=True)
         self._inline = InlineServer(self, [state_sub], rare=[desired_sub, plan_sub])
 
-    def _declare_gain(self, name, default, kind):
-        value = parameters.declare(self, name, float(default))
-        parameter = self.get_parameter(name)
+    def _declare_gains(self):
+        """
+        Declare every joint's gains and clamps into ``self.gains``.
+
+        ``i_clamp`` (read only, default the torque limit) first: plus and minus it are the
+        defaults of ``i_clamp_max``/``i_clamp_min``, as in joint_trajectory_controller
+        4.33.1 and later (given clamps take precedence); the output clamps default +-inf.
+        """
+        joints = self.joints
+        legacy = controller.legacy_clamp_names(joints)
+        output = controller.output_clamp_names(joints)
+        self._gain_names = dict(controller.gain_parameter_names(joints),
+                                **controller.pid_parameter_names(joints), **legacy, **output)
+        for name, (index, kind) in legacy.items():
+            self.gains[kind][index] = self._declare_gain(name, self._limits[index], kind,
+                                                         read_only=True)
+        defaults = dict(controller.default_gains(joints),
+                        **controller.default_pid(joints, self.gains['i_clamp']),
+                        **{name: math.inf if kind == 'u_clamp_max' else -math.inf
+                           for name, (_, kind) in output.items()})
+        for name, default in defaults.items():
+            index, kind = self._gain_names[name]
+            self.gains[kind][index] = self._declare_gain(name, default, kind)
+
+    def _declare_gain(self, name, default, kind, read_only=False):
+        value = parameters.declare(self, name, float(default), read_only=read_only)
+        parameter_type = self.get_parameter(name).type_.value
+        index = self._gain_names[name][0]
+        if kind in controller.OUTPUT_KINDS:
+            return controller.check_output_clamp(parameter_type, value, name,
+                                                 self._limits[index])
         check = controller.check_clamp_value if kind.startswith('i_clamp') \
             else controller.check_gain_value
-        return check(parameter.type_.value, value, name)
+        return check(parameter_type, value, name)
 
     def parameters_callback(self, changes):
         """Validate gain changes; apply accepted gains from the next control step."""
-        result, accepted = parameters.check_gain_parameters(changes, self._gain_names)
+        result, accepted = parameters.check_gain_parameters(changes, self._gain_names,
+                                                            getattr(self, '_limits', None))
         for change in changes:
             if result.successful and change.name in getattr(self, '_ff_names', ()):
                 try:

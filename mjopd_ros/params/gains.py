@@ -17,16 +17,18 @@ so it takes every form rcl takes: dotted keys (``gains.joint1.p: 5000.0``),
 param dump``), several entries (merged as rclpy merges them for a
 ``pd_controller`` node), and a ros2_control joint_trajectory_controller file
 (``<controller>: ros__parameters: {joints: [...], gains: {<joint>: {p, i, d,
-i_clamp_max, i_clamp_min, ...}}}``) under any node name when it is the only
-entry with gains. It also reads the JSON printed by ``mjopd tune --json``
-(``{"gains": {"joint1": {"p": ..., "d": ...}, ...}}``). Nothing is constructed
-from the file.
+i_clamp_max, i_clamp_min, i_clamp, u_clamp_max, u_clamp_min, ...}}}``) under any node
+name when it is the only entry with gains (``i_clamp`` gives a clamp not given, the
+output clamps are checked against the torque limits when given). It also reads the
+JSON printed by ``mjopd tune --json`` (``{"gains": {"joint1": {"p": ..., "d": ...},
+...}}``). Nothing is constructed from the file.
 """
 
 import json
 import math
 
-from mjopd_ros.config.controller import check_integral_clamp
+from mjopd_ros.config.controller import check_integral_clamp, check_output_clamp
+from mjopd_ros.config.controller import PARAMETER_DOUBLE
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.params.rcl_yaml import node_names
 from mjopd_ros.params.rcl_yaml import ParamsFileError
@@ -43,16 +45,56 @@ class GainsFileError(ValueError):
     """A gains file that cannot be used; the message says why."""
 
 
-def _check(value, name, path, non_negative=True):
+LEGACY = 'i_clamp'
+OUTPUT = ('u_clamp_max', 'u_clamp_min')
+"""Keys of a joint_trajectory_controller file read, checked and applied, not returned."""
+
+
+def _check(value, name, path, non_negative=True, infinite=False):
     bad = isinstance(value, bool) or not isinstance(value, (int, float))
-    if bad or not math.isfinite(value) or (non_negative and value < 0):
+    finite = not math.isnan(value) if infinite and not bad else not bad and math.isfinite(value)
+    if bad or not finite or (non_negative and value < 0):
         wanted = 'a finite number >= 0' if non_negative else 'a finite number'
+        wanted = 'a number (inf allowed)' if infinite else wanted
         raise GainsFileError(f'{path}: {name} must be {wanted}, got {value!r}')
     return float(value)
 
 
-def _joint_gains(values, path):
-    """Return ``{joint: {key: float}}`` from dotted ``gains.<joint>.<key>`` values, file order."""
+def _check_entry(joint, entry, path, limit):
+    """Apply ``i_clamp`` to the sides not given; check the clamps (GainsFileError)."""
+    if LEGACY in entry:
+        try:
+            check_integral_clamp(LEGACY, entry[LEGACY], f'gains.{joint}.{LEGACY}')
+        except ValueError as error:
+            raise GainsFileError(f'{path}: {error}') from None
+        # joint_trajectory_controller >= 4.33.1: i_clamp_max/min first, else +-i_clamp.
+        entry.setdefault('i_clamp_max', entry[LEGACY])
+        entry.setdefault('i_clamp_min', -entry[LEGACY])
+    if 'i_clamp_min' in entry and 'i_clamp_max' in entry \
+            and entry['i_clamp_min'] > entry['i_clamp_max']:
+        raise GainsFileError(f'{path}: gains.{joint}: i_clamp_min '
+                             f'{entry["i_clamp_min"]!r} is above i_clamp_max '
+                             f'{entry["i_clamp_max"]!r}')
+    for kind in ('i_clamp_min', 'i_clamp_max'):
+        try:
+            check_integral_clamp(kind, entry.get(kind, 0.0), f'gains.{joint}.{kind}')
+        except ValueError as error:
+            raise GainsFileError(f'{path}: {error}') from None
+    for kind in OUTPUT:
+        if kind in entry:
+            try:
+                check_output_clamp(PARAMETER_DOUBLE, entry[kind], f'gains.{joint}.{kind}',
+                                   limit)
+            except ValueError as error:
+                raise GainsFileError(f'{path}: {error}') from None
+
+
+def _joint_gains(values, path, torque_limits=None):
+    """
+    Return ``{joint: {key: float}}`` from dotted ``gains.<joint>.<key>`` values, file order.
+
+    ``torque_limits`` (``{joint: N m}``, optional) bound the output clamps.
+    """
     by_joint = {}
     for name, value in values.items():
         parts = name.split('.')
@@ -60,26 +102,18 @@ def _joint_gains(values, path):
             continue
         joint, key = parts[1], parts[2]
         entry = by_joint.setdefault(joint, {})
-        if key in REQUIRED + OPTIONAL:
-            entry[key] = _check(value, name, path, non_negative=not key.startswith('i_clamp'))
+        if key in REQUIRED + OPTIONAL + (LEGACY,) + OUTPUT:
+            entry[key] = _check(value, name, path, non_negative=key in ('p', 'i', 'd'),
+                                infinite=key in OUTPUT)
     for joint, entry in by_joint.items():
         if not all(key in entry for key in REQUIRED):
             raise GainsFileError(f'{path}: gains.{joint} needs keys p and d')
-        if 'i_clamp_min' in entry and 'i_clamp_max' in entry \
-                and entry['i_clamp_min'] > entry['i_clamp_max']:
-            raise GainsFileError(f'{path}: gains.{joint}: i_clamp_min '
-                                 f'{entry["i_clamp_min"]!r} is above i_clamp_max '
-                                 f'{entry["i_clamp_max"]!r}')
-        for kind in ('i_clamp_min', 'i_clamp_max'):
-            try:
-                check_integral_clamp(kind, entry.get(kind, 0.0), f'gains.{joint}.{kind}')
-            except ValueError as error:
-                raise GainsFileError(f'{path}: {error}') from None
+        _check_entry(joint, entry, path, (torque_limits or {}).get(joint))
     return {joint: {key: entry[key] for key in REQUIRED + OPTIONAL if key in entry}
             for joint, entry in by_joint.items()}
 
 
-def _gains_of_entries(entries, path):
+def _gains_of_entries(entries, path, torque_limits=None):
     """Return the gains the entries give a ``pd_controller``, else those of the only entry."""
     found = {}
     for fqn in node_names(entries, CONTROLLER):
@@ -87,7 +121,7 @@ def _gains_of_entries(entries, path):
         for _, regex, entry_values, _ in entries:  # Later entries win, as in rclpy.
             if regex.fullmatch(fqn):
                 values.update(entry_values)
-        gains = _joint_gains(values, path)
+        gains = _joint_gains(values, path, torque_limits)
         if gains:
             found[fqn] = gains
     distinct = []
@@ -99,7 +133,8 @@ def _gains_of_entries(entries, path):
                              f'gains of one {CONTROLLER}')
     if distinct:
         return distinct[0]
-    with_gains = [(key, _joint_gains(values, path)) for key, _, values, _ in entries]
+    with_gains = [(key, _joint_gains(values, path, torque_limits))
+                  for key, _, values, _ in entries]
     with_gains = [(key, gains) for key, gains in with_gains if gains]
     if len(with_gains) == 1:
         return with_gains[0][1]
@@ -111,7 +146,7 @@ def _gains_of_entries(entries, path):
                          f'.d under ros__parameters)')
 
 
-def _json_gains(text, path):
+def _json_gains(text, path, torque_limits=None):
     """Return the gains of ``mjopd tune --json`` output, or None if ``text`` is not that."""
     try:
         data = json.loads(text)
@@ -127,10 +162,10 @@ def _json_gains(text, path):
         if not isinstance(entry, dict):
             raise GainsFileError(f'{path}: gains.{joint} needs keys p and d')
         values.update({f'gains.{joint}.{key}': value for key, value in entry.items()})
-    return _joint_gains(values, path)
+    return _joint_gains(values, path, torque_limits)
 
 
-def read_gains_by_joint(path):
+def read_gains_by_joint(path, torque_limits=None):
     """
     Return the gains of a gains file as ``{joint: {'p', 'd'[, 'i', 'i_clamp_max', ...]}}``.
 
@@ -139,18 +174,24 @@ def read_gains_by_joint(path):
     path : str or os.PathLike
         A ROS 2 parameters file (any form rcl reads) or ``mjopd tune --json``
         output.
+    torque_limits : dict, optional
+        ``{joint: N m}``: a joint_trajectory_controller file's ``u_clamp_max`` must not
+        be below its joint's limit nor ``u_clamp_min`` above minus it (the rollout
+        saturates at the limit only).
 
     Returns
     -------
     dict
         Keyed by joint name in file order; per joint the floats ``p`` and
-        ``d``, and ``i``, ``i_clamp_max``, ``i_clamp_min`` when given.
+        ``d``, and ``i``, ``i_clamp_max``, ``i_clamp_min`` when given (a side not given
+        is plus or minus ``i_clamp`` when that is, as in joint_trajectory_controller
+        4.33.1 and later).
 
     Raises
     ------
     GainsFileError
-        If the file is missing, not a parameters file rcl reads, or has no
-        usable gains.
+        If the file is missing, not a parameters file rcl reads, has no
+        usable gains, or a clamp that control_toolbox (or the torque limit) refuses.
 
     """
     try:
@@ -160,14 +201,14 @@ def read_gains_by_joint(path):
         raise GainsFileError(f'{path}: cannot read ({exc.strerror})') from None
     except UnicodeDecodeError:
         raise GainsFileError(f'{path}: not a UTF-8 text file') from None
-    gains = _json_gains(text, path)
+    gains = _json_gains(text, path, torque_limits)
     if gains is not None:
         return gains
     try:
         entries = parse_params_text(text, str(path))
     except ParamsFileError as error:
         raise GainsFileError(str(error)) from None
-    return _gains_of_entries(entries, path)
+    return _gains_of_entries(entries, path, torque_limits)
 
 
 def read_gains(path):

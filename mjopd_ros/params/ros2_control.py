@@ -45,13 +45,12 @@ import math
 import re
 import textwrap
 
-from mjopd_ros.config.controller import check_integral_clamp
+from mjopd_ros.config.controller import check_integral_clamp, JTC_TYPE
+from mjopd_ros.core.joint_margins import CONFIGURATIONS, task_margins as core_margins
 import yaml
 
 DEFAULT_CONTROLLER = 'joint_trajectory_controller'
 """The controller name of ``mjopd tune --ros2-control`` (``--controller-name``)."""
-JTC_TYPE = 'joint_trajectory_controller/JointTrajectoryController'
-"""The plugin name the controller manager loads (``<name>.type``)."""
 MAX_NAME = 255
 """The longest node name rmw takes (``RMW_NODE_NAME_MAX_NAME_LENGTH``)."""
 NAME_RULE = (f'a ROS node name: letters, digits and underscores, not starting with a '
@@ -153,7 +152,8 @@ def jtc_gains(gains, joints, torque_limits):
 UNITS = {'control_period': 's', 'duration': 's', 'start': 'rad', 'goal': 'rad',
          'position_noise': 'rad', 'velocity_filter_hz': 'Hz', 'command_delay': 'periods',
          'torque_rate_limit': 'N m/s', 'min_phase_margin': 'deg', 'phase_margin': 'deg',
-         'min_gain_margin': 'dB', 'gain_margin': 'dB', 'crossover_frequency': 'rad/s'}
+         'min_gain_margin': 'dB', 'gain_margin': 'dB', 'crossover_frequency': 'rad/s',
+         'pm_deg': 'deg', 'gm_db': 'dB', 'crossover_hz': 'Hz', 'worst_payload_kg': 'kg'}
 """The units the comment gives a value of these names."""
 _KEEP = '\x00'
 """Stands for a space the comment does not break at (between a value and its unit)."""
@@ -239,18 +239,40 @@ def header(gains, joints, torque_limits, robot=None, *, profile=None, task=None,
     return _comment(text)
 
 
+def task_margins(task, entries):
+    """
+    Return the ``margins`` of :func:`jtc_yaml`: each joint's margins of the exported gains.
+
+    docs/design.md section 10 (:func:`mjopd_ros.core.joint_margins.task_margins`: the
+    lowest phase and gain margins over the task's 21 configurations and payloads, the
+    worst loop's crossover, its sample and payload); ``entries`` as :func:`jtc_gains`
+    returns them.
+    """
+    joints = list(task.joints)
+    margins = core_margins(task, [entries[j]['p'] for j in joints],
+                           [entries[j]['d'] for j in joints], [entries[j]['i'] for j in joints])
+    return {'configurations': CONFIGURATIONS + 1,
+            'joints': {joint: {'pm_deg': m.pm_deg, 'gm_db': m.gm_db,
+                               'crossover_hz': m.crossover_hz, 'stable': m.stable,
+                               'worst_sample': m.worst_sample,
+                               'worst_payload_kg': m.worst_payload_kg}
+                       for joint, m in margins.items()}}
+
+
 def task_context(task):
     """
-    Return the ``profile`` and ``task`` keywords of :func:`jtc_yaml` for a core ``Task``.
+    Return the ``profile``, ``task`` and ``margins`` keywords of :func:`jtc_yaml` for a Task.
 
     The profile: the control period and the sensing settings (docs/design.md
-    sections 7 and 10); the task: start, goal (rad) and duration (s).
+    sections 7 and 10); the task: start, goal (rad) and duration (s); the margins a
+    function of the exported gains (:func:`task_margins`).
     """
     return {'profile': {'control_period': float(task.control_period),
                         'sensing': dict(task.sensing.as_dict())},
             'task': {'start': [float(v) for v in task.start],
                      'goal': [float(v) for v in task.goal],
-                     'duration': float(task.duration)}}
+                     'duration': float(task.duration)},
+            'margins': lambda entries: task_margins(task, entries)}
 
 
 def jtc_yaml(gains, joints, torque_limits, controller=DEFAULT_CONTROLLER, robot=None, *,
@@ -270,14 +292,16 @@ def jtc_yaml(gains, joints, torque_limits, controller=DEFAULT_CONTROLLER, robot=
         What the gains were tuned for, written as comments: the hardware profile
         (``{'control_period': s, 'sensing': {...}, ...}``), the task (``{'start',
         'goal', 'duration'}``, :func:`task_context` gives both) and the margins
-        (``{'min_phase_margin': deg, 'min_gain_margin': dB, 'joints': {joint:
-        {'phase_margin', 'gain_margin', ...}}}``). Any other keys are written as
+        (``{'joints': {joint: {'pm_deg', 'gm_db', ...}}}``, or a function of the
+        entries of :func:`jtc_gains` that returns them). Any other keys are written as
         ``key value``; a table of tables one line per row.
 
     """
     check_controller_name(controller)
     joints = list(joints)
     entries = jtc_gains(gains, joints, torque_limits)
+    if callable(margins):
+        margins = margins(entries)
     params = {'type': JTC_TYPE, 'joints': joints, 'command_interfaces': ['effort'],
               'state_interfaces': ['position', 'velocity'], 'gains': entries}
     body = yaml.safe_dump({controller: {'ros__parameters': params}}, sort_keys=False,

@@ -99,7 +99,7 @@ def check_result(check, *args):
     return SetParametersResult(successful=True)
 
 
-def check_gain_parameters(parameters, gain_names):
+def check_gain_parameters(parameters, gain_names, torque_limits=None):
     """
     Check a set of parameters the way pd_controller's set-parameters callback does.
 
@@ -108,7 +108,10 @@ def check_gain_parameters(parameters, gain_names):
     parameters : list of rclpy.parameter.Parameter
         The parameters about to be set.
     gain_names : dict
-        From :func:`mjopd_ros.config.controller.gain_parameter_names`.
+        From :func:`mjopd_ros.config.controller.gain_parameter_names` (and the other
+        ``*_names`` functions there).
+    torque_limits : sequence of float, optional
+        The joints' torque limits, the bounds of the output clamps.
 
     Returns
     -------
@@ -118,7 +121,7 @@ def check_gain_parameters(parameters, gain_names):
     """
     try:
         accepted = gain_updates(((p.name, p.type_.value, p.value) for p in parameters),
-                                gain_names)
+                                gain_names, torque_limits)
     except ParameterError as error:
         return SetParametersResult(successful=False, reason=str(error)), {}
     return SetParametersResult(successful=True), accepted
