@@ -143,6 +143,17 @@ BAD_STARTS = [
     ('pd_controller', ['-p', 'gains.joint3.p:=5.0'], 'gains.joint3.p'),
     ('pd_controller', ['-p', 'gains.joint2.d:=abc'], 'gains.joint2.d'),
     ('pd_controller', ['-p', 'joints:=[a,b,c]'], 'joints'),
+    # control_toolbox's i_clamp_min <= 0 <= i_clamp_max; the JTC file's other keys (issue 27).
+    ('pd_controller', ['-p', 'gains.joint1.i_clamp_min:=0.5'],
+     'gains.joint1.i_clamp_min must be <= 0 (control_toolbox requires i_clamp_min <= 0 <= '
+     'i_clamp_max), got 0.5'),
+    ('pd_controller', ['-p', 'gains.joint2.i_clamp_max:=-1.0'],
+     'gains.joint2.i_clamp_max must be >= 0 (control_toolbox requires'),
+    ('pd_controller', ['-p', 'gains.joint2.i_clamp:=-1.0'], 'gains.joint2.i_clamp must be >= 0'),
+    ('pd_controller', ['-p', 'gains.joint1.u_clamp_max:=10.0'],
+     'gains.joint1.u_clamp_max must be >= 150 (the joint'),
+    ('pd_controller', ['-p', 'type:=effort_controllers/JointGroupEffortController'],
+     'type must be joint_trajectory_controller/JointTrajectoryController'),
     ('trajectory_publisher', ['-p', 'duration:=-1.0'], 'duration'),
     ('trajectory_publisher', ['-p', 'goal_positions:=[1.0]'], 'goal_positions'),
     ('trajectory_publisher', ['-p', 'duration:=100.0'], 'samples'),
