@@ -2,7 +2,7 @@
 
 import json
 
-from mjopd_ros.core.profile import profile_dict
+from mjopd_ros.core.hardware_profile import profile_dict
 from mjopd_ros.robots.catalog import describe, SHIPPED
 from mjopd_ros.robots.profiles import robot_profile
 
@@ -23,7 +23,7 @@ def entry_of(name):
 
 
 def profile_text(profile):
-    """Return a profile (a :func:`~mjopd_ros.core.profile.profile_dict`) in a few words."""
+    """Return a profile (a :func:`~mjopd_ros.core.hardware_profile.profile_dict`) briefly."""
     velocity = profile['velocity_estimate']
     if velocity == 'difference' and profile['velocity_filter_hz'] > 0:
         velocity += f' low-passed at {profile["velocity_filter_hz"]:g} Hz'

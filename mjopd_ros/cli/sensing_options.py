@@ -11,7 +11,7 @@ profile's gravity compensation kept); each explicit flag overrides, and
 """
 
 from mjopd_ros.cli.args import choice, integer, number, UsageError
-from mjopd_ros.core import profile as profile_mod
+from mjopd_ros.core import hardware_profile as profile_mod
 from mjopd_ros.core import sensing as sensing_mod
 from mjopd_ros.robots.profiles import load_profile_file, ProfileError, robot_profile
 
@@ -94,7 +94,7 @@ def base_profile(args, name):
 
 
 def profile_from_args(args, name='paper_2dof'):
-    """Return the :class:`~mjopd_ros.core.profile.Profile` the flags describe."""
+    """Return the :class:`~mjopd_ros.core.hardware_profile.Profile` the flags describe."""
     base = base_profile(args, name)
     preset = getattr(args, 'sensing', None)
     if preset == 'ideal':

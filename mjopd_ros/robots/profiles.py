@@ -3,11 +3,11 @@ The hardware profiles of the robots (docs/design.md section 10), read from YAML.
 
 A shipped robot's profile is ``robots/<name>.profile.yaml`` beside its URDF (its
 sources in the file's comments); a user's URDF gets the ``typical`` profile; ``--profile
-FILE`` reads a YAML of the same keys (:data:`mjopd_ros.core.profile.KEYS`, plus an
+FILE`` reads a YAML of the same keys (:data:`mjopd_ros.core.hardware_profile.KEYS`, plus an
 optional one-line ``source``).
 """
 
-from mjopd_ros.core import profile as profile_mod
+from mjopd_ros.core import hardware_profile as profile_mod
 from mjopd_ros.robots.catalog import robot_path, SHIPPED
 import yaml
 
@@ -34,7 +34,7 @@ def _parse(text, where):
 
 
 def profile_from_text(text, name, base=None):
-    """Return the :class:`~mjopd_ros.core.profile.Profile` of YAML ``text`` (ProfileError)."""
+    """Return the :class:`~mjopd_ros.core.hardware_profile.Profile` of YAML ``text``."""
     values, source = _parse(text, name)
     try:
         return profile_mod.from_mapping(values, name=name, source=source, base=base)
