@@ -3,13 +3,16 @@
   Franka Emika Panda (FER), arm only (no hand), mesh-free, written by the mjopd_ros
   developers from the numbers in frankarobotics/franka_description (Apache-2.0):
   robots/fer/fer.urdf.xacro and the FER kinematics (joint origins, position limits),
-  robots/fer/inertials.yaml (link masses, centres of mass and inertia tensors; that file
-  says they are the identified, physically feasible parameters of Gaz, Cognetti, Oliva,
-  Robuffo Giordano and De Luca, "Dynamic Identification of the Franka Emika Panda
-  Robot With Retrieval of Feasible Parameters Using Penalty-Based Optimization",
-  IEEE RA-L 2019), dynamics.yaml (damping 0.003 N m s/rad, friction 0.2 N m per joint),
-  effort 87 N m (joints 1-4) and 12 N m (5-7), velocity 2.175 rad/s (1-4) and 2.61
-  rad/s (5-7). The tool link is panda_link8, the flange, 0.107 m past joint 7. Rated
+  dynamics.yaml (damping 0.003 N m s/rad, friction 0.2 N m per joint), effort 87 N m
+  (joints 1-4) and 12 N m (5-7), velocity 2.175 rad/s (1-4) and 2.61 rad/s (5-7).
+  The link masses, centres of mass and inertia tensors are those of franka_ros (Apache-2.0),
+  branch noetic-devel, franka_description/robots/common/inertial.yaml, which says they are
+  the identified, physically feasible parameters of Gaz, Cognetti, Oliva, Robuffo Giordano
+  and De Luca, "Dynamic Identification of the Franka Emika Panda Robot With Retrieval of
+  Feasible Parameters Using Penalty-Based Optimization", IEEE RA-L 2019 (link 1 4.970684 kg,
+  link 2 0.646926 kg). They are not those of the released franka_description's
+  robots/fer/inertials.yaml (0.2.0 and later), whose values differ (link 1 2.79 kg, link 2
+  2.54 kg). The tool link is panda_link8, the flange, 0.107 m past joint 7. Rated
   payload 3 kg.
   Default task: a table-top pick-and-place reach, from Franka's "ready" pose
   (0, -pi/4, 0, -3 pi/4, 0, pi/2, pi/4) to a grasp pose lower and to the side, every
