@@ -1,20 +1,27 @@
 """``mjopd margins`` (docs/design.md section 10) and the profile of ``mjopd robots --json``."""
 
 import argparse
+import contextlib
 import dataclasses
+import io
 import json
 import math
+import os
 import re
 import subprocess
 import sys
+import tempfile
+
+from hypothesis import given, HealthCheck, settings, strategies as st
+from mjopd_ros import cli
 
 from mjopd_ros.cli import margins as margins_cli
 from mjopd_ros.cli.args import UsageError
 from mjopd_ros.cli.command import build_parser
 from mjopd_ros.core.chain_rollout import mass_matrix
+from mjopd_ros.core.hardware_profile import KEYS, profile_dict
 from mjopd_ros.core.joint_margins import configuration_samples, task_loops, task_margins
 from mjopd_ros.core.margins import loop_margins
-from mjopd_ros.core.profile import KEYS, profile_dict
 from mjopd_ros.core.rollout import for_robot
 from mjopd_ros.core.ziegler_nichols import holding_gains
 from mjopd_ros.report.bode import bode_curve
@@ -24,9 +31,11 @@ from mjopd_ros.robots.profiles import robot_profile
 import numpy as np
 import pytest
 from test_bad_input import run_cli
+from test_urdf import edit, mutations as urdf_mutations
 import yaml
 
 PNG = b'\x89PNG\r\n\x1a\n'
+JOINT_KEYS = ('pm_deg', 'gm_db', 'crossover_hz', 'stable', 'worst')
 UR5E_KP = (4.0e3, 1.4e4, 4.5e3, 66.0, 9.0, 1.8)
 UR5E_KD = (150.0, 400.0, 120.0, 2.0, 0.3, 0.06)
 
@@ -55,7 +64,7 @@ def test_json_has_every_joint_with_its_keys_and_types_and_the_profile(capsys):
     assert set(result) == {'joints', 'profile'}
     assert list(result['joints']) == list(task.joints)
     for joint, entry in result['joints'].items():
-        assert set(entry) == {'pm_deg', 'gm_db', 'crossover_hz', 'stable', 'worst'}
+        assert set(entry) == set(JOINT_KEYS)
         assert all(isinstance(entry[k], float) for k in ('pm_deg', 'gm_db', 'crossover_hz'))
         assert isinstance(entry['stable'], bool)
         assert set(entry['worst']) == {'sample', 'payload_kg'}
@@ -313,3 +322,48 @@ def test_robots_json_has_the_profile_of_every_shipped_robot(capsys):
         'control_period': 0.001, 'encoder_counts': 0, 'position_noise': 0.0,
         'velocity_estimate': 'exact', 'velocity_filter_hz': 0.0, 'command_delay': 0,
         'torque_rate_limit': 0.0, 'gravity_compensation': False}
+
+
+@st.composite
+def scaled_arms(draw):
+    """Return the two-joint URDF of test_urdf with random masses, inertias and damping."""
+    def value():
+        return repr(draw(st.floats(1e-4, 1e3)))
+    text = edit('<mass value="2"/>', f'<mass value="{value()}"/>')
+    text = edit('<mass value="1"/>', f'<mass value="{value()}"/>', text)
+    text = edit('iyy="0.02"', f'iyy="{value()}"', text)
+    damping = draw(st.sampled_from(['0', '1e-6', '0.5', '300']))
+    return edit('damping="0.5"', f'damping="{damping}"', text)
+
+
+@settings(max_examples=25, deadline=None, derandomize=True,
+          suppress_health_check=list(HealthCheck))
+@given(st.one_of(scaled_arms(), urdf_mutations()), st.integers(0, 4),
+       st.sampled_from(['exact', 'difference']),
+       st.sampled_from(['0', '0.01', '50', '1e5']), st.sampled_from(['0', '1e-9', '30', '1e12']),
+       st.sampled_from(['0', '0.5', '1000']))
+def test_no_traceback_on_random_urdfs_profiles_and_gains(text, delay, velocity, cutoff, gain,
+                                                         payload):
+    with tempfile.TemporaryDirectory() as folder:
+        urdf, png = os.path.join(folder, 'arm.urdf'), os.path.join(folder, 'bode.png')
+        with open(urdf, 'w', encoding='utf-8') as f:
+            f.write(text)
+        argv = ['margins', '--urdf', urdf, '--command-delay', str(delay), '--velocity-estimate',
+                velocity, '--velocity-filter-hz', cutoff, '--payload', payload, '--kp',
+                f'{gain},{gain}', '--kd', f'{gain},1', '--ki', f'0,{gain}', '--plot', png,
+                '--json']
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                status = cli.main(argv)
+            except SystemExit as exit_request:
+                status = exit_request.code
+        if status == 2:
+            assert out.getvalue() == '' and err.getvalue().count('\n') == 1
+            assert err.getvalue().startswith('mjopd margins: error: argument ')
+        else:
+            assert status == 0 and err.getvalue() == ''
+            joints = json.loads(out.getvalue())['joints']
+            assert len(joints) == 2 and all(set(e) == set(JOINT_KEYS) for e in joints.values())
+            with open(png, 'rb') as f:
+                assert f.read(8) == PNG

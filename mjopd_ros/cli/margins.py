@@ -18,8 +18,8 @@ from mjopd_ros.cli.controller_options import add_integral_arguments
 from mjopd_ros.cli.options import add_gains_arguments, add_task_arguments, task_from_args
 from mjopd_ros.cli.robots import profile_text
 from mjopd_ros.cli.rollout import controller_or_file, gains_text
+from mjopd_ros.core.hardware_profile import profile_dict
 from mjopd_ros.core.joint_margins import joint_margins, task_loops, task_payloads
-from mjopd_ros.core.profile import profile_dict
 from mjopd_ros.robots.catalog import SHIPPED
 
 HELP = 'stability margins (PM, GM, crossover) of a set of gains over the task'
@@ -110,12 +110,18 @@ def analyse(task, kp, kd, ki, payloads=None):
     loops kept for the plot. UsageError if the robot's loops or the gains cannot be
     analysed (a ValueError of the core).
     """
+    flag = '--robot' if task.robot.name in SHIPPED else '--urdf'
     try:
         loops = task_loops(task, payloads)
     except ValueError as exc:
-        flag = '--urdf' if task.robot.name not in SHIPPED else '--robot'
         raise UsageError(f'argument {flag}: {exc}; expected joints with a positive inertia '
                          'and damping >= 0') from None
+    for joint, loop in loops.items():
+        if not all(math.isfinite(j) and j > 0 for j in loop.inertias) \
+                or not (math.isfinite(loop.damping) and loop.damping >= 0):
+            raise UsageError(f'argument {flag}: {joint} has M_jj {min(loop.inertias):g} kg m^2 '
+                             f'and damping {loop.damping:g} N m s/rad over the task; expected '
+                             'an inertia > 0 and a damping >= 0')
     try:
         margins = {joint: joint_margins(loops[joint], kp[j], kd[j], ki[j])
                    for j, joint in enumerate(task.joints)}
