@@ -155,7 +155,8 @@ def test_both_commands_write_the_goal(command, tmp_path, capsys):
     status, _, err = run_cli([*command, '--task-goal', str(path)], capsys)
     assert status == 0, err
     assert path.read_text() == task_goal_yaml(for_robot(robot_model('paper_2dof')),
-                                              'joint_trajectory_controller')
+                                              'joint_trajectory_controller', path)
+    assert f'control_msgs/action/FollowJointTrajectory "$(cat {path})"\n' in path.read_text()
 
 
 @pytest.mark.parametrize('argv, message', [

@@ -104,27 +104,33 @@ def goal_message(joints, start, goal, duration):
                            'points': [_point(start, 0.0), _point(goal, duration)]}}
 
 
-def goal_yaml(joints, start, goal, duration, controller=None):
-    """Return the YAML text of :func:`goal_message`, a comment saying how to send it."""
+def goal_yaml(joints, start, goal, duration, controller=None, path=None):
+    """
+    Return the YAML text of :func:`goal_message`, a comment saying how to send it.
+
+    The comment names the ``controller`` (else ``<controller>``) and the file's ``path``
+    (else ``FILE``).
+    """
     name = controller or '<controller>'
+    shown = path or 'FILE'
     comment = ('# control_msgs/action/FollowJointTrajectory goal written by mjopd: the task '
                'from start to goal\n'
                f'# in {float(duration):g} s. Move the arm to the start first, then:\n'
                f'#   ros2 action send_goal /{name}/follow_joint_trajectory '
-               'control_msgs/action/FollowJointTrajectory "$(cat FILE)"\n')
+               f'control_msgs/action/FollowJointTrajectory "$(cat {shown})"\n')
     body = yaml.safe_dump(goal_message(joints, start, goal, duration), sort_keys=False,
                           default_flow_style=None, width=1000)
     return comment + body
 
 
-def task_goal_yaml(task, controller=None):
+def task_goal_yaml(task, controller=None, path=None):
     """Return :func:`goal_yaml` of a core ``Task`` (its joints, start, goal and duration)."""
-    return goal_yaml(task.joints, task.start, task.goal, task.duration, controller)
+    return goal_yaml(task.joints, task.start, task.goal, task.duration, controller, path)
 
 
 def write_task_goal(path, task, controller=None):
     """Write :func:`task_goal_yaml` to ``path`` (GoalError, OSError); return the text."""
-    text = task_goal_yaml(task, controller)
+    text = task_goal_yaml(task, controller, path)
     with open(path, 'w', encoding='utf-8') as f:
         f.write(text)
     return text
