@@ -76,18 +76,50 @@ def test_fig4_draws_the_reference_cost(tmp_path):
 def test_signal_figures_plot_the_error_and_an_off_scale_rollout_apart(tmp_path, records):
     figure = figures.signal_figure(tmp_path / 'j.png', 8, 'jerk', 'Jerk', 'rad/s^3', records)
     axes = np.array(figure.axes).reshape(2, 3)  # The paper's MJ-OPD gains chatter.
+    chatter = LABELS['mj-opd-paper']
     for j, joint in enumerate(JOINT_NAMES):
-        error = {line.get_label(): line.get_ydata() for line in axes[j, 1].get_lines()
-                 if len(line.get_ydata()) > 2}
-        assert set(error) == {LABELS['zn-pd-paper'], LABELS['mj-opd']}
+        drawn = [{line.get_label(): line.get_ydata() for line in ax.get_lines()
+                  if len(line.get_ydata()) > 2} for ax in axes[j]]
+        assert set(drawn[1]) == {LABELS['zn-pd-paper'], LABELS['mj-opd']}
         record = records[LABELS['mj-opd']]
         actual, desired = figures.signals(record)['jerk']
-        np.testing.assert_array_equal(error[LABELS['mj-opd']], actual[:, j] - desired[:, j])
-        own = [line.get_label() for line in axes[j, 2].get_lines()]
-        assert LABELS['mj-opd-paper'] in own
-    calm = {k: v for k, v in records.items() if k != LABELS['mj-opd-paper']}
+        np.testing.assert_array_equal(drawn[1][LABELS['mj-opd']], actual[:, j] - desired[:, j])
+        # Its error is in the third column, on its own scale; named where it is left out.
+        actual, desired = figures.signals(records[chatter])['jerk']
+        np.testing.assert_array_equal(drawn[2][chatter], actual[:, j] - desired[:, j])
+        assert any('paper MJ-OPD gains' in t.get_text() for t in axes[j, 1].texts)
+    calm = {k: v for k, v in records.items() if k != chatter}
     figure = figures.signal_figure(tmp_path / 'p.png', 5, 'position', 'Position', 'rad', calm)
     assert len(figure.axes) == 4  # Nothing off scale: two columns.
+
+
+@pytest.mark.parametrize('peaks, apart', [
+    ({'a': 1.0, 'b': 2.0, 'c': 7.9}, []),  # Within 8x of its neighbour: one scale.
+    ({'a': 1.0, 'b': 1.5, 'c': 20.0}, ['c']),
+    ({'a': 1e-4, 'b': 2e-4, 'e': 3e-4, 'c': 0.01, 'd': 0.012}, ['c', 'd']),  # Two of five.
+    ({'a': 1e-4, 'b': 2e-4, 'c': 0.01, 'd': 0.012}, []),  # Half: no common scale to keep.
+    ({'a': 1e-4, 'c': 0.01}, []),
+    ({'desired': 1.0, 'a': 0.05, 'b': 0.9}, []),  # The desired scale is never apart.
+    ({'a': 0.0, 'b': 0.0}, []), ({'a': 3.0}, []),
+])
+def test_off_scale_by_measured_peaks(peaks, apart):
+    """Check a curve is set apart by the largest jump of the panel's peaks, over 8x."""
+    curves = [(label, np.array([0.0, -peak, peak / 2])) for label, peak in peaks.items()]
+    assert sorted(figures.off_scale(curves)) == apart
+
+
+def test_a_curve_on_the_common_scale_stays_in_its_panel(tmp_path, records):
+    """Check a rollout off scale in one joint's error stays where its scale is common."""
+    figure = figures.signal_figure(tmp_path / 'v.png', 6, 'velocity', 'Velocity', 'rad/s',
+                                   records)
+    columns = figure.axes[0].get_gridspec().ncols
+    axes = np.array(figure.axes).reshape(-1, columns)
+    for row in axes:
+        for ax in row[:2]:
+            drawn = {line.get_label() for line in ax.get_lines() if len(line.get_xdata())}
+            named = ' '.join(t.get_text() for t in ax.texts)
+            assert all(label in drawn or label.replace('ours: ', '') in named
+                       for label in records)  # Each rollout drawn, or named as apart.
 
 
 def test_landscape_has_every_candidate_and_the_box(tmp_path):

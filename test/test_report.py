@@ -224,3 +224,22 @@ def test_costs_final_against_reference():
     lines = run_report.summary_markdown(run, [])
     assert '| joint1 | 11.11 | 5.000 | -55 % |' in lines
     assert '| joint2 | 11.11 | 1.500 | -86 % |' in lines
+
+
+PANDA = [f'panda_joint{i}' for i in range(1, 8)]
+
+
+@pytest.mark.parametrize('settings, name', [
+    ({'tuner': {'initial_gains': 'zn-pd-paper'}, 'tuning': {'initial_kp': [8550.0, 160.0]}},
+     "the paper's ZN-PD gains, zn-pd-paper"),
+    ({'task': {'joints': PANDA, 'robot': 'panda'}, 'tuner': {'initial_gains': 'zn-pd-paper'},
+      'tuning': {'initial_kp': [1.0] * 7}}, 'our ZN gains'),  # Ones until the ZN phase.
+    ({'task': {'joints': PANDA, 'robot': 'panda'},
+      'tuning': {'initial_kp': [9.0] * 7}}, 'the given gains'),
+    ({'tuner': {'initial_gains': 'zn-pd-paper'},
+      'tuning': {'initial_kp': [1.0, 1.0], 'controller': 'pid'}}, 'our ZN gains'),
+])
+def test_reference_named_for_what_it_is(settings, name):
+    """Check the initial gains are named as the tuner chose them, on any robot."""
+    run = SimpleNamespace(settings=settings)
+    assert run_report.initial_gains_name(run) == name

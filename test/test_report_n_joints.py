@@ -176,10 +176,16 @@ def test_rollout_cost_and_reference_follow_the_joint_order():
 
 
 def record(joints, seed=0, samples=101, dt=0.01):
-    """Return a constructed rollout record of ``len(joints)`` joints (arrays (K, n))."""
+    """
+    Return a constructed rollout record of ``len(joints)`` joints (arrays (K, n)).
+
+    Every record moves to the same goal (as the comparison rollouts of one task do);
+    ``seed`` draws its torques.
+    """
+    goal = np.random.default_rng(0).uniform(-1.0, 1.0, len(joints))
     rng = np.random.default_rng(seed)
+    rng.uniform(-1.0, 1.0, len(joints))
     t = np.arange(samples) * dt
-    goal = rng.uniform(-1.0, 1.0, len(joints))
     s = t / t[-1]
     q_des = np.outer(10 * s**3 - 15 * s**4 + 6 * s**5, goal)
     qd_des = np.gradient(q_des, dt, axis=0)

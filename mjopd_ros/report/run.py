@@ -296,17 +296,39 @@ def _gains_lines(run):
     return lines + ['']
 
 
+def initial_gains_name(run):
+    """
+    Return what a run's initial gains (the GA's start, the reference rollout) are.
+
+    As the tuner chooses them: on a URDF robot or with a PID controller, our ZN gains
+    unless gains were given (the tuner records ones, ``initial_kp = [1, ...]``, until
+    its ZN phase); else the preset by name (``zn-pd-paper``: the paper's ZN-PD gains) or
+    the given gains.
+    """
+    tuner = run.settings.get('tuner') or {}
+    kp = tuner.get('initial_kp') or tuning_settings(run).get('initial_kp') or []
+    placeholder = bool(kp) and all(v == 1.0 for v in kp)
+    pid = tuning_settings(run).get('controller') == 'pid'
+    if (pid or not run_paper(run)) and \
+            (placeholder or not kp):
+        return 'our ZN gains'
+    preset = tuner.get('initial_gains')
+    if preset == 'zn-pd-paper':
+        return "the paper's ZN-PD gains, zn-pd-paper"
+    if isinstance(preset, str) and preset:
+        return preset
+    return 'the given gains'
+
+
 def _cost_lines(run, columns):
     final = final_costs(run)
     ref = reference_costs(run, columns)
     if not final:
         return []
     settings = tuning_settings(run)
-    preset = (run.settings.get('tuner') or {}).get('initial_gains')
-    start = f' ({preset})' if isinstance(preset, str) and preset else ''
     lines = [f'Cost L of Eq. 14 (normalization {settings.get("normalization", "?")}), '
-             f'best of the last generation against the reference: the initial gains{start}, '
-             'where the GA starts.', '',
+             f'best of the last generation against the reference: the initial gains '
+             f'({initial_gains_name(run)}), where the GA starts.', '',
              '| joint | reference cost | final best cost | change |', '|---|---|---|---|']
     for joint in run_joints(run):
         if joint in final:
