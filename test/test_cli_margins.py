@@ -367,3 +367,12 @@ def test_no_traceback_on_random_urdfs_profiles_and_gains(text, delay, velocity, 
             assert len(joints) == 2 and all(set(e) == set(JOINT_KEYS) for e in joints.values())
             with open(png, 'rb') as f:
                 assert f.read(8) == PNG
+
+
+def test_bench_core_times_the_margins_and_can_leave_the_ga_out(capsys):
+    status, out, err = run_cli(['bench', 'core', '--robot', 'panda', '--rollouts', '1',
+                                '--ga-runs', '0', '--margins-runs', '2', '--json'], capsys)
+    assert status == 0 and err == ''
+    result = json.loads(out)
+    assert result['ga_s'] is None and result['ga_evaluations'] is None
+    assert len(result['joints']) == 7 and result['margins_ms'] > 0
