@@ -49,6 +49,10 @@
     robust_samples: 0            # S sampled plants (payload, friction, noise seed); 0 = nominal
     robust_aggregate: cvar       # mean | cvar (mean of the worst quarter) | worst
     robust_seed: 0               # seed of the sampled plants
+    # stability margins (docs/design.md section 10): negative = the robot's default
+    # (45 deg / 6 dB for a URDF robot, none for the paper's arm), .nan = no limit
+    min_phase_margin: -1.0       # deg
+    min_gain_margin: -1.0        # dB
     # task, set on every worker at start
     task:
       start_positions: [0.0, 0.0]                                  # rad
@@ -66,6 +70,7 @@
       velocity_filter_hz: 0.0    # Hz, cutoff of the velocity estimate; 0 = no filter
       command_delay: 0           # control periods between command and torque
       torque_rate_limit: 0.0     # N m/s; 0 = none
+      gravity_compensation: false  # the robot adds g(q) to the command (docs/design.md section 10)
       seed: 0                    # position noise seed of the nominal plant
     # Ziegler-Nichols experiment (mode zn, zn+ga)
     zn_step: 0.001               # rad, set-point step of the tested joint

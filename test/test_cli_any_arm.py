@@ -73,7 +73,7 @@ def test_a_bad_urdf_file_is_one_line_naming_the_element(tmp_path, capsys):
 def test_rollout_csv_and_json_name_the_urdf_joints(tmp_path, capsys):
     path = tmp_path / 'r.csv'
     status, out, _ = run_cli(['rollout', '--robot', 'ur5e', '--duration', '0.2', '--json',
-                              '--csv', str(path)], capsys)
+                              '--sensing', 'ideal', '--csv', str(path)], capsys)
     assert status == 0
     report = json.loads(out)
     assert tuple(report['joints']) == UR5E and tuple(report['metrics']) == UR5E
@@ -82,7 +82,7 @@ def test_rollout_csv_and_json_name_the_urdf_joints(tmp_path, capsys):
         rows = list(csv.reader(f))
     signals = ('q', 'qd', 'tau', 'q_des', 'qd_des')
     assert rows[0] == ['t'] + [f'{s}_{j}' for s in signals for j in UR5E]
-    task = for_robot(robot_model('ur5e'), duration=0.2)
+    task = for_robot(robot_model('ur5e'), duration=0.2, control_period=0.002)  # its profile's
     record = simulate(task, *holding_gains(task))
     assert len(rows) == 1 + record.t.size
     assert np.array_equal(np.array(rows[-1][1:7], dtype=float), record.q[-1])
@@ -90,8 +90,10 @@ def test_rollout_csv_and_json_name_the_urdf_joints(tmp_path, capsys):
 
 def test_the_same_urdf_by_file_and_by_name_gives_the_same_rollout(capsys):
     by_name = run_cli(['rollout', '--robot', 'panda', '--duration', '0.2', '--json'], capsys)
+    # A user's URDF gets the typical profile unless --profile names one: the Panda's.
+    profile = robot_path('panda').with_suffix('.profile.yaml')
     by_file = run_cli(['rollout', '--urdf', str(robot_path('panda')), '--duration', '0.2',
-                       '--json'], capsys)
+                       '--profile', str(profile), '--json'], capsys)
     assert by_name[0] == by_file[0] == 0
     a, b = json.loads(by_name[1]), json.loads(by_file[1])
     assert a.pop('robot') == 'panda' and b.pop('robot') == 'panda'

@@ -34,7 +34,7 @@ TINY_SETTINGS = TuningSettings(population=6, generations=6,
 
 
 @pytest.mark.parametrize('changes, message', [
-    ({'bounds': 'box'}, "bounds must be one of ['fixed', 'zn'], got 'box'"),
+    ({'bounds': 'box'}, "bounds must be one of ['fixed', 'zn', 'margins'], got 'box'"),
     ({'kp_factors': [1.0, 0.5]}, 'kp_factors needs low < high, got [1.0, 0.5]'),
     ({'kd_factors': [-1.0, 2.0]},
      'kd_factors low must be >= 0 (a multiple of a ZN gain), got -1.0'),
@@ -124,7 +124,7 @@ def test_tune_zn_bounds_equals_tune_inprocess(capsys):
     settings = TuningSettings(population=4, generations=3,
                               bounds=zn_bounds(kd_factors=(0.2, 20.0)))
     expected = tune_inprocess(Task(duration=0.5), settings).summary()
-    assert json.loads(captured.out) == expected
+    assert tuning_part(json.loads(captured.out)) == tuning_part(expected)
     assert expected['gains'] != tune_inprocess(
         Task(duration=0.5), TuningSettings(population=4, generations=3)).summary()['gains']
 
@@ -135,7 +135,15 @@ def test_tune_json_lists_the_bound_hits(capsys):
     summary = json.loads(captured.out)
     assert summary['at_bound'] == [{'joint': 'joint1', 'gain': 'p', 'bound': 'upper'}]
     assert summary['gains']['joint1']['p'] == pytest.approx(17.1)
-    assert summary == tune_inprocess(Task(duration=0.5), TINY_SETTINGS).summary()
+    assert tuning_part(summary) == tuning_part(
+        tune_inprocess(Task(duration=0.5), TINY_SETTINGS).summary())
+    assert summary['final']['status'] == 'passed'
+
+
+def tuning_part(summary):
+    """Return a tune summary without what the final check adds (and 'improved', its own)."""
+    return {k: v for k, v in summary.items()
+            if k not in ('final', 'profile', 'task', 'sweeps', 'reference', 'improved')}
 
 
 @pytest.mark.ros

@@ -48,7 +48,8 @@ def test_valid_urdf_loads():
     assert robot.position_limits == ((-3.0, 3.0), (-2.0, 2.0))
     assert robot.velocity_limits == (2.0, 2.0) and robot.torque_limits == (50.0, 10.0)
     assert robot.default_duration == 2.0 and robot.payload_kg == 0.0
-    assert robot.default_start == (0.0, 0.0) and robot.default_goal == (0.0, 0.0)
+    # No <mjopd> task: every joint moves a quarter of its range, in alternating directions.
+    assert robot.default_start == (0.0, 0.0) and robot.default_goal == (1.5, -1.0)
     assert robot.n_joints == 2 and robot.coulomb_velocity == 0.01
 
 
@@ -256,3 +257,21 @@ def test_default_tasks_move_every_joint_within_limits(name):
         assert lo <= s <= hi and lo <= g <= hi
         assert s != g
     assert all(math.isfinite(v) for v in robot.velocity_limits)
+
+
+@pytest.mark.parametrize('limits, velocities, start, goal', [
+    ([(-3.0, 3.0), (-2.0, 2.0)], [2.0, 2.0], [0.0, 0.0], [1.5, -1.0]),
+    # A continuous joint moves 0.5 rad; a slow joint no faster than its velocity limit.
+    ([(-math.inf, math.inf), (-2.0, 2.0)], [2.0, 0.1875], [0.0, 0.0], [0.5, -0.2]),
+    # A start clipped to the limits; a move that would leave them goes the other way.
+    ([(0.5, 2.5), (0.0, 2.0)], [9.0, 9.0], [0.5, 0.0], [1.0, 0.5]),
+])
+def test_the_default_task_moves_every_joint_within_its_limits(limits, velocities, start, goal):
+    from mjopd_ros.robots.urdf import default_task, PEAK_VELOCITY
+
+    s, g = default_task(limits, velocities, duration=2.0)
+    np.testing.assert_allclose(s, start)
+    np.testing.assert_allclose(g, goal)
+    for (lo, hi), v, a, b in zip(limits, velocities, s, g):
+        assert lo <= a <= hi and lo <= b <= hi and abs(b - a) > 0
+        assert PEAK_VELOCITY * abs(b - a) / 2.0 <= v + 1e-12

@@ -86,7 +86,27 @@ def add_task_arguments(parser):
                        help="friction model: the paper arm's (default viscous); of a URDF "
                             'robot which <dynamics> terms stay on (viscous = damping, coulomb '
                             '= friction; default both, as the URDF says)')
+    group.add_argument('--allow-still', type=joint_names, default=(), metavar='J1,J2,...',
+                       help=f'joints the task may move by less than {MIN_MOVE:g} rad (refused '
+                            'otherwise: a joint tuned on no motion gets arbitrary gains)')
     add_sensing_arguments(parser)
+
+
+MIN_MOVE = 0.05
+"""The least motion of a joint in a task (rad), unless ``--allow-still`` names it."""
+
+
+def check_motion(task, allowed):
+    """Raise UsageError if a joint not in ``allowed`` moves less than :data:`MIN_MOVE`."""
+    unknown = [j for j in allowed if j not in task.joints]
+    if unknown:
+        raise UsageError(f'argument --allow-still: {unknown[0]!r} is not a joint of '
+                         f'{task.robot.name}; expected some of {", ".join(task.joints)}')
+    for joint, s, g in zip(task.joints, task.start, task.goal):
+        if abs(g - s) < MIN_MOVE and joint not in allowed:
+            raise UsageError(f'argument --goal: the task moves {joint} by {abs(g - s):.3g} rad'
+                             f', less than {MIN_MOVE:g} rad; expected a task that moves every '
+                             f'joint (--start/--goal), or --allow-still {joint}')
 
 
 def check_samples(duration, control_period, flag='--duration'):
@@ -143,12 +163,14 @@ def task_from_args(args, robot=None):
         check_delay(sensing, n_samples)
     substeps = default.substeps if args.substeps is None else args.substeps
     try:
-        return Task(start=start, goal=goal, duration=duration,
+        task = Task(start=start, goal=goal, duration=duration,
                     control_period=period, substeps=substeps, robot=robot,
                     sensing=sensing, seed=getattr(args, 'noise_seed', 0) or 0)
     except ValueError as exc:
         raise UsageError(f'argument --control-period: {exc}; expected a control period '
                          'shorter than the duration') from None
+    check_motion(task, getattr(args, 'allow_still', ()) or ())
+    return task
 
 
 def add_ga_arguments(parser):
@@ -242,7 +264,8 @@ def gains_from_args(args, alias=None, task=None):
     return tuple(args.kp), tuple(args.kd)
 
 
-def settings_from_args(args, initial=None, zn_gains=None, task=None, zn_ki=None):
+def settings_from_args(args, initial=None, zn_gains=None, task=None, zn_ki=None,
+                       constraint=None):
     """
     Build :class:`TuningSettings` from the GA, search-interval and controller flags.
 
@@ -250,7 +273,8 @@ def settings_from_args(args, initial=None, zn_gains=None, task=None, zn_ki=None)
     URDF robot or PID tuning without ``--kp/--kd``: ``zn_gains``); ``zn_gains`` the
     (kp, kd) of our ZN experiment (ZN-PID gains with ``--controller pid``), needed by
     ``--zn-source ours`` (a URDF robot's default and PID's); ``zn_ki`` the ZN-PID Ki;
-    ``task`` the task (None: the paper arm's default).
+    ``task`` the task (None: the paper arm's default); ``constraint`` the margin
+    constraint, whose region is a URDF robot's default search intervals.
     """
     task = Task() if task is None else task
     paper = isinstance(task.robot, RobotModel)
@@ -266,8 +290,8 @@ def settings_from_args(args, initial=None, zn_gains=None, task=None, zn_ki=None)
     integral = integral_from_args(args, task)
     if pid:
         extras['initial_ki'] = tuple(integral[0]) if integral is not None else zn_ki
-    bounds = bounds_from_args(args, zn_gains, joints, paper, zn_ki if pid else None) \
-        if hasattr(args, 'bounds') else None
+    bounds = bounds_from_args(args, zn_gains, joints, paper, zn_ki if pid else None,
+                              constraint) if hasattr(args, 'bounds') else None
     return TuningSettings(population=args.population, generations=args.generations,
                           seed=args.seed, normalization=args.normalization,
                           initial_kp=kp, initial_kd=kd, bounds=bounds, joints=joints,
@@ -301,8 +325,10 @@ def add_bounds_arguments(parser):
     group.add_argument('--bounds', type=choice('bounds', KINDS), default=None,
                        metavar='{' + ','.join(KINDS) + '}',
                        help='fixed: the box 0<Kp<1e4, 0<Kd<1e3 for every joint; zn: '
-                            "multiples of each joint's ZN gains; default fixed for the paper "
-                            'arm, zn (our own ZN experiment) for a URDF robot')
+                            "multiples of each joint's ZN gains; margins: around the gains "
+                            'that meet the margin constraint (docs/design.md section 10); '
+                            'default fixed for the paper arm, margins for a URDF robot '
+                            '(zn with --backend graph)')
     group.add_argument('--kp-factors', type=factors('kp_factors'), default=ZN_KP_FACTORS,
                        metavar='LO,HI', help='Kp interval of --bounds zn in multiples of the '
                        f'ZN Kp, default {ZN_KP_FACTORS[0]:g},{ZN_KP_FACTORS[1]:g}')
@@ -316,16 +342,23 @@ def add_bounds_arguments(parser):
                             'robot (the only choice there)')
 
 
-def bounds_choice(args, paper=True, pid=False):
+def bounds_choice(args, paper=True, pid=False, constrained=False):
     """
     Return ``(bounds, zn_source)`` of the flags, with the robot's defaults filled in.
 
-    The paper arm: ``fixed`` and ``paper``; a URDF robot, and PID tuning on any robot:
-    ``zn`` and ``ours`` (the paper's box and ZN gains are its arm's PD ones; they are
-    refused for another robot and for PID).
+    The paper arm: ``fixed`` and ``paper``; a URDF robot with a margin constraint
+    (``constrained``): ``margins`` (the margin-feasible region, docs/design.md section
+    10); a URDF robot without one, and PID tuning on any robot: ``zn`` and ``ours`` (the
+    paper's box and ZN gains are its arm's PD ones; they are refused for another robot
+    and for PID).
     """
     ours = pid or not paper
-    bounds = args.bounds or ('zn' if ours else 'fixed')
+    default = 'margins' if constrained and not paper else ('zn' if ours else 'fixed')
+    bounds = args.bounds or default
+    if bounds == 'margins' and not constrained:
+        raise UsageError('argument --bounds: margins is the region that meets the margin '
+                         'constraint; expected --min-phase-margin or --min-gain-margin (a '
+                         'URDF robot has them by default) or --bounds fixed or zn')
     source = args.zn_source or ('ours' if ours else 'paper')
     if ours and source == 'paper':
         what = 'PID tuning' if pid else 'a URDF robot'
@@ -334,23 +367,32 @@ def bounds_choice(args, paper=True, pid=False):
     return bounds, source
 
 
-def bounds_parameters(args, paper=True):
+def bounds_parameters(args, paper=True, constrained=False):
     """Return the tuner node parameters of the search-interval flags."""
-    bounds, source = bounds_choice(args, paper, getattr(args, 'controller', 'pd') == 'pid')
+    bounds, source = bounds_choice(args, paper, getattr(args, 'controller', 'pd') == 'pid',
+                                   constrained)
     return {'bounds': bounds, 'kp_factors': list(args.kp_factors),
             'kd_factors': list(args.kd_factors), 'zn_source': source}
 
 
-def bounds_from_args(args, zn_gains=None, joints=JOINT_NAMES, paper=True, zn_ki=None):
+def bounds_from_args(args, zn_gains=None, joints=JOINT_NAMES, paper=True, zn_ki=None,
+                     constraint=None):
     """
     Return the :class:`~mjopd_ros.core.bounds.SearchBounds` of the flags (None: fixed box).
 
     ``zn_gains`` is ``(kp, kd)`` of our ZN experiment, needed by ``--zn-source ours``;
     ``joints`` the robot's joints (default the paper arm's); ``zn_ki`` the ZN-PID Ki
-    of PID tuning (None: PD).
+    of PID tuning (None: PD); ``constraint`` the margin constraint (None: none).
     """
     pid = zn_ki is not None
-    bounds, source = bounds_choice(args, paper, pid)
+    bounds, source = bounds_choice(args, paper, pid, constraint is not None)
+    if bounds == 'margins':
+        ki = None if zn_ki is None else zn_bounds(*zn_gains, joints=joints, zn_ki=zn_ki).ki
+        try:
+            return constraint.search_bounds(joints, ki)
+        except ValueError as exc:
+            raise UsageError(f'argument --min-phase-margin: {exc}; expected limits the '
+                             'robot can meet') from None
     if bounds != 'zn':
         if paper and not pid:
             return None

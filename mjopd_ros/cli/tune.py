@@ -13,13 +13,20 @@ import sys
 from mjopd_ros.cli.args import add_compose_argument, bad, integer, new_directory, UsageError
 from mjopd_ros.cli.args import writable_file
 from mjopd_ros.cli.controller_options import add_integral_arguments, add_tuning_arguments
+from mjopd_ros.cli.margin_options import add_margin_arguments, constraint_from_args
+from mjopd_ros.cli.margin_options import DEFAULT_SWEEPS, margin_limits
 from mjopd_ros.cli.options import add_ga_arguments, add_gains_arguments, add_task_arguments
 from mjopd_ros.cli.options import bounds_parameters, gains_from_args, MAX_WORKERS
 from mjopd_ros.cli.options import settings_from_args, task_from_args, timeout_type
 from mjopd_ros.cli.options import workers_type
 from mjopd_ros.cli.task_goal import add_task_goal_argument, write_task_goal_file
+from mjopd_ros.cli.tune_final import detail_lines, reference_of, warning_lines
+
 from mjopd_ros.cli.zn import run_zn
+from mjopd_ros.config.tuner_margins import margin_parameters
 from mjopd_ros.core.bounds import zn_gains_of
+from mjopd_ros.core.constraint import INFEASIBLE_COST
+from mjopd_ros.core.final_check import final_fields, gain_set, next_sweep, tuning_check
 from mjopd_ros.core.parallel import auto_jobs, MAX_JOBS
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.tuning import tune_inprocess
@@ -104,6 +111,7 @@ def add_arguments(parser):
                         aliases=('--initial-gains',))
     add_ga_arguments(p)
     add_tuning_arguments(p)
+    add_margin_arguments(p)
     add_integral_arguments(p)
     add_task_arguments(p)
 
@@ -117,13 +125,15 @@ def progress_line(tuning, results):
     solver = tuning.solver if solver_result is None else None
     history = solver_result.history if solver_result is not None else solver.history
     best = history[-1]
-    return (f'{first.joint} generation {first.generation}: best cost {best:.6g} (unitless), '
+    text = f'best cost {best:.6g} (unitless)' if best < INFEASIBLE_COST else \
+        'no candidate meets the margin constraint yet'
+    return (f'{first.joint} generation {first.generation}: {text}, '
             f'evaluations {tuning.evaluations}')
 
 
-def print_gains(summary):
+def print_gains(summary, warnings=True):
     """Print the tuned gains of a tuning ``summary``, one joint a line, and the evaluations."""
-    for name, better in summary.get('improved', {}).items():
+    for name, better in (summary.get('improved', {}) if warnings else {}).items():
         if better is False:
             print(f'{name}: warning: the GA ended no better than the initial gains (its best '
                   'cost is not below theirs); try more generations or --seed-initial')
@@ -138,13 +148,15 @@ def tuner_parameters(args, task=None):
     """Return the tuner node parameters of the ``tune`` flags and their ``task``."""
     task = task_from_args(args) if task is None else task
     paper = isinstance(task.robot, RobotModel)
+    limits = margin_limits(args, task)
     parameters = {'population': args.population, 'generations': args.generations,
                   'seed': args.seed, 'normalization': args.normalization,
                   'task.start_positions': list(task.start),
                   'task.goal_positions': list(task.goal), 'task.duration': task.duration,
                   'task.control_period': task.control_period, 'task.substeps': task.substeps,
                   'task.friction': args.friction or ('viscous' if paper else ''),
-                  'mode': args.mode, **bounds_parameters(args, paper),
+                  'mode': args.mode, **bounds_parameters(args, paper, limits is not None),
+                  **margin_parameters(limits),
                   **{f'sensing.{name}': value for name, value in task.sensing.as_dict().items()},
                   'sensing.seed': int(task.seed), **controller_parameters(args, task)}
     pid = parameters['controller'] == 'pid'
@@ -213,6 +225,10 @@ def main_node(args):
         task = task_from_args(args)  # Usage errors first.
         if isinstance(task.robot, RobotModel):
             check_zn_source(args)
+        if (args.sweeps or 1) > 1:
+            raise UsageError(f'argument --sweeps: the tuner node runs one sweep; expected '
+                             f'--sweeps 1 with --backend graph or --bag, or {args.sweeps} '
+                             'sweeps in-process')
         parameters = tuner_parameters(args, task)
         parameters['bag'] = args.bag or ''
     parameters.update(record=args.record, output=args.out or '',
@@ -265,17 +281,40 @@ def main_node(args):
               + (f'; bag {node.bag_path} closed' if node is not None and node.bag_path else ''),
               file=sys.stderr)
         return stop.exit_status
-    if status != 0 or node is None or node.summary is None:
-        return status or 1
-    summary = node.summary
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        print_gains(summary)
-        if node.bag_path:
+    summary = None if node is None else node.summary
+    if node is not None and node.final is not None:
+        summary = node.final
+        passed = print_result(args, summary)
+        if node.bag_path and not args.json:
             print(f'bag: {node.bag_path}')
+        if not passed:
+            return 1
+    if status != 0 or node is None or summary is None:
+        return status or 1
+    if node.final is None:
+        if args.json:
+            print(json.dumps(summary))
+        else:
+            print_gains(summary)
+            if node.bag_path:
+                print(f'bag: {node.bag_path}')
     write_task_goal_file(args, node.task, args.controller_name)
     return 0
+
+
+def print_result(args, summary):
+    """Print a summary with its final check (JSON, or warnings first); return passed."""
+    passed = summary['final']['status'] == 'passed'
+    if args.json:
+        print(json.dumps(summary))
+        if not passed:
+            print(warning_lines(summary)[0], file=sys.stderr)
+        return passed
+    for line in warning_lines(summary):
+        print(line, file=sys.stderr if line.startswith('mjopd tune: error') else sys.stdout)
+    print_gains(summary, warnings=False)
+    print('\n'.join(detail_lines(summary)))
+    return passed
 
 
 def check_export_flags(args):
@@ -325,10 +364,29 @@ def main(args):
     task = task_from_args(args)
     if isinstance(task.robot, RobotModel):
         check_zn_source(args)
-    zn_gains = zn_ki = None
+    constraint = constraint_from_args(args, task)
+    settings, reference = initial_settings(args, task, constraint)
+
+    def report(tuning, results):
+        if not args.json and not args.quiet:
+            print(progress_line(tuning, results), flush=True)
+
+    jobs = auto_jobs(settings.robust_samples) if args.jobs == 'auto' else args.jobs
+    summary = run_sweeps(args, task, settings, constraint, reference, report, jobs)
+    if summary['final']['status'] == 'passed':
+        write_export(args, task, summary)
+    return 0 if print_result(args, summary) else 1
+
+
+def initial_settings(args, task, constraint):
+    """Return ``(TuningSettings, ReferenceGains or None)``: the reference and the intervals."""
+    zn_gains = zn_ki = reference = None
     pid = args.controller == 'pid'
-    if (pid or not isinstance(task.robot, RobotModel)) \
-            and (args.kp is None or args.bounds != 'fixed'):
+    paper = isinstance(task.robot, RobotModel)
+    if constraint is not None and not pid and not paper and args.kp is None:
+        reference = reference_of(task, args, constraint)
+        zn_gains = (reference.kp, reference.kd)
+    elif (pid or not paper) and (args.kp is None or args.bounds != 'fixed'):
         # A URDF robot's (and PID's) initial gains and intervals: our own ZN experiment.
         results = run_zn(task, args)
         zn_gains = zn_gains_of(results, task.joints)
@@ -336,18 +394,27 @@ def main(args):
             table = [zn_pid_gains(results[j]) for j in task.joints]
             zn_gains = (tuple(g[0] for g in table), tuple(g[2] for g in table))
             zn_ki = tuple(g[1] for g in table)
-    settings = settings_from_args(args, zn_gains=zn_gains, task=task, zn_ki=zn_ki)
+    settings = settings_from_args(args, zn_gains=zn_gains, task=task, zn_ki=zn_ki,
+                                  constraint=constraint)
+    return settings, reference
 
-    def report(tuning, results):
+
+def run_sweeps(args, task, settings, constraint, reference, report, jobs):
+    """Tune up to ``--sweeps`` times until the final check passes; return the summary."""
+    first = gain_set(settings, settings.initial_kp, settings.initial_kd, settings.initial_ki)
+    sweeps = DEFAULT_SWEEPS if args.sweeps is None else args.sweeps
+    for sweep in range(1, sweeps + 1):
+        try:
+            tuning = tune_inprocess(task, settings, callback=report, jobs=jobs,
+                                    constraint=constraint)
+        except ValueError as exc:  # The reference rollout of the initial gains diverged.
+            raise UsageError(f'argument --kp: {exc}; expected initial gains (--kp/--kd, '
+                             '--gains) that complete the task') from None
+        check = tuning_check(task, tuning, constraint, first)
+        if check['status'] == 'passed' or sweep == sweeps:
+            break
         if not args.json and not args.quiet:
-            print(progress_line(tuning, results), flush=True)
-
-    jobs = auto_jobs(settings.robust_samples) if args.jobs == 'auto' else args.jobs
-    tuning = tune_inprocess(task, settings, callback=report, jobs=jobs)
-    summary = tuning.summary()
-    write_export(args, task, summary)
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        print_gains(summary)
-    return 0
+            print(f'sweep {sweep}: the final check failed ({"; ".join(check["reasons"])}); '
+                  f'sweep {sweep + 1} starts from these gains', flush=True)
+        settings = next_sweep(settings, tuning)
+    return final_fields(tuning.summary(), check, task, reference, sweep)

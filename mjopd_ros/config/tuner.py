@@ -1,10 +1,9 @@
 """
 The tuner's parameter schema, its constants and their validation (no rclpy).
 
-:func:`tuner_config` turns ``{parameter: value}`` into a :class:`TunerConfig` or
-raises :class:`~mjopd_ros.config.values.ParameterError` naming the bad parameter;
-:func:`override_values` checks ``{name: value}`` overrides (the rclpy Parameters are
-made by :func:`mjopd_ros.tuner.run.parameter_overrides`).
+:func:`tuner_config` turns ``{parameter: value}`` into a :class:`TunerConfig` or raises
+:class:`~mjopd_ros.config.values.ParameterError` naming the bad parameter; :func:`override_values`
+checks overrides (the rclpy Parameters: :func:`mjopd_ros.tuner.run.parameter_overrides`).
 """
 
 from dataclasses import dataclass
@@ -14,6 +13,7 @@ import re
 from mjopd_ros.config.plant import sensing_of, SENSING_PARAMETERS
 from mjopd_ros.config.tuner_controller import CONTROLLER_PARAMETERS, controller_settings
 from mjopd_ros.config.tuner_controller import EXPORT_PARAMETERS, zn_table
+from mjopd_ros.config.tuner_margins import margin_limits_of, MARGIN_PARAMETERS, margin_values
 from mjopd_ros.config.tuner_robot import robot_task_positions, tuner_robot
 from mjopd_ros.config.values import ParameterError, to_bool, to_float, to_float_list
 from mjopd_ros.config.values import to_choice, to_int, to_joints, to_string
@@ -82,6 +82,7 @@ PARAMETERS = {
     'urdf': '',
     **SENSING_PARAMETERS,
     **CONTROLLER_PARAMETERS,
+    **MARGIN_PARAMETERS,
 }
 """Parameters of the tuner and their defaults (config/tuner.yaml lists them all)."""
 
@@ -171,24 +172,24 @@ class TunerConfig:
     zn_gains : tuple or None
         ``(kp, kd)`` of the ZN-PD comparison given as parameters.
     bounds : str
-        'fixed' (``kp_bounds``/``kd_bounds`` for every joint) or 'zn'
-        (``kp_factors``/``kd_factors`` times each joint's ZN gains).
+        'fixed' (``kp_bounds``/``kd_bounds``), 'zn' (``kp_factors``/``kd_factors`` times
+        each joint's ZN gains) or 'margins' (the margin-feasible region).
     kp_factors, kd_factors : tuple of float
         ``(low, high)`` multiples of the ZN Kp and Kd (``bounds: zn``).
     zn_source : str
-        'paper' (the ``zn-pd-paper`` gains; ``settings.bounds`` holds the
-        intervals) or 'ours' (our ZN phase's gains: the intervals are known
-        after it, :func:`zn_search_bounds`).
+        'paper' (the ``zn-pd-paper`` gains; ``settings.bounds`` holds the intervals) or
+        'ours' (our ZN phase's: the intervals are known after it, :func:`zn_search_bounds`).
     bag, output : str
         Bag directory and gains file ('' for none).
     rollout_timeout, ready_timeout : float
-        Wall seconds per rollout; and for the workers at start, and for one
-        to answer again when none is left during the run.
+        Wall seconds per rollout; and for the workers at start, and for one to answer
+        again when none is left during the run.
     resume, apply, compare : bool
-        Continue from the bag; set the gains on the live controllers; run the
-        comparison rollouts.
+        Continue from the bag; set the gains on the live controllers; compare rollouts.
     values : dict
         Every parameter in canonical JSON form (recorded in the bag).
+    margin_limits : tuple or None
+        ``(min_pm_deg, min_gm_db)`` (:func:`~.tuner_margins.margin_limits_of`).
 
     """
 
@@ -226,6 +227,7 @@ class TunerConfig:
     seed: int = 0
     zn_first: bool = False
     initial_from_zn: bool = False
+    margin_limits: tuple = None
 
     @property
     def joints(self):
@@ -417,7 +419,9 @@ def tuner_config(values, described=None):
         what = 'PID tuning' if pid else f'the robot {robot.name}'
         raise ParameterError(f"zn_source: paper is the paper arm's ZN-PD gains; expected ours "
                              f'for {what}')
-    zn_first = (pid or not paper) and mode == 'ga' and (initial_from_zn or bounds_kind == 'zn')
+    limits = margin_limits_of(v, paper, bounds_kind)
+    zn_first = (pid or not paper) and mode == 'ga' and (
+        initial_from_zn or bounds_kind in ('zn', 'margins'))
     if bounds_kind == 'zn' and zn_source == 'ours' and mode != 'zn+ga' and not zn_first:
         raise ParameterError(f'zn_source: ours takes the intervals of bounds: zn from '
                              f'the ZN phase, so it needs mode zn+ga, got mode {mode}')
@@ -452,7 +456,8 @@ def tuner_config(values, described=None):
         'rollout_timeout': rollout_timeout, 'ready_timeout': ready_timeout,
         'backend': backend, 'resume': resume, 'output': output, 'apply': apply,
         'compare': compare, 'robot': v['robot'], 'urdf': v['urdf'],
-        **{name: v[name] for name in SENSING_PARAMETERS}, **controller_values}
+        **{name: v[name] for name in SENSING_PARAMETERS}, **controller_values,
+        **margin_values(v)}
     canonical.update({f'weights.{key}': value for key, value in weights.items()})
     return TunerConfig(
         workers=workers, auto=auto, min_workers=min_workers,
@@ -465,7 +470,7 @@ def tuner_config(values, described=None):
         apply=apply, compare=compare,
         values={name: canonical[name] for name in PARAMETERS}, robot=robot,
         sensing=sensing, seed=noise_seed,
-        zn_first=zn_first, initial_from_zn=initial_from_zn)
+        zn_first=zn_first, initial_from_zn=initial_from_zn, margin_limits=limits)
 
 
 def override_values(values):

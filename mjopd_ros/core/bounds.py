@@ -48,7 +48,7 @@ FIXED_KI = (0.0, 1e5)
 """The Ki interval of the fixed box for PID tuning (N m/(rad s)): ten times the Kp box, per s."""
 HIT_TOLERANCE = 0.01
 """A gain within this fraction of its interval's width from an edge is at that edge."""
-KINDS = ('fixed', 'zn')
+KINDS = ('fixed', 'zn', 'margins')
 GAINS = ('p', 'd')
 
 
@@ -115,7 +115,9 @@ class SearchBounds:
     kp, kd : tuple
         ``((low, high), ...)``: the Kp (Kd) interval of each joint, in chain order.
     kind : str
-        'fixed' or 'zn' (what the intervals were made from; informative).
+        'fixed', 'zn' or 'margins' (what the intervals were made from; informative:
+        'margins' is the margin-feasible region of docs/design.md section 10,
+        :meth:`mjopd_ros.core.constraint.MarginConstraint.search_bounds`).
     joints : tuple of str
         The joint names (default the paper arm's joint1, joint2).
     ki : tuple or None

@@ -16,9 +16,18 @@ only. With ``controller='pid'`` the chromosome is [Kp, Ki, Kd] (docs/design.md s
 plant (``Candidate.sample``; the reference too, one per plant, each normalizing its
 own plant's costs) and a candidate's cost is the aggregate of its S costs
 (:mod:`mjopd_ros.core.robust`).
+
+With a margin ``constraint`` (:class:`~mjopd_ros.core.constraint.MarginConstraint`,
+docs/design.md section 10) a candidate whose joint loops are unstable or miss the
+margins ranks below every feasible one (:func:`~mjopd_ros.core.constraint.penalized`;
+the records and the history keep Eq. 14's cost of what was asked); a joint whose GA
+ends infeasible, or no better than the initial gains, keeps its initial gains
+(``kept_reference``), and the summary has each joint's ``margins`` and the margin
+among ``at_bound`` when the constraint is the active one.
 """
 
 from mjopd_ros.core.bounds import bound_hits, HIT_TOLERANCE
+from mjopd_ros.core.constraint import penalized
 from mjopd_ros.core.ga import GeneticSolver
 from mjopd_ros.core.objective import Evaluation, Objective
 from mjopd_ros.core.parallel import RolloutPool
@@ -37,11 +46,17 @@ class SequentialTuning:
     ----------
     settings : TuningSettings
         What to run.
+    constraint : MarginConstraint or None
+        The margin constraint of the task (None: Eq. 14 alone, the paper's GA).
 
     """
 
-    def __init__(self, settings=None):
+    def __init__(self, settings=None, constraint=None):
         self.settings = TuningSettings() if settings is None else settings
+        self.constraint = constraint
+        self.kept_reference = {}
+        self.margins = {}
+        self._feasible = {}
         s = self.settings
         self.rng = np.random.default_rng(s.seed)
         self.objective = None if s.normalization == 'reference' else Objective(
@@ -182,15 +197,65 @@ class SequentialTuning:
         if self.settings.seed_initial and self.solver.generation == 0:
             # The seeded initial gains, beside the joints tuned so far: the GA's start.
             self.initial_costs[self.current_joint] = results[0].evaluation.cost
-        self.solver.tell([r.evaluation.cost for r in results])
+        self.solver.tell(self._ranked_costs(results, j))
         if self.solver.done:
             result = self.solver.result()
             self.results[self.current_joint] = result
-            self.tuned[self.current_joint] = tuple(float(v) for v in result.x)
+            self.tuned[self.current_joint] = self._joint_answer(tuple(float(v)
+                                                                      for v in result.x))
             self.joint_index += 1
             if not self.done:
                 self._new_solver()
         return results
+
+    def _check(self, joint, kp, kd, ki):
+        """
+        Return ``(feasible, shortfall, margins)`` of a full gain set for ``joint`` (cached).
+
+        Feasible: the joint's loops meet the margins and all joints together are stable
+        (:meth:`~mjopd_ros.core.constraint.MarginConstraint.check_set`).
+        """
+        key = (joint, tuple(kp), tuple(kd), None if ki is None else tuple(ki))
+        if key not in self._feasible:
+            j = self.settings.joints.index(joint)
+            feasible, shortfall, margins = self.constraint.check(
+                joint, kp[j], kd[j], 0.0 if ki is None else ki[j])
+            together, extra, _ = self.constraint.check_set(kp, kd, ki)
+            self._feasible[key] = (feasible and together, shortfall + extra, margins)
+        return self._feasible[key]
+
+    def _ranked_costs(self, results, j):
+        """Return the costs the GA ranks by: Eq. 14's, infeasible ones penalized."""
+        costs = [r.evaluation.cost for r in results]
+        if self.constraint is None:
+            return costs
+        joint = self.current_joint
+        return [penalized(cost, *self._check(joint, r.candidate.kp, r.candidate.kd,
+                                             r.candidate.ki)[:2])
+                for cost, r in zip(costs, results)]
+
+    def _joint_answer(self, x):
+        """Return the joint's gains: the GA's, or its initial ones (``kept_reference``)."""
+        if self.constraint is None:
+            return x
+        joint = self.current_joint
+        s = self.settings
+        j = s.joints.index(joint)
+        kp, ki, kd = (list(g) for g in self.pid_gains())
+        if s.pid:
+            kp[j], ki[j], kd[j] = x
+        else:
+            kp[j], kd[j] = x
+        feasible, _, margins = self._check(joint, kp, kd, ki if s.pid else None)
+        if feasible and self.improved().get(joint) is not False:
+            self.margins[joint] = margins
+            return x
+        self.kept_reference[joint] = 'infeasible' if not feasible else 'not better'
+        kp[j], ki[j], kd[j] = s.initial_kp[j], s.initial_ki[j], s.initial_kd[j]
+        self.margins[joint] = self.constraint.check(joint, float(kp[j]), float(kd[j]),
+                                                    float(ki[j]) if s.pid else 0.0)[2]
+        return (float(kp[j]), float(ki[j]), float(kd[j])) if s.pid \
+            else (float(kp[j]), float(kd[j]))
 
     def _reference_terms_of(self, objectives):
         """Return the JSON-ready reference terms: one plant's dict, or a list of S."""
@@ -265,6 +330,10 @@ class SequentialTuning:
             'at_bound': self.at_bound(),
             'improved': self.improved(),
         }
+        if self.constraint is not None:
+            out.update(constraint=self.constraint.as_dict(),
+                       margins={k: m.as_dict() for k, m in self.margins.items()},
+                       kept_reference=dict(self.kept_reference))
         if self.settings.robust_samples:
             out['robust'] = {'samples': self.settings.robust_samples,
                              'aggregate': self.settings.robust_aggregate,
@@ -276,7 +345,13 @@ class SequentialTuning:
         gains = {}
         for name, x in self.tuned.items():
             gains[name] = dict(zip(('p', 'i', 'd') if self.settings.pid else ('p', 'd'), x))
-        return bound_hits(gains, self.settings.search_bounds(), tolerance)
+        hits = bound_hits({k: v for k, v in gains.items() if k not in self.kept_reference},
+                          self.settings.search_bounds(), tolerance)
+        if self.constraint is not None:
+            hits.extend({'joint': name, 'bound': 'margin', 'margin': side}
+                        for name, m in self.margins.items() if name not in self.kept_reference
+                        for side in [self.constraint.active(m)] if side)
+        return hits
 
     def state(self):
         """Return a JSON-serializable checkpoint (between generations)."""
@@ -295,6 +370,7 @@ class SequentialTuning:
                         for k, r in self.results.items()},
             'solver': None if self.solver is None or self.done else self.solver.state(),
             'rng': self.rng.bit_generator.state,
+            'kept_reference': dict(self.kept_reference),
         }
 
     def restore(self, state):
@@ -323,13 +399,19 @@ class SequentialTuning:
                                     best_x_history=v['best_x_history'], nfev=v['nfev'],
                                     nit=v['nit'], success=v['success'], message=v['message'])
                         for k, v in state['results'].items()}
+        self.kept_reference = dict(state.get('kept_reference') or {})
+        if self.constraint is not None:  # The margins are a function of the gains.
+            kp, ki, kd = self.pid_gains()
+            ki = ki if self.settings.pid else (0.0,) * len(ki)
+            self.margins = {k: self.constraint.check(k, kp[j], kd[j], ki[j])[2]
+                            for j, k in enumerate(self.settings.joints) if k in self.tuned}
         if state['solver'] is not None:
             self._new_solver()
             self.solver.restore(state['solver'])
         return self
 
 
-def tune_inprocess(task, settings=None, *, callback=None, jobs=1):
+def tune_inprocess(task, settings=None, *, callback=None, jobs=1, constraint=None):
     """
     Run the whole tuning with in-process rollouts.
 
@@ -344,6 +426,8 @@ def tune_inprocess(task, settings=None, *, callback=None, jobs=1):
     jobs : int
         Processes to spread each batch's rollouts over (1: this process;
         :class:`~mjopd_ros.core.parallel.RolloutPool`); the result is the same.
+    constraint : MarginConstraint or None
+        The margin constraint (docs/design.md section 10; None: none).
 
     Returns
     -------
@@ -351,7 +435,7 @@ def tune_inprocess(task, settings=None, *, callback=None, jobs=1):
         The finished tuning (``summary()`` gives gains, history, evaluations).
 
     """
-    tuning = SequentialTuning(settings)
+    tuning = SequentialTuning(settings, constraint)
     s = tuning.settings
     tasks = [task] + [sampled_task(task, p) for p in sample_plants(
         task.robot, s.robust_samples, s.robust_seed)]

@@ -212,17 +212,43 @@ def _chain(root):
     return joints, chain, tool
 
 
-def _task(root, robot_name, joints, limits):
+DEFAULT_DURATION = 2.0
+"""Duration of the default task of a URDF without ``<mjopd task_...>`` (s)."""
+CONTINUOUS_MOVE = 0.5
+"""How far the default task moves a continuous joint (rad)."""
+PEAK_VELOCITY = 1.875
+"""A minimum-jerk move of D rad over T s peaks at 1.875 D / T rad/s."""
+
+
+def default_task(limits, velocities, duration=DEFAULT_DURATION):
+    """
+    Return ``(start, goal)`` of a URDF without a task: a move of every joint.
+
+    Each joint starts at 0 (clipped into its limits) and moves a quarter of its range
+    (:data:`CONTINUOUS_MOVE` for a continuous one), no faster than its velocity limit
+    allows over ``duration``, in alternating directions (base +, next -, ...); a move
+    that would leave the limits goes the other way, else stops at the limit.
+    """
+    start, goal = [], []
+    for j, ((lo, hi), v_max) in enumerate(zip(limits, velocities)):
+        s = min(max(0.0, lo), hi)
+        span = 0.25 * (hi - lo) if np.isfinite(lo) and np.isfinite(hi) else CONTINUOUS_MOVE
+        span = min(span, v_max * duration / PEAK_VELOCITY)
+        sign = 1.0 if j % 2 == 0 else -1.0
+        if not lo <= s + sign * span <= hi:
+            sign = -sign
+        start.append(s)
+        goal.append(min(max(s + sign * span, lo), hi))
+    return np.array(start), np.array(goal)
+
+
+def _task(root, robot_name, joints, limits, velocities):
     """Return (start, goal, duration, payload, description, substeps) of the <mjopd> element."""
     element = root.find('mjopd')
     n = len(joints)
     lower = np.array([lo for lo, _ in limits])
     upper = np.array([hi for _, hi in limits])
-    start = np.clip(0.0, lower, upper)
-    bounded = np.isfinite(lower) & np.isfinite(upper)
-    middle = np.where(bounded, 0.5 * (np.where(bounded, lower, 0) + np.where(bounded, upper, 0)),
-                      start + 1.0)
-    goal = np.clip(start + np.clip(middle - start, -0.5, 0.5), lower, upper)
+    start, goal = default_task(limits, velocities)
     duration, payload, description, substeps = 2.0, 0.0, '', 4.0
     if element is not None:
         where = f"<mjopd> of robot '{robot_name}'"
@@ -329,7 +355,8 @@ def load_urdf(text, name='urdf'):
         coulomb.append(_number(dynamics, 'friction', joint, 0.0))
         limits.append((-math.inf, math.inf) if kind == 'continuous' else
                       (_number(limit, 'lower', joint, 0.0), _number(limit, 'upper', joint, 0.0)))
-    start, goal, duration, payload, description, substeps = _task(root, name, names, limits)
+    start, goal, duration, payload, description, substeps = _task(root, name, names, limits,
+                                                                  velocity)
     import pinocchio
 
     try:

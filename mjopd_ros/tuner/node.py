@@ -22,6 +22,9 @@ from mjopd_ros.config.tuner import (INPROCESS_NAMESPACE, PARAMETERS, ROBOT_VALUE
                                     tuner_config, zn_search_bounds)
 from mjopd_ros.config.tuner_controller import zn_table
 from mjopd_ros.config.values import ParameterError
+from mjopd_ros.core.constraint import MarginConstraint
+from mjopd_ros.core.final_check import final_fields, gain_set, tuning_check
+from mjopd_ros.core.reference import NoReferenceError, reference_gains
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.robust import sample_plants, sampled_task
 from mjopd_ros.core.rollout import Task
@@ -76,6 +79,9 @@ class Tuner(Node):
         self.summary = None
         self.zn = None
         self.tuning = None
+        self.constraint = None
+        self.reference = None
+        self.final = None
         self._phases = progress.PhaseTimer('setup', time.monotonic())
         self._resumed_from = None
         self._resume_part = 0
@@ -167,16 +173,35 @@ class Tuner(Node):
             self._enter('ga')
             await GaPhase(self.runner, self.tuning, self.zn, self._publish_progress).run()
         self.summary = self._summary()
+        passed = self._final_check()
         if config.compare:
             self._enter('compare')
             await phases.compare_phase(self.runner,
                                        phases.comparisons(config, self.zn, self.tuning))
         await phases.restore_tasks(self.runner)
         gains = self._final_gains()
+        if not passed:
+            raise TunerError(self.final['final']['reasons'][0] + ': joints '
+                             + ', '.join(self.final['final']['failed_joints'])
+                             + '; no gains file written')
         phases.write_output(config, gains, self.summary, self.task, self.get_logger())
         if config.apply:
             await phases.apply(self.runner, gains)
         self._enter('done')
+
+    def _final_check(self):
+        """
+        Run the final check of all joints together (docs/design.md section 10).
+
+        ``final`` is then the summary with the check (``summary`` stays the tuning's).
+        """
+        if self.config.mode == 'zn' or self.tuning is None or not self.tuning.done:
+            return True
+        s = self.tuning.settings
+        reference = gain_set(s, s.initial_kp, s.initial_kd, s.initial_ki)
+        check = tuning_check(self.task, self.tuning, self.constraint, reference)
+        self.final = final_fields(dict(self.summary), check, self.task, self.reference)
+        return check['status'] == 'passed'
 
     async def _zn(self):
         """Run the ZN phase; the GA then starts from its gains or intervals (as configured)."""
@@ -184,8 +209,8 @@ class Tuner(Node):
         self._enter('zn')
         self.zn = await zn_phase(self.runner, self.task, self.get_logger())
         if (config.bounds == 'zn' and config.zn_source == 'ours') or config.initial_from_zn \
-                or config.settings.pid:
-            self.tuning = SequentialTuning(self._tuning_settings())
+                or config.settings.pid or config.bounds == 'margins':
+            self.tuning = SequentialTuning(self._tuning_settings(), self.constraint)
         if self.recording.on:
             self.recording.write_zn(self.zn, self.tuning.state())
 
@@ -216,7 +241,9 @@ class Tuner(Node):
                                config.settings.robust_seed)
         self.runner.use_task(task, bag.dt_ns_of(task), plants,
                              [sampled_task(task, p) for p in plants])
-        self.tuning = SequentialTuning(config.settings)
+        limits = config.margin_limits
+        self.constraint = None if limits is None else MarginConstraint(task, *limits)
+        self.tuning = SequentialTuning(config.settings, self.constraint)
         source = self._resume_source() if config.resume else None
         if source is not None:
             self._resumed_from = source.path
@@ -240,6 +267,8 @@ class Tuner(Node):
         """Return the GA settings, with the intervals of our ZN when they come from it."""
         config = self.config
         settings = config.settings
+        if self.constraint is not None and not settings.pid and self.zn is not None:
+            return self._constrained_settings(settings)
         if self.zn is not None:  # PID: the ZN-PID rule of our ZN (as mjopd tune).
             kp, ki, kd = zn_table(self.zn, config.joints, settings.pid)
             if config.initial_from_zn:
@@ -252,6 +281,21 @@ class Tuner(Node):
             except ValueError as error:
                 raise TunerError(f'bounds: zn from our ZN: {error}') from None
             return replace(settings, bounds=bounds)
+        return settings
+
+    def _constrained_settings(self, settings):
+        """Return the settings of a constrained run: the reference gains, the region."""
+        config = self.config
+        try:
+            if config.initial_from_zn:
+                self.reference = reference_gains(self.task, self.constraint, self.zn)
+                settings = replace(settings, initial_kp=self.reference.kp,
+                                   initial_kd=self.reference.kd)
+            if config.bounds == 'margins':
+                settings = replace(settings,
+                                   bounds=self.constraint.search_bounds(config.joints))
+        except (NoReferenceError, ValueError) as error:
+            raise TunerError(f'min_phase_margin: {error}') from None
         return settings
 
     def _bounds_setting(self):
@@ -291,7 +335,7 @@ class Tuner(Node):
         state = resume.last_checkpoint(run)
         if state is not None:
             self.zn = state.get('zn')
-            self.tuning = SequentialTuning(self._tuning_settings())
+            self.tuning = SequentialTuning(self._tuning_settings(), self.constraint)
             self.tuning.restore(state)
         reference_done, done = resume.resume_point(state, settings)
         where = ', '.join(f'{joint} {n}/{settings.generations}' for joint, n in done.items())

@@ -1,0 +1,65 @@
+"""
+The tuner's margin-constraint parameters (docs/design.md section 10; no rclpy).
+
+``min_phase_margin`` (deg) and ``min_gain_margin`` (dB): a value from 0 to 90 deg (40
+dB) is the limit; a negative value (the default) is the robot's default (45 deg and 6
+dB for a URDF robot, none for the paper's arm); NaN (``.nan`` in YAML) is no limit on
+that margin. The paper's arm is tuned with a constraint only when one of them is set
+to a limit or NaN. With a constraint, ``bounds: margins`` searches the margin-feasible
+region (:meth:`~mjopd_ros.core.constraint.MarginConstraint.search_bounds`).
+"""
+
+import math
+
+from mjopd_ros.config.values import is_number, ParameterError, to_float
+from mjopd_ros.core.constraint import DEFAULT_MIN_GM_DB, DEFAULT_MIN_PM_DEG
+
+MARGIN_PARAMETERS = {'min_phase_margin': -1.0, 'min_gain_margin': -1.0}
+"""The parameters and their defaults (the robot's defaults)."""
+LIMITS = {'min_phase_margin': (90.0, 'deg', DEFAULT_MIN_PM_DEG),
+          'min_gain_margin': (40.0, 'dB', DEFAULT_MIN_GM_DB)}
+
+
+def _limit(value, name):
+    """Return ``(given, limit or None)`` of one parameter; ``given`` False for the default."""
+    high, unit, _ = LIMITS[name]
+    if is_number(value) and math.isnan(float(value)):
+        return True, None
+    value = to_float(value, name)
+    if value < 0:
+        return False, None
+    if value > high:
+        raise ParameterError(f'{name} must be from 0 to {high:g} {unit} (negative: the '
+                             f"robot's default; NaN: none), got {value!r}")
+    return True, value
+
+
+def margin_limits_of(values, paper, bounds='fixed'):
+    """
+    Return ``(min_pm_deg, min_gm_db)`` of the parameters, or None for no constraint.
+
+    ``values`` holds both parameters; ``paper`` says the robot is the paper's arm;
+    ``bounds`` the ``bounds`` parameter (``margins`` needs a constraint).
+    """
+    given = {name: _limit(values[name], name) for name in MARGIN_PARAMETERS}
+    if paper and not any(g for g, _ in given.values()):
+        if bounds == 'margins':
+            raise ParameterError('bounds: margins is the region that meets the margin '
+                                 'constraint; expected min_phase_margin or min_gain_margin '
+                                 'set (a URDF robot has them by default)')
+        return None
+    return tuple(limit if g or paper else LIMITS[name][2]
+                 for name, (g, limit) in given.items())
+
+
+def margin_values(values):
+    """Return the parameters in canonical form (floats)."""
+    return {name: float(values[name]) for name in MARGIN_PARAMETERS}
+
+
+def margin_parameters(limits):
+    """Return the parameter values of ``(min_pm_deg, min_gm_db)`` limits (None: NaN)."""
+    if limits is None:
+        return {}
+    return {name: math.nan if limit is None else float(limit)
+            for name, limit in zip(MARGIN_PARAMETERS, limits)}
