@@ -107,3 +107,18 @@ def test_initial_gains_whose_reference_rollout_diverges_are_a_usage_error(capsys
     assert status == 2 and out == '' and len(err.splitlines()) == 1
     assert err.startswith('mjopd tune: error: argument --kp: the reference rollout did not '
                           'complete (diverged)')
+
+
+def test_a_task_that_does_not_move_a_joint_is_refused_unless_allowed(capsys):
+    still = ['--robot', 'ur5e', '--start', '0,0,0,0,0,0', '--goal', '0.5,0,0.3,0.3,0.3,0.3']
+    status, out, err = run_cli(['rollout', *still, '--duration', '0.1'], capsys)
+    assert status == 2 and out == ''
+    assert err.strip() == ('mjopd rollout: error: argument --goal: the task moves '
+                           'shoulder_lift_joint by 0 rad, less than 0.05 rad; expected a task '
+                           'that moves every joint (--start/--goal), or --allow-still '
+                           'shoulder_lift_joint')
+    status, out, err = run_cli(['rollout', *still, '--duration', '0.1', '--allow-still',
+                                'shoulder_lift_joint'], capsys)
+    assert status == 0, err
+    status, out, err = run_cli(['rollout', *still, '--allow-still', 'elbow'], capsys)
+    assert status == 2 and "argument --allow-still: 'elbow' is not a joint of ur5e" in err
