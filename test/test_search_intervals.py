@@ -24,6 +24,7 @@ from mjopd_ros.report import run as run_report
 from mjopd_ros.study import demo as study_demo
 from mjopd_ros.study.paper import CLAIMS, PAPER_RATIOS
 import pytest
+from tuner_fixtures import tuning_part
 
 SMALL_FLAGS = ['--population', '4', '--generations', '3', '--duration', '0.5']
 TINY_KP = ['--bounds', 'zn', '--kp-factors', '0.001,0.002', '--population', '6',
@@ -138,12 +139,6 @@ def test_tune_json_lists_the_bound_hits(capsys):
     assert tuning_part(summary) == tuning_part(
         tune_inprocess(Task(duration=0.5), TINY_SETTINGS).summary())
     assert summary['final']['status'] == 'passed'
-
-
-def tuning_part(summary):
-    """Return a tune summary without what the final check adds (and 'improved', its own)."""
-    return {k: v for k, v in summary.items()
-            if k not in ('final', 'profile', 'task', 'sweeps', 'reference', 'improved')}
 
 
 @pytest.mark.ros

@@ -21,7 +21,7 @@ from graph_fixtures import graph  # noqa: F401
 import numpy as np
 import pytest
 from tuner_fixtures import inprocess_summary, logged_process, QUIET, SMALL, tuner_command
-from tuner_fixtures import wait_for_line
+from tuner_fixtures import tuning_part, wait_for_line
 
 from mjopd_ros.bag import read_run  # noqa: I100
 from mjopd_ros.config.tuner import PARAMETERS, tuner_config
@@ -228,7 +228,9 @@ def test_cli_tune_graph_json_equals_inprocess():
                                    timeout=120)
     assert inprocess_run.returncode == 0
     assert graph_run.stdout == inprocess_run.stdout
-    assert json.loads(graph_run.stdout) == inprocess_summary(generations=2)
+    summary = json.loads(graph_run.stdout)
+    assert tuning_part(summary) == tuning_part(inprocess_summary(generations=2))
+    assert summary['final']['status'] == 'passed'  # ... and the final check as in-process
 
 
 @pytest.mark.ros

@@ -80,3 +80,9 @@ def logged_process(argv, log, *, new_session=False, env=None):
                 else:
                     process.kill()
                 process.wait()
+
+
+def tuning_part(summary):
+    """Return a ``mjopd tune`` summary without what the final check adds (its ``improved``)."""
+    return {k: v for k, v in summary.items()
+            if k not in ('final', 'profile', 'task', 'sweeps', 'reference', 'improved')}
