@@ -89,6 +89,21 @@ def test_no_tick_labels_overlap(tmp_path, joints):
         assert not tick_overlaps(figure), figure.get_suptitle()
 
 
+@pytest.mark.parametrize('name', ['paper_2dof', 'panda'])
+def test_no_tick_labels_overlap_in_the_motion_figure(tmp_path, name):
+    from mjopd_ros.core.robot import RobotModel
+    from mjopd_ros.core.rollout import for_robot, simulate
+    from mjopd_ros.report import motion
+    from mjopd_ros.robots.catalog import load_robot
+
+    task = for_robot(RobotModel() if name == 'paper_2dof' else load_robot(name), duration=0.3)
+    n = len(task.start)
+    record = simulate(task, [2000.0] * n, [50.0] * n)
+    kinematics, tool, _ = motion.motion_source(task.robot, task.joints)
+    figure = motion.motion_figure(tmp_path / 'm.png', kinematics, record, tool, title=name)
+    assert not tick_overlaps(figure)
+
+
 def test_overlaps_are_found():
     """Check the test can fail: two tick labels forced onto the same place overlap."""
     from matplotlib.figure import Figure

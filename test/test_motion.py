@@ -111,3 +111,27 @@ def test_a_bag_without_a_urdf_gets_no_figure_and_says_why(tmp_path):
     assert (tmp_path / motion.MOTION_FIGURE).read_bytes()[:8] == PNG
     none = SimpleNamespace(settings={}, task=task, rollout={}.get)
     assert evaluate.motion_figure(none, tmp_path)[1].startswith('No motion figure: the tuned')
+
+
+@pytest.mark.parametrize('axis, up, words', [
+    ((1.0, 0.0, 0.0), False, "along the base's x, m"),
+    ((0.0, 0.0, 1.0), True, "up (the base's z), m"),
+    ((0.0, -1.0, 0.0), False, "along the base's -y, m"),
+    ((-0.06, 0.97, -0.25), False, 'along -0.06 x + 0.97 y - 0.25 z of the base, m'),
+])
+def test_the_strip_axes_are_named_in_words(axis, up, words):
+    assert motion.axis_words(np.array(axis), up) == words
+
+
+def test_the_legend_is_the_figure_s_and_readable(tmp_path):
+    task = _task('paper_2dof')
+    kinematics, tool, _ = motion.motion_source(task.robot, task.joints)
+    figure = motion.motion_figure(tmp_path / 'm.png', kinematics,
+                                  simulate(task, *GAINS['paper_2dof']), tool)
+    legend = figure.legends[0]
+    assert [t.get_text() for t in legend.get_texts()] == [
+        'tool path, desired', 'tool path, actual', 'arm, desired', 'arm, actual',
+        'tool point, actual']
+    assert min(t.get_fontsize() for t in legend.get_texts()) >= 9
+    assert figure.axes[0].get_ylabel() == "up (the base's z), m"
+    assert figure.axes[motion.POSES // 2].get_xlabel() == "along the base's x, m"

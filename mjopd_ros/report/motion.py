@@ -101,9 +101,22 @@ def motion_plane(points):
     return np.vstack([first, second])
 
 
-def _axis_label(name, axis):
-    parts = [f'{v:+.2f} {c}' for v, c in zip(axis, 'xyz') if abs(v) >= 0.005]
-    return f'{name}: {" ".join(parts)} (m)'
+def axis_words(axis, up=False):
+    """
+    Return an axis of the drawing plane in words, e.g. 'up (the base's z), m'.
+
+    ``axis`` is a unit vector in the root link's frame: named by the base axis it is
+    (within 8 degrees), else as a mix, 'along 0.71 x + 0.71 y of the base'.
+    """
+    axis = np.asarray(axis, dtype=float)
+    big = int(np.argmax(np.abs(axis)))
+    sign = '' if axis[big] > 0 else '-'
+    if abs(axis[big]) >= 0.99:
+        name = f"{sign}{'xyz'[big]}"
+        return (f"up (the base's {name}), m" if up and name == 'z'
+                else f"along the base's {name}, m")
+    parts = ' + '.join(f'{v:.2f} {c}' for v, c in zip(axis, 'xyz') if abs(v) >= 0.005)
+    return f"{'up, ' if up else ''}along {parts.replace('+ -', '- ')} of the base, m"
 
 
 def motion_figure(path, kinematics, record, tool=None, title=''):
@@ -157,21 +170,26 @@ def motion_figure(path, kinematics, record, tool=None, title=''):
                 marker='o', markersize=2.5, label='arm, desired')
         ax.plot(a2[k, :, 0], a2[k, :, 1], color='tab:blue', linewidth=2.2, marker='o',
                 markersize=3.5, label='arm, actual')
-        ax.plot(a2[k, -1, 0], a2[k, -1, 1], marker='*', color='tab:red', markersize=8)
+        ax.plot(a2[k, -1, 0], a2[k, -1, 1], marker='*', color='tab:red', markersize=8,
+                linestyle='none', label='tool point, actual')
         ax.set_title(f't = {record.t[k]:.3g} s', fontsize=9)
         ax.set_xlim(centre[0] - 0.6 * span, centre[0] + 0.6 * span)
         ax.set_ylim(centre[1] - 0.6 * span, centre[1] + 0.6 * span)
         ax.set_aspect('equal', adjustable='box')
-        ax.tick_params(labelsize=7)
-        ax.set_xlabel(_axis_label('u', plane[0]), fontsize=7)
+        ax.tick_params(labelsize=8)
+        if i == len(picks) // 2:  # Once, under the middle of the strip.
+            ax.set_xlabel(axis_words(plane[0]), fontsize=8)
         if i == 0:
-            ax.set_ylabel(_axis_label('v', plane[1]), fontsize=7)
-    strip[0].legend(fontsize=6, loc='best')
+            ax.set_ylabel(textwrap.fill(axis_words(plane[1], up=plane[1][2] >= UPRIGHT), 30),
+                          fontsize=8)
+    handles, names = strip[0].get_legend_handles_labels()
+    figure.legend(handles, names, loc='outside lower center', ncol=len(names), fontsize=9,
+                  frameon=False)
     error = tool_error_mm(actual[:, -1], desired[:, -1])
     ax = figure.add_subplot(grid[1, :])
     ax.plot(record.t[:count], error, color='tab:blue', linewidth=1.2)
     ax.set_xlabel('t (s)')
-    ax.set_ylabel(f'|p - p_des| of {links[-1]} (mm)')
+    ax.set_ylabel(f'distance of {links[-1]} from\nits desired position (mm)', fontsize=9)
     ax.set_title(f'tool-point tracking error: max {float(np.max(error)):.3g} mm, '
                  f'RMS {float(np.sqrt(np.mean(error ** 2))):.3g} mm', fontsize=9)
     ax.grid(True, alpha=0.3)
