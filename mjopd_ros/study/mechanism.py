@@ -249,16 +249,41 @@ def _joint2_text(result, periods):
     return lines + ['']
 
 
+CURVES = (
+    {'color': 'tab:blue', 'linestyle': '-', 'linewidth': 3.0, 'marker': 'o', 'markersize': 8,
+     'alpha': 0.55},
+    {'color': 'tab:orange', 'linestyle': '--', 'linewidth': 1.6, 'marker': 's',
+     'markersize': 4},
+    {'color': 'tab:green', 'linestyle': ':', 'linewidth': 1.6, 'marker': '^', 'markersize': 4},
+)
+"""Styles of the study's overlaid curves: wide and pale under narrow and dashed, so
+curves that coincide (the stability limit at two Kp2) both show."""
+SAME = 0.01
+"""Curves within this relative difference at every point are said to coincide."""
+
+
+def _same_as(curves, key):
+    """Return ' (= Kp2 K)' when the curve of ``key`` coincides with an earlier one."""
+    for other, ys in curves.items():
+        if other == key:
+            return ''
+        if all(abs(a - b) <= SAME * max(abs(a), abs(b)) for a, b in zip(ys, curves[key])):
+            return f', the same as Kp2 = {other:.5g} within {SAME:.0%}'
+    return ''
+
+
 def write_figure(result, path):
-    """Write the stability limit and the peak-jerk scan to ``path`` (PNG)."""
+    """Write the stability limit and the peak-jerk scan to ``path`` (PNG); return the figure."""
     from matplotlib.figure import Figure
 
     figure = Figure(figsize=(11.0, 4.2), layout='constrained')
     left, right = figure.subplots(1, 2)
     p = result['periods']
     dts = [q['control_period'] * 1e3 for q in p]
-    for kp in result['kp2']:
-        left.plot(dts, [q['kd_limit'][kp] for q in p], 'o-', label=f'measured, Kp2 = {kp:.5g}')
+    limits = {kp: [q['kd_limit'][kp] for q in p] for kp in result['kp2']}
+    for i, (kp, ys) in enumerate(limits.items()):  # Curves that coincide stay apart.
+        left.plot(dts, ys, label=f'measured, Kp2 = {kp:.5g}' + _same_as(limits, kp),
+                  **CURVES[i % len(CURVES)])
     left.plot(dts, [q['kd_estimate'] for q in p], 'k--', label='2 M22 / dt')
     left.axhline(preset('mj-opd-paper')[1][1], color='tab:red', linestyle=':',
                  label='paper MJ-OPD Kd2')
@@ -268,9 +293,10 @@ def write_figure(result, path):
     left.set_ylabel('largest stable joint2 Kd (N m s/rad)')
     left.set_title('Stability limit of the sampled joint2 loop')
     left.legend(fontsize=8)
-    for q in p:
+    for i, q in enumerate(p):
         kd, ratio, _ = zip(*q['scan'])
-        right.plot(kd, ratio, label=f'{q["control_period"] * 1e3:g} ms')
+        style = dict(CURVES[i % len(CURVES)], marker=None)
+        right.plot(kd, ratio, label=f'{q["control_period"] * 1e3:g} ms', **style)
     r = result['reading']
     right.plot([g['joint2']['d'] for g in r['gains']], result['seed_ratios'], 'kx',
                label=f'GA seeds at {r["control_period"] * 1e3:g} ms (own gains)')
@@ -285,3 +311,4 @@ def write_figure(result, path):
     right.set_title(f'joint2 peak jerk at Kp2 = {result["kp_ga"]:.5g}')
     right.legend(fontsize=8)
     figure.savefig(path, dpi=100)
+    return figure
