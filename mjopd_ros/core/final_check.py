@@ -114,8 +114,10 @@ def _plant_summary(task, gains, reference, weights, plants):
         diverged += int(record.diverged)
         chatter += int(bool(np.any(torque_flags(record.tau, limits)[1] >= CHATTER_REVERSALS)))
         costs.append(_joint_costs(objective, record, task.joints))
-    cost = {name: {'mean': float(np.mean([c[name] for c in costs])),
-                   'worst': float(np.max([c[name] for c in costs]))} for name in task.joints}
+    finite = [c for c in costs if all(np.isfinite(v) for v in c.values())]
+    cost = {name: None if not finite else {'mean': float(np.mean([c[name] for c in finite])),
+                                           'worst': float(np.max([c[name] for c in finite]))}
+            for name in task.joints}  # Over the plants that completed (JSON has no inf).
     return {'count': len(plants), 'diverged': diverged, 'chatter': chatter, 'cost': cost}
 
 
