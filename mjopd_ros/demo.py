@@ -15,11 +15,11 @@ and prints Tables I-V. It leaves ``runs/<timestamp>/`` with
 
 - ``bag/``: the rosbag2 bag of the run (``mjopd evaluate``, ``mjopd replay`` take it);
 - ``report.md``, ``tables.csv``, ``tables.json``, ``fig4_cost.png`` ... ``fig9_torque.png``,
-  ``cost_landscape.png``;
+  ``cost_landscape.png``, ``motion.png``;
 - ``mj_opd_gains.yaml``: the tuned gains, a ``--params-file`` for ``pd_controller``;
 - ``study/``: the study's ``study.md``, ``study.json`` and figures (report.md's
   "Reproduction" section has its table, the reading used and why claims fail);
-- ``nodes.log``: the output of the worker nodes;
+- ``nodes.log``: the output of the worker nodes (not written when they print nothing);
 - ``demo.json``: the ZN results, the gains and the wall time of every phase.
 
 ``mjopd demo --robot NAME | --urdf FILE`` runs the same main job on that arm: our ZN
@@ -40,6 +40,7 @@ import sys
 import time
 
 from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.report.demo_run import demo_section, where_time_goes
 
 PROG = 'mjopd demo'
 
@@ -299,58 +300,15 @@ def tables_section(report_text):
     return report_text[start:end if end > 0 else None].strip()
 
 
-def where_time_goes(info):
-    """Return lines on the rollouts' time: step loop, per-rollout overhead, worker use."""
-    timing = info.get('timing') or {}
-    rollouts = info.get('rollouts') or 0
-    samples = timing.get('samples') or 0
-    if not rollouts or not samples:
+def quiet_log(path):
+    """Remove the log file ``path`` if the nodes wrote nothing; return ``[name]`` or ``[]``."""
+    try:
+        if path.stat().st_size == 0:
+            path.unlink()
+            return []
+    except OSError:
         return []
-    busy = timing['rollout_s']
-    loop = timing['loop_s']
-    phases = sum(info['timings'].get(f'tuner {name}', 0.0) for name in ('zn', 'ga', 'compare'))
-    lines = [f'{rollouts} rollouts, {samples} control steps: {busy:.1f} worker-seconds in '
-             f'rollouts, {busy / rollouts:.3f} s per rollout',
-             f'plant step loop {loop:.1f} s: {1e3 * loop / samples:.3f} ms per control step '
-             f'(plant -> controller -> plant)',
-             f'outside the step loop (gains, reset, start and plan, executed_trajectory): '
-             f'{(busy - loop) / rollouts * 1e3:.0f} ms per rollout (goal <= 20 ms, '
-             f'`mjopd bench graph`)']
-    if phases > 0:
-        lines.append(f'workers busy {100 * busy / (phases * info["workers"]):.0f} % of the '
-                     f'ZN, GA and comparison phases ({info["workers"]} workers, '
-                     f'{phases:.1f} s)')
-    return lines
-
-
-def demo_section(info):
-    """Return the Markdown section the demo appends to report.md."""
-    timings = info['timings']
-    robot = info.get('robot', PAPER)
-    on_robot = '' if robot == PAPER else f'{robot}, '
-    lines = ['', '## The demo run', '',
-             f'`mjopd demo`: {on_robot}{info["workers"]} worker graphs, seed {info["seed"]}, '
-             f'population '
-             f'{info["population"]}, {info["generations"]} generations, record '
-             f'{info["record"]}; {info["rollouts"]} rollouts through the graph '
-             f'({info["retries"]} retried, {info["failed"]} failed).'
-             + (' A retried rollout timed out or was aborted and ran again on another '
-                'worker; `nodes.log` may then show "aborted: reset during the rollout" '
-                'from a plant that was reset while the first attempt still ran.'
-                if info['retries'] else ''), '',
-             '| phase | wall time (s) |', '|---|---|']
-    lines += [f'| {name} | {seconds:.1f} |' for name, seconds in timings.items()]
-    breakdown = where_time_goes(info)
-    if breakdown:
-        lines += ['', 'Where the time of the rollouts goes:', ''] + [f'- {b}' for b in breakdown]
-    if info.get('zn'):
-        lines += ['', 'Our Ziegler-Nichols experiment through the graph:', '',
-                  '| joint | Ku (N m/rad) | Tu (s) | Kp (N m/rad) | Kd (N m s/rad) |',
-                  '|---|---|---|---|---|']
-        lines += [f'| {j} | {r["ku"]:.6g} | {r["tu"]:.6g} | {r["kp"]:.6g} | {r["kd"]:.6g} |'
-                  for j, r in info['zn'].items()]
-    lines.append('')
-    return '\n'.join(lines)
+    return [path.name]
 
 
 def demo_main(argv=None):
@@ -427,6 +385,7 @@ def demo_main(argv=None):
         return 130
     finally:
         RunStop.restore(previous)
+        nodes_log = quiet_log(rundir / 'nodes.log')
     tuned_s = time.monotonic() - begin - t_study
     if node is None:
         print(f'{PROG}: stopped before the graphs were up', file=sys.stderr)
@@ -467,7 +426,7 @@ def demo_main(argv=None):
         append_reproduction(report, rundir, study)
     if args.json:
         print(json.dumps({'rundir': str(rundir), 'files': ['bag', *files, gains_file.name,
-                                                           'demo.json', 'nodes.log'],
+                                                           'demo.json', *nodes_log],
                           **info}))
         return stop.exit_status if stop.reason is not None else status
     print()
@@ -489,7 +448,7 @@ def demo_main(argv=None):
     print(f'reproduction: {study["choice"]}', file=say)
     print(f'{PROG}: {info["status"]} in {timings["total"]:.0f} s '
           f'({node.stats["rollouts"]} rollouts); wrote {rundir}: bag/, '
-          f'{", ".join(files)}, {gains_file.name}, demo.json, nodes.log')
+          f'{", ".join([*files, gains_file.name, "demo.json", *nodes_log])}')
     if stop.reason is not None:
         return stop.exit_status
     return status

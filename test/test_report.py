@@ -243,3 +243,43 @@ def test_reference_named_for_what_it_is(settings, name):
     """Check the initial gains are named as the tuner chose them, on any robot."""
     run = SimpleNamespace(settings=settings)
     assert run_report.initial_gains_name(run) == name
+
+
+TIMINGS = {'tuner setup': 0.5, 'tuner zn': 1.0, 'tuner ga': 34.7, 'tuner compare': 2.0,
+           'reproduction study (in-process)': 47.8, 'bring-up, tuner and shutdown': 43.8,
+           'evaluation (report, figures)': 16.1, 'total': 107.8}
+
+
+def test_the_demo_phases_add_up():
+    """Check the graph phase's parts sum to it, and the top-level rows to the total."""
+    from mjopd_ros.report import demo_run
+
+    rows = demo_run.phase_rows(TIMINGS)
+    parts = [seconds for _, seconds, part in rows if part]
+    top = [seconds for _, seconds, part in rows if not part]
+    assert sum(parts) == pytest.approx(TIMINGS['bring-up, tuner and shutdown'])
+    assert sum(top) == pytest.approx(TIMINGS['total'])
+    assert ('the rest: bring-up and shutdown of the graphs', pytest.approx(5.6), True) in rows
+    lines = demo_run.phase_lines(TIMINGS)
+    assert '| ... of it: the GA | 34.7 |' in lines and lines[-2:][0] == ''
+    assert '| **total** | **107.8** |' in lines
+
+
+def test_no_development_goal_in_the_demo_section():
+    from mjopd_ros.report import demo_run
+
+    info = {'workers': 2, 'seed': 0, 'population': 20, 'generations': 15, 'record': 'best',
+            'rollouts': 631, 'retries': 0, 'failed': 0, 'timings': TIMINGS,
+            'timing': {'rollout_s': 45.5, 'loop_s': 23.9, 'samples': 1229631}}
+    text = demo_run.demo_section(info)
+    assert '34 ms per rollout' in text and 'goal' not in text
+
+
+def test_an_empty_nodes_log_is_not_left(tmp_path):
+    from mjopd_ros import demo
+
+    (tmp_path / 'nodes.log').write_text('')
+    assert demo.quiet_log(tmp_path / 'nodes.log') == []
+    assert not (tmp_path / 'nodes.log').exists()
+    (tmp_path / 'nodes.log').write_text('[INFO] [w0.plant]: rollout diverged\n')
+    assert demo.quiet_log(tmp_path / 'nodes.log') == ['nodes.log']
