@@ -16,15 +16,18 @@ import numpy as np
 import pytest
 
 
-def test_torque_flags_count_saturation_and_reversals_between_the_limits():
+def test_torque_flags_count_saturation_and_chatter_at_the_limits():
     t = np.linspace(0, 1, 101)
-    tau = np.column_stack([np.full_like(t, 10.0),           # saturated throughout
-                           10.0 * np.sign(np.sin(12 * np.pi * t)),  # bang-bang: chatter
-                           np.where(t < 0.5, 9.5, -9.5),    # one reversal: accelerate, brake
+    tau = np.column_stack([np.full_like(t, 10.0),                    # saturated throughout
+                           10.0 * np.sign(np.sin(12 * np.pi * t)),   # bang-bang: chatter
+                           np.where(t < 0.5, 10.0, -10.0),           # at its limit, one flip
+                           np.where(t < 0.04, 10.0, 1.0) * np.sign(np.sin(30 * t)),
                            np.zeros_like(t)])
-    saturated, reversals = torque_flags(tau, [10.0] * 4)
-    assert saturated[0] == 1.0 and saturated[3] == 0.0 and saturated[2] == 0.0
-    assert reversals[0] == 0 and reversals[2] == 1 and reversals[1] >= 5 and reversals[3] == 0
+    fraction, chatter = torque_flags(tau, [10.0] * 5)
+    assert fraction[0] == 1.0 and fraction[2] == 1.0 and fraction[4] == 0.0
+    assert 0.0 < fraction[3] < 0.05  # flips often, but at the limit on 4 samples only
+    assert chatter == [False, True, False, False, False]
+    assert torque_flags(tau[:1], [10.0] * 5)[1] == [False] * 5
 
 
 @pytest.fixture(scope='module')

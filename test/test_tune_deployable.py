@@ -122,3 +122,28 @@ def test_a_task_that_does_not_move_a_joint_is_refused_unless_allowed(capsys):
     assert status == 0, err
     status, out, err = run_cli(['rollout', *still, '--allow-still', 'elbow'], capsys)
     assert status == 2 and "argument --allow-still: 'elbow' is not a joint of ur5e" in err
+
+
+def test_rollout_says_where_the_torque_sits_at_its_limit(capsys):
+    from mjopd_ros.core.final_check import torque_flags
+    from mjopd_ros.core.rollout import simulate
+    from mjopd_ros.core.ziegler_nichols import holding_gains
+
+    status, out, _ = run_cli(['rollout', '--robot', 'ur5e', '--duration', '0.3', '--json'],
+                             capsys)
+    report = json.loads(out)
+    profile = robot_profile('ur5e')
+    task = for_robot(robot_model('ur5e'), duration=0.3, control_period=profile.control_period,
+                     sensing=profile.sensing)
+    fraction, chatter = torque_flags(simulate(task, *holding_gains(task)).tau,
+                                     task.robot.torque_limits)
+    assert status == 0 and report['torque'] == {
+        'at_limit_fraction': dict(zip(task.joints, fraction.tolist())),
+        'chatter': [j for j, c in zip(task.joints, chatter) if c]}
+    assert report['units']['cost_terms'] == {'E': 'rad s', 'J': 'rad/s^2', 'T': 'N m s',
+                                             'dT': 'N m'}
+    status, out, _ = run_cli(['rollout', '--robot', 'ur5e', '--duration', '0.3'], capsys)
+    limited = [f'{j} {100 * f:.1f} % of the samples' for j, f in zip(task.joints, fraction)
+               if f > 0]
+    assert limited and out.splitlines()[1] == 'torque at its limit: ' + ', '.join(limited)
+    assert 'raw term dT      N m ' in out and 'unitless' not in out

@@ -8,7 +8,9 @@ from mjopd_ros.cli.controller_options import add_integral_arguments, integral_fr
 from mjopd_ros.cli.options import add_gains_arguments, add_task_arguments, gains_from_args
 from mjopd_ros.cli.options import task_from_args
 from mjopd_ros.cli.task_goal import add_task_goal_argument, write_task_goal_file
+from mjopd_ros.core.final_check import torque_flags
 from mjopd_ros.core.metrics import metrics, UNITS
+from mjopd_ros.core.objective import TERM_UNITS, TERMS
 from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
 from mjopd_ros.core.rollout import simulate
 from mjopd_ros.params.gains import GainsFileError, read_gains_by_joint
@@ -38,8 +40,6 @@ CSV_COLUMNS = csv_columns()
 
 GAIN_UNITS = {'kp': 'N m/rad', 'kd': 'N m s/rad'}
 """Units of the gains in every printout."""
-COST_UNIT = 'unitless'
-"""The cost terms E, J, T, dT of Eq. 14 (normalized) have no unit."""
 
 
 def add_arguments(parser):
@@ -185,11 +185,24 @@ def metrics_text(per_joint):
     for key, unit in UNITS.items():
         lines.append(f'{key:<16} {unit:<12} '
                      + ' '.join(f'{per_joint[j][key]:>{width}.6g}' for j in joints))
-    for term in ('E', 'J', 'T', 'dT'):
-        lines.append(f'{"cost " + term:<16} {COST_UNIT:<12} '
+    for term in TERMS:
+        lines.append(f'{"raw term " + term:<16} {TERM_UNITS[term]:<12} '
                      + ' '.join(f'{per_joint[j]["cost_terms"][term]:>{width}.6g}'
                                 for j in joints))
     return '\n'.join(lines)
+
+
+def torque_text(record, limits, joints):
+    """Return the lines on the torque at its limits: saturation fractions and chatter."""
+    fraction, chatter = torque_flags(record.tau, limits)
+    lines = []
+    if np.any(fraction > 0):
+        lines.append('torque at its limit: ' + ', '.join(
+            f'{j} {100 * f:.1f} % of the samples' for j, f in zip(joints, fraction) if f > 0))
+    lines.extend(f'warning: {j}: the torque chatters at its limits (at the limit on '
+                 f'{100 * f:.0f} % of the samples, changing sign on 10 % or more of the steps)'
+                 for j, f, c in zip(joints, fraction, chatter) if c)
+    return lines
 
 
 def main(args):
@@ -213,11 +226,20 @@ def main(args):
             'robot': task.robot.name, 'joints': list(joints),
             'gains': gains_json(kp, kd, integral, joints),
             'units': {'gains': {'p': GAIN_UNITS['kp'], 'd': GAIN_UNITS['kd']}, **UNITS,
-                      'cost_terms': COST_UNIT},
-            'metrics': per_joint}))
+                      'cost_terms': TERM_UNITS},
+            'metrics': per_joint, 'torque': torque_json(record, task)}))
     else:
         print(f'rollout {record.status}: {record.q.shape[0]} of {record.n_planned} samples; '
               f'{gains_text(kp, kd, joints)}')
+        for line in torque_text(record, task.robot.torque_limits, joints):
+            print(line)
         if per_joint is not None:
             print(metrics_text(per_joint))
     return 0
+
+
+def torque_json(record, task):
+    """Return ``{'at_limit_fraction': {joint: f}, 'chatter': [joints]}`` of a rollout."""
+    fraction, chatter = torque_flags(record.tau, task.robot.torque_limits)
+    return {'at_limit_fraction': {j: float(f) for j, f in zip(task.joints, fraction)},
+            'chatter': [j for j, c in zip(task.joints, chatter) if c]}

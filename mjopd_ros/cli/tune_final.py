@@ -11,12 +11,13 @@ line naming the joints, exit 1).
 
 from mjopd_ros.cli.args import UsageError
 from mjopd_ros.core import ziegler_nichols
+from mjopd_ros.core.final_check import CHATTER_AT_LIMIT
 
 from mjopd_ros.core.reference import NoReferenceError, reference_gains
 from mjopd_ros.core.rollout import simulate
 
-SATURATION_WARNING = 0.05
-"""A joint saturated on more than this fraction of the samples is named in the output."""
+SATURATION_WARNING = CHATTER_AT_LIMIT
+"""A joint at its torque limit on this fraction of the samples or more is named."""
 
 
 def lenient_zn(task, args):
@@ -64,9 +65,11 @@ def warning_lines(summary):
                  else f'{hit["gain"]} on the {hit["bound"]} edge of its search interval')
         lines.append(f'{hit["joint"]}: note: {where}')
     for joint in check['chatter']:
-        lines.append(f'{joint}: warning: the torque chatters between its limits')
+        lines.append(f'{joint}: warning: the torque chatters at its limits (at the limit on '
+                     f'{100 * check["saturated"][joint]:.0f} % of the samples, changing sign '
+                     'on 10 % or more of the steps)')
     for joint, fraction in check['saturated'].items():
-        if fraction > SATURATION_WARNING:
+        if fraction >= SATURATION_WARNING:
             lines.append(f'{joint}: warning: the torque is at its limit on '
                          f'{100 * fraction:.0f} % of the samples')
     plants = check['plants']

@@ -7,11 +7,12 @@ run had its own robust samples). Per joint the result has the Eq. 14 cost (norma
 by the reference gains' rollout on the same plant), the stability margins, and whether
 the torque saturated or chattered:
 
-- **saturated**: the fraction of samples with ``|tau_k| >= SATURATED * limit``;
-- **chatter**: the torque reverses between its limits: the samples with ``|tau_k| >=
-  NEAR_LIMIT * limit``, in time order, change sign at least :data:`CHATTER_REVERSALS`
-  times (one reversal is an acceleration then a braking at the limits; two or more is
-  an oscillation).
+- **saturated**: the fraction of samples with the torque at its limit
+  (``|tau_k| >= (1 - 1e-9) limit``);
+- **chatter** (a loop past its stability limit, bang-bang at the torque limit instead
+  of diverging): at its limit on at least :data:`CHATTER_AT_LIMIT` (5 %) of the samples
+  and changing sign (``tau_k tau_{k-1} < 0``) on at least :data:`CHATTER_FLIPS` (10 %)
+  of the steps. The one definition of both (``mjopd robustness`` counts with it too).
 
 The check passes when the nominal rollout completes and every joint's margins meet the
 constraint; a set that fails it is never written as a gains file.
@@ -27,17 +28,26 @@ import numpy as np
 
 CHECK_PLANTS = 16
 """Sampled plants of the final check when the run had no robust samples."""
-SATURATED = 0.999
-"""A torque at or above this fraction of its limit counts as saturated."""
-NEAR_LIMIT = 0.9
-"""A torque at or above this fraction of its limit counts toward chatter."""
-CHATTER_REVERSALS = 2
-"""Sign changes between saturated episodes that make a joint chatter."""
+AT_LIMIT = 1.0 - 1e-9
+"""A torque at or above this fraction of its limit is at the limit."""
+CHATTER_AT_LIMIT = 0.05
+"""Fraction of samples with the torque at its limit, for chatter (and a saturated joint)."""
+CHATTER_FLIPS = 0.10
+"""Fraction of steps where the torque changes sign, for chatter."""
+
+
+def at_limit_fraction(tau, limits):
+    """Return per joint the fraction of samples of ``tau`` (K, n) at the torque limit."""
+    tau = np.atleast_2d(np.asarray(tau, dtype=float))
+    limits = np.asarray(limits, dtype=float)
+    if tau.shape[0] == 0:
+        return np.zeros(limits.size)
+    return np.mean(np.abs(tau) >= AT_LIMIT * limits, axis=0)
 
 
 def torque_flags(tau, limits):
     """
-    Return ``(saturated_fraction, reversals)`` per joint of a torque record.
+    Return ``(at-limit fraction, chatter)`` per joint of a torque record (module text).
 
     Parameters
     ----------
@@ -48,16 +58,12 @@ def torque_flags(tau, limits):
 
     """
     tau = np.atleast_2d(np.asarray(tau, dtype=float))
-    limits = np.asarray(limits, dtype=float)
-    if tau.shape[0] == 0:
-        return np.zeros(limits.size), np.zeros(limits.size, dtype=int)
-    saturated = np.mean(np.abs(tau) >= SATURATED * limits, axis=0)
-    reversals = np.zeros(limits.size, dtype=int)
-    for j in range(limits.size):
-        near = tau[np.abs(tau[:, j]) >= NEAR_LIMIT * limits[j], j]
-        signs = np.sign(near)
-        reversals[j] = int(np.count_nonzero(signs[1:] != signs[:-1]))
-    return saturated, reversals
+    fraction = at_limit_fraction(tau, limits)
+    if tau.shape[0] < 2:
+        return fraction, [False] * fraction.size
+    flips = np.mean(tau[1:] * tau[:-1] < 0, axis=0)
+    return fraction, [bool(a >= CHATTER_AT_LIMIT and f >= CHATTER_FLIPS)
+                      for a, f in zip(fraction, flips)]
 
 
 @dataclass(frozen=True)
@@ -112,7 +118,7 @@ def _plant_summary(task, gains, reference, weights, plants):
         objective = Objective.from_reference_record(reference.simulate(sampled), weights)
         record = gains.simulate(sampled)
         diverged += int(record.diverged)
-        chatter += int(bool(np.any(torque_flags(record.tau, limits)[1] >= CHATTER_REVERSALS)))
+        chatter += int(any(torque_flags(record.tau, limits)[1]))
         costs.append(_joint_costs(objective, record, task.joints))
     finite = [c for c in costs if all(np.isfinite(v) for v in c.values())]
     cost = {name: None if not finite else {'mean': float(np.mean([c[name] for c in finite])),
@@ -156,7 +162,7 @@ def final_check(task, gains, reference, *, weights=None, margins=None, feasible=
     record = gains.simulate(task)
     reference_record = reference.simulate(task)
     objective = Objective.from_reference_record(reference_record, weights)
-    saturated, reversals = torque_flags(record.tau, task.robot.torque_limits)
+    saturated, chatter = torque_flags(record.tau, task.robot.torque_limits)
     joints = task.joints
     failed = sorted({*([] if feasible is None else [j for j in joints if not feasible[j]])},
                     key=joints.index)
@@ -179,7 +185,7 @@ def final_check(task, gains, reference, *, weights=None, margins=None, feasible=
         'together': None if together is None else {
             'stable': bool(together[0]), 'spectral_radius': float(together[1])},
         'diverged': bool(record.diverged),
-        'chatter': [j for j, r in zip(joints, reversals) if r >= CHATTER_REVERSALS],
+        'chatter': [j for j, c in zip(joints, chatter) if c],
         'saturated': {j: float(f) for j, f in zip(joints, saturated)},
         'plants': _plant_summary(task, gains, reference, weights,
                                  sample_plants(task.robot, plants, seed)),

@@ -20,6 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 
 TERMS = ('E', 'J', 'T', 'dT')
+TERM_UNITS = {'E': 'rad s', 'J': 'rad/s^2', 'T': 'N m s', 'dT': 'N m'}
+"""Units of the raw terms (docs/design.md section 3): E = sum |e| dt, J = sum |jerk| dt,
+T = sum |tau| dt, dT = sum |tau_k - tau_{k-1}|. Normalized terms and the cost have none."""
 NORMALIZATIONS = ('reference', 'none')
 WORST_COST = float('inf')
 

@@ -23,7 +23,8 @@ rollout diverges gives every set an infinite cost there (``reference_diverged``)
 torque limit instead of diverging): a completed rollout chatters when, on some
 joint, the applied torque is at its limit (``|tau_k| >= (1 - 1e-9) limit``) on at
 least :data:`CHATTER_AT_LIMIT` (5 %) of its samples and changes sign
-(``tau_k tau_{k-1} < 0``) on at least :data:`CHATTER_FLIPS` (10 %) of its steps.
+(``tau_k tau_{k-1} < 0``) on at least :data:`CHATTER_FLIPS` (10 %) of its steps
+(:func:`mjopd_ros.core.final_check.torque_flags`, the rule's one definition).
 ``saturated`` counts the completed rollouts with the torque at its limit on at least
 5 % of the samples on some joint, whether or not it changes sign (an arm that the
 controller lets fall away saturates without chattering).
@@ -33,6 +34,8 @@ from dataclasses import dataclass
 import math
 import os
 
+from mjopd_ros.core.final_check import at_limit_fraction, CHATTER_AT_LIMIT, CHATTER_FLIPS
+from mjopd_ros.core.final_check import torque_flags
 from mjopd_ros.core.metrics import metrics, UNITS
 from mjopd_ros.core.objective import Objective
 from mjopd_ros.core.robust import sample_plants, sampled_task
@@ -41,10 +44,6 @@ import numpy as np
 
 SEED_OFFSET = 2 ** 32
 """Added to the evaluation seed: tuning's robust seeds are below it."""
-CHATTER_AT_LIMIT = 0.05
-"""Fraction of samples with the torque at its limit, for saturated chatter."""
-CHATTER_FLIPS = 0.10
-"""Fraction of steps where the torque changes sign, for saturated chatter."""
 METRICS = tuple(UNITS)
 STATS = ('nominal', 'median', 'p90', 'worst')
 TABLE = 'robustness.md'
@@ -100,25 +99,14 @@ def evaluation_plants(robot, samples, seed):
     return sample_plants(robot, samples, int(seed) + SEED_OFFSET)
 
 
-def _at_limit(record, limits):
-    tau = np.asarray(record.tau, dtype=float)
-    return np.mean(np.abs(tau) >= (1.0 - 1e-9) * np.asarray(limits, dtype=float), axis=0)
-
-
 def saturated(record, limits):
     """Return per joint whether the torque is at its limit on >= 5 % of the samples."""
-    return [bool(a >= CHATTER_AT_LIMIT) for a in _at_limit(record, limits)]
+    return [bool(a >= CHATTER_AT_LIMIT) for a in at_limit_fraction(record.tau, limits)]
 
 
 def saturated_chatter(record, limits):
     """Return per joint whether a rollout chatters at the torque limit (module text)."""
-    tau = np.asarray(record.tau, dtype=float)
-    n = tau.shape[1]
-    if tau.shape[0] < 2:
-        return [False] * n
-    flips = np.mean(tau[1:] * tau[:-1] < 0, axis=0)
-    return [bool(a >= CHATTER_AT_LIMIT and f >= CHATTER_FLIPS)
-            for a, f in zip(_at_limit(record, limits), flips)]
+    return torque_flags(record.tau, limits)[1]
 
 
 def _costs(record, objective, n):

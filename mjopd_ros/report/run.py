@@ -17,7 +17,7 @@ appear only for the paper's arm (:func:`run_paper`).
 import math
 
 from mjopd_ros.core.bounds import zn_bounds
-from mjopd_ros.core.objective import TERMS
+from mjopd_ros.core.objective import TERM_UNITS, TERMS
 from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.report.claims import changes_markdown
 from mjopd_ros.report.tables import (entry_gains, fmt_column, fmt_number, pair, paper_arm,
@@ -25,8 +25,6 @@ from mjopd_ros.report.tables import (entry_gains, fmt_column, fmt_number, pair, 
 
 BOUND_TOLERANCE = 0.01
 """A gain within this fraction of its interval's width from an edge hits the bound."""
-
-COST_UNITS = {'E': 'rad s', 'J': 'rad/s^2', 'T': 'N m s', 'dT': 'N m'}
 
 
 def run_joints(run):
@@ -412,7 +410,7 @@ def costs_markdown(run, columns):
              '|' + '---|' * (3 + len(columns))]
     for name, unit, get in [('L', 'normalized' if objective[1] else 'mixed',
                              lambda c, j: rollout_cost(c['metrics'], j, objective))] + [
-            (t, COST_UNITS[t], lambda c, j, t=t: c['metrics'][j]['cost_terms'][t])
+            (t, TERM_UNITS[t], lambda c, j, t=t: c['metrics'][j]['cost_terms'][t])
             for t in TERMS]:
         for joint in run_joints(run):
             cells = fmt_column([get(c, joint) for c in columns])
