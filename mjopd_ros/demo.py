@@ -2,7 +2,7 @@
 The main job: ``mjopd demo [--out runs] [--workers 2]`` (what ``make demo`` runs).
 
 In one command: runs a small in-process reproduction study
-(:mod:`mjopd_ros.study.demo`: 2 seeds over 1, 0.5 and 0.2 ms, both kinds of
+(:mod:`mjopd_ros.study.demo`: 2 seeds over 1, 0.5 and 0.2 ms, every kind of
 search interval, both normalizations) and picks the reading where the most of
 the paper's claims hold, if the graph can tune it within 6 minutes (else the
 best at 1 ms); brings up the worker graphs (as ``mjopd sim``), runs the tuner
@@ -238,6 +238,7 @@ def robot_run(args):
     """
     from mjopd_ros.cli import tune as tune_cli
     from mjopd_ros.cli.args import ArgumentParser
+    from mjopd_ros.cli.margin_options import margin_limits
     from mjopd_ros.cli.options import bounds_choice, task_from_args
     from mjopd_ros.core.bounds import ZN_KD_FACTORS, ZN_KP_FACTORS
 
@@ -258,7 +259,8 @@ def robot_run(args):
     tune_cli.add_arguments(parser)
     tune_args = parser.parse_args(flags)
     task = task_from_args(tune_args)
-    bounds, _ = bounds_choice(tune_args, paper=False)
+    bounds, _ = bounds_choice(tune_args, paper=False,
+                              constrained=margin_limits(tune_args, task) is not None)
     reading = {'control_period': task.control_period, 'substeps': task.substeps,
                'bounds': bounds, 'normalization': tune_args.normalization}
     return tune_cli.tuner_parameters(tune_args, task), reading, task.robot.name

@@ -121,6 +121,8 @@ def _status_text(run):
 
 def report_markdown(run, columns, measured_rollouts, figures, notes=()):
     """Return the text of ``report.md`` (``notes``: lines under the figures)."""
+    from mjopd_ros.report.deployable import final_lines, margins_lines, MARGINS_FIGURE
+
     del measured_rollouts
     lines = ['# MJ-OPD run report', '',
              f'- bag: `{run.path}`',
@@ -130,6 +132,8 @@ def report_markdown(run, columns, measured_rollouts, figures, notes=()):
              f'- layout {run.settings.get("layout")}, written by mjopd '
              f'{run.settings.get("version", "?")}', '']
     lines += summary_markdown(run, columns)
+    lines += final_lines(run.status) + margins_lines(
+        run.status, MARGINS_FIGURE if MARGINS_FIGURE in figures else None)
     lines += ['## Tables I-V', '']
     joints, paper = run_joints(run), run_paper(run)
     if columns:
@@ -151,7 +155,8 @@ def report_markdown(run, columns, measured_rollouts, figures, notes=()):
     from mjopd_ros.report.motion import CAPTION, MOTION_FIGURE
     captions = dict(CAPTIONS, **{MOTION_FIGURE: CAPTION})
     lines += ['## Figures', '']
-    lines += [f'![{captions.get(name, name)}]({name})' for name in figures]
+    lines += [f'![{captions.get(name, name)}]({name})' for name in figures
+              if name != MARGINS_FIGURE]
     lines += [''] + [f'{note}' for note in notes] + ([''] if notes else [])
     lines += rollouts_lines(run) + settings_lines(run.settings)
     return '\n'.join(lines)
@@ -211,6 +216,9 @@ def write_report(run, outdir):
                                   landscape=landscape_data(run, columns), joints=joints)
     motion, note = motion_figure(run, outdir)
     names += motion
+    from mjopd_ros.report.deployable import margins_figure
+    bode = margins_figure(run, outdir)
+    names += [bode] if bode else []
     (outdir / 'report.md').write_text(
         report_markdown(run, columns, measured_rollouts, names, [note] if note else []),
         'utf-8')

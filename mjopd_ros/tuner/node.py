@@ -374,6 +374,9 @@ class Tuner(Node):
                                                                          config.settings)
             extra['evaluations'] = self.tuning.evaluations
             extra['summary'] = self._summary()
+        if self.final is not None:  # The final check of all joints together (section 10).
+            extra.update({key: self.final[key] for key in ('final', 'profile', 'reference')
+                          if key in self.final})
         last = self.recording.last_checkpoint
         if last is not None:
             extra['last_checkpoint'] = {'joint': last['joint'],
