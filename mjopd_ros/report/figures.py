@@ -243,7 +243,8 @@ def _panel(ax, curves, ylabel, clipped=(), compact=False):
     if clipped:
         ax.text(0.99, 0.02, 'off this scale (right column): '
                 + ', '.join(_short(c) for c in sorted(clipped)), transform=ax.transAxes,
-                ha='right', va='bottom', fontsize=6 if compact else 7, color='0.25')
+                ha='right', va='bottom', fontsize=6 if compact else 7, color='0.25',
+                bbox={'facecolor': 'white', 'alpha': 0.8, 'edgecolor': 'none', 'pad': 1.0})
     ax.set_ylabel(ylabel, fontsize=8 if compact else 9)
     ax.grid(True, alpha=0.3)
 
