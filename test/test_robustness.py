@@ -245,6 +245,23 @@ def test_robustness_on_a_urdf_robot_samples_its_payload(capsys):
     assert len(data['sets'][0]['cost']) == 6
     payloads = [p['payload_kg'] for p in data['plants']]
     assert len(set(payloads)) == 3 and all(0 <= m <= 5 for m in payloads)
+    # Each set's margins: the worst over the nominal plant and every sampled one.
+    from mjopd_ros.core.joint_margins import task_margins
+    from mjopd_ros.core.rollout import for_robot
+    from mjopd_ros.robots.models import robot_model
+    from mjopd_ros.robots.profiles import robot_profile
+
+    profile = robot_profile('ur5e')
+    task = for_robot(robot_model('ur5e'), control_period=profile.control_period,
+                     sensing=profile.sensing, duration=float(SHORT[1]))
+    gains = data['sets'][0]['gains']
+    kp, kd = ([gains[j][k] for j in task.joints] for k in 'pd')
+    plants = report.evaluation_plants(task.robot, 3, 0)
+    each = [task_margins(t, kp, kd) for t in [task] + [sampled_task(task, p) for p in plants]]
+    for joint, m in data['sets'][0]['margins'].items():
+        assert m['pm_deg'] == min(e[joint].pm_deg for e in each)
+        assert m['gm_db'] == min(e[joint].gm_db for e in each)
+        assert m['stable'] == all(e[joint].stable for e in each)
 
 
 def test_a_pid_gains_file_runs_with_its_integral(capsys, tmp_path):

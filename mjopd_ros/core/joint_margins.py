@@ -319,3 +319,22 @@ def bandwidth_gains(loops, min_pm_deg=None, min_gm_db=None):
     return BandwidthGains(None, None, None, float(j_max), None,
                           f'{loops.joint}: no bandwidth from {grid[-1]:g} to {grid[0]:.6g} '
                           f'rad/s gives {limits} over the task')
+
+
+def worst_margins(loops_per_plant, kp, kd, ki=None):
+    """
+    Return ``{joint: {'pm_deg', 'gm_db', 'stable'}}``: the worst over several plants.
+
+    ``loops_per_plant`` is a list of :func:`task_loops` results (the nominal plant and
+    sampled ones); PM and GM the lowest over every plant (None when no plant has that
+    crossover), ``stable`` only if every plant's loops are.
+    """
+    out = {}
+    for j, joint in enumerate(loops_per_plant[0]):
+        margins = [joint_margins(loops[joint], float(kp[j]), float(kd[j]),
+                                 0.0 if ki is None else float(ki[j]))
+                   for loops in loops_per_plant]
+        out[joint] = {'pm_deg': _minimum(m.pm_deg for m in margins),
+                      'gm_db': _minimum(m.gm_db for m in margins),
+                      'stable': all(m.stable for m in margins)}
+    return out

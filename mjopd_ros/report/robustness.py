@@ -36,6 +36,7 @@ import os
 
 from mjopd_ros.core.final_check import at_limit_fraction, CHATTER_AT_LIMIT, CHATTER_FLIPS
 from mjopd_ros.core.final_check import torque_flags
+from mjopd_ros.core.joint_margins import task_loops, worst_margins
 from mjopd_ros.core.metrics import metrics, UNITS
 from mjopd_ros.core.objective import Objective
 from mjopd_ros.core.robust import sample_plants, sampled_task
@@ -195,8 +196,10 @@ def evaluate(task, sets, samples, seed, progress=None):
         if progress is not None:
             progress(done, total)
     result_sets, sample_metrics = [], []
+    loops = [task_loops(t) for t in [task] + tasks]
     for s, nominal, out in zip(sets, nominal_records, per_set):
         result, values = _set_result(s, joints, nominal, nominal_objective, out, n)
+        result['margins'] = worst_margins(loops, s.kp, s.kd, s.ki)
         result_sets.append(result)
         sample_metrics.append(values)
     report = {
@@ -275,6 +278,13 @@ def table(report):
     for s in report['sets']:
         lines.append(f'| {s["label"]} | {s["nominal_status"]} | {s["diverged"]} | '
                      f'{s["saturated_chatter"]} | {s["saturated"]} | {s["failed"]} |')
+    lines += ['', 'Stability margins (docs/design.md section 10), the worst over the nominal '
+              'and the sampled plants:', '',
+              '| gains | joint | PM | GM | stable on every plant |', '|---|---|---|---|---|']
+    for s in report['sets']:
+        for joint, m in s.get('margins', {}).items():
+            lines.append(f'| {s["label"]} | {joint} | {_fmt(m["pm_deg"])} deg | '
+                         f'{_fmt(m["gm_db"])} dB | {"yes" if m["stable"] else "NO"} |')
     lines += ['', '| gains | joint | metric | unit | nominal | median | p90 | worst |',
               '|---|---|---|---|---|---|---|---|']
     for s in report['sets']:
