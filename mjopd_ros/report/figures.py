@@ -343,8 +343,9 @@ def _own_panel(ax, own, text, compact):
         ax.text(0.5, 0.5, 'every rollout on the common scale', ha='center', va='center',
                 transform=ax.transAxes, fontsize=7, color='0.4')
         return
-    for label, t, y in own:
-        ax.plot(t, y, label=label, **STYLES.get(label, {'linewidth': 1.0}))
+    for label, t, y in own:  # Alone on its axis: opaque, at least 1 pt wide.
+        style = dict(STYLES.get(label, {}), alpha=1.0)
+        ax.plot(t, y, label=label, **dict(style, linewidth=max(1.0, style.get('linewidth', 1))))
     ax.set_title(', '.join(_short(c[0]) for c in own) + f': {text}, own scale',
                  fontsize=7 if compact else 8)
     ax.grid(True, alpha=0.3)
