@@ -147,3 +147,23 @@ def test_rollout_says_where_the_torque_sits_at_its_limit(capsys):
                if f > 0]
     assert limited and out.splitlines()[1] == 'torque at its limit: ' + ', '.join(limited)
     assert 'raw term dT      N m ' in out and 'unitless' not in out
+
+
+@pytest.mark.ros
+def test_the_tuner_node_tunes_and_checks_as_mjopd_tune(capsys):
+    from mjopd_ros.cli.args import ArgumentParser
+    from mjopd_ros.cli.options import task_from_args
+    from mjopd_ros.cli.tune import add_arguments, tuner_parameters
+    from mjopd_ros.tuner.run import run_tuner
+
+    argv = ['--robot', 'ur5e', '--population', '6', '--generations', '4']  # a margin hit
+    parser = ArgumentParser()
+    add_arguments(parser)
+    args = parser.parse_args(argv)
+    parameters = tuner_parameters(args, task_from_args(args))
+    assert parameters['bounds'] == 'margins' and parameters['min_phase_margin'] == 45.0
+    status, node = run_tuner(dict(parameters, backend='inprocess', compare=False))
+    cli_status, out, _ = run_cli(['tune', *argv, '--json', '--sweeps', '1'], capsys)
+    assert status == cli_status == 0
+    assert node.final == json.loads(out)  # the same gains, margins and final check
+    assert any(h['bound'] == 'margin' for h in node.final['at_bound'])

@@ -155,7 +155,7 @@ def tuned_controller(task, args, zn_results):
               f'{summary["evaluations"]} evaluations')
     if summary['at_bound']:
         source += ('; at the edge of its interval: '
-                   + ', '.join(f'{h["joint"]} K{h["gain"]} {h["bound"]}'
+                   + ', '.join(f'{h["joint"]} K{h.get("gain", "")} {h["bound"]}'
                                for h in summary['at_bound']))
     return mj_gains, source
 

@@ -200,8 +200,10 @@ class GaPhase:
     def _warn_not_improved(self):
         """Log one warning per joint whose GA ended no better than the initial gains."""
         tuning = self.tuning
+        for joint, why in tuning.kept_reference.items():
+            self.log.warning(f'{joint}: keeps its reference gains (the GA answer was {why})')
         for joint, better in tuning.improved().items():
-            if better is False:
+            if better is False and joint not in tuning.kept_reference:
                 self.log.warning(
                     f'{joint}: warning: the GA ended no better than the initial gains (its '
                     f'best cost {tuning.results[joint].fun:.6g} is not below theirs, '
@@ -213,6 +215,10 @@ class GaPhase:
         tuning = self.tuning
         bounds = tuning.settings.search_bounds()
         for hit in tuning.at_bound():
+            if hit['bound'] == 'margin':
+                self.log.info(f'{hit["joint"]}: its {hit["margin"].upper()} is at the limit '
+                              'of the margin constraint, which decided the gains')
+                continue
             joint, gain = hit['joint'], hit['gain']
             interval = dict(zip(('p', 'd'), bounds.for_joint(joint)))[gain]
             edge = interval[0] if hit['bound'] == 'lower' else interval[1]
