@@ -11,6 +11,7 @@ written once its best is recorded, after the next batch is queued.
 
 import time
 
+from mjopd_ros.core.constraint import INFEASIBLE_COST
 from mjopd_ros.tuner import progress
 from mjopd_ros.tuner.errors import TunerError
 from mjopd_ros.tuner.pool import Alias, Job, PendingGeneration, queue_order
@@ -148,8 +149,12 @@ class GaPhase:
         rate, eta = self._rate_eta()
         settings = self.config.settings
         ki = f' Ki={best_x[1]:.6g}' if settings.pid else ''
-        self.log.info(f'{joint} generation {generation}/{settings.generations}: best cost '
-                      f'{best:.6g}, mean {mean:.6g}, best Kp={best_x[0]:.6g}{ki} '
+        # Infeasible candidates rank at INFEASIBLE_COST (1 + shortfall): say so, not 1e12.
+        costs = (f'best cost {best:.6g}' if best < INFEASIBLE_COST
+                 else 'no candidate meets the margin constraint yet') + (
+            f', mean {mean:.6g}' if mean < INFEASIBLE_COST else ', some candidates infeasible')
+        self.log.info(f'{joint} generation {generation}/{settings.generations}: {costs}, '
+                      f'best Kp={best_x[0]:.6g}{ki} '
                       f'Kd={best_x[-1]:.6g}, evaluations {tuning.evaluations}, '
                       f'{rate:.2f} rollouts/s, ETA {eta:.0f} s')
         values = {'joint': joint, 'generation': generation, 'best_cost': best,
