@@ -283,3 +283,16 @@ def test_an_empty_nodes_log_is_not_left(tmp_path):
     assert not (tmp_path / 'nodes.log').exists()
     (tmp_path / 'nodes.log').write_text('[INFO] [w0.plant]: rollout diverged\n')
     assert demo.quiet_log(tmp_path / 'nodes.log') == ['nodes.log']
+
+
+def test_the_intervals_searched_are_the_final_status_ones():
+    """Check the report draws the intervals the tuner searched, not the ones it started with."""
+    start = {j: {'p': [0.0, 1e4], 'd': [0.0, 1e3]} for j in JOINT_NAMES}
+    searched = {'joint1': {'p': [0.0, 3935.5], 'd': [0.0, 217.8]},
+                'joint2': {'p': [0.0, 70.3], 'd': [0.0, 1.66]}}
+    run = SimpleNamespace(settings={'bounds': dict(start, kind='fixed')},
+                          status={'bounds': dict(searched, kind='margins')})
+    intervals, kind = run_report.search_intervals(run)
+    assert kind == 'margins' and intervals['joint2'] == {'kp': (0.0, 70.3), 'kd': (0.0, 1.66)}
+    run.status = {}  # Interrupted before the final status: what the run started with.
+    assert run_report.search_intervals(run)[1] == 'fixed'

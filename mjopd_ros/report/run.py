@@ -113,7 +113,9 @@ def search_intervals(run):
     """
     Return ``({joint: {'kp': (lo, hi), 'kd': (lo, hi)}}, kind)`` the run searched.
 
-    From the settings' ``bounds`` (per joint), else the status' ``bounds``, else
+    From the final status' ``bounds`` (per joint: the intervals searched, known once
+    the tuner computed them, e.g. from ZN or the margins), else the settings' (what the
+    run started with), else
     (``bounds: zn`` from our ZN) the recorded ZN gains times the factors, else the
     ``tuning`` settings' ``bounds`` or ``kp_bounds``/``kd_bounds`` box; ``({}, None)``
     when none is recorded.
@@ -121,7 +123,7 @@ def search_intervals(run):
     joints = run_joints(run)
     entry = run.settings.get('bounds')
     status = run.status if isinstance(run.status, dict) else {}
-    for candidate in (entry, status.get('bounds')):
+    for candidate in (status.get('bounds'), entry):
         intervals = _per_joint(candidate, joints)
         if intervals is not None:
             return intervals, candidate.get('kind', 'fixed')
