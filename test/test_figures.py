@@ -145,3 +145,10 @@ def test_landscape_has_every_candidate_and_the_box(tmp_path):
 def test_landscape_without_candidates_still_writes(tmp_path):
     figures.landscape_figure(tmp_path / 'l.png', [], {}, {})
     assert (tmp_path / 'l.png').read_bytes()[:8] == PNG
+
+
+def test_a_rollout_not_drawn_is_named(tmp_path, records):
+    """Check Figs. 5-9 name the comparison rollouts they could not draw, and why."""
+    figure = figures.signal_figure(tmp_path / 'p.png', 5, 'position', 'Position', 'rad',
+                                   records, left_out=['our ZN gains (diverged)'])
+    assert figure.get_suptitle().endswith('\nnot drawn: our ZN gains (diverged)')

@@ -203,18 +203,26 @@ def write_report(run, outdir):
     outdir.mkdir(parents=True, exist_ok=True)
     measured_rollouts = measured(run)
     columns = comparison_columns(run, measured_rollouts)
-    records = {}
+    records, left_out = {}, []
     for label, name in COMPARISON:
         entry = run.rollout(label)
-        if label in FIGURE_LABELS and entry is not None and entry['record'] is not None \
-                and entry['record'].q.shape[0] >= 2 and entry['status'] == 'completed':
+        if label not in FIGURE_LABELS or entry is None:
+            continue
+        if entry['record'] is not None and entry['record'].q.shape[0] >= 2 \
+                and entry['status'] == 'completed':
             records[name] = entry['record']
+        else:
+            left_out.append(f'{name.replace("ours: ", "")} ({entry["status"]})')
     series = figures.cost_series(run.progress, run.candidates)
     joints, paper = run_joints(run), run_paper(run)
     names = figures.write_figures(outdir, records, series,
                                   reference=reference_costs(run, columns),
-                                  landscape=landscape_data(run, columns), joints=joints)
+                                  landscape=landscape_data(run, columns), joints=joints,
+                                  left_out=left_out)
     motion, note = motion_figure(run, outdir)
+    if left_out:
+        note = ' '.join(filter(None, [note, 'Figs. 5-9 draw the comparison rollouts that '
+                                      f'completed; not drawn: {", ".join(left_out)}.']))
     names += motion
     from mjopd_ros.report.deployable import margins_figure
     bode = margins_figure(run, outdir)

@@ -274,7 +274,7 @@ def _rows(records, quantity, joints):
     return rows
 
 
-def signal_figure(path, number, quantity, title, unit, records, joints=None):
+def signal_figure(path, number, quantity, title, unit, records, joints=None, left_out=()):
     """
     Write one of Figures 5-9 and return it: the signal and its tracking error per joint.
 
@@ -296,6 +296,8 @@ def signal_figure(path, number, quantity, title, unit, records, joints=None):
     joints : sequence of str, optional
         The names of the records' columns, in chain order (default:
         :func:`record_joints`); a row each.
+    left_out : sequence of str, optional
+        Comparison rollouts not drawn and why, named in the title.
 
     """
     joints = record_joints(records, joints)
@@ -330,7 +332,8 @@ def signal_figure(path, number, quantity, title, unit, records, joints=None):
     figure.suptitle(f'Fig. {number}: {title} of {_joints_text(joints)}'
                     + (f' ({where}: actual - desired' if quantity != 'torque'
                        else f' ({where}: the first {ZOOM_S:g} s')
-                    + ('; right: off the common scale, on its own)' if apart else ')'),
+                    + ('; right: off the common scale, on its own)' if apart else ')')
+                    + (f'\nnot drawn: {", ".join(left_out)}' if left_out else ''),
                     **({'fontsize': 10} if compact else {}))
     figure.savefig(path, dpi=DPI)
     return figure
@@ -351,7 +354,8 @@ def _own_panel(ax, own, text, compact):
     ax.grid(True, alpha=0.3)
 
 
-def write_figures(outdir, records, series, reference=None, landscape=None, joints=None):
+def write_figures(outdir, records, series, reference=None, landscape=None, joints=None,
+                  left_out=()):
     """
     Write Figures 4-9 and the cost landscape into ``outdir``; return their file names.
 
@@ -370,12 +374,16 @@ def write_figures(outdir, records, series, reference=None, landscape=None, joint
         (and its ``joints``).
     joints : sequence of str, optional
         The joints in chain order (default: each figure's from its data).
+    left_out : sequence of str, optional
+        The comparison rollouts not in ``records`` and why (e.g. 'our ZN gains
+        (diverged)'), named under Figures 5-9.
 
     """
     names = figure_names()
     cost_figure(outdir / names[0], series, reference, joints)
     for name, (number, quantity, title, unit) in zip(names[1:], SIGNALS):
-        signal_figure(outdir / name, number, quantity, title, unit, records, joints)
+        signal_figure(outdir / name, number, quantity, title, unit, records, joints,
+                      left_out)
     landscape = landscape or {}
     landscape_figure(outdir / LANDSCAPE_FIGURE, landscape.get('candidates', []),
                      landscape.get('box', {}), landscape.get('marks', {}),
