@@ -47,3 +47,14 @@ def test_the_final_check_section_has_costs_against_the_reference(status):
 def test_a_run_without_a_check_says_so():
     assert 'No margin constraint in this run' in '\n'.join(margins_lines({'summary': {}}))
     assert 'No final check recorded' in '\n'.join(final_lines(None))
+
+
+def test_the_reference_is_named_for_what_it_is():
+    from mjopd_ros.report.deployable import reference_name
+
+    bandwidth = {'source': 'bandwidth', 'bandwidth_scale': 0.522}
+    assert reference_name({'a': bandwidth, 'b': bandwidth}) == \
+        "the bandwidth rule's gains (w x 0.522)"
+    assert reference_name({'a': {'source': 'zn'}, 'b': {'source': 'zn'}}) == 'our ZN gains'
+    assert reference_name({'a': {'source': 'zn'}, 'b': {'source': 'bandwidth'}}) == \
+        "our ZN gains on a; the bandwidth rule's gains on b"

@@ -20,6 +20,26 @@ def _fmt(value, unit, digits=3):
     return 'none' if value is None else f'{value:.{digits}g} {unit}'
 
 
+def reference_name(reference):
+    """
+    Return section 10's reference gains in words, from a final status' ``reference``.
+
+    ``{joint: {'source': 'zn' | 'bandwidth', 'bandwidth_scale'?}}``: "our ZN gains", "the
+    bandwidth rule's gains (w x 0.522)", or which joints have which.
+    """
+    by_source = {}
+    for joint, entry in reference.items():
+        by_source.setdefault(entry.get('source'), []).append(joint)
+    scales = {e.get('bandwidth_scale', 1.0) for e in reference.values()
+              if e.get('source') == 'bandwidth'}
+    scale = '' if scales <= {1.0} else f' (w x {min(scales):.3g})'
+    names = {'zn': 'our ZN gains', 'bandwidth': f"the bandwidth rule's gains{scale}"}
+    if len(by_source) == 1:
+        return names.get(next(iter(by_source)), 'the reference gains')
+    return '; '.join(f'{names.get(source, source)} on {", ".join(joints)}'
+                     for source, joints in by_source.items())
+
+
 def margins_lines(status, figure=None):
     """Return the "Margins" section's lines (the constraint, a table per joint)."""
     summary = (status or {}).get('summary') or {}

@@ -305,6 +305,10 @@ def initial_gains_name(run):
     its ZN phase); else the preset by name (``zn-pd-paper``: the paper's ZN-PD gains) or
     the given gains.
     """
+    status = run.status if isinstance(run.status, dict) else {}
+    if isinstance(status.get('reference'), dict) and status['reference']:
+        from mjopd_ros.report.deployable import reference_name
+        return reference_name(status['reference'])
     tuner = run.settings.get('tuner') or {}
     kp = tuner.get('initial_kp') or tuning_settings(run).get('initial_kp') or []
     placeholder = bool(kp) and all(v == 1.0 for v in kp)
