@@ -305,7 +305,8 @@ def initial_gains_name(run):
     its ZN phase); else the preset by name (``zn-pd-paper``: the paper's ZN-PD gains) or
     the given gains.
     """
-    status = run.status if isinstance(run.status, dict) else {}
+    status = getattr(run, 'status', None)
+    status = status if isinstance(status, dict) else {}
     if isinstance(status.get('reference'), dict) and status['reference']:
         from mjopd_ros.report.deployable import reference_name
         return reference_name(status['reference'])
