@@ -17,8 +17,8 @@ STYLES = {
                             'zorder': 2},
     LABELS['zn-pd']: {'color': 'tab:orange', 'linewidth': 1.2, 'linestyle': '-.', 'zorder': 2},
     LABELS['mj-opd']: {'color': 'tab:blue', 'linewidth': 1.3, 'linestyle': '-', 'zorder': 3},
-    LABELS['mj-opd-paper']: {'color': 'tab:green', 'linewidth': 0.8, 'linestyle': ':',
-                             'zorder': 1, 'alpha': 0.6},  # It chatters: the others show.
+    LABELS['mj-opd-paper']: {'color': 'tab:green', 'linewidth': 1.0, 'linestyle': ':',
+                             'zorder': 1, 'alpha': 0.75},  # It chatters: the others show.
 }
 MARKERS = {LABELS['zn-pd-paper']: 's', LABELS['zn-pd']: 'D', LABELS['mj-opd']: '*',
            LABELS['mj-opd-paper']: '^'}
