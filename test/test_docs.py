@@ -148,3 +148,16 @@ def test_readme_length():
     """Check README.md fits on a few screens."""
     lines = len(README.read_text().splitlines())
     assert lines <= README_MAX_LINES, f'README.md has {lines} lines'
+
+
+README_SECTIONS = ['Quick start', 'A two-minute try', 'The main job: `make demo`',
+                   'Your own robot', 'Deploy the gains', 'ROS usage', 'Where to read more']
+
+
+def test_readme_order():
+    """Check README.md's sections in the newcomer's order, a picture from a run first."""
+    text = README.read_text()
+    assert re.findall(r'^## (.+)$', text, re.MULTILINE) == README_SECTIONS
+    first = text.split('\n## ')[0]
+    assert re.search(r'!\[[^\]]+\]\(docs/images/[^)]+\.png\)', first)
+    assert '`make demo`' in first and '`make test`' in text.split('\n## ')[1]
