@@ -43,6 +43,7 @@ LABELS = {
     'zn-pd': 'ours: our ZN gains',
     'mj-opd': 'ours: MJ-OPD (tuned)',
     'mj-opd-paper': 'ours: paper MJ-OPD gains',
+    'maker': "ours: the maker's example gains",
 }
 """Column name of each role (rollout label); one scheme in every table and figure."""
 

@@ -45,6 +45,20 @@ def robot_path(name):
     raise FileNotFoundError(f'robot {name!r}: none of {[str(c) for c in candidates]} exists')
 
 
+def maker_gains_path(name):
+    """
+    Return the path of a shipped robot's maker example gains, or None if it has none.
+
+    ``robots/<name>.maker.gains.yaml`` beside its URDF: a gains file of the gains its
+    maker publishes in an example (the source named in the file), the "maker" comparison
+    of a tuning run on that robot.
+    """
+    if name not in SHIPPED:
+        return None
+    path = robot_path(name).with_name(f'{name}.maker.gains.yaml')
+    return path if path.is_file() else None
+
+
 def load_robot(name):
     """Return the :class:`~mjopd_ros.core.chain.ChainRobot` of a shipped robot."""
     return load_urdf(robot_path(name).read_text(), name=name)

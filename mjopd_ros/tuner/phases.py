@@ -10,8 +10,9 @@ from mjopd_ros.client.worker import RolloutError
 from mjopd_ros.config.tuner import SERVICE_TIMEOUT
 from mjopd_ros.config.tuner_controller import zn_table
 from mjopd_ros.core import gains as core_gains
-from mjopd_ros.params.gains import write_gains
+from mjopd_ros.params.gains import read_gains_by_joint, write_gains
 from mjopd_ros.params.ros2_control import ExportError, task_context, write_jtc
+from mjopd_ros.robots.catalog import maker_gains_path
 from mjopd_ros.tuner import workers as graphs
 from mjopd_ros.tuner.errors import TunerError
 from mjopd_ros.tuner.pool import Job
@@ -57,7 +58,20 @@ def comparisons(config, zn, tuning):
     if config.paper:  # The paper's gains are its arm's.
         out += [('zn-pd-paper', core_gains.preset('zn-pd-paper'), None),
                 ('mj-opd-paper', core_gains.preset('mj-opd-paper'), None)]
-    return out
+    maker = maker_gains(config.robot, joints)
+    return out + ([] if maker is None else [('maker', maker, None)])
+
+
+def maker_gains(robot, joints):
+    """Return ``(kp, kd)`` of a shipped robot's maker example gains, or None."""
+    path = None if robot is None else maker_gains_path(getattr(robot, 'name', ''))
+    if path is None:
+        return None
+    gains = read_gains_by_joint(path)
+    if sorted(gains) != sorted(joints):
+        return None
+    kp = tuple(float(gains[j]['p']) for j in joints)
+    return kp, tuple(float(gains[j]['d']) for j in joints)
 
 
 async def compare_phase(runner, rollouts):

@@ -1,8 +1,8 @@
 # The Panda's joint impedance gains of Franka's own example, for comparison with ours:
 # libfranka examples/joint_impedance_control.cpp (k_gains stiffness N m/rad, d_gains
 # damping N m s/rad), the same values in franka_ros's joint impedance example controller.
-# Use: mjopd margins --robot panda --gains-file robots/panda.franka-example.gains.yaml
-#      mjopd robustness --robot panda --gains-file robots/panda.franka-example.gains.yaml
+# Use: mjopd margins --robot panda --gains-file robots/panda.maker.gains.yaml
+#      mjopd robustness --robot panda --gains-file robots/panda.maker.gains.yaml
 #        --gains-file <your tuned gains>
 /**/pd_controller:
   ros__parameters:
