@@ -37,7 +37,9 @@ def test_ur5e_run_takes_tune_parameters():
     assert robot == 'ur5e'
     assert parameters == _tune_parameters(['--robot', 'ur5e', '--mode', 'zn+ga', '--seed', '3'])
     assert parameters['robot'] == 'ur5e' and parameters['mode'] == 'zn+ga'
-    assert reading == {'control_period': 0.001, 'substeps': 1, 'bounds': 'zn',
+    # The UR5e's profile (500 Hz); its intervals are the margin region (docs/design.md
+    # section 10).
+    assert reading == {'control_period': 0.002, 'substeps': 1, 'bounds': 'margins',
                        'normalization': 'reference'}
 
 

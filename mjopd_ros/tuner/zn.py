@@ -59,9 +59,12 @@ async def zn_phase(runner, task, log):
     experiments = [ziegler_nichols.UltimateGainExperiment(
         task, j, step=config.zn_step, duration=config.zn_duration, hold_gains=hold)
         for j in range(len(joints))]
+    held = (f'the other joint held by {config.zn_hold_gains}' if config.paper
+            and (config.initial_from_zn or not config.settings.pid)
+            else 'the other joints held by their holding gains' if config.initial_from_zn
+            else 'the other joints held by the initial gains')
     log.info(f'Ziegler-Nichols: Kd = 0, set-point step {config.zn_step:g} rad, '
-             f'{config.zn_duration:g} s rollouts, the other joint held by '
-             f'{config.zn_hold_gains}')
+             f'{config.zn_duration:g} s rollouts, {held}')
     if runner.inprocess:
         results = [await drive(runner, e, joints[e.joint]) for e in experiments]
     else:  # One executor task per joint: the joints' rollouts run on the workers at once.
