@@ -167,3 +167,19 @@ def test_the_tuner_node_tunes_and_checks_as_mjopd_tune(capsys):
     assert status == cli_status == 0
     assert node.final == json.loads(out)  # the same gains, margins and final check
     assert any(h['bound'] == 'margin' for h in node.final['at_bound'])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('robot', ['ur5e', 'panda'])
+def test_every_shipped_robots_default_tune_passes_on_every_sampled_plant(robot, capsys):
+    status, out, err = run_cli(['tune', '--robot', robot, '--json'], capsys)
+    assert status == 0, err
+    summary = json.loads(out)
+    final = summary['final']
+    assert final['status'] == 'passed' and final['together']['stable']
+    assert final['plants']['count'] == 16
+    assert final['plants']['diverged'] == final['plants']['chatter'] == 0
+    assert final['chatter'] == [] and not final['diverged']
+    for joint, m in final['margins'].items():
+        assert m['stable'] and m['pm_deg'] >= 45.0 and (m['gm_db'] is None or m['gm_db'] >= 6)
+        assert final['cost'][joint] <= final['reference_cost'][joint]
