@@ -58,3 +58,19 @@ def test_the_reference_is_named_for_what_it_is():
     assert reference_name({'a': {'source': 'zn'}, 'b': {'source': 'zn'}}) == 'our ZN gains'
     assert reference_name({'a': {'source': 'zn'}, 'b': {'source': 'bandwidth'}}) == \
         "our ZN gains on a; the bandwidth rule's gains on b"
+
+
+def test_the_summary_flags_what_the_final_check_found(status):
+    from mjopd_ros.report.deployable import summary_flag
+
+    final = status['final']
+    assert summary_flag(final)[0].startswith('Final check of all joints together passed')
+    bad = dict(final, status='failed', reasons=['margins below the constraint: j'],
+               chatter=['j'], saturated={'j': 0.25},
+               plants=dict(final['plants'], diverged=2))
+    line = summary_flag(bad)[0]
+    assert line.startswith('**Warning:** the final check failed (margins below the '
+                           'constraint: j); j chatters at its torque limits; j at its '
+                           'torque limit on 25 % of the samples; 2 of 16 sampled plants '
+                           'diverged')
+    assert summary_flag(None) == []

@@ -40,6 +40,25 @@ def reference_name(reference):
                      for source, joints in by_source.items())
 
 
+def summary_flag(final):
+    """Return the summary's line on the final check: failed, chatter, saturation, or fine."""
+    if not final:
+        return []
+    flags = [f'{joint} chatters at its torque limits' for joint in final['chatter']]
+    flags += [f'{joint} at its torque limit on {100 * f:.0f} % of the samples'
+              for joint, f in final['saturated'].items() if f >= 0.05]
+    plants = final['plants']
+    flags += [f'{plants[key]} of {plants["count"]} sampled plants {what}'
+              for key, what in (('diverged', 'diverged'), ('chatter', 'chattered'))
+              if plants[key]]
+    if final['status'] != 'passed':
+        flags.insert(0, 'the final check failed (' + '; '.join(final['reasons']) + ')')
+    if flags:
+        return ['**Warning:** ' + '; '.join(flags) + ' (see Final check).', '']
+    return ['Final check of all joints together passed: no chatter, no saturation, no '
+            f'sampled plant lost of {plants["count"]}.', '']
+
+
 def margins_lines(status, figure=None):
     """Return the "Margins" section's lines (the constraint, a table per joint)."""
     summary = (status or {}).get('summary') or {}

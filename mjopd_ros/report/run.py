@@ -326,22 +326,27 @@ def initial_gains_name(run):
 
 
 def _cost_lines(run, columns):
-    final = final_costs(run)
-    ref = reference_costs(run, columns)
+    checked = (run.status or {}).get('final') if isinstance(run.status, dict) else None
+    final = checked['cost'] if checked else final_costs(run)
+    ref = checked['reference_cost'] if checked else reference_costs(run, columns)
     if not final:
         return []
     settings = tuning_settings(run)
+    what = ('of the final set, all joints together (the final check)' if checked
+            else 'best of the last generation')
     lines = [f'Cost L of Eq. 14 (normalization {settings.get("normalization", "?")}), '
-             f'best of the last generation against the reference: the initial gains '
+             f'{what}, against the reference: the initial gains '
              f'({initial_gains_name(run)}), where the GA starts.', '',
-             '| joint | reference cost | final best cost | change |', '|---|---|---|---|']
+             f'| joint | reference cost | {"final" if checked else "final best"} cost | change |',
+             '|---|---|---|---|']
     for joint in run_joints(run):
         if joint in final:
             r = ref.get(joint)
             change = percent(final[joint] / r) if r else '-'
             lines.append(f'| {joint} | {fmt_number(r)} | {fmt_number(final[joint])} | '
                          f'{change} |')
-    return lines + ['']
+    from mjopd_ros.report.deployable import summary_flag
+    return lines + [''] + summary_flag(checked)
 
 
 def _notes(run, columns):
