@@ -276,6 +276,11 @@ def main_node(args):
             sys.stdout.flush()
             os.dup2(saved_stdout, 1)
             os.close(saved_stdout)
+    return node_output(args, status, node, stop)
+
+
+def node_output(args, status, node, stop):
+    """Print what a tuner node run ended with; return the exit status."""
     if stop.reason is not None:
         print(f'mjopd tune: interrupted by {stop.reason}'
               + (f'; bag {node.bag_path} closed' if node is not None and node.bag_path else ''),
