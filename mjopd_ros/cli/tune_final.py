@@ -61,8 +61,10 @@ def warning_lines(summary):
             lines.append(f'{joint}: warning: final cost {check["cost"][joint]:.4g} is not '
                          f'below the reference gains\' {check["reference_cost"][joint]:.4g}')
     for hit in summary.get('at_bound', []):
-        where = (f'at its {hit["margin"].upper()} limit' if hit['bound'] == 'margin'
-                 else f'{hit["gain"]} on the {hit["bound"]} edge of its search interval')
+        where = (f'its {"phase" if hit["margin"] == "pm" else "gain"} margin is at the '
+                 "constraint's limit (the constraint, not Eq. 14, decided its gains)"
+                 if hit['bound'] == 'margin'
+                 else f'K{hit["gain"]} on the {hit["bound"]} edge of its search interval')
         lines.append(f'{hit["joint"]}: note: {where}')
     for joint in check['chatter']:
         lines.append(f'{joint}: warning: the torque chatters at its limits (at the limit on '
