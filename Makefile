@@ -29,8 +29,12 @@ $(VENV)/.stamp: requirements.txt setup.py setup.cfg package.xml | $(VPY)
 	touch $@
 
 # pytest exits 5 when it collects nothing; any non-zero exit fails the target.
+# pytest-xdist runs the tests in TEST_WORKERS processes (auto: one per CPU), each in a ROS
+# domain of its own (test/conftest.py), one test module per worker at a time (its
+# module-scoped graph comes up once); it prints the 15 slowest tests (docs/testing.md).
+TEST_WORKERS ?= auto
 test: venv
-	$(VPY) -m pytest test -q $(PYTEST_ARGS)
+	$(VPY) -m pytest test -q -n $(TEST_WORKERS) --dist loadfile --durations=15 $(PYTEST_ARGS)
 
 # The main job: worker graphs, ZN and the GA through the graph, bag, report (runs/<timestamp>/).
 # DDS stays on this machine unless ROS_AUTOMATIC_DISCOVERY_RANGE says otherwise.

@@ -1,6 +1,9 @@
 """
 Session-wide test settings: an isolated ROS 2 domain and a check for leaked processes.
 
+Under pytest-xdist (``make test``) every worker gets a ROS domain of its own and checks
+its own child processes; the controller, which runs no test, reserves the workers'
+domains and fails the run when a worker reports a leftover process.
 Fixtures for particular tests live in their own modules (e.g. test/graph_fixtures.py).
 """
 
@@ -8,30 +11,89 @@ import os
 import signal
 import time
 
-from domains import reserve_domain, try_reserve
+from domains import reserve_domain, try_reserve, worker_domains
 import pytest
 
-# Set before any test module can import rclpy: each test session gets its own DDS domain
-# (MJOPD_TEST_DOMAIN_ID pins it), reserved against the other sessions on this machine
-# (test/domains.py), and discovery never leaves this host.
-if os.environ.get('MJOPD_TEST_DOMAIN_ID'):
-    TEST_DOMAIN_ID = os.environ['MJOPD_TEST_DOMAIN_ID']
-    try_reserve(int(TEST_DOMAIN_ID))
-else:
-    TEST_DOMAIN_ID = str(reserve_domain())
-os.environ['ROS_DOMAIN_ID'] = TEST_DOMAIN_ID
+DOMAIN_KEY = 'mjopd_ros_domain_id'
+"""The key of an xdist worker's ``workerinput`` that carries its domain."""
+
+LEFTOVERS_KEY = 'mjopd_ros_leftovers'
+"""The key of an xdist worker's ``workeroutput`` that names the processes it left."""
+
+TEST_DOMAIN_ID = None
+"""This process's domain (a string); None in an xdist controller, which runs no test."""
+
+_worker_domains = {}  # xdist controller: worker id -> domain, reserved for the session
+_worker_leftovers = []  # xdist controller: the leftover messages the workers reported
+
+# Discovery never leaves this host (set before any test module can import rclpy).
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 
+def _is_xdist_controller(config):
+    """Say whether this process hands tests to xdist workers (and runs none itself)."""
+    return (not hasattr(config, 'workerinput') and config.pluginmanager.hasplugin('xdist')
+            and config.getoption('dist', 'no') != 'no' and bool(config.getoption('tx', None)))
+
+
+def pytest_configure(config):
+    """
+    Choose this process's ROS domain before any test module is collected.
+
+    A plain session reserves a random domain (MJOPD_TEST_DOMAIN_ID pins it) against the
+    other sessions on this machine (test/domains.py). An xdist controller reserves one per
+    worker (gwN gets MJOPD_TEST_DOMAIN_ID + N when it is set); a worker takes its own.
+    """
+    global TEST_DOMAIN_ID
+    pinned = os.environ.get('MJOPD_TEST_DOMAIN_ID') or None
+    if hasattr(config, 'workerinput') and DOMAIN_KEY in config.workerinput:
+        TEST_DOMAIN_ID = config.workerinput[DOMAIN_KEY]
+    elif _is_xdist_controller(config):
+        try:
+            _worker_domains.update(worker_domains(len(config.getoption('tx')), pinned))
+        except ValueError as error:
+            raise pytest.UsageError(str(error)) from None
+        return
+    elif pinned:
+        TEST_DOMAIN_ID = pinned
+        try_reserve(int(TEST_DOMAIN_ID))
+    else:
+        TEST_DOMAIN_ID = str(reserve_domain())
+    os.environ['ROS_DOMAIN_ID'] = TEST_DOMAIN_ID
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node):
+    """Hand an xdist worker its domain (a restarted worker, with a new id, draws a new one)."""
+    workerid = node.workerinput['workerid']
+    if workerid not in _worker_domains:
+        _worker_domains[workerid] = reserve_domain()
+    node.workerinput[DOMAIN_KEY] = str(_worker_domains[workerid])
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node, error):
+    """Keep what an xdist worker reports about the processes its tests left running."""
+    del error
+    message = getattr(node, 'workeroutput', {}).get(LEFTOVERS_KEY)
+    if message:
+        _worker_leftovers.append(f'[{node.workerinput["workerid"]}] {message}')
+
+
 def pytest_report_header(config):
-    """Say which ROS domain the session uses (a failure can then be matched to it)."""
+    """Say which ROS domain the session (or each xdist worker) uses."""
     del config
+    if TEST_DOMAIN_ID is None:
+        domains = ' '.join(f'{w}={d}' for w, d in sorted(_worker_domains.items(),
+                                                         key=lambda item: int(item[0][2:])))
+        return f'ROS_DOMAIN_ID per xdist worker: {domains}; ' \
+               f'ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST'
     return f'ROS_DOMAIN_ID={TEST_DOMAIN_ID} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST'
 
 
 @pytest.fixture(scope='session', autouse=True)
 def ros_test_environment():
-    """Yield the ROS environment the session runs in (set when this module was imported)."""
+    """Yield the ROS environment the session (or xdist worker) runs in (pytest_configure)."""
     yield {
         'ROS_DOMAIN_ID': os.environ['ROS_DOMAIN_ID'],
         'ROS_AUTOMATIC_DISCOVERY_RANGE': os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'],
@@ -93,8 +155,23 @@ def _leftovers():
             if not _is_resource_tracker(pid)}
 
 
+def _fail_session(session, message):
+    """Print ``message`` as an error line and make the session fail."""
+    reporter = session.config.pluginmanager.get_plugin('terminalreporter')
+    if reporter is not None:
+        reporter.write('\n')  # End the progress line.
+        reporter.write_line(f'ERROR: {message}', red=True)
+    else:
+        print(f'ERROR: {message}')
+    session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
 def pytest_sessionfinish(session, exitstatus):
     """Fail the run if the tests left child processes running, then end them."""
+    if _is_xdist_controller(session.config):  # Its children are the workers.
+        for message in _worker_leftovers:
+            _fail_session(session, message)
+        return
     deadline = time.monotonic() + 2.0  # Grace for children that are already exiting.
     leftovers = _leftovers()
     while leftovers and time.monotonic() < deadline:
@@ -104,15 +181,11 @@ def pytest_sessionfinish(session, exitstatus):
         return
     listing = ', '.join(f'{n} (pid {pid})' for pid, n in sorted(leftovers.items()))
     message = f'test session left {len(leftovers)} child process(es) running: {listing}'
-    reporter = session.config.pluginmanager.get_plugin('terminalreporter')
-    if reporter is not None:
-        reporter.write('\n')  # End the progress line.
-        reporter.write_line(f'ERROR: {message}', red=True)
-    else:
-        print(f'ERROR: {message}')
     for pid in leftovers:
         try:
             os.kill(pid, signal.SIGKILL)
         except OSError:
             pass
-    session.exitstatus = pytest.ExitCode.TESTS_FAILED
+    if hasattr(session.config, 'workeroutput'):  # An xdist worker: the controller reports.
+        session.config.workeroutput[LEFTOVERS_KEY] = message
+    _fail_session(session, message)
