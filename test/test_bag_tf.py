@@ -78,5 +78,7 @@ def test_bag_records_the_urdf_and_the_tool_frame_from_tf(ur5e_bag):
         expected = data.oMf[base].actInv(data.oMf[tool]).translation
         worst = max(worst, float(np.max(np.abs(got - expected))))
     assert worst < 1e-9, worst
-    assert record.q.shape == (301, 6)
+    # The whole task at the UR5e's 500 Hz (its profile): duration / 2 ms + 1 samples.
+    assert record.q.shape == (int(round(run.task.duration / 0.002)) + 1, 6)
+    assert run.task.control_period == 0.002
     assert {t.header.frame_id for t in msg.transforms} <= set(frames)

@@ -26,9 +26,9 @@ def test_evaluate_a_ur5e_bag(tmp_path):
     done = subprocess.run([sys.executable, '-m', 'mjopd_ros.cli', 'evaluate', str(bag),
                            '--out', str(out)], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
-    assert done.stdout.startswith(f'wrote 11 files to {out}')
+    assert done.stdout.startswith(f'wrote 12 files to {out}')
     for name in ('fig4_cost.png', 'fig5_position.png', 'fig9_torque.png', 'cost_landscape.png',
-                 'motion.png'):
+                 'motion.png', 'margins.png'):
         assert (out / name).read_bytes()[:8] == PNG, name
     tables = json.loads((out / 'tables.json').read_text())
     kp_rows = [r['joint'] for r in tables['rows'] if r['quantity'] == 'Kp']

@@ -21,14 +21,15 @@ default grid needs about 4.1e8).
 from dataclasses import dataclass
 import math
 
-from mjopd_ros.core.bounds import KINDS
 from mjopd_ros.core.objective import NORMALIZATIONS
 from mjopd_ros.core.sensing import PRESETS as SENSING  # noqa: F401 - the axis choices
 
 MAX_RK4_STEP = 0.25e-3
 """Largest RK4 step (s) the chosen substeps allow."""
 DEFAULT_PERIODS = (0.001, 0.0005, 0.0002, 0.0001)
-DEFAULT_BOUNDS = KINDS
+DEFAULT_BOUNDS = ('fixed', 'zn')
+"""The search intervals the study reads: the paper's box and multiples of its ZN gains (the
+margin region, ``margins``, is a URDF robot's: the paper's arm has no constraint)."""
 DEFAULT_NORMALIZATIONS = NORMALIZATIONS
 DEFAULT_SEEDS = (0, 1, 2, 3, 4)
 DEFAULT_SENSING = ('ideal',)
