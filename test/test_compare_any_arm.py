@@ -49,7 +49,7 @@ def test_ur5e_tables_have_a_row_per_joint_and_no_paper_columns(capsys):
     assert data['paper'] == {}
     assert all(r['paper'] == {'ZN-PD': None, 'MJ-OPD': None} for r in data['rows'])
     assert list(data['zn']) == list(UR5E)
-    assert 'zn bounds (ours ZN gains' in data['mj_opd_source']
+    assert 'margins bounds (the margin-feasible region' in data['mj_opd_source']
     # The GA is mjopd tune's: the same gains.
     tuned = _json(['tune', '--robot', 'ur5e', *SMALL, '--json'], capsys)['gains']
     mj = data['columns'][1]

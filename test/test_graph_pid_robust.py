@@ -79,21 +79,27 @@ def test_graph_robust_pid_writes_the_export_and_the_warnings_as_inprocess(tmp_pa
 
 
 def test_graph_warns_when_a_joint_ended_no_better(tmp_path):
-    """The tuner's log names each joint whose GA ended no better (issue 19 item 5)."""
+    """
+    The tuner's log names each joint whose GA ended no better (issue 19 item 5).
+
+    With the margin constraint (docs/design.md section 10) such a joint keeps its
+    reference gains, and both backends say so first.
+    """
     args = ['--robot', 'ur5e', '--robust-samples', '3', '--robust-aggregate', 'worst',
-            '--robust-seed', '7', *SMALL]
+            '--robust-seed', '7', '--sweeps', '1', *SMALL]
     expected = [line for line in _tune(*args, json_out=False).splitlines()
-                if 'ended no better' in line]
+                if 'kept its reference gains' in line]
     assert expected
     argv = [sys.executable, '-m', 'mjopd_ros.cli', 'tune', '--backend', 'graph', '--workers',
             '1', *args]
     done = subprocess.run(argv, capture_output=True, text=True, timeout=400)
     assert done.returncode == 0, done.stderr[-3000:]
-    assert [line for line in done.stdout.splitlines() if 'ended no better' in line] == expected
+    assert [line for line in done.stdout.splitlines()
+            if 'kept its reference gains' in line] == expected
     for line in expected:
         joint = line.split(':')[0]
-        assert f'[tuner]: {joint}: warning: the GA ended no better than the initial gains' \
-            in done.stderr, done.stderr[-3000:]
+        assert f'[tuner]: {joint}: keeps its reference gains' in done.stderr, \
+            done.stderr[-3000:]
 
 
 def test_the_tuner_tunes_the_robot_its_first_worker_describes(tmp_path):

@@ -11,6 +11,7 @@ import json
 
 from mjopd_ros.cli.args import UsageError
 from mjopd_ros.cli.controller_options import add_integral_arguments, add_tuning_arguments
+from mjopd_ros.cli.margin_options import add_margin_arguments, constraint_from_args
 from mjopd_ros.cli.options import add_ga_arguments, add_gains_arguments, add_task_arguments
 from mjopd_ros.cli.options import bounds_choice, gains_from_args, settings_from_args
 from mjopd_ros.cli.options import task_from_args
@@ -45,6 +46,7 @@ def add_arguments(parser):
                         aliases=('--initial-gains', '--hold-gains'))
     add_ga_arguments(p)
     add_tuning_arguments(p)
+    add_margin_arguments(p, sweeps=False)
     add_integral_arguments(p)
     add_task_arguments(p)
 
@@ -108,6 +110,8 @@ def bounds_text(settings, args, paper=True):
     """Return e.g. ``'zn bounds (paper ZN gains x Kp 0.1-10, Kd 0.1-30)'``."""
     bounds = settings.search_bounds()
     pid = bounds.ki is not None
+    if bounds.kind == 'margins':
+        return 'margins bounds (the margin-feasible region, docs/design.md section 10)'
     if bounds.kind == 'fixed':
         names = ('Kp', 'Ki', 'Kd') if pid else ('Kp', 'Kd')
         return 'fixed bounds (' + ', '.join(
@@ -132,16 +136,28 @@ def check_integral_flags(args):
 
 def tuned_controller(task, args, zn_results):
     """Run the GA as ``mjopd tune`` does; return ``((kp, kd[, integral]), source text)``."""
+    from mjopd_ros.cli.tune import initial_settings
+
     paper = is_paper(task)
     pid = args.controller == 'pid'
-    zn_gains = zn_ki = None
-    if pid or not paper or (args.bounds == 'zn' and args.zn_source == 'ours'):
-        # Our ZN gives the intervals (and, for a URDF robot or PID, the initial gains).
-        kp, kd, integral = zn_controller(task, zn_results, pid)
-        zn_gains = (kp, kd)
-        zn_ki = None if integral is None else tuple(integral[0])
-    settings = settings_from_args(args, None, zn_gains, task=task, zn_ki=zn_ki)
-    summary = tune_inprocess(task, settings).summary()
+    constraint = constraint_from_args(args, task)
+    if constraint is not None and not paper:
+        # A URDF robot's GA as mjopd tune runs it: the reference and the margin region.
+        settings, _ = initial_settings(args, task, constraint)
+    else:
+        zn_gains = zn_ki = None
+        if pid or not paper or (args.bounds == 'zn' and args.zn_source == 'ours'):
+            # Our ZN gives the intervals (and, for a URDF robot or PID, the initial gains).
+            kp, kd, integral = zn_controller(task, zn_results, pid)
+            zn_gains = (kp, kd)
+            zn_ki = None if integral is None else tuple(integral[0])
+        settings = settings_from_args(args, None, zn_gains, task=task, zn_ki=zn_ki,
+                                      constraint=constraint)
+    try:
+        summary = tune_inprocess(task, settings, constraint=constraint).summary()
+    except ValueError as exc:  # The reference rollout of the initial gains diverged.
+        raise UsageError(f'argument --kp: {exc}; expected initial gains (--kp/--kd, --gains) '
+                         'that complete the task') from None
     gains = summary['gains']
     joints = task.joints
     mj_gains = (tuple(gains[j]['p'] for j in joints), tuple(gains[j]['d'] for j in joints))

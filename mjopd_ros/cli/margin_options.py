@@ -51,8 +51,8 @@ def _sweeps(text):
     return value
 
 
-def add_margin_arguments(parser):
-    """Add ``--min-phase-margin``, ``--min-gain-margin`` and ``--sweeps``."""
+def add_margin_arguments(parser, sweeps=True):
+    """Add ``--min-phase-margin``, ``--min-gain-margin`` and (``sweeps``) ``--sweeps``."""
     group = parser.add_argument_group('stability margins (docs/design.md section 10)')
     group.add_argument('--min-phase-margin', type=_limit('min_phase_margin', MAX_PM_DEG, 'deg'),
                        default=None, metavar='DEG',
@@ -63,6 +63,8 @@ def add_margin_arguments(parser):
                        default=None, metavar='DB',
                        help=f'the least gain margin (0 to {MAX_GM_DB:g} dB, or none); default '
                             f"{DEFAULT_MIN_GM_DB:g} for a URDF robot, none for the paper's arm")
+    if not sweeps:
+        return
     group.add_argument('--sweeps', type=_sweeps, default=None, metavar='N',
                        help=f'tune the joints in turn up to N times (1 to {MAX_SWEEPS}), each '
                             'sweep from the last gains, until the final check of all joints '

@@ -6,6 +6,7 @@ graph``, ``--bag`` or ``--resume``.
 """
 
 import argparse
+from dataclasses import replace
 import json
 import os
 import sys
@@ -13,6 +14,7 @@ import sys
 from mjopd_ros.cli.args import add_compose_argument, bad, integer, new_directory, UsageError
 from mjopd_ros.cli.args import writable_file
 from mjopd_ros.cli.controller_options import add_integral_arguments, add_tuning_arguments
+from mjopd_ros.cli.controller_options import integral_from_args
 from mjopd_ros.cli.margin_options import add_margin_arguments, constraint_from_args
 from mjopd_ros.cli.margin_options import DEFAULT_SWEEPS, margin_limits
 from mjopd_ros.cli.options import add_ga_arguments, add_gains_arguments, add_task_arguments
@@ -20,7 +22,7 @@ from mjopd_ros.cli.options import bounds_parameters, gains_from_args, MAX_WORKER
 from mjopd_ros.cli.options import settings_from_args, task_from_args, timeout_type
 from mjopd_ros.cli.options import workers_type
 from mjopd_ros.cli.task_goal import add_task_goal_argument, write_task_goal_file
-from mjopd_ros.cli.tune_final import detail_lines, reference_of, warning_lines
+from mjopd_ros.cli.tune_final import detail_lines, lenient_zn, reference_of, warning_lines
 
 from mjopd_ros.cli.zn import run_zn
 from mjopd_ros.config.tuner_margins import margin_parameters
@@ -186,8 +188,6 @@ def tuner_parameters(args, task=None):
 
 def controller_parameters(args, task):
     """Return the tuner parameters of the controller, robust and export flags."""
-    from mjopd_ros.cli.controller_options import integral_from_args
-
     parameters = {'controller': args.controller, 'robust_samples': args.robust_samples,
                   'robust_aggregate': args.robust_aggregate, 'robust_seed': args.robust_seed,
                   'seed_initial': bool(args.seed_initial)}
@@ -388,9 +388,18 @@ def initial_settings(args, task, constraint):
     zn_gains = zn_ki = reference = None
     pid = args.controller == 'pid'
     paper = isinstance(task.robot, RobotModel)
-    if constraint is not None and not pid and not paper and args.kp is None:
-        reference = reference_of(task, args, constraint)
+    if constraint is not None and not paper and args.kp is None:
+        results = lenient_zn(task, args)
+        reference = reference_of(task, args, constraint, results)
         zn_gains = (reference.kp, reference.kd)
+        if pid:  # A PD start (Ki = 0, feasible), Ki searched around our ZN-PID Ki.
+            zn_ki = tuple(zn_pid_gains(results[j])[1] if results[j] is not None
+                          else reference.kp[i] for i, j in enumerate(task.joints))
+            settings = settings_from_args(args, zn_gains=zn_gains, task=task, zn_ki=zn_ki,
+                                          constraint=constraint)
+            if integral_from_args(args, task) is None:
+                settings = replace(settings, initial_ki=(0.0,) * len(task.joints))
+            return settings, reference
     elif (pid or not paper) and (args.kp is None or args.bounds != 'fixed'):
         # A URDF robot's (and PID's) initial gains and intervals: our own ZN experiment.
         results = run_zn(task, args)

@@ -36,10 +36,11 @@ def lenient_zn(task, args):
     return results
 
 
-def reference_of(task, args, constraint):
+def reference_of(task, args, constraint, zn_results=None):
     """Return the :class:`~mjopd_ros.core.reference.ReferenceGains` (UsageError if none)."""
+    zn_results = lenient_zn(task, args) if zn_results is None else zn_results
     try:
-        return reference_gains(task, constraint, lenient_zn(task, args))
+        return reference_gains(task, constraint, zn_results)
     except NoReferenceError as exc:
         raise UsageError(f'argument --min-phase-margin: {exc}; expected limits the robot '
                          'can meet (e.g. --min-phase-margin 30) or a slower --control-period'
