@@ -150,13 +150,15 @@ def test_rollout_says_where_the_torque_sits_at_its_limit(capsys):
 
 
 @pytest.mark.ros
-def test_the_tuner_node_tunes_and_checks_as_mjopd_tune(capsys):
+@pytest.mark.parametrize('controller', ['pd', 'pid'])
+def test_the_tuner_node_tunes_and_checks_as_mjopd_tune(controller, capsys):
     from mjopd_ros.cli.args import ArgumentParser
     from mjopd_ros.cli.options import task_from_args
     from mjopd_ros.cli.tune import add_arguments, tuner_parameters
     from mjopd_ros.tuner.run import run_tuner
 
-    argv = ['--robot', 'ur5e', '--population', '6', '--generations', '4']  # a margin hit
+    argv = ['--robot', 'ur5e', '--population', '6', '--generations', '4',  # a margin hit
+            '--controller', controller]
     parser = ArgumentParser()
     add_arguments(parser)
     args = parser.parse_args(argv)
@@ -166,7 +168,7 @@ def test_the_tuner_node_tunes_and_checks_as_mjopd_tune(capsys):
     cli_status, out, _ = run_cli(['tune', *argv, '--json', '--sweeps', '1'], capsys)
     assert status == cli_status == 0
     assert node.final == json.loads(out)  # the same gains, margins and final check
-    assert any(h['bound'] == 'margin' for h in node.final['at_bound'])
+    assert controller == 'pid' or any(h['bound'] == 'margin' for h in node.final['at_bound'])
 
 
 @pytest.mark.slow

@@ -22,6 +22,7 @@ from mjopd_ros.config.tuner import (INPROCESS_NAMESPACE, PARAMETERS, ROBOT_VALUE
                                     tuner_config, zn_search_bounds)
 from mjopd_ros.config.tuner_controller import zn_table
 from mjopd_ros.config.values import ParameterError
+from mjopd_ros.core.bounds import zn_bounds
 from mjopd_ros.core.constraint import MarginConstraint
 from mjopd_ros.core.final_check import final_fields, gain_set, tuning_check
 from mjopd_ros.core.reference import NoReferenceError, reference_gains
@@ -267,7 +268,7 @@ class Tuner(Node):
         """Return the GA settings, with the intervals of our ZN when they come from it."""
         config = self.config
         settings = config.settings
-        if self.constraint is not None and not settings.pid and self.zn is not None:
+        if self.constraint is not None and self.zn is not None:
             return self._constrained_settings(settings)
         if self.zn is not None:  # PID: the ZN-PID rule of our ZN (as mjopd tune).
             kp, ki, kd = zn_table(self.zn, config.joints, settings.pid)
@@ -287,13 +288,19 @@ class Tuner(Node):
         """Return the settings of a constrained run: the reference gains, the region."""
         config = self.config
         try:
+            ki = None
+            if settings.pid:  # As mjopd tune: a PD start, Ki around our ZN-PID Ki.
+                kp, zn_ki, kd = zn_table(self.zn, config.joints, True)
+                ki = zn_bounds(kp, kd, joints=config.joints, zn_ki=zn_ki).ki
+                if not config.values['initial_ki']:
+                    settings = replace(settings, initial_ki=(0.0,) * len(config.joints))
             if config.initial_from_zn:
                 self.reference = reference_gains(self.task, self.constraint, self.zn)
                 settings = replace(settings, initial_kp=self.reference.kp,
                                    initial_kd=self.reference.kd)
             if config.bounds == 'margins':
                 settings = replace(settings,
-                                   bounds=self.constraint.search_bounds(config.joints))
+                                   bounds=self.constraint.search_bounds(config.joints, ki))
         except (NoReferenceError, ValueError) as error:
             raise TunerError(f'min_phase_margin: {error}') from None
         return settings
