@@ -182,8 +182,7 @@ class BagReader:
         if layout is not None and layout not in LAYOUTS:
             raise BagError(f'{path}: unknown layout version {layout!r} (this mjopd reads '
                            f'{" and ".join(LAYOUTS)})')
-        settings = [json.loads(m.data) for _, m in self._decoded([SETTINGS_TOPIC])] \
-            if SETTINGS_TOPIC in self.topics else []
+        settings = self._json(SETTINGS_TOPIC)  # Not JSON (a flipped byte): one line.
         if not settings:
             raise BagError(f'{path}: no {SETTINGS_TOPIC} message')
         self.settings = settings[0]
