@@ -41,7 +41,7 @@ SENSED_ARGS = ['-p', 'duration:=0.5', '-p', 'sensing.seed:=4'] + [
     for arg in ('-p', f'sensing.{name}:={value}')]
 # A small UR5e tuning run (in-process backend) recorded into a bag.
 UR5E_TUNE = ['--robot', 'ur5e', '--duration', '0.3', '--population', '4', '--generations', '1',
-             '--sensing', 'ideal']  # at the profile's 2 ms; the sensed replay: test_bag_sensing
+             '--sensing', 'ideal']  # at the profile's 2 ms; sensed: the paper arm's case below
 
 
 def _end(process):
