@@ -40,8 +40,7 @@ SENSED_ARGS = ['-p', 'duration:=0.5', '-p', 'sensing.seed:=4'] + [
     arg for name, value in SENSED_TASK.sensing.as_dict().items()
     for arg in ('-p', f'sensing.{name}:={value}')]
 # A small UR5e tuning run (in-process backend) recorded into a bag.
-UR5E_TUNE = ['--robot', 'ur5e', '--duration', '0.3', '--population', '4', '--generations', '1',
-             '--sensing', 'ideal']  # at the profile's 2 ms; sensed: the paper arm's case below
+UR5E_TUNE = ['--robot', 'ur5e', '--duration', '0.3', '--population', '4', '--generations', '1']
 
 
 def _end(process):
@@ -237,6 +236,7 @@ def test_live_metrics_of_a_ur5e_replay_equal_evaluate_and_in_process(ur5e_bag, t
     robot = run.task.robot
     joints = list(robot.joints)
     assert len(joints) == 6 and run.settings['task']['robot']['urdf'] == robot.urdf
+    assert not run.task.sensing.ideal and run.task.control_period == 0.002  # its profile
     assert cli.main(['evaluate', str(ur5e_bag), '--json', '--out',
                      str(tmp_path / 'report')]) == 0
     evaluated = {e['start_ns']: e for e in json.loads(capsys.readouterr().out)['rollouts']}
@@ -244,10 +244,14 @@ def test_live_metrics_of_a_ur5e_replay_equal_evaluate_and_in_process(ur5e_bag, t
     entries = {e['start_ns']: e for e in run.rollouts if e['label'] in labels}
     assert sorted(e['label'] for e in entries.values()) == sorted(labels)
     params = tmp_path / 'evaluator.yaml'
-    # The plant's control period (the UR5e's profile: 2 ms), as a worker's nodes get it.
-    params.write_text(robot_params_text({'robot': robot.name, 'robot_description': robot.urdf,
-                                         'duration': run.task.duration,
-                                         'control_period': run.task.control_period}))
+    # The plant's control period and sensing (the UR5e's profile: 2 ms, typical sensing),
+    # as the evaluator's documentation asks (robot_params_text gives sensing.* to plants).
+    text = robot_params_text({'robot': robot.name, 'robot_description': robot.urdf,
+                              'duration': run.task.duration,
+                              'control_period': run.task.control_period})
+    text += '/**/evaluator:\n  ros__parameters:\n' + ''.join(
+        f'    sensing.{k}: {json.dumps(v)}\n' for k, v in run.task.sensing.as_dict().items())
+    params.write_text(text)
     arrays = Listener('/ur5e/evaluator/metrics_values', Float64MultiArray)
     try:
         live, log = _live_metrics(ur5e_bag, '/ur5e', 2, ['--params-file', str(params)],
