@@ -15,9 +15,9 @@ import math
 
 from mjopd_ros.cli.args import bad, MAX_LIST, UsageError, writable_file
 from mjopd_ros.cli.controller_options import add_integral_arguments
-from mjopd_ros.cli.options import add_gains_arguments, add_task_arguments, task_from_args
+from mjopd_ros.cli.options import add_task_arguments, task_from_args
 from mjopd_ros.cli.robots import profile_text
-from mjopd_ros.cli.rollout import controller_or_file, gains_text
+from mjopd_ros.cli.rollout import add_gains_source_arguments, controller_or_file, gains_text
 from mjopd_ros.core.hardware_profile import profile_dict
 from mjopd_ros.core.joint_margins import joint_margins, task_loops, task_payloads
 from mjopd_ros.robots.catalog import SHIPPED
@@ -58,11 +58,7 @@ payload_list.__name__ = 'payload'
 
 def add_arguments(parser):
     """Add the ``mjopd margins`` arguments."""
-    add_gains_arguments(parser, "the gains of every joint (a URDF robot's default: its "
-                                'holding gains, mjopd zn --help)')
-    parser.add_argument('--gains-file', metavar='FILE',
-                        help='instead of --gains: the gains of a parameter file (mjopd tune '
-                             '--out FILE) or of mjopd tune --json')
+    add_gains_source_arguments(parser)
     add_integral_arguments(parser)
     parser.add_argument('--payload', type=payload_list, default=None, metavar='KG[,KG...]',
                         help='the payloads at the tool point to analyse (kg, 0 to '

@@ -42,13 +42,18 @@ GAIN_UNITS = {'kp': 'N m/rad', 'kd': 'N m s/rad'}
 """Units of the gains in every printout."""
 
 
-def add_arguments(parser):
-    """Add the ``mjopd rollout`` arguments."""
+def add_gains_source_arguments(parser):
+    """Add the gains of one set: ``--gains``, ``--kp/--kd`` or ``--gains-file FILE``."""
     add_gains_arguments(parser, "the gains of every joint (a URDF robot's default: its "
                                 'holding gains, mjopd zn --help)')
     parser.add_argument('--gains-file', metavar='FILE',
                         help='instead of --gains: the gains of a parameter file (mjopd tune '
                              '--out FILE) or of mjopd tune --json')
+
+
+def add_arguments(parser):
+    """Add the ``mjopd rollout`` arguments."""
+    add_gains_source_arguments(parser)
     parser.add_argument('--csv', metavar='FILE', type=writable_file,
                         help='write every sample to FILE')
     add_task_goal_argument(parser)
