@@ -108,10 +108,6 @@ TUNE = ['tune', '--robust-samples', '4', '--jobs', '2', '--generations', '200']
 STUDY = ['study', '--seeds', '0,1,2,3', '--workers', '2']
 
 
-# Once in a fresh clone's parallel suite (make test, two xdist workers, 2 cores) the tune
-# case ran to its end after the Ctrl-C to its group (exit 0): not reproduced alone (5 of 5
-# pass) nor understood; one rerun, the failure kept in docs/testing.md.
-@pytest.mark.flaky(reruns=1)
 @pytest.mark.parametrize('verb, sig, to_group, status', [
     (TUNE, signal.SIGINT, True, 130), (TUNE, signal.SIGTERM, False, 143),
     (TUNE, signal.SIGKILL, False, -9), (STUDY, signal.SIGTERM, False, 143),
@@ -129,6 +125,12 @@ def test_a_signal_to_a_pooled_command_ends_every_worker_without_a_traceback(
         deadline = time.monotonic() + 120
         # The pool at work: its two workers and the resource tracker; then a moment more.
         while len(pool_children(process.pid)) < 3:
+            assert process.poll() is None and time.monotonic() < deadline, log.read_text()
+            time.sleep(0.05)
+        # The tune's pool at work on its GA (its first generation printed), not still
+        # compiling: a Ctrl-C that lands in numba's first compilation may be swallowed
+        # there (once in the parallel suite the tune then ran to its end).
+        while verb is TUNE and 'generation 1:' not in log.read_text():
             assert process.poll() is None and time.monotonic() < deadline, log.read_text()
             time.sleep(0.05)
         time.sleep(2.0)
