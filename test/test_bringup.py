@@ -45,11 +45,13 @@ def stop_sim(process, sig):
     """Send ``sig`` and return (exit status, stderr)."""
     process.send_signal(sig)
     try:
-        _, err = process.communicate(timeout=30)
+        out, err = process.communicate(timeout=30)
     except subprocess.TimeoutExpired:
         process.kill()
         _, err = process.communicate()
         pytest.fail(f'mjopd sim did not exit on {sig!r}: {err[-2000:]}')
+    # Its stdout is its ready line alone: the nodes' output (a Fast DDS log line) is on stderr.
+    assert out == '', out
     return process.returncode, err
 
 

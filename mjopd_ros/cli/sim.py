@@ -131,10 +131,11 @@ def sim_main(argv=None):
     except ValueError as error:
         print(f'mjopd sim: error: {error}', file=sys.stderr)
         return 2
+    # stdout carries only the ready line: the children's (Fast DDS logs there) goes to stderr.
     bringup = GraphBringup(args.workers, args.params_file, args.free_running,
                            respawn=args.respawn, respawn_delay=args.respawn_delay,
                            prefix=args.prefix, compose=args.compose,
-                           node_parameters=parameters)
+                           node_parameters=parameters, stdout=sys.stderr)
     try:
         bringup.start()
         try:
