@@ -10,16 +10,15 @@ profile's gravity compensation kept); each explicit flag overrides, and
 ``--control-period`` overrides the profile's period.
 """
 
-from mjopd_ros.cli.args import choice, integer, number, UsageError
+from mjopd_ros.cli.args import choice, UsageError
+from mjopd_ros.config.schema import add_arguments, SENSING
 from mjopd_ros.core import hardware_profile as profile_mod
 from mjopd_ros.core import sensing as sensing_mod
 from mjopd_ros.robots.profiles import load_profile_file, ProfileError, robot_profile
 
-MAX_NOISE_SEED = 2 ** 63 - 1
-
 
 def add_sensing_arguments(parser):
-    """Add ``--sensing`` and the flags of each sensing and actuation stage."""
+    """Add ``--sensing`` and the flags of each sensing and actuation stage (the schema's)."""
     group = parser.add_argument_group(
         "hardware profile, sensing and actuation (default: the robot's profile; mjopd robots "
         'shows it)')
@@ -32,46 +31,11 @@ def add_sensing_arguments(parser):
                             'compensation) or typical (a 2^17-count encoder, differenced '
                             'velocity low-passed at 100 Hz, 1 period of delay, 1000 N m/s '
                             'rate limit); the flags below override it')
-    group.add_argument('--gravity-compensation', type=choice('gravity compensation',
-                                                             ('on', 'off')),
-                       default=None, metavar='{on,off}',
-                       help='whether the robot adds its own gravity compensation to the '
-                            "torque (default the profile's)")
-    group.add_argument('--encoder-counts', type=integer(0, sensing_mod.MAX_COUNTS),
-                       default=None, metavar='N',
-                       help=f'encoder counts per revolution (0 = exact, up to '
-                            f'{sensing_mod.MAX_COUNTS})')
-    group.add_argument('--position-noise', type=number(0.0, sensing_mod.MAX_NOISE,
-                                                       unit='radians'),
-                       default=None, metavar='RAD',
-                       help=f'standard deviation of the position noise (rad, 0 to '
-                            f'{sensing_mod.MAX_NOISE:g})')
-    group.add_argument('--noise-seed', type=integer(0, MAX_NOISE_SEED), default=0,
-                       metavar='N', help='seed of the position noise, default 0')
-    group.add_argument('--velocity-estimate',
-                       type=choice('velocity estimate', sensing_mod.VELOCITY_ESTIMATES),
-                       default=None,
-                       metavar='{' + ','.join(sensing_mod.VELOCITY_ESTIMATES) + '}',
-                       help='exact velocity, or the difference of measured positions')
-    group.add_argument('--velocity-filter-hz', type=number(0.0, sensing_mod.MAX_FILTER_HZ,
-                                                           unit='Hz'),
-                       default=None, metavar='F',
-                       help='first-order low-pass cutoff of the differenced velocity (Hz, '
-                            '0 = none)')
-    group.add_argument('--command-delay', type=integer(0, sensing_mod.MAX_DELAY),
-                       default=None, metavar='D',
-                       help=f'control periods between a command and its application (0 to '
-                            f'{sensing_mod.MAX_DELAY}, shorter than the rollout)')
-    group.add_argument('--torque-rate-limit', type=number(0.0, sensing_mod.MAX_RATE,
-                                                          unit='N m/s'),
-                       default=None, metavar='R',
-                       help='largest torque change per second (N m/s, 0 = none)')
+    add_arguments(group, SENSING)
 
 
-FLAGS = {'encoder_counts': '--encoder-counts', 'position_noise': '--position-noise',
-         'velocity_estimate': '--velocity-estimate',
-         'velocity_filter_hz': '--velocity-filter-hz', 'command_delay': '--command-delay',
-         'torque_rate_limit': '--torque-rate-limit'}
+FLAGS = {p.dest: p.flag for p in SENSING if p.kind != 'bool' and p.flag != '--noise-seed'}
+"""The flags of the sensing stages, by their ``Sensing`` field."""
 
 
 def profile_name(args):

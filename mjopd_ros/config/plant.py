@@ -14,32 +14,23 @@ section 8; the paper arm has none, so only 0).
 from dataclasses import dataclass, replace
 
 from mjopd_ros.config.robot import check_joints, is_paper, node_robot, ROBOT_PARAMETERS
+from mjopd_ros.config.schema import check, SENSING, SENSING_DEFAULTS
 from mjopd_ros.config.values import ParameterError
 from mjopd_ros.config.values import to_bool
-from mjopd_ros.config.values import to_choice
 from mjopd_ros.config.values import to_float
 from mjopd_ros.config.values import to_float_list
 from mjopd_ros.config.values import to_int
 from mjopd_ros.config.values import to_joints
 from mjopd_ros.core import robot as robot_model
-from mjopd_ros.core.sensing import Sensing, VELOCITY_ESTIMATES
+from mjopd_ros.core.sensing import Sensing
 from mjopd_ros.interface.names import DEFAULT_JOINTS
 from mjopd_ros.interface.names import NS_PER_S
 import numpy as np
 
 _ROBOT = robot_model.RobotModel()
-SENSING_PARAMETERS = {
-    'sensing.encoder_counts': 0,
-    'sensing.position_noise': 0.0,
-    'sensing.velocity_estimate': 'exact',
-    'sensing.velocity_filter_hz': 0.0,
-    'sensing.command_delay': 0,
-    'sensing.torque_rate_limit': 0.0,
-    'sensing.gravity_compensation': False,
-    'sensing.seed': 0,
-}
+SENSING_PARAMETERS = SENSING_DEFAULTS
 """Sensing and actuation (docs/design.md sections 7 and 10; all off: the ideal plant), the noise
-seed."""
+seed: the schema's :data:`~mjopd_ros.config.schema.SENSING`."""
 
 PARAMETERS = {
     'initial_positions': [0.0, 0.0],
@@ -106,26 +97,10 @@ def robot_defaults(model):
 
 def sensing_of(values):
     """Return the :class:`Sensing` and noise seed of the ``sensing.*`` parameters."""
-    counts = to_int(values['sensing.encoder_counts'], 'sensing.encoder_counts', minimum=0)
-    noise = to_float(values['sensing.position_noise'], 'sensing.position_noise',
-                     nonnegative=True)
-    estimate = to_choice(values['sensing.velocity_estimate'], 'sensing.velocity_estimate',
-                         VELOCITY_ESTIMATES)
-    cutoff = to_float(values['sensing.velocity_filter_hz'], 'sensing.velocity_filter_hz',
-                      nonnegative=True)
-    delay = to_int(values['sensing.command_delay'], 'sensing.command_delay', minimum=0)
-    rate = to_float(values['sensing.torque_rate_limit'], 'sensing.torque_rate_limit',
-                    nonnegative=True)
-    compensated = to_bool(values['sensing.gravity_compensation'],
-                          'sensing.gravity_compensation')
-    seed = to_int(values['sensing.seed'], 'sensing.seed', minimum=0)
-    if seed >= 2 ** 63:
-        raise ParameterError(f'sensing.seed must be below 2^63, got {seed}')
+    checked = {p.name.split('.', 1)[1]: check(p, values[p.name]) for p in SENSING}
+    seed = checked.pop('seed')
     try:
-        sensing = Sensing(encoder_counts=counts, position_noise=noise,
-                          velocity_estimate=estimate, velocity_filter_hz=cutoff,
-                          command_delay=delay, torque_rate_limit=rate,
-                          gravity_compensation=compensated)
+        sensing = Sensing(**checked)
     except ValueError as error:
         raise ParameterError(f'sensing.{error}') from None
     return sensing, seed

@@ -1,0 +1,399 @@
+"""
+The one parameter schema (issue 28 item 3), in the spirit of generate_parameter_library.
+
+Each :class:`Param` is declared once: its node parameter name, type, default, bounds or
+choices, unit, description and (when the CLI has one) its flag. From it come the argparse
+arguments (:func:`add_arguments`, :func:`cli_type`), the node-side checks (:func:`check`,
+whose messages name the parameter: :class:`~mjopd_ros.config.values.ParameterError`), the
+typed node declarations (:mod:`mjopd_ros.ros.schema`, from :func:`descriptor_fields`) and
+the parameter tables of docs/reference.md (:func:`markdown_table`). No rclpy here: the
+nodes and the CLI both import this module. docs/design.md section 2 lists the nodes'
+parameters; section 7 the sensing stages; section 11 the GA; section 10 the margin region.
+"""
+
+from dataclasses import dataclass, field
+import math
+
+from mjopd_ros.cli.args import bad, choice, integer, MAX_LIST, number, number_list
+from mjopd_ros.config.values import ParameterError, to_bool, to_choice, to_float
+from mjopd_ros.config.values import to_float_list, to_int, to_string
+from mjopd_ros.core import sensing as sensing_mod
+from mjopd_ros.core.bounds import check_factors, KINDS, ZN_KD_FACTORS, ZN_KP_FACTORS
+from mjopd_ros.core.objective import NORMALIZATIONS
+
+TYPES = ('double', 'integer', 'bool', 'string', 'double_array', 'string_array')
+"""The parameter types (rcl_interfaces ParameterType without the byte and bool arrays)."""
+
+UNIT_WORDS = {'s': 'seconds', 'rad': 'radians'}
+"""How a unit is spelled in a CLI message (``expected a number of seconds ...``)."""
+
+ZN_SOURCES = ('paper', 'ours')
+"""Where the ZN gains of ``bounds: zn`` come from: the paper's ZN-PD gains or our ZN phase."""
+
+MAX_FACTOR = 1e6
+"""Largest ZN factor of ``kp_factors`` and ``kd_factors``."""
+
+MAX_SEED = 2 ** 32 - 1
+MAX_POPULATION = 1000
+MAX_GENERATIONS = 1000
+MAX_NOISE_SEED = 2 ** 63 - 1
+
+
+@dataclass(frozen=True)
+class Param:
+    """
+    One parameter, declared once.
+
+    Attributes
+    ----------
+    name : str
+        The node parameter name ('' for a CLI-only option).
+    kind : str
+        One of :data:`TYPES`.
+    default
+        The node's default (also the CLI's unless ``cli_default`` is given).
+    description : str
+        What it is (the node descriptor's description, the table's text, the CLI help).
+    unit : str
+        SI unit ('' for none).
+    low, high : float or None
+        Bounds (inclusive; ``low_open``: ``> low``).
+    choices : tuple
+        The allowed strings of a string parameter.
+    flag : str or None
+        The CLI flag (None: no flag).
+    metavar : str or None
+        The CLI metavar.
+    cli_default
+        The CLI default when it differs from the node's (None: "the robot's", filled later).
+    cli_help : str or None
+        The CLI help when it says more than the description (its default and range).
+    label : str or None
+        The word of a bad choice on the CLI (``'x' is not a choice``), default the name.
+    high_rule : str or None
+        The node message of a value above ``high`` (``below 2^63``), else the range.
+    size : int or None
+        The length of an array parameter with a fixed one.
+    cli_parse : callable or None
+        A CLI type of its own (lists of factors, joint names).
+
+    """
+
+    name: str
+    kind: str
+    default: object
+    description: str
+    unit: str = ''
+    low: float = None
+    high: float = None
+    low_open: bool = False
+    choices: tuple = ()
+    flag: str = None
+    metavar: str = None
+    cli_default: object = field(default='same')
+    cli_help: str = None
+    label: str = None
+    high_rule: str = None
+    size: int = None
+    cli_parse: object = None
+
+    @property
+    def dest(self):
+        """Return the argparse destination of the flag."""
+        return self.flag.lstrip('-').replace('-', '_')
+
+    @property
+    def cli_value(self):
+        """Return the CLI default."""
+        return self.default if self.cli_default == 'same' else self.cli_default
+
+
+# -- node-side checks ----------------------------------------------------------------------
+def _kind(param):
+    return 'an integer' if param.kind == 'integer' else 'a number'
+
+
+def _check_high(param, value, name):
+    if param.high is None or value <= param.high:
+        return value
+    if param.high_rule is not None:
+        raise ParameterError(f'{name} must be {param.high_rule}, got {value}')
+    low = 0 if param.low is None else param.low
+    raise ParameterError(f'{name} must be {_kind(param)} from {low:g} to {param.high:g}, '
+                         f'got {value!r}')
+
+
+def check(param, value, name=None):
+    """
+    Return ``value`` converted to the parameter's type, or raise ParameterError naming it.
+
+    Integers are accepted for a double (``ros2 param set ... 5`` sends an INTEGER). The
+    messages are those of :mod:`mjopd_ros.config.values` for the type and the lower bound.
+    """
+    name = name or param.name
+    kind = param.kind
+    if kind == 'double':
+        positive = param.low == 0 and param.low_open
+        value = to_float(value, name, positive=positive,
+                         nonnegative=param.low == 0 and not param.low_open)
+        if param.low not in (None, 0) and (value < param.low
+                                           or (param.low_open and value == param.low)):
+            raise ParameterError(f'{name} must be {">" if param.low_open else ">="} '
+                                 f'{param.low:g}, got {value}')
+        return _check_high(param, value, name)
+    if kind == 'integer':
+        value = to_int(value, name, minimum=None if param.low is None else int(param.low))
+        return _check_high(param, value, name)
+    if kind == 'bool':
+        return to_bool(value, name)
+    if kind == 'string':
+        return to_choice(value, name, param.choices) if param.choices \
+            else to_string(value, name)
+    if kind == 'double_array':
+        size = param.size if param.size is not None else len(value)
+        return to_float_list(value, name, size, nonnegative=param.low == 0)
+    return list(value)
+
+
+def check_values(params, values):
+    """Return ``{name: checked value}`` of the ``params`` in ``values`` (a dict by name)."""
+    return {p.name: check(p, values[p.name]) for p in params if p.name in values}
+
+
+def descriptor_fields(param, read_only=False):
+    """
+    Return the fields of the node's ParameterDescriptor (no rclpy: :mod:`mjopd_ros.ros.schema`).
+
+    ``type`` (the ParameterType name), ``description`` (with the unit and the choices),
+    ``read_only``, and ``floating_point_range`` or ``integer_range`` ``(low, high)`` when
+    both bounds are closed and known (an open or missing bound is checked by the node's
+    callback, whose message names the parameter).
+    """
+    text = param.description + (f' [{param.unit}]' if param.unit else '')
+    if param.choices:
+        text += f' (one of {", ".join(param.choices)})'
+    fields = {'type': param.kind, 'description': text, 'read_only': read_only}
+    closed = param.low is not None and param.high is not None and not param.low_open
+    if closed and param.kind == 'double':
+        fields['floating_point_range'] = (float(param.low), float(param.high))
+    elif closed and param.kind == 'integer':
+        fields['integer_range'] = (int(param.low), int(param.high))
+    return fields
+
+
+def coerce(param, value):
+    """Return ``value`` in the declared type where rclpy would refuse a harmless form."""
+    if param.kind == 'double' and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if param.kind == 'double_array' and isinstance(value, (list, tuple)) and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        return [float(v) for v in value]
+    return value
+
+
+# -- the CLI -------------------------------------------------------------------------------
+def cli_type(param):
+    """Return the argparse type of ``param``'s flag (the messages of :mod:`mjopd_ros.cli.args`)."""
+    if param.cli_parse is not None:
+        return param.cli_parse
+    if param.choices:
+        return choice(param.label or param.name, param.choices)
+    if param.kind == 'double':
+        unit = UNIT_WORDS.get(param.unit, param.unit)
+        return number(param.low, param.high, low_open=param.low_open, unit=unit)
+    if param.kind == 'integer':
+        return integer(int(param.low), None if param.high is None else int(param.high))
+    if param.kind == 'double_array':
+        return number_list(param.size)
+    return None
+
+
+def cli_metavar(param):
+    """Return the metavar of ``param``'s flag (``{a,b}`` for choices)."""
+    if param.metavar is not None:
+        return param.metavar
+    if param.choices:
+        return '{' + ','.join(param.choices) + '}'
+    return None
+
+
+def add_argument(group, param, **overrides):
+    """Add ``param``'s flag to an argparse ``group`` (``overrides``: help, default, ...)."""
+    kwargs = {'type': cli_type(param), 'default': param.cli_value,
+              'metavar': cli_metavar(param), 'help': param.cli_help or param.description}
+    kwargs.update(overrides)
+    group.add_argument(param.flag, **kwargs)
+
+
+def add_arguments(group, params, **overrides):
+    """Add the flag of every one of ``params`` that has one (``overrides``: by flag)."""
+    for param in params:
+        if param.flag is not None:
+            add_argument(group, param, **overrides.get(param.flag, {}))
+
+
+def flags(params):
+    """Return ``{dest: flag}`` of the ``params`` with a flag."""
+    return {p.dest: p.flag for p in params if p.flag is not None}
+
+
+def node_values(params, args):
+    """Return ``{node name: value}`` of the flags in ``args`` (a namespace) that were given."""
+    out = {}
+    for param in params:
+        value = getattr(args, param.dest, None) if param.flag else None
+        if param.name and value is not None:
+            out[param.name] = list(value) if isinstance(value, tuple) else value
+    return out
+
+
+# -- argparse types of their own -------------------------------------------------------
+def factors(name):
+    """Return an argparse type parsing ZN factors ``LO,HI`` (``0 <= LO < HI <= 1e6``)."""
+    allowed = f'LO,HI with 0 <= LO < HI <= {MAX_FACTOR:g} (multiples of the ZN gain)'
+
+    def parse(text):
+        low, high = number_list(2)(text)
+        if low < 0:
+            raise bad(f'LO {low:g} is below 0', allowed)
+        if not low < high:
+            raise bad(f'LO {low:g} is not below HI {high:g}', allowed)
+        if high > MAX_FACTOR:
+            raise bad(f'HI {high:g} is too large', allowed)
+        return check_factors((low, high), name)
+    parse.__name__ = name
+    return parse
+
+
+def joint_names(text):
+    """Parse ``J,J,...``: comma-separated joint names (the robot checks them)."""
+    allowed = f'1 to {MAX_LIST} comma-separated joint names'
+    names = [name.strip() for name in text.split(',')]
+    if len(names) > MAX_LIST or not all(names):
+        raise bad(f'{text[:80]!r} is not a list of joint names', allowed)
+    return tuple(names)
+
+
+# -- the parameters ----------------------------------------------------------------------
+SENSING = (
+    Param('sensing.encoder_counts', 'integer', 0, 'encoder counts per revolution (0 = exact)',
+          unit='counts/rev', low=0, high=sensing_mod.MAX_COUNTS, flag='--encoder-counts',
+          metavar='N', cli_default=None,
+          cli_help=f'encoder counts per revolution (0 = exact, up to '
+                   f'{sensing_mod.MAX_COUNTS})'),
+    Param('sensing.position_noise', 'double', 0.0,
+          'standard deviation of the position noise', unit='rad', low=0.0,
+          high=sensing_mod.MAX_NOISE, flag='--position-noise', metavar='RAD', cli_default=None,
+          cli_help=f'standard deviation of the position noise (rad, 0 to '
+                   f'{sensing_mod.MAX_NOISE:g})'),
+    Param('sensing.velocity_estimate', 'string', 'exact',
+          'exact velocity, or the difference of measured positions',
+          choices=sensing_mod.VELOCITY_ESTIMATES, flag='--velocity-estimate',
+          label='velocity estimate', cli_default=None),
+    Param('sensing.velocity_filter_hz', 'double', 0.0,
+          'first-order low-pass cutoff of the differenced velocity (0 = none)', unit='Hz',
+          low=0.0, high=sensing_mod.MAX_FILTER_HZ, flag='--velocity-filter-hz', metavar='F',
+          cli_default=None,
+          cli_help='first-order low-pass cutoff of the differenced velocity (Hz, 0 = none)'),
+    Param('sensing.command_delay', 'integer', 0,
+          'control periods between a command and its application', unit='periods', low=0,
+          high=sensing_mod.MAX_DELAY, flag='--command-delay', metavar='D', cli_default=None,
+          cli_help=f'control periods between a command and its application (0 to '
+                   f'{sensing_mod.MAX_DELAY}, shorter than the rollout)'),
+    Param('sensing.torque_rate_limit', 'double', 0.0,
+          'largest torque change per second (0 = none)', unit='N m/s', low=0.0,
+          high=sensing_mod.MAX_RATE, flag='--torque-rate-limit', metavar='R', cli_default=None,
+          cli_help='largest torque change per second (N m/s, 0 = none)'),
+    Param('sensing.gravity_compensation', 'bool', False,
+          'whether the robot adds its own gravity compensation to the torque',
+          flag='--gravity-compensation', choices=(), metavar='{on,off}', cli_default=None,
+          cli_parse=choice('gravity compensation', ('on', 'off')),
+          cli_help='whether the robot adds its own gravity compensation to the torque '
+                   "(default the profile's)"),
+    Param('sensing.seed', 'integer', 0, 'seed of the position noise', low=0,
+          high=MAX_NOISE_SEED, high_rule='below 2^63', flag='--noise-seed', metavar='N',
+          cli_help='seed of the position noise, default 0'),
+)
+"""Sensing and actuation (docs/design.md sections 7 and 10; all off: the ideal plant), the
+noise seed: the plant's and the evaluator's parameters, the tuner's, and the flags of every
+command with a task."""
+
+SENSING_DEFAULTS = {p.name: p.default for p in SENSING}
+"""The ``sensing.*`` parameters and their defaults, in declaration order."""
+
+GA = (
+    Param('seed', 'integer', 0, 'random seed of the GA', low=0, high=MAX_SEED, flag='--seed',
+          metavar='N', cli_help=f'random seed (0 to {MAX_SEED}), default 0'),
+    Param('population', 'integer', 20, 'population size M', low=2, high=MAX_POPULATION,
+          flag='--population', metavar='M',
+          cli_help=f'population size (2 to {MAX_POPULATION}), default 20'),
+    Param('generations', 'integer', 15, 'generations N', low=1, high=MAX_GENERATIONS,
+          flag='--generations', metavar='N',
+          cli_help=f'generations (1 to {MAX_GENERATIONS}), default 15'),
+    Param('normalization', 'string', 'reference', 'objective normalization (Eq. 14)',
+          choices=NORMALIZATIONS, flag='--normalization',
+          cli_help='objective normalization, default reference'),
+    Param('joint_order', 'string_array', ['joint2', 'joint1'],
+          'the order the joints are tuned in (every joint once)', flag='--joint-order',
+          metavar='J,J,...', cli_default=None, cli_parse=joint_names,
+          cli_help='the order the joints are tuned in (every joint once), default from the '
+                   'tip to the base (paper arm: joint2,joint1)'),
+)
+"""The GA settings of the tuner node, ``mjopd tune`` and ``mjopd compare``
+(docs/design.md section 11)."""
+
+SEARCH = (
+    Param('bounds', 'string', 'fixed',
+          'search intervals: fixed (kp_bounds, kd_bounds), zn (multiples of the ZN gains) or '
+          'margins (the margin-feasible region, docs/design.md section 10)', choices=KINDS,
+          flag='--bounds', cli_default=None,
+          cli_help='fixed: the box 0<Kp<1e4, 0<Kd<1e3 for every joint; zn: multiples of each '
+                   "joint's ZN gains; margins: around the gains that meet the margin "
+                   'constraint (docs/design.md section 10); default fixed for the paper arm, '
+                   'margins for a URDF robot (zn with --backend graph)'),
+    Param('kp_factors', 'double_array', list(ZN_KP_FACTORS),
+          'Kp interval of bounds zn in multiples of the ZN Kp', size=2, low=0.0,
+          flag='--kp-factors', metavar='LO,HI', cli_default=ZN_KP_FACTORS,
+          cli_parse=factors('kp_factors'),
+          cli_help='Kp interval of --bounds zn in multiples of the ZN Kp, default '
+                   f'{ZN_KP_FACTORS[0]:g},{ZN_KP_FACTORS[1]:g}'),
+    Param('kd_factors', 'double_array', list(ZN_KD_FACTORS),
+          'Kd interval of bounds zn in multiples of the ZN Kd', size=2, low=0.0,
+          flag='--kd-factors', metavar='LO,HI', cli_default=ZN_KD_FACTORS,
+          cli_parse=factors('kd_factors'),
+          cli_help='Kd interval of --bounds zn in multiples of the ZN Kd, default '
+                   f'{ZN_KD_FACTORS[0]:g},{ZN_KD_FACTORS[1]:g}'),
+    Param('zn_source', 'string', 'paper',
+          "ZN gains of bounds zn: the paper's ZN-PD gains or our own ZN experiment",
+          choices=ZN_SOURCES, flag='--zn-source', cli_default=None,
+          cli_help="ZN gains of --bounds zn: the paper's ZN-PD gains or our own ZN "
+                   'experiment; default paper for the paper arm, ours for a URDF robot (the '
+                   'only choice there)'),
+)
+"""The search intervals of the tuner node, ``mjopd tune``, ``mjopd compare`` and
+``mjopd demo``."""
+
+
+def by_name(params):
+    """Return ``{node name: Param}`` of ``params``."""
+    return {p.name: p for p in params}
+
+
+def zn_source_error(zn_source, pid, robot_name=None):
+    """
+    Return the one message of ``zn_source: paper`` where it is not allowed (None: allowed).
+
+    The paper's ZN-PD gains are its arm's PD ones: refused for PID tuning and for another
+    robot (``robot_name``: the URDF robot's name, None for the paper arm). The tuner node
+    says ``zn_source: <this>``, the CLI ``argument --zn-source: <this>``.
+    """
+    if zn_source != 'paper' or not (pid or robot_name is not None):
+        return None
+    what = 'PID tuning' if pid else f'the robot {robot_name}'
+    return f"paper is the paper arm's ZN-PD gains; expected ours for {what}"
+
+
+def finite(value):
+    """Return True for a finite number (not a bool)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) \
+        and math.isfinite(value)
