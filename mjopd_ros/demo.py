@@ -49,18 +49,24 @@ PAPER = 'paper_2dof'
 
 
 def demo_parser():
-    """Return the argument parser of ``mjopd demo``."""
-    from mjopd_ros.cli import options
-    from mjopd_ros.cli.args import add_compose_argument, ArgumentParser, choice, number
-    from mjopd_ros.cli.args import writable_directory
-    from mjopd_ros.config.tuner import ZN_SOURCES
-    from mjopd_ros.core.bounds import KINDS, ZN_KD_FACTORS, ZN_KP_FACTORS
-    from mjopd_ros.core.objective import NORMALIZATIONS
-    from mjopd_ros.params.files import worker_params_file
-    from mjopd_ros.robots.catalog import SHIPPED
-    from mjopd_ros.study.grid import parse_seeds
+    """Return the argument parser of ``mjopd demo`` (its shared flags: the schema's)."""
+    from mjopd_ros.cli.args import ArgumentParser
 
     parser = ArgumentParser(prog=PROG, description=__doc__.split('\n\n')[0].strip())
+    _add_run_arguments(parser)
+    _add_reading_arguments(parser)
+    _add_study_arguments(parser)
+    return parser
+
+
+def _add_run_arguments(parser):
+    """Add the graph run's flags: where, how many workers, which robot, the GA, the bag."""
+    from mjopd_ros.cli import options
+    from mjopd_ros.cli.args import add_compose_argument, choice, writable_directory
+    from mjopd_ros.config import schema
+    from mjopd_ros.params.files import worker_params_file
+    from mjopd_ros.robots.catalog import SHIPPED
+
     parser.add_argument('--out', default='runs', metavar='DIR', type=writable_directory,
                         help='where the run directory <timestamp>/ is made, default runs')
     parser.add_argument('--workers', type=options.workers_type, default=2, metavar='N',
@@ -75,49 +81,41 @@ def demo_parser():
                             'columns)')
     robot.add_argument('--urdf', default=None, metavar='FILE',
                        help='instead of --robot: your own serial arm as a URDF file')
-    parser.add_argument('--seed', type=options.seed_type, default=0, metavar='N',
-                        help=f'GA seed (0 to {options.MAX_SEED}), default 0')
-    parser.add_argument('--population', type=options.population_type, default=20, metavar='M',
-                        help=f'population size (2 to {options.MAX_POPULATION}), default 20 '
-                             "(the paper's)")
-    parser.add_argument('--generations', type=options.generations_type, default=15,
-                        metavar='N', help=f'generations (1 to {options.MAX_GENERATIONS}), '
-                                          "default 15 (the paper's)")
-    parser.add_argument('--duration', type=options.duration_type, default=None, metavar='S',
-                        help=f'trajectory duration (s, > 0 and <= {options.MAX_DURATION:g}), '
+    ga = schema.by_name(schema.GA)
+    schema.add_arguments(parser, [ga['seed'], ga['population'], ga['generations']])
+    schema.add_argument(parser, schema.by_name(schema.TASK)['task.duration'],
+                        help=f'trajectory duration (s, > 0 and <= {schema.MAX_DURATION:g}), '
                              "default 2 (another robot: its task's)")
-    parser.add_argument('--record', choices=('best', 'all', 'none'), default='best',
-                        help="rollout streams to record: each generation's best (default)")
-    parser.add_argument('--rollout-timeout', type=options.timeout_type, default=30.0,
-                        metavar='S', help='wall seconds per rollout before the retry (> 0 '
-                                          'and <= 3600), default 30')
+    schema.add_arguments(parser, schema.RUN, **{'--rollout-timeout': {'default': 30.0}})
     parser.add_argument('--json', action='store_true',
                         help='print demo.json (ZN results, gains, timings) and the written '
                              'files as JSON instead of the tables')
+
+
+def _add_reading_arguments(parser):
+    """Add the flags of the graph run's reading (control period, intervals, normalization)."""
+    from mjopd_ros.config import schema
+
     reading = parser.add_argument_group(
         'reading of the graph run (default: from the study; any of these sets it)')
-    reading.add_argument('--control-period', metavar='S',
-                         type=number(0.0, options.MAX_CONTROL_PERIOD, low_open=True,
-                                     unit='seconds'),
-                         help='control period (s, > 0 and <= 0.1); default of a given '
-                              'reading 0.001')
-    reading.add_argument('--bounds', type=choice('bounds', KINDS),
-                         metavar='{' + ','.join(KINDS) + '}',
-                         help='search intervals: fixed box or zn (multiples of ZN gains); '
-                              'default of a given reading fixed')
-    reading.add_argument('--normalization', type=choice('normalization', NORMALIZATIONS),
-                         metavar='{' + ','.join(NORMALIZATIONS) + '}',
-                         help='Eq. 14 normalization; default of a given reading reference')
-    reading.add_argument('--zn-source', type=choice('zn_source', ZN_SOURCES), default=None,
-                         metavar='{' + ','.join(ZN_SOURCES) + '}',
-                         help="ZN gains of --bounds zn: the paper's or our ZN phase's, "
-                              'default paper (another robot: ours, the only choice)')
-    reading.add_argument('--kp-factors', type=options.factors('kp_factors'), default=ZN_KP_FACTORS,
-                         metavar='LO,HI', help='zn Kp interval in multiples of the ZN Kp, '
-                         f'default {ZN_KP_FACTORS[0]:g},{ZN_KP_FACTORS[1]:g}')
-    reading.add_argument('--kd-factors', type=options.factors('kd_factors'), default=ZN_KD_FACTORS,
-                         metavar='LO,HI', help='zn Kd interval in multiples of the ZN Kd, '
-                         f'default {ZN_KD_FACTORS[0]:g},{ZN_KD_FACTORS[1]:g}')
+    schema.add_argument(reading, schema.by_name(schema.TASK)['task.control_period'],
+                        help='control period (s, > 0 and <= 0.1); default of a given '
+                             'reading 0.001')
+    search = schema.by_name(schema.SEARCH)
+    schema.add_argument(reading, search['bounds'],
+                        help='search intervals: fixed box or zn (multiples of ZN gains); '
+                             'default of a given reading fixed')
+    schema.add_argument(reading, schema.by_name(schema.GA)['normalization'], default=None,
+                        help='Eq. 14 normalization; default of a given reading reference')
+    schema.add_argument(reading, search['zn_source'],
+                        help="ZN gains of --bounds zn: the paper's or our ZN phase's, "
+                             'default paper (another robot: ours, the only choice)')
+    schema.add_arguments(reading, [search['kp_factors'], search['kd_factors']])
+
+
+def _add_study_arguments(parser):
+    """Add the reproduction study's flags."""
+    from mjopd_ros.study.grid import parse_seeds
 
     def seeds(text):
         try:
@@ -131,7 +129,6 @@ def demo_parser():
     study.add_argument('--no-study', action='store_true',
                        help='skip the study (the reading is the flags, else 1 ms/fixed/'
                             'reference)')
-    return parser
 
 
 def given_reading(args):
@@ -237,33 +234,32 @@ def robot_run(args):
 
     """
     from mjopd_ros.cli import tune as tune_cli
-    from mjopd_ros.cli.args import ArgumentParser
     from mjopd_ros.cli.margin_options import margin_limits
     from mjopd_ros.cli.options import bounds_choice, task_from_args
-    from mjopd_ros.core.bounds import ZN_KD_FACTORS, ZN_KP_FACTORS
 
-    flags = ['--urdf', args.urdf] if args.urdf is not None else ['--robot', args.robot]
-    flags += ['--mode', 'zn+ga', '--seed', str(args.seed), '--population',
-              str(args.population), '--generations', str(args.generations)]
-    for flag, value in (('--duration', args.duration),
-                        ('--control-period', args.control_period),
-                        ('--bounds', args.bounds), ('--normalization', args.normalization),
-                        ('--zn-source', args.zn_source)):
-        if value is not None:
-            flags += [flag, str(value)]
-    for flag, value, default in (('--kp-factors', args.kp_factors, ZN_KP_FACTORS),
-                                 ('--kd-factors', args.kd_factors, ZN_KD_FACTORS)):
-        if tuple(value) != tuple(default):
-            flags += [flag, f'{value[0]!r},{value[1]!r}']
-    parser = ArgumentParser(prog=PROG)
-    tune_cli.add_arguments(parser)
-    tune_args = parser.parse_args(flags)
+    tune_args = tune_cli.options(tune_values(args))
     task = task_from_args(tune_args)
     bounds, _ = bounds_choice(tune_args, paper=False,
                               constrained=margin_limits(tune_args, task) is not None)
     reading = {'control_period': task.control_period, 'substeps': task.substeps,
                'bounds': bounds, 'normalization': tune_args.normalization}
     return tune_cli.tuner_parameters(tune_args, task), reading, task.robot.name
+
+
+def tune_values(args):
+    """
+    Return the ``mjopd tune --backend graph --mode zn+ga`` values (by dest) of the demo's flags.
+
+    Typed values, as the demo parsed them (the schema's types): the configuration
+    :func:`mjopd_ros.cli.tune.options` completes with tune's defaults, no argv re-parsed.
+    """
+    values = {'robot': args.robot, 'urdf': args.urdf, 'mode': 'zn+ga', 'seed': args.seed,
+              'population': args.population, 'generations': args.generations,
+              'kp_factors': args.kp_factors, 'kd_factors': args.kd_factors}
+    for dest in ('duration', 'control_period', 'bounds', 'normalization', 'zn_source'):
+        if getattr(args, dest) is not None:
+            values[dest] = getattr(args, dest)
+    return values
 
 
 def append_reproduction(report, rundir, study):

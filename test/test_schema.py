@@ -66,7 +66,7 @@ def test_a_bad_sensing_flag_is_one_line(capsys, flag, value, message):
                                     r'1000, got 1001$'),
     ('sensing.position_noise', 'a', r"^sensing.position_noise must be a number, got 'a'$"),
     ('sensing.seed', 2 ** 63, r'^sensing.seed must be below 2\^63, got 9223372036854775808$'),
-    ('sensing.velocity_estimate', 'fast', r"^sensing.velocity_estimate must be one of "
+    ('sensing.velocity_estimate', 'fast', r'^sensing.velocity_estimate must be one of '
                                           r"\['exact', 'difference'\], got 'fast'$"),
 ])
 def test_node_checks_name_the_parameter(name, value, message):

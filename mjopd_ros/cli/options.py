@@ -10,16 +10,20 @@ Each ``add_*_arguments(parser)`` adds a group of flags; the matching
 import argparse
 import pathlib
 
-from mjopd_ros.cli.args import bad, choice, gain_pair, integer, MAX_LIST, number, number_list
+from mjopd_ros.cli.args import choice, gain_pair, integer, number, number_list
 from mjopd_ros.cli.args import UsageError
 from mjopd_ros.cli.controller_options import integral_from_args, joint_values, tuning_extras
 from mjopd_ros.cli.sensing_options import add_sensing_arguments, check_delay
 from mjopd_ros.cli.sensing_options import profile_from_args, profile_name
-from mjopd_ros.config.tuner import ZN_SOURCES
+from mjopd_ros.config.schema import add_arguments, GA, joint_names, SEARCH, TASK
+# Re-exported: the bounds and the ZN-factor type of the commands (mjopd study, demo).
+from mjopd_ros.config.schema import factors, MAX_FACTOR  # noqa: F401
+from mjopd_ros.config.schema import MAX_CONTROL_PERIOD, MAX_DURATION, MAX_GENERATIONS  # noqa: F401
+from mjopd_ros.config.schema import MAX_POPULATION, MAX_SAMPLES, MAX_SEED, MAX_SUBSTEPS  # noqa
+from mjopd_ros.config.schema import MAX_TIMEOUT
+from mjopd_ros.config.schema import zn_source_error
 from mjopd_ros.core import gains as gains_mod
-from mjopd_ros.core.bounds import (check_factors, fixed_bounds, FIXED_KI, KINDS, zn_bounds,
-                                   ZN_KD_FACTORS, ZN_KP_FACTORS)
-from mjopd_ros.core.objective import NORMALIZATIONS
+from mjopd_ros.core.bounds import fixed_bounds, FIXED_KI, zn_bounds
 from mjopd_ros.core.robot import FRICTION_MODES, JOINT_NAMES, RobotModel
 from mjopd_ros.core.rollout import check_position_limits, for_robot, Task
 from mjopd_ros.core.trajectory import sample_count
@@ -28,21 +32,8 @@ from mjopd_ros.core.ziegler_nichols import holding_gains
 from mjopd_ros.robots.catalog import SHIPPED
 from mjopd_ros.robots.models import PAPER, robot_model
 
-MAX_DURATION = 60.0
-"""Upper bound of ``--duration`` (s)."""
-MAX_CONTROL_PERIOD = 0.1
-"""Upper bound of ``--control-period`` (s)."""
-MAX_SAMPLES = 100_000
-"""Upper bound of the samples of a rollout, duration / control period (about 8 s of
-in-process simulation each)."""
-MAX_SUBSTEPS = 50
-MAX_POPULATION = 1000
-MAX_GENERATIONS = 1000
-MAX_SEED = 2 ** 32 - 1
 MAX_WORKERS = 32
 """Upper bound of ``--workers`` (each worker graph is three processes)."""
-MAX_TIMEOUT = 3600.0
-"""Upper bound of the timeouts (s)."""
 
 duration_type = number(0.0, MAX_DURATION, low_open=True, unit='seconds')
 timeout_type = number(0.0, MAX_TIMEOUT, low_open=True, unit='seconds')
@@ -69,18 +60,7 @@ def add_task_arguments(parser):
     group.add_argument('--goal', type=number_list(None), default=None, metavar='Q1,Q2,...',
                        help="goal positions (rad), one per joint, default the robot's task "
                             '(paper arm: pi/4,pi/8)')
-    group.add_argument('--duration', type=duration_type, default=None, metavar='S',
-                       help=f'trajectory duration (s, > 0 and <= {MAX_DURATION:g}; at most '
-                            f'{MAX_SAMPLES} samples = duration / control period), default '
-                            "the robot's task (2)")
-    group.add_argument('--control-period', type=number(0.0, MAX_CONTROL_PERIOD, low_open=True,
-                                                       unit='seconds'),
-                       default=None, metavar='S',
-                       help=f'control period dt (s, > 0 and <= {MAX_CONTROL_PERIOD:g}), '
-                            "default the robot's hardware profile (paper arm 0.001)")
-    group.add_argument('--substeps', type=integer(1, MAX_SUBSTEPS), default=None, metavar='N',
-                       help=f'RK4 steps per control period (1 to {MAX_SUBSTEPS}), default the '
-                            "robot's (paper arm 4; a URDF's <mjopd substeps>, else 4)")
+    add_arguments(group, TASK)
     group.add_argument('--friction', type=choice('friction model', FRICTION_MODES),
                        default=None, metavar='{' + ','.join(FRICTION_MODES) + '}',
                        help="friction model: the paper arm's (default viscous); of a URDF "
@@ -176,28 +156,8 @@ def task_from_args(args, robot=None):
 def add_ga_arguments(parser):
     """Add the GA flags shared by ``tune`` and ``compare``."""
     group = parser.add_argument_group('genetic algorithm')
-    group.add_argument('--seed', type=seed_type, default=0, metavar='N',
-                       help=f'random seed (0 to {MAX_SEED}), default 0')
-    group.add_argument('--population', type=population_type, default=20, metavar='M',
-                       help=f'population size (2 to {MAX_POPULATION}), default 20')
-    group.add_argument('--generations', type=generations_type, default=15, metavar='N',
-                       help=f'generations (1 to {MAX_GENERATIONS}), default 15')
-    group.add_argument('--normalization', type=choice('normalization', NORMALIZATIONS),
-                       default='reference', metavar='{' + ','.join(NORMALIZATIONS) + '}',
-                       help='objective normalization, default reference')
-    group.add_argument('--joint-order', type=joint_names, default=None, metavar='J,J,...',
-                       help='the order the joints are tuned in (every joint once), default '
-                            'from the tip to the base (paper arm: joint2,joint1)')
+    add_arguments(group, GA)
     add_bounds_arguments(parser)
-
-
-def joint_names(text):
-    """Parse ``J,J,...``: comma-separated joint names (the robot checks them)."""
-    allowed = f'1 to {MAX_LIST} comma-separated joint names'
-    names = [name.strip() for name in text.split(',')]
-    if len(names) > MAX_LIST or not all(names):
-        raise bad(f'{text[:80]!r} is not a list of joint names', allowed)
-    return tuple(names)
 
 
 def joint_order_from_args(args, joints):
@@ -298,48 +258,10 @@ def settings_from_args(args, initial=None, zn_gains=None, task=None, zn_ki=None,
                           joint_order=joint_order_from_args(args, joints), **extras)
 
 
-MAX_FACTOR = 1e6
-"""Largest ZN factor of ``--kp-factors`` and ``--kd-factors``."""
-
-
-def factors(name):
-    """Return an argparse type parsing ZN factors ``LO,HI`` (``0 <= LO < HI <= 1e6``)."""
-    allowed = f'LO,HI with 0 <= LO < HI <= {MAX_FACTOR:g} (multiples of the ZN gain)'
-
-    def parse(text):
-        low, high = number_list(2)(text)
-        if low < 0:
-            raise bad(f'LO {low:g} is below 0', allowed)
-        if not low < high:
-            raise bad(f'LO {low:g} is not below HI {high:g}', allowed)
-        if high > MAX_FACTOR:
-            raise bad(f'HI {high:g} is too large', allowed)
-        return check_factors((low, high), name)
-    parse.__name__ = name
-    return parse
-
-
 def add_bounds_arguments(parser):
     """Add the search-interval flags (``--bounds``, ``--kp-factors``, ...)."""
     group = parser.add_argument_group('search intervals')
-    group.add_argument('--bounds', type=choice('bounds', KINDS), default=None,
-                       metavar='{' + ','.join(KINDS) + '}',
-                       help='fixed: the box 0<Kp<1e4, 0<Kd<1e3 for every joint; zn: '
-                            "multiples of each joint's ZN gains; margins: around the gains "
-                            'that meet the margin constraint (docs/design.md section 10); '
-                            'default fixed for the paper arm, margins for a URDF robot '
-                            '(zn with --backend graph)')
-    group.add_argument('--kp-factors', type=factors('kp_factors'), default=ZN_KP_FACTORS,
-                       metavar='LO,HI', help='Kp interval of --bounds zn in multiples of the '
-                       f'ZN Kp, default {ZN_KP_FACTORS[0]:g},{ZN_KP_FACTORS[1]:g}')
-    group.add_argument('--kd-factors', type=factors('kd_factors'), default=ZN_KD_FACTORS,
-                       metavar='LO,HI', help='Kd interval of --bounds zn in multiples of the '
-                       f'ZN Kd, default {ZN_KD_FACTORS[0]:g},{ZN_KD_FACTORS[1]:g}')
-    group.add_argument('--zn-source', type=choice('zn_source', ZN_SOURCES), default=None,
-                       metavar='{' + ','.join(ZN_SOURCES) + '}',
-                       help="ZN gains of --bounds zn: the paper's ZN-PD gains or our own ZN "
-                            'experiment; default paper for the paper arm, ours for a URDF '
-                            'robot (the only choice there)')
+    add_arguments(group, SEARCH)
 
 
 def bounds_choice(args, paper=True, pid=False, constrained=False):
@@ -360,11 +282,16 @@ def bounds_choice(args, paper=True, pid=False, constrained=False):
                          'constraint; expected --min-phase-margin or --min-gain-margin (a '
                          'URDF robot has them by default) or --bounds fixed or zn')
     source = args.zn_source or ('ours' if ours else 'paper')
-    if ours and source == 'paper':
-        what = 'PID tuning' if pid else 'a URDF robot'
-        raise UsageError(f"argument --zn-source: paper is the paper arm's ZN-PD gains; "
-                         f'expected ours for {what}')
+    error = zn_source_error(source, pid, None if paper else robot_name(args))
+    if error is not None:
+        raise UsageError(f'argument --zn-source: {error}')
     return bounds, source
+
+
+def robot_name(args):
+    """Return the name of the robot the flags name (a URDF's: its file's stem)."""
+    urdf = getattr(args, 'urdf', None)
+    return pathlib.Path(urdf).stem if urdf is not None else getattr(args, 'robot', None)
 
 
 def bounds_parameters(args, paper=True, constrained=False):

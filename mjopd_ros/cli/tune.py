@@ -19,12 +19,13 @@ from mjopd_ros.cli.margin_options import add_margin_arguments, constraint_from_a
 from mjopd_ros.cli.margin_options import DEFAULT_SWEEPS, margin_limits
 from mjopd_ros.cli.options import add_ga_arguments, add_gains_arguments, add_task_arguments
 from mjopd_ros.cli.options import bounds_parameters, gains_from_args, MAX_WORKERS
-from mjopd_ros.cli.options import settings_from_args, task_from_args, timeout_type
+from mjopd_ros.cli.options import settings_from_args, task_from_args
 from mjopd_ros.cli.options import workers_type
 from mjopd_ros.cli.task_goal import add_task_goal_argument, write_task_goal_file
 from mjopd_ros.cli.tune_final import detail_lines, lenient_zn, reference_of, warning_lines
 
 from mjopd_ros.cli.zn import run_zn
+from mjopd_ros.config import schema
 from mjopd_ros.config.tuner_margins import margin_parameters
 from mjopd_ros.core.bounds import zn_gains_of
 from mjopd_ros.core.constraint import INFEASIBLE_COST
@@ -82,14 +83,9 @@ def add_arguments(parser):
                    help='what the tuner node runs (zn+ga: Ziegler-Nichols first), default ga')
     p.add_argument('--bag', metavar='DIR', type=new_directory,
                    help='record the run into a new bag DIR')
-    p.add_argument('--record', choices=('best', 'all', 'none'), default='best',
-                   help="rollout streams to record: each generation's best (default), all, "
-                        'none')
     p.add_argument('--resume', metavar='DIR',
                    help='continue the run recorded in the bag DIR (into DIR-resumed-N)')
-    p.add_argument('--rollout-timeout', type=timeout_type, metavar='S',
-                   help='wall seconds per graph rollout before the retry (> 0 and <= 3600), '
-                        'default 30')
+    schema.add_arguments(p, schema.RUN)
     p.add_argument('--json', action='store_true', help='print JSON')
     p.add_argument('--quiet', action='store_true', help='no progress lines')
     p.add_argument('--jobs', type=jobs_type, default='auto', metavar='N',
@@ -116,6 +112,19 @@ def add_arguments(parser):
     add_margin_arguments(p)
     add_integral_arguments(p)
     add_task_arguments(p)
+
+
+def options(values):
+    """
+    Return the ``mjopd tune`` configuration: ``values`` (typed, by dest) and the defaults.
+
+    What ``mjopd demo`` passes for its graph run: a configuration, not an argv to re-parse.
+    """
+    from mjopd_ros.cli.args import ArgumentParser
+
+    parser = ArgumentParser(prog='mjopd tune')
+    add_arguments(parser)
+    return parser.parse_args([], namespace=argparse.Namespace(**values))
 
 
 def progress_line(tuning, results):

@@ -37,6 +37,17 @@ MAX_SEED = 2 ** 32 - 1
 MAX_POPULATION = 1000
 MAX_GENERATIONS = 1000
 MAX_NOISE_SEED = 2 ** 63 - 1
+MAX_DURATION = 60.0
+"""Upper bound of a task's duration (s)."""
+MAX_CONTROL_PERIOD = 0.1
+"""Upper bound of a task's control period (s)."""
+MAX_SAMPLES = 100_000
+"""Upper bound of the samples of a rollout, duration / control period (about 8 s of
+in-process simulation each)."""
+MAX_SUBSTEPS = 50
+MAX_TIMEOUT = 3600.0
+"""Upper bound of the timeouts (s)."""
+RECORD_MODES = ('best', 'all', 'none')
 
 
 @dataclass(frozen=True)
@@ -372,6 +383,36 @@ SEARCH = (
 )
 """The search intervals of the tuner node, ``mjopd tune``, ``mjopd compare`` and
 ``mjopd demo``."""
+
+TASK = (
+    Param('task.duration', 'double', 2.0, 'trajectory duration', unit='s', low=0.0,
+          low_open=True, high=MAX_DURATION, flag='--duration', metavar='S', cli_default=None,
+          cli_help=f'trajectory duration (s, > 0 and <= {MAX_DURATION:g}; at most '
+                   f'{MAX_SAMPLES} samples = duration / control period), default the '
+                   "robot's task (2)"),
+    Param('task.control_period', 'double', 0.001, 'control period dt', unit='s', low=0.0,
+          low_open=True, high=MAX_CONTROL_PERIOD, flag='--control-period', metavar='S',
+          cli_default=None,
+          cli_help=f'control period dt (s, > 0 and <= {MAX_CONTROL_PERIOD:g}), default the '
+                   "robot's hardware profile (paper arm 0.001)"),
+    Param('task.substeps', 'integer', 4, 'RK4 steps per control period', low=1,
+          high=MAX_SUBSTEPS, flag='--substeps', metavar='N', cli_default=None,
+          cli_help=f'RK4 steps per control period (1 to {MAX_SUBSTEPS}), default the '
+                   "robot's (paper arm 4; a URDF's <mjopd substeps>, else 4)"),
+)
+"""The task of the tuner node (set on every worker) and of every command with a task."""
+
+RUN = (
+    Param('record', 'string', 'best', 'rollout streams to record into the bag',
+          choices=RECORD_MODES, flag='--record',
+          cli_help="rollout streams to record: each generation's best (default), all, none"),
+    Param('rollout_timeout', 'double', 30.0, 'wall seconds per graph rollout before the retry',
+          unit='s', low=0.0, low_open=True, high=MAX_TIMEOUT, flag='--rollout-timeout',
+          metavar='S', cli_default=None,
+          cli_help=f'wall seconds per graph rollout before the retry (> 0 and <= '
+                   f'{MAX_TIMEOUT:g}), default 30'),
+)
+"""How the tuner node runs and records (``mjopd tune``, ``mjopd demo``)."""
 
 
 def by_name(params):

@@ -11,6 +11,8 @@ import math
 import re
 
 from mjopd_ros.config.plant import sensing_of, SENSING_PARAMETERS
+from mjopd_ros.config.schema import by_name, check, GA, RUN, SEARCH, TASK
+from mjopd_ros.config.schema import zn_source_error
 from mjopd_ros.config.tuner_controller import CONTROLLER_PARAMETERS, controller_settings
 from mjopd_ros.config.tuner_controller import EXPORT_PARAMETERS, zn_table
 from mjopd_ros.config.tuner_margins import margin_limits_of, MARGIN_PARAMETERS, margin_values
@@ -18,49 +20,53 @@ from mjopd_ros.config.tuner_robot import robot_task_positions, tuner_robot
 from mjopd_ros.config.values import ParameterError, to_bool, to_float, to_float_list
 from mjopd_ros.config.values import to_choice, to_int, to_joints, to_string
 from mjopd_ros.core import gains as core_gains
-from mjopd_ros.core.bounds import (check_factors, fixed_bounds, FIXED_KI, KINDS, zn_bounds,
-                                   ZN_KD_FACTORS, ZN_KP_FACTORS)
-from mjopd_ros.core.objective import NORMALIZATIONS, Weights
+from mjopd_ros.core.bounds import check_factors, fixed_bounds, FIXED_KI, zn_bounds
+from mjopd_ros.core.objective import Weights
 from mjopd_ros.core.robot import FRICTION_MODES, JOINT_NAMES, RobotModel
 from mjopd_ros.core.rollout import Task
 from mjopd_ros.core.tuning import TuningSettings
 from mjopd_ros.interface.names import namespace_name
 
 MODES = ('ga', 'zn', 'zn+ga')
-RECORD_MODES = ('best', 'all', 'none')
 BACKENDS = ('graph', 'inprocess')
-ZN_SOURCES = ('paper', 'ours')
-"""Where the ZN gains of ``bounds: zn`` come from: the paper's ZN-PD gains or our ZN phase."""
+_SCHEMA = by_name(GA + SEARCH + TASK + RUN)
+"""The tuner parameters the CLI shares (its GA and search-interval flags)."""
+
+
+def _default(name):
+    default = _SCHEMA[name].default
+    return list(default) if isinstance(default, list) else default
+
 
 PARAMETERS = {
     'workers': ['/w0', '/w1'],
-    'joint_order': ['joint2', 'joint1'],
-    'population': 20,
-    'generations': 15,
+    'joint_order': _default('joint_order'),
+    'population': _default('population'),
+    'generations': _default('generations'),
     'crossover_probability': 0.8,
     'mutation_probability': 0.1,
     'sigma': 0.1,
     'elitism': True,
-    'seed': 0,
+    'seed': _default('seed'),
     'kp_bounds': [0.0, 10000.0],
     'kd_bounds': [0.0, 1000.0],
-    'bounds': 'fixed',
-    'kp_factors': list(ZN_KP_FACTORS),
-    'kd_factors': list(ZN_KD_FACTORS),
-    'zn_source': 'paper',
+    'bounds': _default('bounds'),
+    'kp_factors': _default('kp_factors'),
+    'kd_factors': _default('kd_factors'),
+    'zn_source': _default('zn_source'),
     'weights.alpha': 10.0,
     'weights.beta': 0.01,
     'weights.gamma': 0.1,
     'weights.delta': 1.0,
-    'normalization': 'reference',
+    'normalization': _default('normalization'),
     'initial_gains': 'zn-pd-paper',
     'initial_kp': [],
     'initial_kd': [],
     'task.start_positions': [0.0, 0.0],
     'task.goal_positions': [math.pi / 4, math.pi / 8],
-    'task.duration': 2.0,
-    'task.control_period': 0.001,
-    'task.substeps': 4,
+    'task.duration': _default('task.duration'),
+    'task.control_period': _default('task.control_period'),
+    'task.substeps': _default('task.substeps'),
     'task.friction': '',
     'mode': 'ga',
     'zn_step': 0.001,
@@ -69,8 +75,8 @@ PARAMETERS = {
     'zn_kp': [],
     'zn_kd': [],
     'bag': '',
-    'record': 'best',
-    'rollout_timeout': 30.0,
+    'record': _default('record'),
+    'rollout_timeout': _default('rollout_timeout'),
     'ready_timeout': 60.0,
     'min_workers': 1,
     'backend': 'graph',
@@ -360,22 +366,22 @@ def tuner_config(values, described=None):
     if sorted(joint_order) != sorted(joints):
         raise ParameterError(f'joint_order must name each of {list(joints)} once, '
                              f'got {list(joint_order)}')
-    population = to_int(v['population'], 'population', minimum=2)
-    generations = to_int(v['generations'], 'generations', minimum=1)
+    population = check(_SCHEMA['population'], v['population'])
+    generations = check(_SCHEMA['generations'], v['generations'])
     pc = _probability(v['crossover_probability'], 'crossover_probability')
     pm = _probability(v['mutation_probability'], 'mutation_probability')
     sigma = to_float(v['sigma'], 'sigma', nonnegative=True)
     elitism = to_bool(v['elitism'], 'elitism')
-    seed = to_int(v['seed'], 'seed', minimum=0)
+    seed = check(_SCHEMA['seed'], v['seed'])
     kp_bounds = _bounds(v['kp_bounds'], 'kp_bounds')
     kd_bounds = _bounds(v['kd_bounds'], 'kd_bounds')
-    bounds_kind = to_choice(v['bounds'], 'bounds', KINDS)
+    bounds_kind = check(_SCHEMA['bounds'], v['bounds'])
     kp_factors = _factors(v['kp_factors'], 'kp_factors')
     kd_factors = _factors(v['kd_factors'], 'kd_factors')
-    zn_source = to_choice(v['zn_source'], 'zn_source', ZN_SOURCES)
+    zn_source = check(_SCHEMA['zn_source'], v['zn_source'])
     weights = {key: to_float(v[f'weights.{key}'], f'weights.{key}', nonnegative=True)
                for key in ('alpha', 'beta', 'gamma', 'delta')}
-    normalization = to_choice(v['normalization'], 'normalization', NORMALIZATIONS)
+    normalization = check(_SCHEMA['normalization'], v['normalization'])
     initial_preset = _preset(v['initial_gains'], 'initial_gains')
     given_initial = _optional_gains(v, 'initial_kp', 'initial_kd', n)
     extras, controller_values = controller_settings(v, robot, n)
@@ -385,9 +391,8 @@ def tuner_config(values, described=None):
                                 else ((1.0,) * n, (1.0,) * n))  # Ours: known after ZN.
     start, goal = (robot_task_positions(v, robot, name) for name in
                    ('task.start_positions', 'task.goal_positions'))
-    duration = to_float(v['task.duration'], 'task.duration', positive=True)
-    period = to_float(v['task.control_period'], 'task.control_period', positive=True)
-    substeps = to_int(v['task.substeps'], 'task.substeps', minimum=1)
+    duration, period, substeps = (check(_SCHEMA[name], v[name]) for name in (
+        'task.duration', 'task.control_period', 'task.substeps'))
     sensing, noise_seed = sensing_of(v)
     try:
         Task(start=start, goal=goal, duration=duration, control_period=period,
@@ -403,8 +408,8 @@ def tuner_config(values, described=None):
     zn_hold = _preset(v['zn_hold_gains'], 'zn_hold_gains')
     zn_gains = _optional_gains(v, 'zn_kp', 'zn_kd', n)
     bag_dir = to_string(v['bag'], 'bag')
-    record = to_choice(v['record'], 'record', RECORD_MODES)
-    rollout_timeout = to_float(v['rollout_timeout'], 'rollout_timeout', positive=True)
+    record = check(_SCHEMA['record'], v['record'])
+    rollout_timeout = check(_SCHEMA['rollout_timeout'], v['rollout_timeout'])
     ready_timeout = to_float(v['ready_timeout'], 'ready_timeout', positive=True)
     backend = to_choice(v['backend'], 'backend', BACKENDS)
     resume = to_bool(v['resume'], 'resume')
@@ -415,10 +420,9 @@ def tuner_config(values, described=None):
         raise ParameterError('resume: true needs the bag to resume from (parameter bag)')
     if backend == 'graph' and not workers and not auto:
         raise ParameterError('workers: the graph backend needs at least one namespace')
-    if (pid or not paper) and bounds_kind == 'zn' and zn_source == 'paper':
-        what = 'PID tuning' if pid else f'the robot {robot.name}'
-        raise ParameterError(f"zn_source: paper is the paper arm's ZN-PD gains; expected ours "
-                             f'for {what}')
+    error = zn_source_error(zn_source, pid, None if paper else robot.name)
+    if bounds_kind == 'zn' and error is not None:
+        raise ParameterError(f'zn_source: {error}')
     limits = margin_limits_of(v, paper, bounds_kind)
     zn_first = (pid or not paper) and mode == 'ga' and (
         initial_from_zn or bounds_kind in ('zn', 'margins'))
