@@ -1,9 +1,13 @@
 """
 The one ``main`` of every node process: init rclpy, build the node, run it, tear down.
 
-:func:`run_node` gives each node a 3-line ``main`` (ros2/demos style) and turns
-a bad parameters file or parameter into one line on stderr and exit status 1.
-:func:`init_rclpy` checks the ``--params-file`` arguments before ``rclpy.init``.
+:func:`run_node` gives each node a 3-line ``main`` and turns a bad parameters
+file or parameter into one line on stderr and exit status 1. Inside, it is the
+``main`` of ros2/demos (``try: with rclpy.init(args=args): ... except
+(KeyboardInterrupt, ExternalShutdownException)``): :func:`rclpy_init` is
+``rclpy.init`` as a context manager, which rclpy returns from Kilted on
+(``rclpy.InitContextManager``) and Jazzy's does not (its ``init`` returns None);
+:func:`init_rclpy` checks the ``--params-file`` arguments before it.
 """
 
 import sys
@@ -42,33 +46,140 @@ def params_file_problem(args):
     return None
 
 
-def init_rclpy(prog, args, **kwargs):
+class CannotStart(Exception):
+    """A parameters file or the ROS arguments are bad: the message is one line."""
+
+
+class _InitContext:
+    """What :func:`rclpy_init` returns on Jazzy: shut the context down at the exit."""
+
+    def __init__(self, context):
+        self.context = context
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        import rclpy
+        rclpy.try_shutdown(context=self.context)
+        return False
+
+
+def rclpy_init(*, args=None, context=None, domain_id=None, signal_handler_options=None):
     """
-    Check the ``--params-file`` arguments, then ``rclpy.init(args=args, **kwargs)``.
+    Call ``rclpy.init`` and return a context manager that shuts the context down at its exit.
 
-    Returns
-    -------
-    bool
-        False (after one line ``prog: cannot start: ...`` on stderr) if a
-        parameters file or the ROS arguments are bad.
-
+    ``with rclpy_init(args=args):`` is ros2/demos' ``with rclpy.init(args=args):``:
+    rclpy from Kilted on returns such a manager (``rclpy.InitContextManager``,
+    returned here as is); Jazzy's ``rclpy.init`` returns None, so the exit runs
+    ``rclpy.try_shutdown(context=context)``, what rclpy's manager does. The
+    arguments are ``rclpy.init``'s (a ``context`` of None: rclpy's global one).
+    Once Jazzy is no longer supported, callers may write ``rclpy.init`` instead.
     """
     import rclpy
 
+    manager = rclpy.init(args=args, context=context, domain_id=domain_id,
+                         signal_handler_options=signal_handler_options)
+    return manager if hasattr(manager, '__exit__') else _InitContext(context)
+
+
+def init_rclpy(prog, args, **kwargs):
+    """
+    Check the ``--params-file`` arguments, then return ``rclpy_init(args=args, **kwargs)``.
+
+    Raises
+    ------
+    CannotStart
+        With one line ``prog: cannot start: ...`` if a parameters file or the
+        ROS arguments are bad (rclpy is then not initialized).
+
+    """
     problem = params_file_problem(args)
     if problem is not None:
-        print(f'{prog}: cannot start: {problem}', file=sys.stderr)
-        return False
+        raise CannotStart(f'{prog}: cannot start: {problem}')
     try:
-        rclpy.init(args=args, **kwargs)
+        return rclpy_init(args=args, **kwargs)
     except Exception as error:  # noqa: B902 - bad --ros-args: one line, no traceback
-        print(f'{prog}: cannot start: {error}'.splitlines()[0], file=sys.stderr)
-        return False
-    return True
+        raise CannotStart(f'{prog}: cannot start: {error}'.splitlines()[0]) from None
 
 
 def _spin(node, stop, executor):
     shutdown.spin(node, stop, executor)
+
+
+def _signal_options(signals, stop):
+    """
+    Return the ``signal_handler_options`` for ``rclpy.init`` ({} or one entry).
+
+    :data:`STOP` installs ``stop`` as the SIGINT/SIGTERM handler (from the main
+    thread only: elsewhere Python cannot take the signals, rclpy's handlers
+    then); :data:`STOP` and :data:`CALLER` give rclpy none.
+    """
+    from rclpy.signals import SignalHandlerOptions
+
+    if signals == CALLER or (signals == STOP and stop.install()):
+        return {'signal_handler_options': SignalHandlerOptions.NO}
+    return {}
+
+
+class _Teardown:
+    """
+    Bound the teardown (nodes destroyed, then rclpy shut down) by an :class:`ExitDeadline`.
+
+    :meth:`start` arms it with the exit status once the work is over; leaving
+    the ``with`` block, after the rclpy context's own exit, cancels it.
+    """
+
+    def __init__(self, prog, timeout):
+        self.prog = prog
+        self.timeout = timeout
+        self.deadline = None
+
+    def start(self, status):
+        # Bounded: the middleware can hang in the teardown (see shutdown.ExitDeadline).
+        if self.timeout is not None:
+            self.deadline = shutdown.ExitDeadline(
+                self.timeout, status,
+                f'{self.prog}: teardown still blocked after {self.timeout:g} s (in the '
+                f'middleware), exiting with status {status}')
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if self.deadline is not None:
+            self.deadline.cancel()
+        return False
+
+
+def _run(prog, build, work, stop, executor, errors, teardown):
+    """Build the node(s), do the work, destroy them; return the exit status."""
+    from rclpy.executors import ExternalShutdownException
+
+    node = None
+    status = 1  # Until the node is built and has run.
+    try:
+        node = build()
+        status = work(node, stop, executor)
+        status = 0 if status is None else status
+    except (KeyboardInterrupt, ExternalShutdownException):
+        status = 0
+    except bad_parameter_errors() as error:
+        print(f'{prog}: bad parameter {describe_bad_parameter(error)}', file=sys.stderr)
+        status = 1
+    except tuple(errors) as error:
+        print(f'{prog}: error: {error}', file=sys.stderr)
+        status = next(code for kind, code in errors.items() if isinstance(error, kind))
+    except Exception:  # noqa: B902 - whatever a forced stop cut short
+        if not stop.forced:
+            raise
+        status = 0  # A second signal interrupted a callback: its error is part of the stop.
+    finally:
+        teardown.start(status)
+        for each in reversed(node if isinstance(node, list) else [node]):
+            if each is not None:
+                each.destroy_node()
+    return status
 
 
 def run_node(node_class, args=None, *, executor=None, prog=None, build=None, work=None,
@@ -123,61 +234,19 @@ def run_node(node_class, args=None, *, executor=None, prog=None, build=None, wor
         Bound (s) of the teardown; None: unbounded.
 
     """
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.signals import SignalHandlerOptions
-
     from mjopd_ros.ros.lifetime import die_with_parent
 
     prog = node_class.NODE_NAME if prog is None else prog
     build = node_class if build is None else build
     work = _spin if work is None else work
-    errors = dict(errors or {})
     stop = shutdown.StopRequest()
-    options = None
-    if signals == CALLER:
-        options = SignalHandlerOptions.NO
-    elif signals == STOP and stop.install():
-        options = SignalHandlerOptions.NO
-    # Outside the main thread Python cannot take the signals: rclpy's handlers then.
+    options = _signal_options(signals, stop)
     die_with_parent()
-    init = {} if context is None else {'context': context}
-    if options is not None:
-        init['signal_handler_options'] = options
-    if not init_rclpy(prog, args, **init):
-        return 1
-    node = None
-    status = 1  # Until the node is built and has run.
     try:
-        node = build()
-        status = work(node, stop, executor)
-        status = 0 if status is None else status
-    except (KeyboardInterrupt, ExternalShutdownException):
-        status = 0
-    except bad_parameter_errors() as error:
-        print(f'{prog}: bad parameter {describe_bad_parameter(error)}', file=sys.stderr)
-        status = 1
-    except tuple(errors) as error:
-        print(f'{prog}: error: {error}', file=sys.stderr)
-        status = next(code for kind, code in errors.items() if isinstance(error, kind))
-    except Exception:  # noqa: B902 - whatever a forced stop cut short
-        if not stop.forced:
-            raise
-        status = 0  # A second signal interrupted a callback: its error is part of the stop.
-    finally:
-        # Bounded: the middleware can hang in the teardown (see shutdown.ExitDeadline).
-        deadline = None
-        if teardown_timeout is not None:
-            deadline = shutdown.ExitDeadline(
-                teardown_timeout, status,
-                f'{prog}: teardown still blocked after {teardown_timeout:g} s (in the '
-                f'middleware), exiting with status {status}')
-        try:
-            for each in reversed(node if isinstance(node, list) else [node]):
-                if each is not None:
-                    each.destroy_node()
-            rclpy.try_shutdown(context=context)
-        finally:
-            if deadline is not None:
-                deadline.cancel()
-    return status
+        # The teardown's bound is cancelled after the rclpy context's exit (its shutdown).
+        with _Teardown(prog, teardown_timeout) as teardown, \
+                init_rclpy(prog, args, context=context, **options):
+            return _run(prog, build, work, stop, executor, dict(errors or {}), teardown)
+    except CannotStart as error:
+        print(error, file=sys.stderr)
+        return 1
