@@ -414,6 +414,40 @@ RUN = (
 )
 """How the tuner node runs and records (``mjopd tune``, ``mjopd demo``)."""
 
+TRAJECTORY = (
+    Param('start_positions', 'double_array', [0.0, 0.0], 'start positions, one per joint',
+          unit='rad'),
+    Param('goal_positions', 'double_array', [math.pi / 4, math.pi / 8],
+          'goal positions, one per joint', unit='rad'),
+    Param('start_velocities', 'double_array', [0.0, 0.0], 'start velocities, one per joint',
+          unit='rad/s'),
+    Param('goal_velocities', 'double_array', [0.0, 0.0], 'goal velocities, one per joint',
+          unit='rad/s'),
+    Param('start_accelerations', 'double_array', [0.0, 0.0],
+          'start accelerations, one per joint', unit='rad/s^2'),
+    Param('goal_accelerations', 'double_array', [0.0, 0.0],
+          'goal accelerations, one per joint', unit='rad/s^2'),
+    Param('t0', 'double', 0.0, 'time of the first sample of the plan', unit='s'),
+    Param('duration', 'double', 2.0, 'trajectory duration (checked with the plan)', unit='s',
+          low=0.0, low_open=True),
+    Param('control_period', 'double', 0.001, 'control period dt (checked with the plan)',
+          unit='s', low=0.0, low_open=True),
+)
+"""The minimum-jerk task of the trajectory publisher and the evaluator (docs/design.md
+section 2); the robot's task is their default on another arm."""
+
+EVALUATOR = (
+    Param('bag', 'string', '', 'bag directory to evaluate offline (empty: live)'),
+    Param('out', 'string', '', 'report directory (offline)'),
+    Param('count', 'integer', 0, 'rollouts after which the node exits (0: never)', low=0),
+    Param('timeout', 'double', 10.0, 'wall seconds a rollout may take to arrive', unit='s',
+          low=0.0, low_open=True),
+    Param('torque_limits', 'double_array', [150.0, 15.0],
+          "the plant's torque limits, one per joint (default the robot's)", unit='N m',
+          low=0.0),
+)
+"""The evaluator's own parameters (besides the task and the sensing)."""
+
 
 def by_name(params):
     """Return ``{node name: Param}`` of ``params``."""

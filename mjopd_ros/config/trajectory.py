@@ -5,8 +5,7 @@ The evaluator declares the same parameters (it plans the same trajectory),
 and the worker client reads them back from a publisher to know its task.
 """
 
-import math
-
+from mjopd_ros.config.schema import TRAJECTORY
 from mjopd_ros.config.values import ParameterError
 from mjopd_ros.config.values import to_bool
 from mjopd_ros.config.values import to_float
@@ -17,17 +16,8 @@ from mjopd_ros.core.trajectory import sample_count
 from mjopd_ros.interface.names import BURST_DEPTH
 from mjopd_ros.interface.names import DEFAULT_JOINTS
 
-PARAMETERS = {
-    'start_positions': [0.0, 0.0],
-    'goal_positions': [math.pi / 4, math.pi / 8],
-    'start_velocities': [0.0, 0.0],
-    'goal_velocities': [0.0, 0.0],
-    'start_accelerations': [0.0, 0.0],
-    'goal_accelerations': [0.0, 0.0],
-    't0': 0.0,
-    'duration': 2.0,
-    'control_period': 0.001,
-}
+PARAMETERS = {p.name: list(p.default) if isinstance(p.default, list) else p.default
+              for p in TRAJECTORY}
 """Run-time parameters and their defaults (``joints`` and ``lockstep`` are read-only)."""
 
 VECTORS = [name for name, default in PARAMETERS.items() if isinstance(default, list)]

@@ -21,6 +21,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticStatus
 from mjopd_ros.client.futures import Yield
 from mjopd_ros.config import trajectory as task
+from mjopd_ros.config.schema import TRAJECTORY
 from mjopd_ros.config.values import ParameterError, to_bool, to_float
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
@@ -28,6 +29,7 @@ from mjopd_ros.interface import qos
 from mjopd_ros.interface.names import ARMED, IDLE, RUNNING, TERMINAL
 from mjopd_ros.ros import parameters
 from mjopd_ros.ros.runner import run_node
+from mjopd_ros.ros.schema import declare, Guard
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -58,8 +60,12 @@ class TrajectoryPublisher(Node):
         model, self.joints = parameters.declare_robot(self, 'trajectory_publisher')
         self.lockstep = to_bool(parameters.declare(self, 'lockstep', True, read_only=True),
                                 'lockstep')
-        for name, default in task.robot_defaults(model, self.joints).items():
-            parameters.declare(self, name, default)
+        # Typed, from the schema; their types are checked at once, the plan at start.
+        check = self._check_change
+        for param in TRAJECTORY:
+            declare(self, param, task.robot_defaults(model, self.joints)[param.name],
+                    check=check)
+        self._guard = Guard(self, TRAJECTORY, check)
         parameters.check_overrides(self)
         try:
             task.plan_from_values(self._parameter_values(), len(self.joints),
@@ -93,15 +99,15 @@ class TrajectoryPublisher(Node):
     def _parameter_values(self):
         return {name: self.get_parameter(name).value for name in task.PARAMETERS}
 
-    def _check_changes(self, changes):
-        for parameter in changes:
-            task.check_change(parameter.name, parameter.value, len(self.joints))
+    def _check_change(self, param, value):
+        task.check_change(param.name, value, len(self.joints))
 
     def parameters_callback(self, changes):
         """Reject badly typed values; whether they make a valid plan is checked at start."""
+        del changes  # The guard checked their types (schema messages).
         if not self._ready:  # Validated once all are declared.
             return parameters.check_result(None)
-        return parameters.check_result(self._check_changes, changes)
+        return self._guard.verdict() or parameters.check_result(None)
 
     def status_callback(self, msg):
         """Follow the plant's rollout state (to refuse a start while one is running)."""
