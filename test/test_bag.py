@@ -19,8 +19,8 @@ from builtin_interfaces.msg import Duration
 from mjopd_ros import bag
 from mjopd_ros import cli
 from mjopd_ros.core import gains
+from mjopd_ros.core.control_law import pd_law
 from mjopd_ros.core.metrics import metrics
-from mjopd_ros.core.pd_law import pd_torque
 from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
 from mjopd_ros.core.rollout import simulate, Task
 from mjopd_ros.core.tuning import SequentialTuning, TuningSettings
@@ -104,8 +104,8 @@ def rollout_wire(task, record, kp, kd, start_ns, joints=JOINT_NAMES, clock_perio
             _stamp(clock.clock, t)
             add('clock', bag.CLOCK, clock, t)
             next_clock += clock_period_ns
-        command = [pd_torque(kp[j], kd[j], traj.position[k, j], traj.velocity[k, j],
-                             record.q[k, j], record.qd[k, j]) for j in range(2)]
+        command = [pd_law((kp[j], kd[j]), (), traj.position[k, j], record.q[k, j],
+                          traj.velocity[k, j], record.qd[k, j], 0.0)[0] for j in range(2)]
         add('joint_commands', bag.JOINT_STATE, _joint_state(t, joints, effort=command), t)
     executed = trajectory_msgs.msg.JointTrajectory()
     _stamp(executed.header.stamp, start_ns)

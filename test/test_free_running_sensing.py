@@ -15,7 +15,7 @@ import math
 
 from mjopd_ros.config import robot as robot_config
 from mjopd_ros.config.plant import plant_config, robot_defaults
-from mjopd_ros.core import closed_loop
+from mjopd_ros.core import closed_loop, control_law
 from mjopd_ros.core.gains import preset as gains_preset
 from mjopd_ros.core.rollout import for_robot, Task
 from mjopd_ros.core.sensing import Sensing
@@ -66,10 +66,11 @@ class PD:
         self.command = np.empty(n)
 
     def __call__(self, k, qm, vm):
-        closed_loop.pid_command(self.gains, False, self.trajectory.position[k],
-                                self.trajectory.velocity[k], np.asarray(qm, dtype=float),
-                                np.asarray(vm, dtype=float), self.period, self.state,
-                                self.command)
+        closed_loop.controller_command(control_law.PD.code, self.gains,
+                                       self.trajectory.position[k],
+                                       self.trajectory.velocity[k], np.asarray(qm, dtype=float),
+                                       np.asarray(vm, dtype=float), self.period, self.state,
+                                       self.command)
         return self.command.tolist()
 
 

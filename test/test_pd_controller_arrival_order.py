@@ -10,7 +10,8 @@ The node's callbacks are called by hand here, its publisher captured: no DDS tra
 """
 
 from builtin_interfaces.msg import Duration
-from mjopd_ros.core.closed_loop import pid_command
+from mjopd_ros.core.closed_loop import controller_command
+from mjopd_ros.core.control_law import PID
 from mjopd_ros.interface import names
 import numpy as np
 import pytest
@@ -79,14 +80,14 @@ def plan(start_ns, q_des, qd_des, times_ns=None):
 
 
 def expected(q_des, qd_des, q, qd, dt):
-    """Return the commands of core.closed_loop.pid_command, the integral from 0."""
+    """Return the commands of core.closed_loop.controller_command (PID), the integral from 0."""
     gains = np.array([KP, KI, KD, [-c for c in CLAMP], CLAMP])
     state = np.zeros((4, 2))
     command = np.empty(2)
     out = []
     for k in range(len(q)):
-        pid_command(gains, True, np.asarray(q_des[k]), np.asarray(qd_des[k]),
-                    np.asarray(q[k]), np.asarray(qd[k]), dt, state, command)
+        controller_command(PID.code, gains, np.asarray(q_des[k]), np.asarray(qd_des[k]),
+                           np.asarray(q[k]), np.asarray(qd[k]), dt, state, command)
         out.append(tuple(command))
     return out
 
@@ -135,7 +136,7 @@ def test_an_irregular_plan_keeps_each_points_place_and_period(controller):
     previous = times[0] - times[1]
     for k, t in enumerate(times):
         controller.state_callback(joint_state(start_ns + t, Q[k], QD[k]))
-        pid_command(gains, True, Q_DES[k], QD_DES[k], Q[k], QD[k], (t - previous) / 1e9,
-                    state, command)
+        controller_command(PID.code, gains, Q_DES[k], QD_DES[k], Q[k], QD[k],
+                           (t - previous) / 1e9, state, command)
         previous = t
         assert controller._publisher.sent[-1] == (start_ns + t, tuple(command))

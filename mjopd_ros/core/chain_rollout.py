@@ -3,7 +3,8 @@ Compiled rollouts of a URDF chain (:class:`~mjopd_ros.core.chain.ChainRobot`).
 
 The same semantics as the paper arm's kernel in :mod:`mjopd_ros.core.rollout`
 (docs/design.md sections 3 and 6), for n joints: at each sample the state is checked
-for divergence, ``tau_k`` is the PD law of Eq. 13 saturated with the joint's
+for divergence, ``tau_k`` is the PD law of Eq. 13 (:mod:`mjopd_ros.core.control_law`) saturated
+with the joint's
 effort limit, held over ``[t_k, t_k+1)`` while ``substeps`` classical RK4 steps
 integrate ``M(q) qdd + h(q, qd) = tau - damping qd - friction tanh(qd / 0.01)``
 with the articulated-body algorithm (:func:`mjopd_ros.core.chain.aba`).
@@ -15,6 +16,7 @@ Nothing here allocates inside the loops: the caller passes a scratch buffer
 import math
 
 from mjopd_ros.core.chain import aba, make_work
+from mjopd_ros.core.control_law import pd_law_compiled
 from numba import njit
 import numpy as np
 
@@ -119,7 +121,11 @@ def chain_diverged(q, v):
 @njit(cache=True)
 def chain_rollout_kernel(arrays, damping, friction, friction_velocity, limits, q_des, qd_des,
                          kp, kd, q0, period, substeps, q_out, qd_out, tau_out, buf, work):
-    """Run one rollout into the output arrays; return the number of valid samples."""
+    """
+    Run one rollout into the output arrays; return the number of valid samples.
+
+    The command is :data:`mjopd_ros.core.control_law.PD`'s (Eq. 13), saturated at ``limits``.
+    """
     n_samples = q_des.shape[0]
     n = q0.shape[0]
     q = buf[_Q]
@@ -134,7 +140,8 @@ def chain_rollout_kernel(arrays, damping, friction, friction_velocity, limits, q
         for j in range(n):
             q_out[k, j] = q[j]
             qd_out[k, j] = v[j]
-            command = kp[j] * (q_des[k, j] - q[j]) + kd[j] * (qd_des[k, j] - v[j])
+            command, _ = pd_law_compiled((kp[j], kd[j]), (), q_des[k, j], q[j], qd_des[k, j],
+                                         v[j], period)
             tau[j] = min(max(command, -limits[j]), limits[j])
             tau_out[k, j] = tau[j]
         if k + 1 < n_samples:

@@ -8,8 +8,9 @@ the plain kernels of :mod:`mjopd_ros.core.rollout` compute (a test holds them
 equal), which stay as the fast path of the ideal PD loop.
 
 The per-step stages are separate compiled functions that the plant and the
-controller nodes call too (:func:`measure`, :func:`actuate`, :func:`pid_command`),
-so a rollout through the graph equals this one to the last bit.
+controller nodes call too (:func:`measure`, :func:`actuate`, :func:`controller_command`),
+so a rollout through the graph equals this one to the last bit. The command is
+:mod:`mjopd_ros.core.control_law`'s (the compiled twin of the controller type's law).
 
 The start (section 10): the actuator holds the arm. Without the robot's own gravity
 compensation ``u_{-1} = g(q_start)`` and every command before the first one arrives is
@@ -19,8 +20,10 @@ compensation ``u_{-1} = g(q_start)`` and every command before the first one arri
 
 import functools
 
+from mjopd_ros.core import control_law
 from mjopd_ros.core.chain import make_work, rnea_gravity
 from mjopd_ros.core.chain_rollout import chain_diverged, chain_hold_interval, scratch
+from mjopd_ros.core.control_law import commands_compiled
 from mjopd_ros.core.rollout_kernels import hold_interval
 from numba import njit
 import numpy as np
@@ -33,9 +36,10 @@ CHAIN_KIND = 1
 EXACT_VELOCITY = 0
 DIFFERENCE_VELOCITY = 1
 
-# Rows of the per-joint state (see state()).
-_QM_PREVIOUS, _V_ESTIMATE, _INTEGRAL, _APPLIED = range(4)
-STATE_ROWS = 4
+# Rows of the per-joint state (see state()): the sensing's, the actuation's, then from
+# _LAW the controller type's state (control_law.MAX_STATE rows: PID's integral).
+_QM_PREVIOUS, _V_ESTIMATE, _APPLIED, _LAW = range(4)
+STATE_ROWS = _LAW + control_law.MAX_STATE
 
 
 def state(n_joints, delay, hold=None):
@@ -129,24 +133,17 @@ def measure(k, q, v, noise, step, alpha, velocity_mode, dt, joint_state, qm, vm)
 
 
 @njit(cache=True)
-def pid_command(gains, integral_on, q_des, qd_des, qm, vm, dt, joint_state, command):
+def controller_command(code, gains, q_des, qd_des, qm, vm, dt, joint_state, command):
     """
-    Write the controller's command (Eq. 13, with the integral of section 9 when on).
+    Write the command of the controller type ``code`` (docs/design.md sections 3 and 9).
 
-    ``gains`` rows: Kp, Ki, Kd, i_clamp_min, i_clamp_max. The integral state
-    ``I_k = clip(I_{k-1} + Ki e_k dt, i_clamp_min, i_clamp_max)`` and
-    ``c = Kp e + I + Kd ed``; without the integral ``c = Kp e + Kd ed``.
+    ``gains`` is a :data:`mjopd_ros.core.control_law.GAIN_ROWS` matrix (Kp, Ki, Kd,
+    i_clamp_min, i_clamp_max); the type's state lives in the rows of ``joint_state`` from
+    ``_LAW`` on (PID: ``I_k = clip(I_{k-1} + Ki e_k dt, i_clamp_min, i_clamp_max)``,
+    ``c = Kp e + I + Kd ed``; PD: ``c = Kp e + Kd ed``), computed by
+    :func:`mjopd_ros.core.control_law.commands_compiled`.
     """
-    for j in range(qm.shape[0]):
-        e = q_des[j] - qm[j]
-        ed = qd_des[j] - vm[j]
-        if integral_on:
-            integral = joint_state[_INTEGRAL, j] + gains[1, j] * e * dt
-            integral = min(max(integral, gains[3, j]), gains[4, j])
-            joint_state[_INTEGRAL, j] = integral
-            command[j] = gains[0, j] * e + integral + gains[2, j] * ed
-        else:
-            command[j] = gains[0, j] * e + gains[2, j] * ed
+    commands_compiled(code, gains, joint_state[_LAW:], q_des, qm, qd_des, vm, dt, command)
 
 
 @njit(cache=True)
@@ -176,7 +173,7 @@ def actuate(k, command, limits, rate_step, delay, history, joint_state, applied,
 
 @njit(cache=True)
 def closed_loop_kernel(kind, packed, arrays, damping, friction, friction_velocity, limits,
-                       q_des, qd_des, gains, integral_on, noise, step, alpha, velocity_mode,
+                       q_des, qd_des, gains, code, noise, step, alpha, velocity_mode,
                        rate_step, delay, q0, period, substeps, q_out, qd_out, tau_out, qm_out,
                        vm_out, command_out, buf, work, hold, compensated):
     """Run one rollout with every stage; return the number of valid samples."""
@@ -199,8 +196,8 @@ def closed_loop_kernel(kind, packed, arrays, damping, friction, friction_velocit
         if chain_diverged(q, v):
             return k
         measure(k, q, v, noise[k], step, alpha, velocity_mode, period, joint_state, qm, vm)
-        pid_command(gains, integral_on, q_des[k], qd_des[k], qm, vm, period, joint_state,
-                    command)
+        controller_command(code, gains, q_des[k], qd_des[k], qm, vm, period, joint_state,
+                           command)
         if compensated:
             gravity(kind, packed, arrays, q, compensation, work)
         actuate(k, command, limits, rate_step, delay, history, joint_state, applied, hold,
@@ -245,9 +242,13 @@ def dummy_chain(n):
                        np.tile(np.eye(3), (n, 1, 1)))
 
 
-def run_closed_loop(task, gains, integral_on):
+def run_closed_loop(task, gains, controller):
     """
     Run :func:`closed_loop_kernel` for ``task`` with the (5, n) ``gains`` matrix.
+
+    ``controller`` is a :class:`~mjopd_ros.core.control_law.ControllerType` or its name;
+    True or False (:func:`mjopd_ros.core.rollout.simulate`'s ``ki is not None``) stand for
+    PID or PD.
 
     Returns
     -------
@@ -272,11 +273,21 @@ def run_closed_loop(task, gains, integral_on):
         else EXACT_VELOCITY
     compensated = sensing.gravity_compensation
     hold = hold_torque(kind, packed, arrays, task.x0[:n], compensated)
+    code = _controller(controller).code
     count = closed_loop_kernel(
         kind, packed, arrays, damping, friction, velocity, limits, traj.position,
-        traj.velocity, gains, integral_on, noise_of(task), sensing.encoder_step(),
+        traj.velocity, gains, code, noise_of(task), sensing.encoder_step(),
         sensing.filter_coefficient(task.control_period), mode,
         sensing.torque_rate_limit * task.control_period, sensing.command_delay,
         task.x0[:n], task.control_period, task.substeps, *out, scratch(n), make_work(n), hold,
         compensated)
     return (count, *out)
+
+
+def _controller(controller):
+    """Return the ControllerType that ``controller`` (a type, a name, or a bool) means."""
+    if isinstance(controller, control_law.ControllerType):
+        return controller
+    if isinstance(controller, (bool, np.bool_)):
+        return control_law.PID if controller else control_law.PD
+    return control_law.controller(controller)

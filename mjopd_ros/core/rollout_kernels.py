@@ -1,6 +1,8 @@
 """
 The paper arm's compiled rollout kernels: RK4 over a hold interval and the PD loop.
 
+The command is :mod:`mjopd_ros.core.control_law`'s (its compiled twin).
+
 Plain float arithmetic, no fast-math, so the compiled and interpreted paths
 agree; the plant node calls the very same :func:`hold_interval` for each
 control step. :mod:`mjopd_ros.core.rollout` re-exports these names.
@@ -9,6 +11,7 @@ control step. :mod:`mjopd_ros.core.rollout` re-exports these names.
 import math
 
 from mjopd_ros.core.chain_rollout import VELOCITY_LIMIT
+from mjopd_ros.core.control_law import pd_law_compiled
 from numba import njit
 
 
@@ -150,7 +153,11 @@ def plant_sample(p, q1, q2, v1, v2, command1, command2, records, k, integrate, p
 @njit(cache=True)
 def _rollout_kernel(p, q_des, qd_des, kp1, kp2, kd1, kd2, x0, period, substeps,
                     q_out, qd_out, tau_out):
-    """Run one rollout into the output arrays; return the number of valid samples."""
+    """
+    Run one rollout into the output arrays; return the number of valid samples.
+
+    The command is :data:`mjopd_ros.core.control_law.PD`'s (Eq. 13), saturated by the plant.
+    """
     q1, q2, v1, v2 = x0[0], x0[1], x0[2], x0[3]
     n = q_des.shape[0]
     for k in range(n):
@@ -160,8 +167,10 @@ def _rollout_kernel(p, q_des, qd_des, kp1, kp2, kd1, kd2, x0, period, substeps,
         q_out[k, 1] = q2
         qd_out[k, 0] = v1
         qd_out[k, 1] = v2
-        tau1 = saturate(kp1 * (q_des[k, 0] - q1) + kd1 * (qd_des[k, 0] - v1), p[13])
-        tau2 = saturate(kp2 * (q_des[k, 1] - q2) + kd2 * (qd_des[k, 1] - v2), p[14])
+        command1, _ = pd_law_compiled((kp1, kd1), (), q_des[k, 0], q1, qd_des[k, 0], v1, period)
+        command2, _ = pd_law_compiled((kp2, kd2), (), q_des[k, 1], q2, qd_des[k, 1], v2, period)
+        tau1 = saturate(command1, p[13])
+        tau2 = saturate(command2, p[14])
         tau_out[k, 0] = tau1
         tau_out[k, 1] = tau2
         if k + 1 < n:

@@ -4,14 +4,14 @@ Per-joint PD controller node (Eq. 13).
 Subscribes ``joint_states`` and ``desired_joint_states``; for a state stamped
 t it publishes ``joint_commands`` (effort = unsaturated torque, stamp t) as
 soon as the desired point stamped t is there (read from ``desired_joint_states``
-or, all at once, from the points of ``planned_trajectory``), with exactly the operations of
-:func:`mjopd_ros.core.pd_law.pd_torques`. Gains ``gains.<joint>.p`` and
-``gains.<joint>.d`` can be set at run time (integers accepted) and apply from
-the next control step; invalid values are rejected with a reason. With
-``gains.<joint>.i`` > 0 on any joint the law is the PID of docs/design.md section 9
-(:func:`mjopd_ros.core.closed_loop.pid_command`'s operations: the integral state
-``I = clip(I + Ki e dt, i_clamp_min, i_clamp_max)``, reset at the first sample of
-every rollout, dt the plan's sample period). The joints are the robot's (the
+or, all at once, from the points of ``planned_trajectory``), computed by the ``step`` of
+a controller type of :mod:`mjopd_ros.core.control_law`, the in-process kernels' law.
+Gains ``gains.<joint>.p`` and ``gains.<joint>.d`` can be set at run time (integers
+accepted) and apply from the next control step; invalid values are rejected with a
+reason. The type is :func:`mjopd_ros.core.control_law.select`'s: with
+``gains.<joint>.i`` > 0 on any joint the PID of docs/design.md section 9 (the integral
+state ``I = clip(I + Ki e dt, i_clamp_min, i_clamp_max)``; a type's state is reset at
+the first sample of every rollout, dt the plan's sample period). The joints are the robot's (the
 read-only ``robot`` / ``robot_description`` parameters, as the plant's); a
 ``joints`` parameter must name the same joints. A joint_trajectory_controller file loads
 as it is (read-only ``type``: only the JTC's; read-only ``command_interfaces``: only
@@ -33,6 +33,7 @@ import sys
 
 from mjopd_ros.config import controller
 from mjopd_ros.config.values import ParameterError
+from mjopd_ros.core import control_law
 from mjopd_ros.core.joints import reorder_joints
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
@@ -49,6 +50,8 @@ from trajectory_msgs.msg import JointTrajectory
 
 MAX_PLANS = 2
 """Evenly spaced plans the controller keeps (the running rollout's and the next one's)."""
+GAIN_KINDS = control_law.GAIN_ROWS + ('i_clamp', 'u_clamp_max', 'u_clamp_min')
+"""The kinds of ``gains.<joint>.<kind>``: the control laws' gains, the legacy and output clamps."""
 
 
 class PdController(Node):
@@ -62,12 +65,34 @@ class PdController(Node):
         self._gain_names = {}
         self.add_on_set_parameters_callback(self.parameters_callback)
         model, self.joints = parameters.declare_robot(self, 'pd_controller')
-        n = len(self.joints)
-        kinds = ('p', 'd', 'i', 'i_clamp_max', 'i_clamp_min', 'i_clamp', 'u_clamp_max',
-                 'u_clamp_min')
-        self.gains = {kind: [0.0] * n for kind in kinds}
-        self.kp, self.kd = self.gains['p'], self.gains['d']
+        n = self._n = len(self.joints)
+        self.gains = {kind: [0.0] * n for kind in GAIN_KINDS}
         self._limits = controller.joint_torque_limits(model, self.joints)
+        self._declare_parameters()
+        self._ready = True
+        self._use_law()
+        self._law_state = control_law.new_state(n)  # the type's state (PID: the integrals)
+        self._state_plan = None  # start_ns of the plan the law's state belongs to
+        self._dt = 0.001
+        self._found = None  # (plan start, k, dt_ns) of the latest point found in a plan
+
+        self._index = {joint: i for i, joint in enumerate(self.joints)}
+        self._desired = {}  # stamp -> (q, qd): points of desired_joint_states, irregular plans
+        # (start, dt, end, q, qd) of the latest evenly spaced plans, q and qd flat lists of
+        # floats (point k: items k n to k n + n), not thousands of small lists per rollout.
+        self._plans = []
+        self._pending = None
+        # Serialized in and out (interface.cdr: the bytes of serialize_message); a message
+        # in another layout (other joint order, a frame_id) is decoded the usual way.
+        self._command = cdr.JointStateTemplate(self.joints, position=False, velocity=False)
+        self._state_cdr = cdr.JointStateTemplate(self.joints)
+        self._desired_cdr = cdr.JointStateTemplate(self.joints, effort=False)
+        self._q = [0.0] * n
+        self._qd = [0.0] * n
+        self._open_topics()
+
+    def _declare_parameters(self):
+        """Declare the gains and a joint_trajectory_controller file's other parameters."""
         self._declare_gains()
         # A joint_trajectory_controller file as it is: its type, interfaces and feed-forward.
         controller.check_type(parameters.declare(self, 'type', controller.JTC_TYPE,
@@ -82,29 +107,15 @@ class PdController(Node):
         parameters.check_overrides(self)
         controller.check_clamps(self.gains['i_clamp_min'], self.gains['i_clamp_max'],
                                 self.joints)
-        self._ready = True
-        self._pid = any(self.gains['i'])  # an integral term: the PID law of _answer
-        self._integral = [0.0] * n
-        self._integral_plan = None  # start_ns of the plan the integral state belongs to
-        self._dt = 0.001
-        self._found = None  # (plan start, k, dt_ns) of the latest point found in a plan
 
-        self._index = {joint: i for i, joint in enumerate(self.joints)}
-        self._n = len(self.joints)
-        self._desired = {}  # stamp -> (q, qd): points of desired_joint_states, irregular plans
-        # (start, dt, end, q, qd) of the latest evenly spaced plans, q and qd flat lists of
-        # floats (point k: items k n to k n + n), not thousands of small lists per rollout.
-        self._plans = []
-        self._pending = None
-        # Serialized in and out (interface.cdr: the bytes of serialize_message); a message
-        # in another layout (other joint order, a frame_id) is decoded the usual way.
-        self._command = cdr.JointStateTemplate(self.joints, position=False, velocity=False)
-        self._state_cdr = cdr.JointStateTemplate(self.joints)
-        self._desired_cdr = cdr.JointStateTemplate(self.joints, effort=False)
-        self._effort = [0.0] * self._n
-        self._q = [0.0] * self._n
-        self._qd = [0.0] * self._n
+    def _use_law(self):
+        """Take the controller type the gains ask for (:func:`control_law.select`)."""
+        self._law = control_law.select(self.gains)
+        self._law_gains = tuple(self.gains[name] for name in self._law.gains)
+        self._stateless = self._law.state_size == 0
 
+    def _open_topics(self):
+        """Create the publisher of joint_commands and the subscriptions, served inline."""
         # A whole rollout deep, like joint_states: a reliable recorder in another process
         # (the tuner's capture, the evaluator) may lag behind by that much (issue 10).
         self._publisher = self.create_publisher(JointState, names.JOINT_COMMANDS, qos.burst())
@@ -183,7 +194,7 @@ class PdController(Node):
             for name, value in accepted.items():
                 index, kind = self._gain_names[name]
                 self.gains[kind][index] = value
-            self._pid = any(self.gains['i'])
+            self._use_law()
         return result
 
     def _read_raw(self, data, template, what):
@@ -302,13 +313,13 @@ class PdController(Node):
         """
         Return True when ``point`` (from :meth:`_lookup`) can answer its state now.
 
-        With an integral term, a point whose place in its plan is unknown (it came on
-        ``desired_joint_states`` before the plan did) waits for the plan, so the integral
-        state starts at 0 on the rollout's first sample; a controller that never got a
-        plan (desired points alone) answers at once, its integral never reset.
+        With a law that has a state (PID's integral), a point whose place in its plan is
+        unknown (it came on ``desired_joint_states`` before the plan did) waits for the plan,
+        so the state starts at 0 on the rollout's first sample; a controller that never got
+        a plan (desired points alone) answers at once, its state never reset.
         """
         return point is not None and (self._found is not None or not self._plans
-                                      or not self._pid)
+                                      or self._stateless)
 
     def desired_callback(self, data):
         """Store a (raw) desired point by stamp; answer a pending state that waited for it."""
@@ -339,8 +350,9 @@ class PdController(Node):
     def state_callback(self, data):
         """Answer a (raw) state with the PD torque, or keep it pending until its desired."""
         state = self._state_cdr.read(data)
-        if state is not None and self._plans and not self._pid:
-            # The control step: a PD answer from the latest plan (what _lookup finds first).
+        if state is not None and self._plans and self._stateless:
+            # The control step: a stateless law's answer from the latest plan (what _lookup
+            # finds first), _answer's computation.
             stamp, values = state
             start_ns, dt_ns, end_ns, q_des, qd_des = self._plans[-1]
             n = self._n
@@ -348,11 +360,9 @@ class PdController(Node):
                 k, off = divmod(stamp - start_ns, dt_ns)
                 if off == 0:
                     i = k * n
-                    # Eq. 13, the operations of _answer.
-                    self._publish_bytes(self._command.pack_values(stamp, [
-                        p * (a - b) + d * (c - e) for p, d, a, b, c, e
-                        in zip(self.kp, self.kd, q_des[i:i + n], values[:n], qd_des[i:i + n],
-                               values[n:2 * n])]))
+                    self._publish_bytes(self._command.pack_values(stamp, self._law.step(
+                        self._law_gains, self._law_state, q_des[i:i + n], values[:n],
+                        qd_des[i:i + n], values[n:2 * n], self._dt)))
                     if stamp == end_ns:
                         self._inline.release()  # The plan's last sample: nothing more comes.
                     self._inline.serve()
@@ -371,33 +381,16 @@ class PdController(Node):
         self._inline.serve()
 
     def _answer(self, stamp, point, q, qd):
+        """Publish the command for the state ``(q, qd)`` stamped ``stamp`` at ``point``."""
         q_des, qd_des = point
-        kp = self.kp
-        kd = self.kd
-        effort = self._effort
-        ki = self.gains['i']
-        if self._pid:
-            found = self._found
-            if found is not None:
-                if found[1] == 0 or found[0] != self._integral_plan:
-                    # The first sample of a rollout: the integral state starts at 0.
-                    self._integral_plan = found[0]
-                    self._integral = [0.0] * self._n
-                self._dt = found[2] / 1e9  # The plan's period (irregular: to this point).
-            # core.closed_loop.pid_command's operations, in its order.
-            low = self.gains['i_clamp_min']
-            high = self.gains['i_clamp_max']
-            integral = self._integral
-            dt = self._dt
-            for j in range(self._n):
-                e = q_des[j] - q[j]
-                ed = qd_des[j] - qd[j]
-                value = min(max(integral[j] + ki[j] * e * dt, low[j]), high[j])
-                integral[j] = value
-                effort[j] = kp[j] * e + value + kd[j] * ed
-        else:  # Eq. 13, the same operations in the same order, one joint after the other.
-            effort[:] = [p * (a - b) + d * (c - e) for p, d, a, b, c, e
-                         in zip(kp, kd, q_des, q, qd_des, qd)]
+        found = self._found
+        if not self._stateless and found is not None:
+            if found[1] == 0 or found[0] != self._state_plan:
+                # The first sample of a rollout: the law's state starts at 0.
+                self._state_plan = found[0]
+                self._law_state = control_law.new_state(self._n)
+            self._dt = found[2] / 1e9  # The plan's period (irregular: to this point).
+        effort = self._law.step(self._law_gains, self._law_state, q_des, q, qd_des, qd, self._dt)
         self._publish_bytes(self._command.pack(stamp, effort=effort))
 
 
