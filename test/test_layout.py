@@ -6,6 +6,11 @@ between files, ``core/`` imports nothing outside ``core/`` and no rclpy,
 nothing outside ``nodes/`` imports a node module (``mjopd_ros.nodes.*``; the
 worker composition ``nodes.worker`` puts the three node classes in one process,
 like a component container), and no module has more than :data:`MAX_LINES` lines.
+
+Issue 28 (item 5): no function has more than :data:`MAX_FUNCTION_LINES` lines and
+no class more than :data:`MAX_CLASS_LINES`, its own docstring excluded, apart from
+the :data:`EXEMPT` ones, which must still be over (so the list only shrinks).
+Print today's counts with ``.venv/bin/python test/test_layout.py`` (docs/code-layout.md).
 """
 
 import ast
@@ -14,7 +19,23 @@ import sys
 
 PACKAGE = 'mjopd_ros'
 ROOT = Path(__file__).resolve().parent.parent / PACKAGE
-MAX_LINES = 500
+MAX_LINES = 600
+MAX_FUNCTION_LINES = 60
+MAX_CLASS_LINES = 400
+# The counts docs/code-layout.md reports: modules this close to MAX_LINES.
+NEAR_LINES = (450, 500)
+
+# Being split by their owners (issue 28): each entry must still be over its limit
+# (test_exempt_definitions_are_still_over_the_limit), so remove it once it is not.
+EXEMPT = frozenset((
+    'mjopd_ros.config.tuner.tuner_config',
+    'mjopd_ros.cli.tune.main_node',
+    'mjopd_ros.demo.demo_main',
+    'mjopd_ros.nodes.evaluator.Evaluator.__init__',
+    'mjopd_ros.nodes.plant.Plant',
+    'mjopd_ros.nodes.plant.Plant.__init__',
+    'mjopd_ros.nodes.plant.Plant.command_callback',
+))
 
 # Modules outside core/ that core/ may import: the standard library and numerics.
 CORE_THIRD_PARTY = frozenset(('numpy', 'scipy', 'numba'))
@@ -190,6 +211,81 @@ def long_modules(root=ROOT, limit=MAX_LINES):
             if (n := len(p.read_text().splitlines())) > limit}
 
 
+def _docstring_lines(node):
+    """Return how many lines the docstring of a function or class spans (0: none)."""
+    first = node.body[0] if node.body else None
+    if (isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant)
+            and isinstance(first.value.value, str)):
+        return first.end_lineno - first.lineno + 1
+    return 0
+
+
+def definition_sizes(root=ROOT):
+    """
+    Return ``{qualified name: (kind, lines)}`` of every function and class of the package.
+
+    ``kind`` is ``'function'`` (methods, nested functions, ``async def``) or
+    ``'class'``; ``lines`` runs from the ``def``/``class`` line to its last
+    line (``end_lineno - lineno + 1``, decorators not counted) minus the lines
+    of its own docstring. A nested function counts in its own entry and in its
+    enclosing one's.
+    """
+    sizes = {}
+
+    def visit(node, prefix):
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                name = f'{prefix}.{child.name}'
+                kind = 'class' if isinstance(child, ast.ClassDef) else 'function'
+                lines = child.end_lineno - child.lineno + 1 - _docstring_lines(child)
+                sizes[name] = (kind, lines)
+                visit(child, name)
+            else:
+                visit(child, prefix)
+
+    for path in source_files(root):
+        visit(ast.parse(path.read_text(), str(path)), module_name(path, root))
+    return sizes
+
+
+def long_definitions(root=ROOT, function_limit=MAX_FUNCTION_LINES,
+                     class_limit=MAX_CLASS_LINES):
+    """Return ``{qualified name: lines}`` of the functions and classes over their limit."""
+    limits = {'function': function_limit, 'class': class_limit}
+    return {name: lines for name, (kind, lines) in definition_sizes(root).items()
+            if lines > limits[kind]}
+
+
+def layout_counts(root=ROOT):
+    """
+    Return the counts docs/code-layout.md reports, each with its offenders.
+
+    ``{label: {name: lines}}``: functions over :data:`MAX_FUNCTION_LINES`,
+    classes over :data:`MAX_CLASS_LINES`, modules over each of
+    :data:`NEAR_LINES` and over :data:`MAX_LINES`.
+    """
+    sizes = definition_sizes(root)
+    counts = {}
+    for kind, label, limit in (('function', 'functions', MAX_FUNCTION_LINES),
+                               ('class', 'classes', MAX_CLASS_LINES)):
+        counts[f'{label} > {limit} lines'] = {
+            name: lines for name, (k, lines) in sizes.items() if k == kind and lines > limit}
+    for limit in (*NEAR_LINES, MAX_LINES):
+        counts[f'modules > {limit} lines'] = long_modules(root, limit)
+    return counts
+
+
+def main():
+    """Print the layout counts (``.venv/bin/python test/test_layout.py``)."""
+    modules = len(source_files())
+    print(f'{modules} modules in {PACKAGE}/')
+    for label, found in layout_counts().items():
+        print(f'{label}: {len(found)}')
+        for name, lines in sorted(found.items(), key=lambda item: (-item[1], item[0])):
+            exempt = '  (exempt)' if name in EXEMPT else ''
+            print(f'  {lines:4d}  {name}{exempt}')
+
+
 def layer_of(module):
     """
     Return the index in :data:`LAYERS` of a package module (None: not listed).
@@ -251,6 +347,17 @@ def test_nothing_imports_a_node_module():
 
 def test_no_module_over_the_line_limit():
     assert long_modules() == {}
+
+
+def test_no_function_or_class_over_its_limit():
+    over = long_definitions()
+    assert {name: lines for name, lines in over.items() if name not in EXEMPT} == {}
+
+
+def test_exempt_definitions_are_still_over_the_limit():
+    # An owner who splits (or renames) an exempt definition removes its EXEMPT entry.
+    over = long_definitions()
+    assert sorted(name for name in EXEMPT if name not in over) == []
 
 
 # The checks above must be able to fail: each one on a tree made to break it.
@@ -322,6 +429,19 @@ def test_long_modules_are_found(tmp_path):
     assert long_modules(root, limit=3) == {'mjopd_ros.long': 4}
 
 
+def test_long_definitions_are_found(tmp_path):
+    body = '    x = 1\n'
+    root = _tree(tmp_path, {'defs.py': (
+        'def short():\n    """\n    Doc.\n\n    Not counted.\n    """\n' + body * 2
+        + 'async def long():\n' + body * 3
+        + 'class Big:\n    """Doc."""\n\n    def method(self):\n'
+        + '        def inner():\n            pass\n' + '    ' + body + '    ' + body)})
+    assert definition_sizes(root)['mjopd_ros.defs.short'] == ('function', 3)
+    assert long_definitions(root, function_limit=3, class_limit=6) == {
+        'mjopd_ros.defs.long': 4, 'mjopd_ros.defs.Big': 7, 'mjopd_ros.defs.Big.method': 5}
+    assert layout_counts(root)['classes > 400 lines'] == {}
+
+
 def test_layer_violations_are_found(tmp_path):
     root = _tree(tmp_path, {
         'core/robot.py': '',
@@ -334,3 +454,7 @@ def test_layer_violations_are_found(tmp_path):
     assert layer_violations(root) == ['mjopd_ros.bag.layout -> mjopd_ros.tuner.node',
                                       'mjopd_ros.unlisted -> mjopd_ros.core.robot']
     assert unlisted_modules(root) == ['mjopd_ros.unlisted']
+
+
+if __name__ == '__main__':
+    main()

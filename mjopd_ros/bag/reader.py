@@ -20,6 +20,9 @@ from mjopd_ros.core.rollout import COMPLETED, Task
 import numpy as np
 from rosbags.rosbag2 import Reader, ReaderError
 
+# The streams of one rollout, each one message per control sample.
+_STREAMS = ('joint_states', 'desired_joint_states', 'joint_commands')
+
 
 @dataclasses.dataclass
 class Run:
@@ -388,17 +391,17 @@ class BagReader:
                            f'{names}, the run has {joints}') from None
 
     def _rebuild_one(self, entry, data, dt_ns):
+        """Set ``entry['record']`` and ``entry['executed']`` from its recorded streams."""
         label = entry['label']
         start = entry['start_ns']
         count = entry['samples']
         namespace = entry['namespace']
         stamps = [start + k * dt_ns for k in range(count)]
-        streams = ('joint_states', 'desired_joint_states', 'joint_commands')
-        present = {name: sum(1 for s in stamps if s in data[name]) for name in streams}
+        present = {name: sum(1 for s in stamps if s in data[name]) for name in _STREAMS}
         if count < 1 or not any(present.values()):
             return  # Its streams were not recorded.
         where = f'{self.path}: rollout {label!r} (start {start} ns)'
-        for name in streams:
+        for name in _STREAMS:
             if present[name] < count:
                 raise BagError(f'{where}: {stream_topic(namespace, name)} has '
                                f'{present[name]} of its {count} samples')
@@ -407,28 +410,7 @@ class BagReader:
             raise BagError(f'{where}: {count} samples, but the recorded task plans '
                            f'{trajectory.n_samples}')
         joints = self._joint_order()
-        n = len(joints)
-        q = np.empty((count, n))
-        qd = np.empty((count, n))
-        q_des = np.empty((count, n))
-        qd_des = np.empty((count, n))
-        command = np.empty((count, n))
-        states = data['joint_states']
-        desired = data['desired_joint_states']
-        commands = data['joint_commands']
-        topic = {name: stream_topic(namespace, name) for name in streams}
-        for k, s in enumerate(stamps):
-            m = states[s]
-            q[k] = self._ordered(entry, topic['joint_states'], m.name, m.position, joints)
-            qd[k] = self._ordered(entry, topic['joint_states'], m.name, m.velocity, joints)
-            m = desired[s]
-            q_des[k] = self._ordered(entry, topic['desired_joint_states'], m.name,
-                                     m.position, joints)
-            qd_des[k] = self._ordered(entry, topic['desired_joint_states'], m.name,
-                                      m.velocity, joints)
-            m = commands[s]
-            command[k] = self._ordered(entry, topic['joint_commands'], m.name, m.effort,
-                                       joints)
+        q, qd, q_des, qd_des, command = self._sampled_arrays(entry, data, stamps, joints)
         gap = float(np.max(np.abs(q_des - trajectory.position[:count])))
         if not gap <= 1e-9:
             raise BagError(f'{where}: desired_joint_states differ from the plan of the '
@@ -454,6 +436,27 @@ class BagReader:
                               command, status, joints=None if paper else joints)
         entry['record'] = record
         entry['executed'] = check_executed(executed, q, qd, record.tau, joints)
+
+    def _sampled_arrays(self, entry, data, stamps, joints):
+        """
+        Return a rollout's streams at its stamps as arrays in the run's joint order.
+
+        ``(q, qd, q_des, qd_des, command)``, each ``(len(stamps), len(joints))``:
+        the position and velocity of joint_states and desired_joint_states, the
+        effort of joint_commands (every stamp is present in each stream).
+        """
+        shape = (len(stamps), len(joints))
+        q, qd, q_des, qd_des, command = (np.empty(shape) for _ in range(5))
+        topic = {name: stream_topic(entry['namespace'], name) for name in _STREAMS}
+        fields = (('joint_states', 'position', q), ('joint_states', 'velocity', qd),
+                  ('desired_joint_states', 'position', q_des),
+                  ('desired_joint_states', 'velocity', qd_des),
+                  ('joint_commands', 'effort', command))
+        for k, s in enumerate(stamps):
+            for stream, field, out in fields:
+                m = data[stream][s]
+                out[k] = self._ordered(entry, topic[stream], m.name, getattr(m, field), joints)
+        return q, qd, q_des, qd_des, command
 
     def _sensed(self, entry, where, executed, qm, qdm, q_des, qd_des, command, status, joints):
         """Return the record of a sensed rollout: true state and torque from executed."""

@@ -72,17 +72,19 @@ def echo_main():
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
-    rclpy.init()
-    node = Node('mjopd_bench_echo')
-    publisher = node.create_publisher(JointState, PONG_TOPIC, _qos())
-    node.create_subscription(JointState, PING_TOPIC, publisher.publish, _qos())
+    from mjopd_ros.ros.runner import rclpy_init
+
     try:
-        rclpy.spin(node)
+        with rclpy_init():
+            node = Node('mjopd_bench_echo')
+            try:
+                publisher = node.create_publisher(JointState, PONG_TOPIC, _qos())
+                node.create_subscription(JointState, PING_TOPIC, publisher.publish, _qos())
+                rclpy.spin(node)
+            finally:
+                node.destroy_node()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
     return 0
 
 
@@ -300,42 +302,47 @@ def bench_main(argv=None):
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
+    from mjopd_ros.ros.runner import rclpy_init
+
     sys.path.insert(0, '')
     context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        say = (lambda *a, **k: None) if args.json else print
-        load_before = os.getloadavg()[0]
-        rtt = ping_pong(context, args.pings)
-        say(f'ping-pong round trip (JointState, 2 processes): {rtt * 1e6:.1f} us', flush=True)
-        paper = measure_arm(context, args)
-        arm = measure_arm(context, args, robot) if robot is not None else paper
-        goal = paper['step'] + arm['inprocess_step'] + GOAL_MARGIN_US * 1e-6
-        if args.json:
-            result = dict(_json_figures(arm, rtt), compose=args.compose,
-                          load=round(os.getloadavg()[0], 2), robot=robot or 'paper_2dof',
-                          joints=arm['joints'])
-            if robot is not None:
-                result.update(paper_arm=_json_figures(paper, rtt),
-                              goal_step_us=round(goal * 1e6, 1),
-                              goal_met=bool(arm['step'] <= goal),
-                              load_before=round(load_before, 2))
-            print(json.dumps(result))
-            return 0
-        _print_arm('paper_2dof', paper, rtt, args.compose)
-        if robot is not None:
-            _print_arm(robot, arm, rtt, args.compose)
-            print(f'goal: {robot} graph step <= paper step + {robot} in-process step + '
-                  f'{GOAL_MARGIN_US:.0f} us = {goal * 1e6:.1f} us: '
-                  f'{"met" if arm["step"] <= goal else "not met"} '
-                  f'({arm["step"] * 1e6:.1f} us)')
-        print(f'load average (1 min): {load_before:.2f} before, {os.getloadavg()[0]:.2f} after')
-    except Exception as error:  # noqa: B902 - one line, no traceback
-        print(f'mjopd bench graph: {error}', file=sys.stderr)
-        return 1
-    finally:
-        rclpy.try_shutdown(context=context)
+    with rclpy_init(context=context, signal_handler_options=SignalHandlerOptions.NO):
+        try:
+            _measure(context, args, robot)
+        except Exception as error:  # noqa: B902 - one line, no traceback
+            print(f'mjopd bench graph: {error}', file=sys.stderr)
+            return 1
     return 0
+
+
+def _measure(context, args, robot):
+    """Measure the ping-pong, the paper arm and ``robot`` (or None) in ``context``; print."""
+    say = (lambda *a, **k: None) if args.json else print
+    load_before = os.getloadavg()[0]
+    rtt = ping_pong(context, args.pings)
+    say(f'ping-pong round trip (JointState, 2 processes): {rtt * 1e6:.1f} us', flush=True)
+    paper = measure_arm(context, args)
+    arm = measure_arm(context, args, robot) if robot is not None else paper
+    goal = paper['step'] + arm['inprocess_step'] + GOAL_MARGIN_US * 1e-6
+    if args.json:
+        result = dict(_json_figures(arm, rtt), compose=args.compose,
+                      load=round(os.getloadavg()[0], 2), robot=robot or 'paper_2dof',
+                      joints=arm['joints'])
+        if robot is not None:
+            result.update(paper_arm=_json_figures(paper, rtt),
+                          goal_step_us=round(goal * 1e6, 1),
+                          goal_met=bool(arm['step'] <= goal),
+                          load_before=round(load_before, 2))
+        print(json.dumps(result))
+        return
+    _print_arm('paper_2dof', paper, rtt, args.compose)
+    if robot is not None:
+        _print_arm(robot, arm, rtt, args.compose)
+        print(f'goal: {robot} graph step <= paper step + {robot} in-process step + '
+              f'{GOAL_MARGIN_US:.0f} us = {goal * 1e6:.1f} us: '
+              f'{"met" if arm["step"] <= goal else "not met"} '
+              f'({arm["step"] * 1e6:.1f} us)')
+    print(f'load average (1 min): {load_before:.2f} before, {os.getloadavg()[0]:.2f} after')
 
 
 class _Ros:

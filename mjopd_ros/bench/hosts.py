@@ -56,19 +56,21 @@ def echo(timeout):
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
-    rclpy.init()
-    node = Node('mjopd_hosts_echo')
-    publisher = node.create_publisher(JointState, PONG_TOPIC, _qos())
-    node.create_subscription(JointState, PING_TOPIC, publisher.publish, _qos())
-    deadline = time.monotonic() + timeout
+    from mjopd_ros.ros.runner import rclpy_init
+
     try:
-        while time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.5)
+        with rclpy_init():
+            node = Node('mjopd_hosts_echo')
+            try:
+                publisher = node.create_publisher(JointState, PONG_TOPIC, _qos())
+                node.create_subscription(JointState, PING_TOPIC, publisher.publish, _qos())
+                deadline = time.monotonic() + timeout
+                while time.monotonic() < deadline:
+                    rclpy.spin_once(node, timeout_sec=0.5)
+            finally:
+                node.destroy_node()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
     return 0
 
 
@@ -83,44 +85,50 @@ def summarize(round_trips_s):
 
 def ping(count, timeout):
     """Time ``count`` round trips against an echo; return the figures (see the module)."""
-    import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
+
+    from mjopd_ros.ros.runner import rclpy_init
+
+    with rclpy_init():
+        node = Node('mjopd_hosts_ping')
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            return _round_trips(node, executor, count, timeout)
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+
+
+def _round_trips(node, executor, count, timeout):
+    """Find the echo, then time ``count`` round trips after :data:`WARM_UP` (see :func:`ping`)."""
     from sensor_msgs.msg import JointState
 
-    rclpy.init()
-    node = Node('mjopd_hosts_ping')
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
     got = []
-    try:
-        publisher = node.create_publisher(JointState, PING_TOPIC, _qos())
-        node.create_subscription(JointState, PONG_TOPIC, got.append, _qos())
-        begin = time.monotonic()
-        deadline = begin + timeout
-        while publisher.get_subscription_count() < 1 or node.count_publishers(PONG_TOPIC) < 1:
+    publisher = node.create_publisher(JointState, PING_TOPIC, _qos())
+    node.create_subscription(JointState, PONG_TOPIC, got.append, _qos())
+    begin = time.monotonic()
+    deadline = begin + timeout
+    while publisher.get_subscription_count() < 1 or node.count_publishers(PONG_TOPIC) < 1:
+        if time.monotonic() > deadline:
+            raise RuntimeError(f'no echo found within {timeout:g} s')
+        executor.spin_once(timeout_sec=0.01)
+    discovery = time.monotonic() - begin
+    msg = _joint_state()
+    times = []
+    for k in range(WARM_UP + count):
+        del got[:]
+        msg.header.stamp.nanosec = k % 1_000_000_000
+        start = time.perf_counter()
+        publisher.publish(msg)
+        while not got:
             if time.monotonic() > deadline:
-                raise RuntimeError(f'no echo found within {timeout:g} s')
-            executor.spin_once(timeout_sec=0.01)
-        discovery = time.monotonic() - begin
-        msg = _joint_state()
-        times = []
-        for k in range(WARM_UP + count):
-            del got[:]
-            msg.header.stamp.nanosec = k % 1_000_000_000
-            start = time.perf_counter()
-            publisher.publish(msg)
-            while not got:
-                if time.monotonic() > deadline:
-                    raise RuntimeError(f'no pong {k} within {timeout:g} s (lost?)')
-                executor.spin_once(timeout_sec=0.5)
-            if k >= WARM_UP:
-                times.append(time.perf_counter() - start)
-        return dict(summarize(times), discovery_s=round(discovery, 3))
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+                raise RuntimeError(f'no pong {k} within {timeout:g} s (lost?)')
+            executor.spin_once(timeout_sec=0.5)
+        if k >= WARM_UP:
+            times.append(time.perf_counter() - start)
+    return dict(summarize(times), discovery_s=round(discovery, 3))
 
 
 TUNER_SCRIPT = """

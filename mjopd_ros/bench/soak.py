@@ -236,29 +236,45 @@ def soak(rollouts=300, duration=None, *, baseline=20, gain_sets=None, timeout=60
 
     """
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
     from rclpy.signals import SignalHandlerOptions
 
     from mjopd_ros.core.rollout import simulate, Task
-    from mjopd_ros.client.worker import WorkerClient
+    from mjopd_ros.ros.runner import rclpy_init
 
     gain_sets = dict(GAIN_SETS if gain_sets is None else gain_sets)
-    names = list(gain_sets)
     baseline = max(1, min(int(baseline), int(rollouts)))
     task = Task() if duration is None else Task(duration=float(duration))
-    references = {name: simulate(task, *gain_sets[name]) for name in names}
+    references = {name: simulate(task, *gain_sets[name]) for name in gain_sets}
     result = {'rollouts': int(rollouts), 'duration': task.duration, 'baseline': baseline,
               'compose': bool(compose),
-              'gain_sets': {name: {'kp': list(gain_sets[name][0]),
-                                   'kd': list(gain_sets[name][1]),
-                                   'rollouts': 0, 'identical': True,
-                                   'matches_inprocess': True} for name in names},
+              'gain_sets': {name: {'kp': list(kp), 'kd': list(kd), 'rollouts': 0,
+                                   'identical': True, 'matches_inprocess': True}
+                            for name, (kp, kd) in gain_sets.items()},
               'mismatches': [], 'errors': [], 'completed': 0, 'rss_trace': []}
-    firsts = {}
-    context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     bringup = GraphBringup(1, stdout=stdout, stderr=stderr, compose=compose)
+    context = rclpy.Context()
+    try:
+        with rclpy_init(context=context, signal_handler_options=SignalHandlerOptions.NO):
+            _soak_on_graph(bringup, context, result, gain_sets, references, task,
+                           timeout=timeout, set_duration=duration is not None,
+                           progress=progress)
+    finally:
+        result['exit_codes'] = bringup.stop()
+        result['processes_left'] = _processes_left(10.0)
+    result['rollouts_per_s'] = result['completed'] / result['wall_s'] if result['wall_s'] \
+        else 0.0
+    result['rss'] = _rss_growth(result, bringup)
+    return result
+
+
+def _soak_on_graph(bringup, context, result, gain_sets, references, task, *, timeout,
+                   set_duration, progress):
+    """Start the graph and a client in ``context``, run the rollouts, destroy the client."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from mjopd_ros.client.worker import WorkerClient
+
     node = executor = client = None
     try:
         bringup.start()
@@ -269,40 +285,12 @@ def soak(rollouts=300, duration=None, *, baseline=20, gain_sets=None, timeout=60
         client = WorkerClient(node, '', executor=executor)
         if not client.wait_for_services(60.0):
             raise RuntimeError('the worker services did not answer')
-        if duration is not None:
+        if set_duration:
             client.set_task_parameters(duration=task.duration)
         result['start_figures'] = _snapshot(bringup, node, client)
         begin = time.perf_counter()
-        for index in range(int(rollouts)):
-            name = names[index % len(names)]
-            try:
-                record = client.rollout(*gain_sets[name], timeout=timeout)
-            except Exception as error:  # noqa: B902 - counted, the soak goes on
-                result['errors'].append((index + 1, name, f'{error} (last rollout_status '
-                                                          f'{client.last_status!r})'))
-                record = None
-            if record is not None:
-                result['completed'] += 1
-                entry = result['gain_sets'][name]
-                entry['rollouts'] += 1
-                first = firsts.setdefault(name, record)
-                for what, other, key in (('first', first, 'identical'),
-                                         ('in-process', references[name],
-                                          'matches_inprocess')):
-                    differences = record_differences(record, other)
-                    if differences:
-                        entry[key] = False
-                        result['mismatches'].append(
-                            (index + 1, name, f'against the {what} record: '
-                                              f'{"; ".join(differences)}'))
-            if index + 1 == baseline:
-                result['baseline_figures'] = _snapshot(bringup, node, client)
-            if index + 1 >= baseline and ((index + 1) % TRACE_EVERY == 0
-                                          or index + 1 in (baseline, rollouts)):
-                result['rss_trace'].append((index + 1, _rss_of(bringup)))
-            if progress is not None and (index + 1) % 50 == 0:
-                elapsed = time.perf_counter() - begin
-                progress(f'{index + 1}/{rollouts} rollouts, {elapsed:.0f} s')
+        _rollouts(bringup, node, client, result, gain_sets, references, timeout=timeout,
+                  begin=begin, progress=progress)
         result['wall_s'] = time.perf_counter() - begin
         result['end_figures'] = _snapshot(bringup, node, client)
     finally:
@@ -312,23 +300,68 @@ def soak(rollouts=300, duration=None, *, baseline=20, gain_sets=None, timeout=60
             executor.shutdown()
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        result['exit_codes'] = bringup.stop()
-        from_left = node_processes()
-        deadline = time.monotonic() + 10.0
-        while from_left and time.monotonic() < deadline:
-            time.sleep(0.1)
-            from_left = node_processes()
-        result['processes_left'] = len(from_left)
-    result['rollouts_per_s'] = result['completed'] / result['wall_s'] if result['wall_s'] \
-        else 0.0
-    result['rss'] = {}
+
+
+def _rollouts(bringup, node, client, result, gain_sets, references, *, timeout, begin,
+              progress):
+    """Run the rollouts, alternating the gain sets; take the baseline and the RSS trace."""
+    names = list(gain_sets)
+    rollouts, baseline = result['rollouts'], result['baseline']
+    firsts = {}
+    for index in range(rollouts):
+        name = names[index % len(names)]
+        try:
+            record = client.rollout(*gain_sets[name], timeout=timeout)
+        except Exception as error:  # noqa: B902 - counted, the soak goes on
+            result['errors'].append((index + 1, name, f'{error} (last rollout_status '
+                                                      f'{client.last_status!r})'))
+            record = None
+        if record is not None:
+            result['completed'] += 1
+            first = firsts.setdefault(name, record)
+            _compare_record(result, index + 1, name, record, first, references[name])
+        if index + 1 == baseline:
+            result['baseline_figures'] = _snapshot(bringup, node, client)
+        if index + 1 >= baseline and ((index + 1) % TRACE_EVERY == 0
+                                      or index + 1 in (baseline, rollouts)):
+            result['rss_trace'].append((index + 1, _rss_of(bringup)))
+        if progress is not None and (index + 1) % 50 == 0:
+            elapsed = time.perf_counter() - begin
+            progress(f'{index + 1}/{rollouts} rollouts, {elapsed:.0f} s')
+
+
+def _compare_record(result, number, name, record, first, reference):
+    """Count rollout ``number`` of gain set ``name``; note where it differs from the others."""
+    entry = result['gain_sets'][name]
+    entry['rollouts'] += 1
+    for what, other, key in (('first', first, 'identical'),
+                             ('in-process', reference, 'matches_inprocess')):
+        differences = record_differences(record, other)
+        if differences:
+            entry[key] = False
+            result['mismatches'].append(
+                (number, name, f'against the {what} record: {"; ".join(differences)}'))
+
+
+def _processes_left(timeout):
+    """Return how many node processes are left once ``timeout`` seconds passed (or none)."""
+    left = node_processes()
+    deadline = time.monotonic() + timeout
+    while left and time.monotonic() < deadline:
+        time.sleep(0.1)
+        left = node_processes()
+    return len(left)
+
+
+def _rss_growth(result, bringup):
+    """Return {node process: {baseline_kib, end_kib, growth_pct}} of a soak's figures."""
+    growth = {}
     for name in bringup.children:
         before = (result['baseline_figures']['processes'].get(name) or {}).get('rss_kib')
         after = (result['end_figures']['processes'].get(name) or {}).get('rss_kib')
-        growth = 100.0 * (after - before) / before if before and after else None
-        result['rss'][name] = {'baseline_kib': before, 'end_kib': after, 'growth_pct': growth}
-    return result
+        pct = 100.0 * (after - before) / before if before and after else None
+        growth[name] = {'baseline_kib': before, 'end_kib': after, 'growth_pct': pct}
+    return growth
 
 
 def failures(result, max_growth_pct=MAX_RSS_GROWTH_PCT):

@@ -152,8 +152,13 @@ def _kinematics(arrays, i, qi, w):
 
 
 @njit(cache=True, inline='always')
-def _body(arrays, i, w):
-    """Write body i's spatial inertia (world origin) and bias force v x* (I v) into w."""
+def _spatial_inertia(arrays, i, w):
+    """
+    Write body i's spatial inertia about the world origin into w's articulated inertia.
+
+    Return the body's mass and its first moment ``m c`` (world frame), which the bias
+    force reuses.
+    """
     m = arrays.mass[i]
     lc = arrays.com[i]
     ic = arrays.inertia[i]
@@ -198,6 +203,12 @@ def _body(arrays, i, w):
     w[i, _IA + 11] = w[i, _IA + 31] = mx
     w[i, _IA + 15] = w[i, _IA + 20] = my
     w[i, _IA + 16] = w[i, _IA + 26] = -mx
+    return m, mx, my, mz
+
+
+@njit(cache=True, inline='always')
+def _bias_force(i, m, mx, my, mz, w):
+    """Write body i's bias force ``v x* (I v)`` into w (its inertia written already)."""
     # momentum h = I v: linear m l - m c x o, angular LR o + m c x l; bias v x* h
     lx = w[i, _V]
     ly = w[i, _V + 1]
@@ -222,6 +233,110 @@ def _body(arrays, i, w):
     w[i, _PA + 5] = ox * ny - oy * nx + lx * hy - ly * hx
 
 
+@njit(cache=True, inline='always')
+def _body(arrays, i, w):
+    """Write body i's spatial inertia (world origin) and bias force v x* (I v) into w."""
+    m, mx, my, mz = _spatial_inertia(arrays, i, w)
+    _bias_force(i, m, mx, my, mz, w)
+
+
+@njit(cache=True, inline='always')
+def _velocity(i, qi, w):
+    """Write body i's spatial velocity and bias acceleration ``v x (S qd)`` into w."""
+    for k in range(6):
+        sk = w[i, _S + k] * qi
+        w[i, _C + k] = sk  # S qd, crossed below
+        w[i, _V + k] = sk if i == 0 else w[i - 1, _V + k] + sk
+    lx = w[i, _V]
+    ly = w[i, _V + 1]
+    lz = w[i, _V + 2]
+    ox = w[i, _V + 3]
+    oy = w[i, _V + 4]
+    oz = w[i, _V + 5]
+    sx = w[i, _C]
+    sy = w[i, _C + 1]
+    sz = w[i, _C + 2]
+    tx = w[i, _C + 3]
+    ty = w[i, _C + 4]
+    tz = w[i, _C + 5]
+    # c = v x (S qd) = (o x s + l x t, o x t)
+    w[i, _C] = oy * sz - oz * sy + ly * tz - lz * ty
+    w[i, _C + 1] = oz * sx - ox * sz + lz * tx - lx * tz
+    w[i, _C + 2] = ox * sy - oy * sx + lx * ty - ly * tx
+    w[i, _C + 3] = oy * tz - oz * ty
+    w[i, _C + 4] = oz * tx - ox * tz
+    w[i, _C + 5] = ox * ty - oy * tx
+
+
+@njit(cache=True, inline='always')
+def _project(i, tau_i, w):
+    """Write joint i's ``U = IA S``, ``D = S^T U`` and ``u = tau - S^T pA`` into w."""
+    s0 = w[i, _S]
+    s1 = w[i, _S + 1]
+    s2 = w[i, _S + 2]
+    s3 = w[i, _S + 3]
+    s4 = w[i, _S + 4]
+    s5 = w[i, _S + 5]
+    u = tau_i - (s0 * w[i, _PA] + s1 * w[i, _PA + 1] + s2 * w[i, _PA + 2]
+                 + s3 * w[i, _PA + 3] + s4 * w[i, _PA + 4] + s5 * w[i, _PA + 5])
+    for k in range(6):
+        j = _IA + 6 * k
+        e = (w[i, j] * s0 + w[i, j + 1] * s1 + w[i, j + 2] * s2 + w[i, j + 3] * s3
+             + w[i, j + 4] * s4 + w[i, j + 5] * s5)
+        w[i, _U + k] = e
+    u0 = w[i, _U]
+    u1 = w[i, _U + 1]
+    u2 = w[i, _U + 2]
+    u3 = w[i, _U + 3]
+    u4 = w[i, _U + 4]
+    u5 = w[i, _U + 5]
+    d = s0 * u0 + s1 * u1 + s2 * u2 + s3 * u3 + s4 * u4 + s5 * u5
+    w[i, _D] = d
+    w[i, _UU] = u
+
+
+@njit(cache=True, inline='always')
+def _add_to_parent(i, w):
+    """Add body i's articulated inertia and bias force, through joint i, into body i - 1's."""
+    u0 = w[i, _U]
+    u1 = w[i, _U + 1]
+    u2 = w[i, _U + 2]
+    u3 = w[i, _U + 3]
+    u4 = w[i, _U + 4]
+    u5 = w[i, _U + 5]
+    u = w[i, _UU]
+    d = w[i, _D]
+    inv_d = 1.0 / d
+    c0 = w[i, _C]
+    c1 = w[i, _C + 1]
+    c2 = w[i, _C + 2]
+    c3 = w[i, _C + 3]
+    c4 = w[i, _C + 4]
+    c5 = w[i, _C + 5]
+    # Ia = IA - U U^T / D; pa = pA + Ia c + U u / D
+    uc = (u0 * c0 + u1 * c1 + u2 * c2 + u3 * c3 + u4 * c4 + u5 * c5) * inv_d
+    ud = u * inv_d - uc
+    for r in range(6):
+        j = _IA + 6 * r
+        ur = w[i, _U + r]
+        g = ur * inv_d
+        e0 = w[i, j] - g * u0
+        e1 = w[i, j + 1] - g * u1
+        e2 = w[i, j + 2] - g * u2
+        e3 = w[i, j + 3] - g * u3
+        e4 = w[i, j + 4] - g * u4
+        e5 = w[i, j + 5] - g * u5
+        w[i - 1, j] += e0
+        w[i - 1, j + 1] += e1
+        w[i - 1, j + 2] += e2
+        w[i - 1, j + 3] += e3
+        w[i - 1, j + 4] += e4
+        w[i - 1, j + 5] += e5
+        w[i - 1, _PA + r] += w[i, _PA + r] + ur * ud + (
+            w[i, j] * c0 + w[i, j + 1] * c1 + w[i, j + 2] * c2 + w[i, j + 3] * c3
+            + w[i, j + 4] * c4 + w[i, j + 5] * c5)
+
+
 @njit(cache=True)
 def aba(arrays, q, v, tau, qdd, work):
     """
@@ -244,86 +359,13 @@ def aba(arrays, q, v, tau, qdd, work):
     # Pass 1, base to tip: poses, velocities, bias accelerations, body inertias and forces.
     for i in range(n):
         _kinematics(arrays, i, q[i], w)
-        qi = v[i]
-        for k in range(6):
-            sk = w[i, _S + k] * qi
-            w[i, _C + k] = sk  # S qd, crossed below
-            w[i, _V + k] = sk if i == 0 else w[i - 1, _V + k] + sk
-        lx = w[i, _V]
-        ly = w[i, _V + 1]
-        lz = w[i, _V + 2]
-        ox = w[i, _V + 3]
-        oy = w[i, _V + 4]
-        oz = w[i, _V + 5]
-        sx = w[i, _C]
-        sy = w[i, _C + 1]
-        sz = w[i, _C + 2]
-        tx = w[i, _C + 3]
-        ty = w[i, _C + 4]
-        tz = w[i, _C + 5]
-        # c = v x (S qd) = (o x s + l x t, o x t)
-        w[i, _C] = oy * sz - oz * sy + ly * tz - lz * ty
-        w[i, _C + 1] = oz * sx - ox * sz + lz * tx - lx * tz
-        w[i, _C + 2] = ox * sy - oy * sx + lx * ty - ly * tx
-        w[i, _C + 3] = oy * tz - oz * ty
-        w[i, _C + 4] = oz * tx - ox * tz
-        w[i, _C + 5] = ox * ty - oy * tx
+        _velocity(i, v[i], w)
         _body(arrays, i, w)
     # Pass 2, tip to base: articulated inertias and bias forces, added into the parent's.
     for i in range(n - 1, -1, -1):
-        s0 = w[i, _S]
-        s1 = w[i, _S + 1]
-        s2 = w[i, _S + 2]
-        s3 = w[i, _S + 3]
-        s4 = w[i, _S + 4]
-        s5 = w[i, _S + 5]
-        d = 0.0
-        u = tau[i] - (s0 * w[i, _PA] + s1 * w[i, _PA + 1] + s2 * w[i, _PA + 2]
-                      + s3 * w[i, _PA + 3] + s4 * w[i, _PA + 4] + s5 * w[i, _PA + 5])
-        for k in range(6):
-            j = _IA + 6 * k
-            e = (w[i, j] * s0 + w[i, j + 1] * s1 + w[i, j + 2] * s2 + w[i, j + 3] * s3
-                 + w[i, j + 4] * s4 + w[i, j + 5] * s5)
-            w[i, _U + k] = e
-        u0 = w[i, _U]
-        u1 = w[i, _U + 1]
-        u2 = w[i, _U + 2]
-        u3 = w[i, _U + 3]
-        u4 = w[i, _U + 4]
-        u5 = w[i, _U + 5]
-        d = s0 * u0 + s1 * u1 + s2 * u2 + s3 * u3 + s4 * u4 + s5 * u5
-        w[i, _D] = d
-        w[i, _UU] = u
+        _project(i, tau[i], w)
         if i > 0:
-            inv_d = 1.0 / d
-            c0 = w[i, _C]
-            c1 = w[i, _C + 1]
-            c2 = w[i, _C + 2]
-            c3 = w[i, _C + 3]
-            c4 = w[i, _C + 4]
-            c5 = w[i, _C + 5]
-            # Ia = IA - U U^T / D; pa = pA + Ia c + U u / D
-            uc = (u0 * c0 + u1 * c1 + u2 * c2 + u3 * c3 + u4 * c4 + u5 * c5) * inv_d
-            ud = u * inv_d - uc
-            for r in range(6):
-                j = _IA + 6 * r
-                ur = w[i, _U + r]
-                g = ur * inv_d
-                e0 = w[i, j] - g * u0
-                e1 = w[i, j + 1] - g * u1
-                e2 = w[i, j + 2] - g * u2
-                e3 = w[i, j + 3] - g * u3
-                e4 = w[i, j + 4] - g * u4
-                e5 = w[i, j + 5] - g * u5
-                w[i - 1, j] += e0
-                w[i - 1, j + 1] += e1
-                w[i - 1, j + 2] += e2
-                w[i - 1, j + 3] += e3
-                w[i - 1, j + 4] += e4
-                w[i - 1, j + 5] += e5
-                w[i - 1, _PA + r] += w[i, _PA + r] + ur * ud + (
-                    w[i, j] * c0 + w[i, j + 1] * c1 + w[i, j + 2] * c2 + w[i, j + 3] * c3
-                    + w[i, j + 4] * c4 + w[i, j + 5] * c5)
+            _add_to_parent(i, w)
     # Pass 3, base to tip: accelerations (the base accelerates at -gravity).
     g = arrays.gravity
     for i in range(n):

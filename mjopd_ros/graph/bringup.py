@@ -295,46 +295,50 @@ class GraphBringup:
         from rclpy.signals import SignalHandlerOptions
 
         from mjopd_ros.client.worker import WorkerClient
+        from mjopd_ros.ros.runner import rclpy_init
 
         context = rclpy.Context()
         domain = self.env.get('ROS_DOMAIN_ID', '').strip()
-        rclpy.init(context=context, domain_id=int(domain) if domain.isdigit() else None,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        node = Node('mjopd_bringup', context=context,
-                    enable_rosout=False, start_parameter_services=False)
-        clients = [WorkerClient(node, ns) for ns in self.namespaces]
+        with rclpy_init(context=context, domain_id=int(domain) if domain.isdigit() else None,
+                        signal_handler_options=SignalHandlerOptions.NO):
+            node = Node('mjopd_bringup', context=context,
+                        enable_rosout=False, start_parameter_services=False)
+            clients = [WorkerClient(node, ns) for ns in self.namespaces]
+            deadline = time.monotonic() + timeout
+            try:
+                return self._poll_ready(node, clients, deadline, timeout, cancel)
+            finally:
+                for client in clients:
+                    client.destroy()
+                clients[0].executor.shutdown()
+                node.destroy_node()
+
+    def _poll_ready(self, node, clients, deadline, timeout, cancel):
+        """Spin until every worker answers and its topics connect; as :meth:`wait_ready`."""
         executor = clients[0].executor
-        deadline = time.monotonic() + timeout
         missing = 'services'
-        try:
-            pending = list(zip(self.namespaces, clients))
-            while pending:
-                self._check_alive()
-                if cancel is not None and cancel():
-                    return False
-                if time.monotonic() > deadline:
-                    raise BringupError(f'graph not ready after {timeout} s: waiting for '
-                                       f'{missing}')
-                executor.spin_once(timeout_sec=0.05)
-                ns, client = pending[0]
-                if not client.services_ready():
-                    missing = f'{ns or "/"} services'
-                    continue
-                if not self._answers(client, executor, deadline):
-                    missing = f'{ns or "/"} parameter services'
-                    continue
-                unconnected = self._unconnected_topics(node, ns)
-                if unconnected:
-                    missing = f'topics {unconnected}'
-                    continue
-                pending.pop(0)
-            return True
-        finally:
-            for client in clients:
-                client.destroy()
-            executor.shutdown()
-            node.destroy_node()
-            rclpy.try_shutdown(context=context)
+        pending = list(zip(self.namespaces, clients))
+        while pending:
+            self._check_alive()
+            if cancel is not None and cancel():
+                return False
+            if time.monotonic() > deadline:
+                raise BringupError(f'graph not ready after {timeout} s: waiting for '
+                                   f'{missing}')
+            executor.spin_once(timeout_sec=0.05)
+            ns, client = pending[0]
+            if not client.services_ready():
+                missing = f'{ns or "/"} services'
+                continue
+            if not self._answers(client, executor, deadline):
+                missing = f'{ns or "/"} parameter services'
+                continue
+            unconnected = self._unconnected_topics(node, ns)
+            if unconnected:
+                missing = f'topics {unconnected}'
+                continue
+            pending.pop(0)
+        return True
 
     ANSWER_TIMEOUT = 2.0
     """Seconds one round of parameter requests may take before it is sent again (a request
