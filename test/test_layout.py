@@ -31,7 +31,6 @@ EXEMPT = frozenset((
     'mjopd_ros.config.tuner.tuner_config',
     'mjopd_ros.cli.tune.main_node',
     'mjopd_ros.demo.demo_main',
-    'mjopd_ros.nodes.evaluator.Evaluator.__init__',
     'mjopd_ros.nodes.plant.Plant',
     'mjopd_ros.nodes.plant.Plant.__init__',
     'mjopd_ros.nodes.plant.Plant.command_callback',

@@ -134,12 +134,13 @@ def _check_high(param, value, name):
                          f'got {value!r}')
 
 
-def check(param, value, name=None):
+def check(param, value, name=None, size=None):
     """
     Return ``value`` converted to the parameter's type, or raise ParameterError naming it.
 
     Integers are accepted for a double (``ros2 param set ... 5`` sends an INTEGER). The
     messages are those of :mod:`mjopd_ros.config.values` for the type and the lower bound.
+    ``size`` is the length of a per-joint array (default the parameter's, else any).
     """
     name = name or param.name
     kind = param.kind
@@ -161,7 +162,9 @@ def check(param, value, name=None):
         return to_choice(value, name, param.choices) if param.choices \
             else to_string(value, name)
     if kind == 'double_array':
-        size = param.size if param.size is not None else len(value)
+        size = size or param.size
+        if size is None:
+            size = len(value if isinstance(value, (list, tuple)) else param.default)
         return to_float_list(value, name, size, nonnegative=param.low == 0)
     return list(value)
 

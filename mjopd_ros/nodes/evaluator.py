@@ -49,8 +49,9 @@ from mjopd_ros.bag.executed import executed_arrays
 from mjopd_ros.config import robot as robot_config
 from mjopd_ros.config import trajectory as task
 from mjopd_ros.config.plant import sensing_of, SENSING_PARAMETERS
-from mjopd_ros.config.values import ParameterError, to_float, to_float_list, to_int, \
-    to_string
+from mjopd_ros.config.schema import by_name, EVALUATOR, SENSING, TRAJECTORY
+from mjopd_ros.config.schema import check as schema_check
+from mjopd_ros.config.values import ParameterError
 from mjopd_ros.core.joints import reorder_joints
 from mjopd_ros.core.metrics import metrics
 from mjopd_ros.core.record import build_record
@@ -61,8 +62,9 @@ from mjopd_ros.interface import qos
 from mjopd_ros.interface.messages import metrics_pairs, metrics_values
 from mjopd_ros.interface.names import TERMINAL
 from mjopd_ros.ros import shutdown
-from mjopd_ros.ros.parameters import check_overrides, check_result, declare, declare_robot
+from mjopd_ros.ros.parameters import check_overrides, check_result, declare_robot
 from mjopd_ros.ros.runner import RCLPY, run_node
+from mjopd_ros.ros.schema import declare, Guard
 import numpy as np
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -113,37 +115,50 @@ class Evaluator(Node):
         super().__init__(self.NODE_NAME)
         self._ready = False
         self.add_on_set_parameters_callback(self.parameters_callback)
-        self.bag = to_string(declare(self, 'bag', '', read_only=True,
-                                     description='bag directory to evaluate offline'), 'bag')
-        self.out = to_string(declare(self, 'out', '', read_only=True,
-                                     description='report directory (offline)'), 'out')
-        self.count = to_int(declare(self, 'count', 0), 'count', minimum=0)
-        self.timeout = to_float(declare(self, 'timeout', 10.0), 'timeout',
-                                positive=True)
-        model, self.joints = declare_robot(self, self.NODE_NAME)
-        self.robot = robot_config.robot_name(model)
-        # The record's joint names, as the bag reader gives them (None: the paper arm's).
-        self._record_joints = None if tuple(self.joints) == JOINT_NAMES else tuple(self.joints)
-        values = {name: declare(self, name, default)
-                  for name, default in task.robot_defaults(model, self.joints).items()}
-        try:
-            self.trajectory = task.plan_from_values(values, len(self.joints))
-        except ValueError as error:
-            raise ParameterError(str(error)) from None
-        self.dt_ns = int(round(self.trajectory.dt * names.NS_PER_S))
-        self.limits = tuple(to_float_list(
-            declare(self, 'torque_limits', robot_limits(model, self.joints)),
-            'torque_limits', len(self.joints), nonnegative=True))
-        for name, default in SENSING_PARAMETERS.items():
-            declare(self, name, default)
-        sensing_of(self._sensing_values())  # ParameterError naming a bad one
+        self._declare_parameters()
         self._ready = True
         check_overrides(self)
         self.finished = Future()  # Done after ``count`` rollouts (never when count is 0).
         self.evaluated = 0
         if self.bag:
             return  # Offline: main() runs the evaluation.
+        self._live()
 
+    # -- parameters --------------------------------------------------------------------
+    def _declare_parameters(self):
+        """Declare every parameter typed (the schema's), the task planned, the sensing checked."""
+        own = by_name(EVALUATOR)
+        self.bag = declare(self, own['bag'], read_only=True)
+        self.out = declare(self, own['out'], read_only=True)
+        self.count = declare(self, own['count'])
+        self.timeout = declare(self, own['timeout'])
+        model, self.joints = declare_robot(self, self.NODE_NAME)
+        self.robot = robot_config.robot_name(model)
+        # The record's joint names, as the bag reader gives them (None: the paper arm's).
+        self._record_joints = None if tuple(self.joints) == JOINT_NAMES else tuple(self.joints)
+        defaults = task.robot_defaults(model, self.joints)
+        values = {p.name: declare(self, p, defaults[p.name], check=self._check)
+                  for p in TRAJECTORY}
+        try:
+            self.trajectory = task.plan_from_values(values, len(self.joints))
+        except ValueError as error:
+            raise ParameterError(str(error)) from None
+        self.dt_ns = int(round(self.trajectory.dt * names.NS_PER_S))
+        self.limits = tuple(declare(self, own['torque_limits'],
+                                    robot_limits(model, self.joints), check=self._check))
+        for param in SENSING:
+            declare(self, param)
+        sensing_of(self._sensing_values())  # ParameterError naming a bad one
+        self._guard = Guard(self, EVALUATOR + TRAJECTORY + SENSING, self._check)
+
+    def _check(self, param, value):
+        """Check one value as the schema says (the task's types only: planned at start)."""
+        if param in TRAJECTORY:
+            return task.check_change(param.name, value, len(self.joints))
+        return schema_check(param, value, size=len(self.joints))
+
+    def _live(self):
+        """Subscribe to the worker's streams and advertise the metrics (live evaluation)."""
         self._index = {joint: i for i, joint in enumerate(self.joints)}
         self._states = {}
         self._desired = {}
@@ -171,16 +186,18 @@ class Evaluator(Node):
                                                  qos.latched(100))
         self.create_timer(0.5, self.timer_callback)
 
-    # -- parameters --------------------------------------------------------------------
     def _sensing_values(self, changes=()):
         values = {name: self.get_parameter(name).value for name in SENSING_PARAMETERS}
         values.update((p.name, p.value) for p in changes if p.name in SENSING_PARAMETERS)
         return values
 
     def parameters_callback(self, changes):
-        """Accept a sensing change only if the plant would accept it."""
-        if not self._ready or not any(p.name in SENSING_PARAMETERS for p in changes):
+        """Accept a change the schema accepts, and a sensing change the plant would accept."""
+        if not self._ready:
             return check_result(None)
+        refused = self._guard.verdict()
+        if refused is not None or not any(p.name in SENSING_PARAMETERS for p in changes):
+            return refused or check_result(None)
         return check_result(sensing_of, self._sensing_values(changes))
 
     # -- helpers -----------------------------------------------------------------------
