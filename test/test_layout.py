@@ -274,11 +274,17 @@ def layout_counts(root=ROOT):
     return counts
 
 
-def main():
-    """Print the layout counts (``.venv/bin/python test/test_layout.py``)."""
-    modules = len(source_files())
-    print(f'{modules} modules in {PACKAGE}/')
-    for label, found in layout_counts().items():
+def main(argv=None):
+    """
+    Print the layout counts: ``.venv/bin/python test/test_layout.py [PACKAGE_DIR]``.
+
+    ``PACKAGE_DIR`` is a ``mjopd_ros`` folder (default: this tree's), e.g. one
+    exported from an older commit with ``git archive``.
+    """
+    argv = sys.argv[1:] if argv is None else argv
+    root = Path(argv[0]).resolve() if argv else ROOT
+    print(f'{len(source_files(root))} modules in {root.name}/')
+    for label, found in layout_counts(root).items():
         print(f'{label}: {len(found)}')
         for name, lines in sorted(found.items(), key=lambda item: (-item[1], item[0])):
             exempt = '  (exempt)' if name in EXEMPT else ''
