@@ -7,6 +7,7 @@ fields of the nodes' typed descriptors; one rule, one message.
 """
 
 import argparse
+import pathlib
 
 from mjopd_ros.cli.args import ArgumentParser
 from mjopd_ros.cli.sensing_options import add_sensing_arguments, FLAGS
@@ -111,3 +112,12 @@ def test_the_zn_source_rule_has_one_message():
         "paper is the paper arm's ZN-PD gains; expected ours for PID tuning"
     assert schema.zn_source_error('paper', False, 'ur5e') == \
         "paper is the paper arm's ZN-PD gains; expected ours for the robot ur5e"
+
+
+def test_the_reference_tables_are_the_schemas():
+    path = pathlib.Path(__file__).resolve().parent.parent / 'docs' / 'reference.md'
+    text = path.read_text('utf-8')
+    for name in schema.GROUPS:
+        assert schema.BEGIN.format(name) in text, name
+    assert text == schema.render_tables(text), \
+        'regenerate: .venv/bin/python -m mjopd_ros.config.schema docs/reference.md'

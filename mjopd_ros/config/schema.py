@@ -452,6 +452,69 @@ EVALUATOR = (
 """The evaluator's own parameters (besides the task and the sensing)."""
 
 
+GROUPS = {'sensing': SENSING, 'ga': GA, 'search': SEARCH, 'task': TASK, 'run': RUN,
+          'trajectory': TRAJECTORY, 'evaluator': EVALUATOR}
+"""The groups of the schema, by the name of their table in docs/reference.md."""
+
+
+# -- docs --------------------------------------------------------------------------------
+def _text(value):
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, float):
+        return f'{value:g}'
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(_text(v) for v in value) + ']'
+    return repr(value) if value == '' else str(value)
+
+
+def _allowed(param):
+    if param.choices:
+        return ', '.join(param.choices)
+    if param.low is None and param.high is None:
+        return ''
+    low = '' if param.low is None else f'{">" if param.low_open else ">="} {_text(param.low)}'
+    high = '' if param.high is None else f'<= {_text(param.high)}'
+    return ' and '.join(part for part in (low, high) if part)
+
+
+def markdown_table(params):
+    """Return the docs/reference.md table of ``params`` (one row per parameter)."""
+    rows = ['| parameter | type | default | allowed | unit | flag | description |',
+            '|---|---|---|---|---|---|---|']
+    for p in params:
+        name = f'`{p.name}`' if p.name else ''
+        flag = f'`{p.flag}`' if p.flag else ''
+        description = p.description.replace('|', '\\|')
+        rows.append(f'| {name} | {p.kind} | `{_text(p.default)}` | {_allowed(p)} | {p.unit} | '
+                    f'{flag} | {description} |')
+    return '\n'.join(rows)
+
+
+BEGIN = '<!-- schema table: {} -->'
+END = '<!-- end of the schema table -->'
+
+
+def render_tables(text):
+    """Return ``text`` with every schema table block replaced by its rendering."""
+    for name, params in GROUPS.items():
+        begin = BEGIN.format(name)
+        start = text.find(begin)
+        if start < 0:
+            continue
+        end = text.index(END, start)
+        text = f'{text[:start]}{begin}\n{markdown_table(params)}\n{text[end:]}'
+    return text
+
+
+def write_tables(path):
+    """Rewrite the schema tables of the markdown file ``path`` (docs/reference.md)."""
+    with open(path, encoding='utf-8') as f:
+        text = f.read()
+    with open(path, 'w', encoding='utf-8') as f:
+        f.write(render_tables(text))
+
+
 def by_name(params):
     """Return ``{node name: Param}`` of ``params``."""
     return {p.name: p for p in params}
@@ -475,3 +538,9 @@ def finite(value):
     """Return True for a finite number (not a bool)."""
     return isinstance(value, (int, float)) and not isinstance(value, bool) \
         and math.isfinite(value)
+
+
+if __name__ == '__main__':  # python -m mjopd_ros.config.schema docs/reference.md
+    import sys
+
+    write_tables(sys.argv[1])
