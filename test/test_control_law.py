@@ -68,8 +68,8 @@ def test_compiled_twin_equals_the_definition_bit_for_bit(kind):
         gains, state, q_des, q, qd_des, qd, dt = _random_case(rng, kind, 6)
         compiled_state = state.copy()
         out = np.empty(6)
-        control_law.commands_compiled(kind.code, gains, compiled_state, q_des, q, qd_des, qd,
-                                      dt, out)
+        control_law.commands_compiled(kind.code, gains, compiled_state, 0, q_des, q, qd_des,
+                                      qd, dt, out)
         for j in range(6):
             g = tuple(float(gains[row, j]) for row in kind.rows)
             s = tuple(float(v) for v in state[:kind.state_size, j])

@@ -143,7 +143,7 @@ def controller_command(code, gains, q_des, qd_des, qm, vm, dt, joint_state, comm
     ``c = Kp e + I + Kd ed``; PD: ``c = Kp e + Kd ed``), computed by
     :func:`mjopd_ros.core.control_law.commands_compiled`.
     """
-    commands_compiled(code, gains, joint_state[_LAW:], q_des, qm, qd_des, vm, dt, command)
+    commands_compiled(code, gains, joint_state, _LAW, q_des, qm, qd_des, vm, dt, command)
 
 
 @njit(cache=True)

@@ -154,25 +154,28 @@ def new_state(n_joints, rows=MAX_STATE):
 
 
 @njit(cache=True)
-def command_compiled(code, gains, state, j, q_des, q, qd_des, qd, dt):
+def command_compiled(code, gains, state, row, j, q_des, q, qd_des, qd, dt):
     """
-    Return joint ``j``'s command of the type ``code``; its state ``state[:, j]`` updated.
+    Return joint ``j``'s command of the type ``code``; its state updated in ``state``.
 
-    ``gains`` is a :data:`GAIN_ROWS` matrix, ``state`` has :data:`MAX_STATE` rows. The
-    branches pass each type's :attr:`ControllerType.rows` (a test checks them).
+    ``gains`` is a :data:`GAIN_ROWS` matrix; the type's state is ``state[row:row + size, j]``
+    (``state`` an array with :data:`MAX_STATE` rows from ``row`` on: a kernel's per-joint
+    state, no slice to make per sample). The branches pass each type's
+    :attr:`ControllerType.rows` (a test checks them).
     """
     if code == 1:
         command, new = pid_law_compiled(
-            (gains[0, j], gains[1, j], gains[2, j], gains[3, j], gains[4, j]), (state[0, j],),
-            q_des, q, qd_des, qd, dt)
-        state[0, j] = new[0]
+            (gains[0, j], gains[1, j], gains[2, j], gains[3, j], gains[4, j]),
+            (state[row, j],), q_des, q, qd_des, qd, dt)
+        state[row, j] = new[0]
         return command
     command, _ = pd_law_compiled((gains[0, j], gains[2, j]), (), q_des, q, qd_des, qd, dt)
     return command
 
 
 @njit(cache=True)
-def commands_compiled(code, gains, state, q_des, q, qd_des, qd, dt, out):
+def commands_compiled(code, gains, state, row, q_des, q, qd_des, qd, dt, out):
     """Write every joint's command of the type ``code`` into ``out`` (:func:`command_compiled`)."""
     for j in range(q.shape[0]):
-        out[j] = command_compiled(code, gains, state, j, q_des[j], q[j], qd_des[j], qd[j], dt)
+        out[j] = command_compiled(code, gains, state, row, j, q_des[j], q[j], qd_des[j], qd[j],
+                                  dt)
