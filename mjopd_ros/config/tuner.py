@@ -350,45 +350,102 @@ def tuner_config(values, described=None):
 
     """
     v = dict(values)
-    workers, auto = _workers(v['workers'])
-    min_workers = to_int(v['min_workers'], 'min_workers', minimum=1)
+    c = {}
+    c['workers'], c['auto'] = _workers(v['workers'])
+    c['min_workers'] = to_int(v['min_workers'], 'min_workers', minimum=1)
+    c.update(_robot_values(v, described))
+    c.update(_ga_values(v))
+    c.update(_search_values(v))
+    c.update(_initial_values(v, c['robot'], c['paper'], len(c['joints'])))
+    c.update(_task_values(v, c['robot']))
+    c.update(_zn_values(v, c['control_period'], len(c['joints'])))
+    c.update(_run_values(v))
+    _check_together(c)
+    c['margin_limits'] = margin_limits_of(v, c['paper'], c['bounds'])
+    c['zn_first'] = (c['pid'] or not c['paper']) and c['mode'] == 'ga' and (
+        c['initial_from_zn'] or c['bounds'] in ('zn', 'margins'))
+    if c['bounds'] == 'zn' and c['zn_source'] == 'ours' and c['mode'] != 'zn+ga' \
+            and not c['zn_first']:
+        raise ParameterError(f'zn_source: ours takes the intervals of bounds: zn from '
+                             f'the ZN phase, so it needs mode zn+ga, got mode {c["mode"]}')
+    settings = _settings(c)
+    canonical = _canonical(v, c, settings)
+    return TunerConfig(
+        workers=c['workers'], auto=c['auto'], min_workers=c['min_workers'], settings=settings,
+        **{name: c[name] for name in _CONFIG_FIELDS},
+        values={name: canonical[name] for name in PARAMETERS}, robot=c['robot'],
+        sensing=c['sensing'], seed=c['noise_seed'], zn_first=c['zn_first'],
+        initial_from_zn=c['initial_from_zn'], margin_limits=c['margin_limits'])
+
+
+_CONFIG_FIELDS = ('start', 'goal', 'duration', 'control_period', 'substeps', 'friction',
+                  'mode', 'zn_step', 'zn_duration', 'zn_hold_gains', 'zn_gains', 'bounds',
+                  'kp_factors', 'kd_factors', 'zn_source', 'bag', 'record', 'rollout_timeout',
+                  'ready_timeout', 'backend', 'resume', 'output', 'apply', 'compare')
+"""The :class:`TunerConfig` fields that are the checked parameter values as they are."""
+
+
+def _robot_values(v, described):
+    """Return the robot, its joints and the joint order of the parameters."""
     friction = to_string(v['task.friction'], 'task.friction')
     if friction:
         to_choice(friction, 'task.friction', FRICTION_MODES)
     robot = tuner_robot(v['robot'], v['urdf'], friction or None, described)
     paper = isinstance(robot, RobotModel)
     joints = JOINT_NAMES if paper else tuple(robot.joints)
-    n = len(joints)
     order = v['joint_order']
     if not paper and list(order) == PARAMETERS['joint_order']:
         order = list(joints[::-1])  # The default: from the tip to the base.
-    joint_order = tuple(to_joints(order, 'joint_order', size=n))
+    joint_order = tuple(to_joints(order, 'joint_order', size=len(joints)))
     if sorted(joint_order) != sorted(joints):
         raise ParameterError(f'joint_order must name each of {list(joints)} once, '
                              f'got {list(joint_order)}')
-    population = check(_SCHEMA['population'], v['population'])
-    generations = check(_SCHEMA['generations'], v['generations'])
-    pc = _probability(v['crossover_probability'], 'crossover_probability')
-    pm = _probability(v['mutation_probability'], 'mutation_probability')
-    sigma = to_float(v['sigma'], 'sigma', nonnegative=True)
-    elitism = to_bool(v['elitism'], 'elitism')
-    seed = check(_SCHEMA['seed'], v['seed'])
-    kp_bounds = _bounds(v['kp_bounds'], 'kp_bounds')
-    kd_bounds = _bounds(v['kd_bounds'], 'kd_bounds')
-    bounds_kind = check(_SCHEMA['bounds'], v['bounds'])
-    kp_factors = _factors(v['kp_factors'], 'kp_factors')
-    kd_factors = _factors(v['kd_factors'], 'kd_factors')
-    zn_source = check(_SCHEMA['zn_source'], v['zn_source'])
-    weights = {key: to_float(v[f'weights.{key}'], f'weights.{key}', nonnegative=True)
-               for key in ('alpha', 'beta', 'gamma', 'delta')}
-    normalization = check(_SCHEMA['normalization'], v['normalization'])
+    return {'friction': friction, 'robot': robot, 'paper': paper, 'joints': joints,
+            'joint_order': joint_order}
+
+
+def _ga_values(v):
+    """Return the GA settings and the objective's weights and normalization."""
+    out = {name: check(_SCHEMA[name], v[name]) for name in ('population', 'generations')}
+    out['crossover_probability'] = _probability(v['crossover_probability'],
+                                                'crossover_probability')
+    out['mutation_probability'] = _probability(v['mutation_probability'],
+                                               'mutation_probability')
+    out['sigma'] = to_float(v['sigma'], 'sigma', nonnegative=True)
+    out['elitism'] = to_bool(v['elitism'], 'elitism')
+    out['seed'] = check(_SCHEMA['seed'], v['seed'])
+    return out
+
+
+def _search_values(v):
+    """Return the search intervals' parameters, the weights and the normalization."""
+    out = {'kp_bounds': _bounds(v['kp_bounds'], 'kp_bounds'),
+           'kd_bounds': _bounds(v['kd_bounds'], 'kd_bounds'),
+           'bounds': check(_SCHEMA['bounds'], v['bounds']),
+           'kp_factors': _factors(v['kp_factors'], 'kp_factors'),
+           'kd_factors': _factors(v['kd_factors'], 'kd_factors'),
+           'zn_source': check(_SCHEMA['zn_source'], v['zn_source'])}
+    out['weights'] = {key: to_float(v[f'weights.{key}'], f'weights.{key}', nonnegative=True)
+                      for key in ('alpha', 'beta', 'gamma', 'delta')}
+    out['normalization'] = check(_SCHEMA['normalization'], v['normalization'])
+    return out
+
+
+def _initial_values(v, robot, paper, n):
+    """Return the initial gains, the controller's settings and whether ZN gives the start."""
     initial_preset = _preset(v['initial_gains'], 'initial_gains')
     given_initial = _optional_gains(v, 'initial_kp', 'initial_kd', n)
     extras, controller_values = controller_settings(v, robot, n)
     pid = extras['controller'] == 'pid'
-    initial_from_zn = (pid or not paper) and given_initial is None
     initial = given_initial or (core_gains.preset(initial_preset) if paper
                                 else ((1.0,) * n, (1.0,) * n))  # Ours: known after ZN.
+    return {'initial_gains': initial_preset, 'initial': initial, 'extras': extras,
+            'controller_values': controller_values, 'pid': pid,
+            'initial_from_zn': (pid or not paper) and given_initial is None}
+
+
+def _task_values(v, robot):
+    """Return the task's parameters and sensing, checked together as a core Task."""
     start, goal = (robot_task_positions(v, robot, name) for name in
                    ('task.start_positions', 'task.goal_positions'))
     duration, period, substeps = (check(_SCHEMA[name], v[name]) for name in (
@@ -399,82 +456,85 @@ def tuner_config(values, described=None):
              substeps=substeps, robot=robot, sensing=sensing, seed=noise_seed)
     except ValueError as error:
         raise ParameterError(f'task.duration/task.control_period: {error}') from None
+    return {'start': start, 'goal': goal, 'duration': duration, 'control_period': period,
+            'substeps': substeps, 'sensing': sensing, 'noise_seed': noise_seed}
+
+
+def _zn_values(v, period, n):
+    """Return the mode and the Ziegler-Nichols experiment's parameters."""
     mode = to_choice(v['mode'], 'mode', MODES)
     zn_step = to_float(v['zn_step'], 'zn_step', positive=True)
     zn_duration = to_float(v['zn_duration'], 'zn_duration', positive=True)
     if zn_duration < 10 * period:
         raise ParameterError(f'zn_duration must be at least 10 control periods, got '
                              f'{zn_duration}')
-    zn_hold = _preset(v['zn_hold_gains'], 'zn_hold_gains')
-    zn_gains = _optional_gains(v, 'zn_kp', 'zn_kd', n)
-    bag_dir = to_string(v['bag'], 'bag')
-    record = check(_SCHEMA['record'], v['record'])
-    rollout_timeout = check(_SCHEMA['rollout_timeout'], v['rollout_timeout'])
-    ready_timeout = to_float(v['ready_timeout'], 'ready_timeout', positive=True)
-    backend = to_choice(v['backend'], 'backend', BACKENDS)
-    resume = to_bool(v['resume'], 'resume')
-    output = to_string(v['output'], 'output')
-    apply = to_bool(v['apply'], 'apply')
-    compare = to_bool(v['compare'], 'compare')
-    if resume and not bag_dir:
+    return {'mode': mode, 'zn_step': zn_step, 'zn_duration': zn_duration,
+            'zn_hold_gains': _preset(v['zn_hold_gains'], 'zn_hold_gains'),
+            'zn_gains': _optional_gains(v, 'zn_kp', 'zn_kd', n)}
+
+
+def _run_values(v):
+    """Return how the run goes: the bag, what it records, the timeouts, the backend."""
+    return {'bag': to_string(v['bag'], 'bag'), 'record': check(_SCHEMA['record'], v['record']),
+            'rollout_timeout': check(_SCHEMA['rollout_timeout'], v['rollout_timeout']),
+            'ready_timeout': to_float(v['ready_timeout'], 'ready_timeout', positive=True),
+            'backend': to_choice(v['backend'], 'backend', BACKENDS),
+            'resume': to_bool(v['resume'], 'resume'), 'output': to_string(v['output'], 'output'),
+            'apply': to_bool(v['apply'], 'apply'), 'compare': to_bool(v['compare'], 'compare')}
+
+
+def _check_together(c):
+    """Raise ParameterError for values that are fine alone and not together."""
+    if c['resume'] and not c['bag']:
         raise ParameterError('resume: true needs the bag to resume from (parameter bag)')
-    if backend == 'graph' and not workers and not auto:
+    if c['backend'] == 'graph' and not c['workers'] and not c['auto']:
         raise ParameterError('workers: the graph backend needs at least one namespace')
-    error = zn_source_error(zn_source, pid, None if paper else robot.name)
-    if bounds_kind == 'zn' and error is not None:
+    error = zn_source_error(c['zn_source'], c['pid'], None if c['paper'] else c['robot'].name)
+    if c['bounds'] == 'zn' and error is not None:
         raise ParameterError(f'zn_source: {error}')
-    limits = margin_limits_of(v, paper, bounds_kind)
-    zn_first = (pid or not paper) and mode == 'ga' and (
-        initial_from_zn or bounds_kind in ('zn', 'margins'))
-    if bounds_kind == 'zn' and zn_source == 'ours' and mode != 'zn+ga' and not zn_first:
-        raise ParameterError(f'zn_source: ours takes the intervals of bounds: zn from '
-                             f'the ZN phase, so it needs mode zn+ga, got mode {mode}')
+
+
+def _settings(c):
+    """Return the :class:`TuningSettings` of the checked values ``c``."""
+    pid, joints = c['pid'], c['joints']
     try:
-        search = None if paper and not pid else fixed_bounds(
-            kp_bounds, kd_bounds, joints=joints, ki_bounds=FIXED_KI if pid else None)
-        if bounds_kind == 'zn' and zn_source == 'paper':
-            search = zn_bounds(kp_factors=kp_factors, kd_factors=kd_factors)
-        settings = TuningSettings(
-            joint_order=joint_order, population=population, generations=generations,
-            crossover_probability=pc, mutation_probability=pm, sigma=sigma, elitism=elitism,
-            seed=seed, kp_bounds=kp_bounds, kd_bounds=kd_bounds, bounds=search,
-            weights=Weights(**weights),
-            normalization=normalization, initial_kp=tuple(initial[0]),
-            initial_kd=tuple(initial[1]), joints=joints, **extras)
+        search = None if c['paper'] and not pid else fixed_bounds(
+            c['kp_bounds'], c['kd_bounds'], joints=joints, ki_bounds=FIXED_KI if pid else None)
+        if c['bounds'] == 'zn' and c['zn_source'] == 'paper':
+            search = zn_bounds(kp_factors=c['kp_factors'], kd_factors=c['kd_factors'])
+        initial = c['initial']
+        return TuningSettings(
+            joint_order=c['joint_order'], population=c['population'],
+            generations=c['generations'], crossover_probability=c['crossover_probability'],
+            mutation_probability=c['mutation_probability'], sigma=c['sigma'],
+            elitism=c['elitism'], seed=c['seed'], kp_bounds=c['kp_bounds'],
+            kd_bounds=c['kd_bounds'], bounds=search, weights=Weights(**c['weights']),
+            normalization=c['normalization'], initial_kp=tuple(initial[0]),
+            initial_kd=tuple(initial[1]), joints=joints, **c['extras'])
     except ValueError as error:
         raise ParameterError(str(error)) from None
-    canonical = {
-        'workers': [AUTO] if auto else list(workers), 'min_workers': min_workers,
-        'joint_order': list(joint_order), 'population': population,
-        'generations': generations, 'crossover_probability': pc, 'mutation_probability': pm,
-        'sigma': sigma, 'elitism': elitism, 'seed': seed, 'kp_bounds': list(kp_bounds),
-        'kd_bounds': list(kd_bounds), 'bounds': bounds_kind, 'kp_factors': list(kp_factors),
-        'kd_factors': list(kd_factors), 'zn_source': zn_source, 'normalization': normalization,
-        'initial_gains': initial_preset, 'initial_kp': list(settings.initial_kp),
-        'initial_kd': list(settings.initial_kd), 'task.start_positions': list(start),
-        'task.goal_positions': list(goal), 'task.duration': duration,
-        'task.control_period': period, 'task.substeps': substeps, 'task.friction': friction,
-        'mode': mode, 'zn_step': zn_step, 'zn_duration': zn_duration,
-        'zn_hold_gains': zn_hold, 'zn_kp': list(zn_gains[0]) if zn_gains else [],
-        'zn_kd': list(zn_gains[1]) if zn_gains else [], 'bag': bag_dir, 'record': record,
-        'rollout_timeout': rollout_timeout, 'ready_timeout': ready_timeout,
-        'backend': backend, 'resume': resume, 'output': output, 'apply': apply,
-        'compare': compare, 'robot': v['robot'], 'urdf': v['urdf'],
-        **{name: v[name] for name in SENSING_PARAMETERS}, **controller_values,
-        **margin_values(v)}
-    canonical.update({f'weights.{key}': value for key, value in weights.items()})
-    return TunerConfig(
-        workers=workers, auto=auto, min_workers=min_workers,
-        settings=settings, start=start, goal=goal, duration=duration,
-        control_period=period, substeps=substeps, friction=friction, mode=mode,
-        zn_step=zn_step, zn_duration=zn_duration, zn_hold_gains=zn_hold, zn_gains=zn_gains,
-        bounds=bounds_kind, kp_factors=kp_factors, kd_factors=kd_factors, zn_source=zn_source,
-        bag=bag_dir, record=record, rollout_timeout=rollout_timeout,
-        ready_timeout=ready_timeout, backend=backend, resume=resume, output=output,
-        apply=apply, compare=compare,
-        values={name: canonical[name] for name in PARAMETERS}, robot=robot,
-        sensing=sensing, seed=noise_seed,
-        zn_first=zn_first, initial_from_zn=initial_from_zn, margin_limits=limits)
+
+
+def _canonical(v, c, settings):
+    """Return every parameter in canonical JSON form (recorded in the bag)."""
+    zn_gains = c['zn_gains']
+    canonical = {name: c[name] for name in _CONFIG_FIELDS + (
+        'min_workers', 'population', 'generations', 'crossover_probability',
+        'mutation_probability', 'sigma', 'elitism', 'seed', 'normalization', 'initial_gains')}
+    canonical.update({
+        'workers': [AUTO] if c['auto'] else list(c['workers']),
+        'joint_order': list(c['joint_order']), 'kp_bounds': list(c['kp_bounds']),
+        'kd_bounds': list(c['kd_bounds']), 'kp_factors': list(c['kp_factors']),
+        'kd_factors': list(c['kd_factors']), 'initial_kp': list(settings.initial_kp),
+        'initial_kd': list(settings.initial_kd), 'task.start_positions': list(c['start']),
+        'task.goal_positions': list(c['goal']), 'task.duration': c['duration'],
+        'task.control_period': c['control_period'], 'task.substeps': c['substeps'],
+        'task.friction': c['friction'], 'zn_kp': list(zn_gains[0]) if zn_gains else [],
+        'zn_kd': list(zn_gains[1]) if zn_gains else [], 'robot': v['robot'],
+        'urdf': v['urdf'], **{name: v[name] for name in SENSING_PARAMETERS},
+        **c['controller_values'], **margin_values(v)})
+    canonical.update({f'weights.{key}': value for key, value in c['weights'].items()})
+    return canonical
 
 
 def override_values(values):
