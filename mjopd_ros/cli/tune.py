@@ -215,10 +215,18 @@ def check_zn_source(args):
 
 def main_node(args):
     """Run ``tune`` through the tuner node: ``--backend graph``, ``--bag`` or ``--resume``."""
+    parameters = node_parameters(args)
+    log_level = None
+    if args.quiet or args.json:
+        from rclpy.logging import LoggingSeverity
+        log_level = LoggingSeverity.WARN
+    return run_node(args, parameters, log_level)
+
+
+def node_parameters(args):
+    """Return the tuner node's parameters of the flags (a resumed run: the bag's)."""
     from mjopd_ros.tuner.errors import TunerError
     from mjopd_ros.tuner.resume import resume_parameters
-    from mjopd_ros.tuner.run import run_tuner, run_with_graphs
-    from mjopd_ros.tuner.stop import RunStop
 
     if args.resume:
         if args.bag:
@@ -251,10 +259,15 @@ def main_node(args):
         parameters['rollout_timeout'] = args.rollout_timeout
     if args.workers_from_graph:
         parameters.update(workers=['auto'], min_workers=args.workers or 1, backend='graph')
-    log_level = None
-    if args.quiet or args.json:
-        from rclpy.logging import LoggingSeverity
-        log_level = LoggingSeverity.WARN
+    return parameters
+
+
+def run_node(args, parameters, log_level):
+    """Run the tuner node with ``parameters`` on the flags' backend; return the exit status."""
+    from mjopd_ros.tuner.errors import TunerError
+    from mjopd_ros.tuner.run import run_tuner, run_with_graphs
+    from mjopd_ros.tuner.stop import RunStop
+
     stop = RunStop()
     previous = stop.install()
     saved_stdout = None
