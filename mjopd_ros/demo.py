@@ -309,65 +309,117 @@ def quiet_log(path):
     return [path.name]
 
 
+class DemoExit(Exception):
+    """Ends :func:`demo_main` with an exit status (the message is printed already)."""
+
+    def __init__(self, status):
+        super().__init__(status)
+        self.status = status
+
+
+def _fail(message, status=2):
+    """Print ``mjopd demo: message`` on stderr and raise DemoExit(status)."""
+    print(f'{PROG}: {message}', file=sys.stderr)
+    raise DemoExit(status)
+
+
 def demo_main(argv=None):
     """Run ``mjopd demo``; return the exit status."""
-    from mjopd_ros.bag import BagError
-    from mjopd_ros.cli.args import UsageError
-    from mjopd_ros.report.evaluate import evaluate_bag
-    from mjopd_ros.tuner.errors import TunerError
-    from mjopd_ros.tuner.run import run_with_graphs
-    from mjopd_ros.tuner.stop import RunStop
-
     args = demo_parser().parse_args(sys.argv[1:] if argv is None else list(argv))
-    robot = PAPER
-    robot_parameters = None
-    if other_robot(args):
-        try:
-            robot_parameters, reading, robot = robot_run(args)
-        except UsageError as error:
-            print(f'{PROG}: error: {error}', file=sys.stderr)
-            return 2
-    elif args.duration is None:
-        args.duration = 2.0
+    try:
+        return _demo(args)
+    except DemoExit as done:
+        return done.status
+
+
+def _demo(args):
+    """Run the demo of the parsed flags ``args``; return the exit status (or DemoExit)."""
     begin = time.monotonic()
-    try:
-        rundir = run_directory(args.out)
-    except OSError as error:
-        print(f'{PROG}: error: argument --out: cannot create a directory in {args.out} '
-              f'({error.strerror}); expected a directory that exists or can be created',
-              file=sys.stderr)
-        return 2
-    say = sys.stderr if args.json else sys.stdout
-    bag = rundir / 'bag'
-    gains_file = rundir / 'mj_opd_gains.yaml'
-    try:
-        study = run_study(args, rundir) if robot_parameters is None else {
-            'data': None, 'seconds': None, 'reading': reading, 'estimate': None,
-            'choice': f'the graph GA runs {robot} at {_label(reading)} (the study is the '
-                      f"paper arm's: not run for {robot})"}
-    except KeyboardInterrupt:
-        print(f'{PROG}: interrupted', file=sys.stderr)
-        return 130
-    if study['reading'] is None:
-        print(f'{PROG}: error: {study["choice"]}', file=sys.stderr)
-        return 1
+    robot, robot_parameters, study, rundir = _prepare(args)
     t_study = time.monotonic() - begin
-    common = {'bag': str(bag), 'record': args.record, 'compare': True,
-              'output': str(gains_file), 'rollout_timeout': args.rollout_timeout}
-    if robot_parameters is None:
-        parameters = {'mode': 'zn+ga', 'seed': args.seed, 'population': args.population,
-                      'generations': args.generations, 'task.duration': args.duration,
-                      **common, **reading_parameters(args, study['reading'])}
-        estimate = study['estimate'](study['reading']['control_period'])
-    else:
-        parameters = dict(robot_parameters, **common)
-        estimate = None
+    parameters, estimate = _run_parameters(args, rundir, study, robot_parameters)
+    say = sys.stderr if args.json else sys.stdout
     print(f'{PROG}: {rundir}: {args.workers} worker graphs of {robot}; Ziegler-Nichols, then '
           f'the GA (M={args.population}, N={args.generations}, seed {args.seed}) at '
           f'{_label(study["reading"])} through the graph, the comparison rollouts, the bag '
           f'and the report' + ('' if estimate is None else
                                f' (estimated graph tuning {estimate:.0f} s)'), file=say,
           flush=True)
+    status, node, stop, nodes_log = _run_graphs(args, parameters, rundir)
+    tuned_s = time.monotonic() - begin - t_study
+    if status != 0 and not (rundir / 'bag').exists():
+        return status
+    t_eval = time.monotonic()
+    outdir, files, _, _ = evaluate(rundir)
+    timings = {f'tuner {name}': seconds for name, seconds in node.timings.items()
+               if seconds >= 0.05}
+    if study['seconds'] is not None:
+        timings['reproduction study (in-process)'] = study['seconds']
+    timings['bring-up, tuner and shutdown'] = tuned_s
+    timings['evaluation (report, figures)'] = time.monotonic() - t_eval
+    timings['total'] = time.monotonic() - begin
+    info = run_info(args, robot, node, study, estimate, timings,
+                    'completed' if status == 0 and stop.reason is None else 'interrupted')
+    text = write_report(rundir, outdir, info, study if robot_parameters is None else None)
+    written = [*files, 'mj_opd_gains.yaml', 'demo.json', *nodes_log]
+    if args.json:
+        print(json.dumps({'rundir': str(rundir), 'files': ['bag', *written], **info}))
+    else:
+        print_summary(text, info, robot, study, say)
+        print(f'{PROG}: {info["status"]} in {timings["total"]:.0f} s '
+              f'({node.stats["rollouts"]} rollouts); wrote {rundir}: bag/, '
+              f'{", ".join(written)}')
+    return stop.exit_status if stop.reason is not None else status
+
+
+def _prepare(args):
+    """Return ``(robot, its tune parameters or None, study, run directory)``: before the graphs."""
+    from mjopd_ros.cli.args import UsageError
+
+    robot, robot_parameters, reading = PAPER, None, None
+    if other_robot(args):
+        try:
+            robot_parameters, reading, robot = robot_run(args)
+        except UsageError as error:
+            _fail(f'error: {error}')
+    elif args.duration is None:
+        args.duration = 2.0
+    try:
+        rundir = run_directory(args.out)
+    except OSError as error:
+        _fail(f'error: argument --out: cannot create a directory in {args.out} '
+              f'({error.strerror}); expected a directory that exists or can be created')
+    try:
+        study = run_study(args, rundir) if robot_parameters is None else {
+            'data': None, 'seconds': None, 'reading': reading, 'estimate': None,
+            'choice': f'the graph GA runs {robot} at {_label(reading)} (the study is the '
+                      f"paper arm's: not run for {robot})"}
+    except KeyboardInterrupt:
+        _fail('interrupted', 130)
+    if study['reading'] is None:
+        _fail(f'error: {study["choice"]}', 1)
+    return robot, robot_parameters, study, rundir
+
+
+def _run_parameters(args, rundir, study, robot_parameters):
+    """Return ``(tuner parameters, estimated tuning seconds or None)`` of the graph run."""
+    common = {'bag': str(rundir / 'bag'), 'record': args.record, 'compare': True,
+              'output': str(rundir / 'mj_opd_gains.yaml'),
+              'rollout_timeout': args.rollout_timeout}
+    if robot_parameters is not None:
+        return dict(robot_parameters, **common), None
+    parameters = {'mode': 'zn+ga', 'seed': args.seed, 'population': args.population,
+                  'generations': args.generations, 'task.duration': args.duration,
+                  **common, **reading_parameters(args, study['reading'])}
+    return parameters, study['estimate'](study['reading']['control_period'])
+
+
+def _run_graphs(args, parameters, rundir):
+    """Run the tuner on the worker graphs; return ``(status, node, stop, [nodes.log])``."""
+    from mjopd_ros.tuner.errors import TunerError
+    from mjopd_ros.tuner.run import run_with_graphs
+    from mjopd_ros.tuner.stop import RunStop
+
     stop = RunStop()
     previous = stop.install()
     try:
@@ -376,35 +428,34 @@ def demo_main(argv=None):
                                            params_file=args.params_file, stop=stop, log=log,
                                            compose=args.compose)
     except TunerError as error:
-        print(f'{PROG}: error: {error}', file=sys.stderr)
-        return 1
+        _fail(f'error: {error}', 1)
     except KeyboardInterrupt:
-        print(f'{PROG}: interrupted', file=sys.stderr)
-        return 130
+        _fail('interrupted', 130)
     finally:
         RunStop.restore(previous)
         nodes_log = quiet_log(rundir / 'nodes.log')
-    tuned_s = time.monotonic() - begin - t_study
     if node is None:
-        print(f'{PROG}: stopped before the graphs were up', file=sys.stderr)
-        return stop.exit_status if stop.reason else (status or 1)
-    if status != 0 and not bag.exists():
-        return status
-    t_eval = time.monotonic()
+        _fail('stopped before the graphs were up', stop.exit_status if stop.reason
+              else (status or 1))
+    return status, node, stop, nodes_log
+
+
+def evaluate(rundir):
+    """Evaluate the run's bag into ``rundir``; return what evaluate_bag returns."""
+    from mjopd_ros.bag import BagError
+    from mjopd_ros.report.evaluate import evaluate_bag
+
+    bag = rundir / 'bag'
     try:
-        outdir, files, _, _ = evaluate_bag(bag, rundir)
+        return evaluate_bag(bag, rundir)
     except (BagError, OSError) as error:
-        print(f'{PROG}: error: evaluating {bag}: {error}', file=sys.stderr)
-        return 2
-    timings = {f'tuner {name}': seconds for name, seconds in node.timings.items()
-               if seconds >= 0.05}
-    if study['seconds'] is not None:
-        timings['reproduction study (in-process)'] = study['seconds']
-    timings['bring-up, tuner and shutdown'] = tuned_s
-    timings['evaluation (report, figures)'] = time.monotonic() - t_eval
-    timings['total'] = time.monotonic() - begin
+        _fail(f'error: evaluating {bag}: {error}')
+
+
+def run_info(args, robot, node, study, estimate, timings, status):
+    """Return demo.json's content."""
     summary = node.summary or {}
-    info = {'robot': robot, 'workers': args.workers, 'seed': args.seed,
+    return {'robot': robot, 'workers': args.workers, 'seed': args.seed,
             'population': args.population,
             'generations': args.generations, 'record': args.record,
             'rollouts': node.stats['rollouts'], 'retries': node.stats['retries'],
@@ -414,42 +465,39 @@ def demo_main(argv=None):
             'reading': study['reading'], 'reading_choice': study['choice'],
             'estimated_tuning_s': estimate,
             'gains': summary.get('gains'), 'history': summary.get('history'),
-            'at_bound': summary.get('at_bound'),
-            'status': 'completed' if status == 0 and stop.reason is None else 'interrupted'}
+            'at_bound': summary.get('at_bound'), 'status': status}
+
+
+def write_report(rundir, outdir, info, study=None):
+    """Write demo.json and the demo's report sections; return report.md's text before them."""
     (rundir / 'demo.json').write_text(json.dumps(info, indent=1) + '\n', 'utf-8')
     report = outdir / 'report.md'
     text = report.read_text('utf-8')
     report.write_text(text.rstrip('\n') + '\n' + demo_section(info), 'utf-8')
-    if robot_parameters is None:  # The study is the paper arm's.
+    if study is not None:  # The study is the paper arm's.
         append_reproduction(report, rundir, study)
-    if args.json:
-        print(json.dumps({'rundir': str(rundir), 'files': ['bag', *files, gains_file.name,
-                                                           'demo.json', *nodes_log],
-                          **info}))
-        return stop.exit_status if stop.reason is not None else status
+    return text
+
+
+def print_summary(text, info, robot, study, say):
+    """Print Tables I-V, the gains, the ZN results and where the time went."""
     print()
     print(tables_section(text))
     print()
-    if summary.get('gains'):
+    gains, zn = info.get('gains'), info.get('zn')
+    if gains:
         what = 'our GA through the graph' if info['status'] == 'completed' else \
             'the best so far: the run was interrupted'
         print(f'MJ-OPD gains ({what}): ' + '; '.join(
-            f'{j} Kp={summary["gains"][j]["p"]:.6g} N m/rad, '
-            f'Kd={summary["gains"][j]["d"]:.6g} N m s/rad'
-            for j in (JOINT_NAMES if robot == PAPER else summary['gains'])))
-    if summary.get('zn'):
+            f'{j} Kp={gains[j]["p"]:.6g} N m/rad, Kd={gains[j]["d"]:.6g} N m s/rad'
+            for j in (JOINT_NAMES if robot == PAPER else gains)))
+    if zn:
         print('ZN-PD gains (our ZN through the graph): ' + '; '.join(
             f'{j} Ku={r["ku"]:.6g} N m/rad, Tu={r["tu"]:.6g} s -> Kp={r["kp"]:.6g} N m/rad, '
-            f'Kd={r["kd"]:.6g} N m s/rad' for j, r in summary['zn'].items()))
+            f'Kd={r["kd"]:.6g} N m s/rad' for j, r in zn.items()))
     for line in where_time_goes(info):
         print(line)
     print(f'reproduction: {study["choice"]}', file=say)
-    print(f'{PROG}: {info["status"]} in {timings["total"]:.0f} s '
-          f'({node.stats["rollouts"]} rollouts); wrote {rundir}: bag/, '
-          f'{", ".join([*files, gains_file.name, "demo.json", *nodes_log])}')
-    if stop.reason is not None:
-        return stop.exit_status
-    return status
 
 
 if __name__ == '__main__':

@@ -28,7 +28,6 @@ NEAR_LINES = (450, 500)
 # Being split by their owners (issue 28): each entry must still be over its limit
 # (test_exempt_definitions_are_still_over_the_limit), so remove it once it is not.
 EXEMPT = frozenset((
-    'mjopd_ros.demo.demo_main',
     'mjopd_ros.nodes.plant.Plant',
     'mjopd_ros.nodes.plant.Plant.__init__',
     'mjopd_ros.nodes.plant.Plant.command_callback',
