@@ -67,9 +67,11 @@ def test_compiled_twin_equals_the_definition_bit_for_bit(kind):
     for _ in range(200):
         gains, state, q_des, q, qd_des, qd, dt = _random_case(rng, kind, 6)
         compiled_state = state.copy()
-        out = np.empty(6)
-        control_law.commands_compiled(kind.code, gains, compiled_state, 0, q_des, q, qd_des,
-                                      qd, dt, out)
+        row = int(rng.integers(0, 3))  # The type's state from this row of a kernel's state.
+        compiled_state = np.vstack([np.zeros((row, 6)), compiled_state])
+        out = [control_law.command_compiled(kind.code, gains, compiled_state, row, j, q_des[j],
+                                            q[j], qd_des[j], qd[j], dt) for j in range(6)]
+        compiled_state = compiled_state[row:]
         for j in range(6):
             g = tuple(float(gains[row, j]) for row in kind.rows)
             s = tuple(float(v) for v in state[:kind.state_size, j])

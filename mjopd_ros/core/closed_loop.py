@@ -23,7 +23,7 @@ import functools
 from mjopd_ros.core import control_law
 from mjopd_ros.core.chain import make_work, rnea_gravity
 from mjopd_ros.core.chain_rollout import chain_diverged, chain_hold_interval, scratch
-from mjopd_ros.core.control_law import commands_compiled
+from mjopd_ros.core.control_law import command_compiled
 from mjopd_ros.core.rollout_kernels import hold_interval
 from numba import njit
 import numpy as np
@@ -141,9 +141,11 @@ def controller_command(code, gains, q_des, qd_des, qm, vm, dt, joint_state, comm
     i_clamp_min, i_clamp_max); the type's state lives in the rows of ``joint_state`` from
     ``_LAW`` on (PID: ``I_k = clip(I_{k-1} + Ki e_k dt, i_clamp_min, i_clamp_max)``,
     ``c = Kp e + I + Kd ed``; PD: ``c = Kp e + Kd ed``), computed by
-    :func:`mjopd_ros.core.control_law.commands_compiled`.
+    :func:`mjopd_ros.core.control_law.command_compiled`, joint by joint.
     """
-    commands_compiled(code, gains, joint_state, _LAW, q_des, qm, qd_des, vm, dt, command)
+    for j in range(qm.shape[0]):
+        command[j] = command_compiled(code, gains, joint_state, _LAW, j, q_des[j], qm[j],
+                                      qd_des[j], vm[j], dt)
 
 
 @njit(cache=True)

@@ -161,7 +161,8 @@ def command_compiled(code, gains, state, row, j, q_des, q, qd_des, qd, dt):
     ``gains`` is a :data:`GAIN_ROWS` matrix; the type's state is ``state[row:row + size, j]``
     (``state`` an array with :data:`MAX_STATE` rows from ``row`` on: a kernel's per-joint
     state, no slice to make per sample). The branches pass each type's
-    :attr:`ControllerType.rows` (a test checks them).
+    :attr:`ControllerType.rows` (a test checks them). Called per joint, with scalars: a
+    compiled loop over the joints here, taking the arrays, made the closed loop ~10% slower.
     """
     if code == 1:
         command, new = pid_law_compiled(
@@ -171,11 +172,3 @@ def command_compiled(code, gains, state, row, j, q_des, q, qd_des, qd, dt):
         return command
     command, _ = pd_law_compiled((gains[0, j], gains[2, j]), (), q_des, q, qd_des, qd, dt)
     return command
-
-
-@njit(cache=True)
-def commands_compiled(code, gains, state, row, q_des, q, qd_des, qd, dt, out):
-    """Write every joint's command of the type ``code`` into ``out`` (:func:`command_compiled`)."""
-    for j in range(q.shape[0]):
-        out[j] = command_compiled(code, gains, state, row, j, q_des[j], q[j], qd_des[j], qd[j],
-                                  dt)
