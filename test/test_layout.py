@@ -29,8 +29,6 @@ NEAR_LINES = (450, 500)
 # (test_exempt_definitions_are_still_over_the_limit), so remove it once it is not.
 EXEMPT = frozenset((
     'mjopd_ros.nodes.plant.Plant',
-    'mjopd_ros.nodes.plant.Plant.__init__',
-    'mjopd_ros.nodes.plant.Plant.command_callback',
 ))
 
 # Modules outside core/ that core/ may import: the standard library and numerics.

@@ -14,12 +14,9 @@ section 8; the paper arm has none, so only 0).
 from dataclasses import dataclass, replace
 
 from mjopd_ros.config.robot import check_joints, is_paper, node_robot, ROBOT_PARAMETERS
-from mjopd_ros.config.schema import check, SENSING, SENSING_DEFAULTS
+from mjopd_ros.config.schema import check, PLANT, SENSING, SENSING_DEFAULTS
 from mjopd_ros.config.values import ParameterError
 from mjopd_ros.config.values import to_bool
-from mjopd_ros.config.values import to_float
-from mjopd_ros.config.values import to_float_list
-from mjopd_ros.config.values import to_int
 from mjopd_ros.config.values import to_joints
 from mjopd_ros.core import robot as robot_model
 from mjopd_ros.core.sensing import Sensing
@@ -27,39 +24,14 @@ from mjopd_ros.interface.names import DEFAULT_JOINTS
 from mjopd_ros.interface.names import NS_PER_S
 import numpy as np
 
-_ROBOT = robot_model.RobotModel()
 SENSING_PARAMETERS = SENSING_DEFAULTS
 """Sensing and actuation (docs/design.md sections 7 and 10; all off: the ideal plant), the noise
 seed: the schema's :data:`~mjopd_ros.config.schema.SENSING`."""
 
-PARAMETERS = {
-    'initial_positions': [0.0, 0.0],
-    'control_period': 0.001,
-    'substeps': 4,
-    'link.l1': _ROBOT.l1,
-    'link.lc1': _ROBOT.lc1,
-    'link.lc2': _ROBOT.lc2,
-    'link.m1': _ROBOT.m1,
-    'link.m2': _ROBOT.m2,
-    'link.i1': _ROBOT.i1,
-    'link.i2': _ROBOT.i2,
-    'gravity': _ROBOT.gravity,
-    'friction.viscous': list(_ROBOT.viscous),
-    'friction.coulomb': list(_ROBOT.coulomb),
-    'friction.coulomb_velocity': _ROBOT.coulomb_velocity,
-    'torque_limits': list(_ROBOT.torque_limits),
-    'clock_period': 0.01,
-    'payload_kg': 0.0,
-    **SENSING_PARAMETERS,
-}
+PARAMETERS = {**{p.name: list(p.default) if isinstance(p.default, list) else p.default
+                 for p in PLANT}, **SENSING_PARAMETERS}
 """Run-time parameters and their defaults (``joints``, ``lockstep``, ``robot`` and
 ``robot_description`` are read-only)."""
-
-MAX_PERIOD = 3600.0
-"""The longest control and clock period (s): sim time counts in int64 nanoseconds."""
-
-_POSITIVE = ('link.l1', 'link.m1', 'link.m2', 'link.i1', 'link.i2',
-             'friction.coulomb_velocity', 'control_period', 'clock_period')
 
 
 @dataclass(frozen=True)
@@ -123,23 +95,13 @@ def plant_config(values):
     if not is_paper(model):
         joints = tuple(model.joints)  # Chain order (the integrator's), whatever was listed.
     values = {**SENSING_PARAMETERS, 'payload_kg': 0.0, **values}
-    floats = {}
-    for name, default in PARAMETERS.items():
-        if isinstance(default, float) and not name.startswith('sensing.'):
-            floats[name] = to_float(values[name], name, positive=name in _POSITIVE,
-                                    nonnegative=name not in ('gravity',))
-    initial = tuple(to_float_list(values['initial_positions'], 'initial_positions', n))
-    substeps = to_int(values['substeps'], 'substeps', minimum=1)
-    viscous = tuple(to_float_list(values['friction.viscous'], 'friction.viscous', n,
-                                  nonnegative=True))
-    coulomb = tuple(to_float_list(values['friction.coulomb'], 'friction.coulomb', n,
-                                  nonnegative=True))
-    limits = tuple(to_float_list(values['torque_limits'], 'torque_limits', n,
-                                 nonnegative=True))
+    floats = {p.name: check(p, values[p.name], size=n) for p in PLANT}
+    initial = tuple(floats['initial_positions'])
+    substeps = floats['substeps']
+    viscous = tuple(floats['friction.viscous'])
+    coulomb = tuple(floats['friction.coulomb'])
+    limits = tuple(floats['torque_limits'])
     sensing, seed = sensing_of(values)
-    for name in ('control_period', 'clock_period'):
-        if floats[name] > MAX_PERIOD:
-            raise ParameterError(f'{name} must be at most {MAX_PERIOD:g} s, got {floats[name]}')
     dt_ns = int(round(floats['control_period'] * NS_PER_S))
     if dt_ns < 1:
         raise ParameterError(

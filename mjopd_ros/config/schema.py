@@ -20,6 +20,7 @@ from mjopd_ros.config.values import to_float_list, to_int, to_string
 from mjopd_ros.core import sensing as sensing_mod
 from mjopd_ros.core.bounds import check_factors, KINDS, ZN_KD_FACTORS, ZN_KP_FACTORS
 from mjopd_ros.core.objective import NORMALIZATIONS
+from mjopd_ros.core.robot import RobotModel
 
 TYPES = ('double', 'integer', 'bool', 'string', 'double_array', 'string_array')
 """The parameter types (rcl_interfaces ParameterType without the byte and bool arrays)."""
@@ -452,8 +453,53 @@ EVALUATOR = (
 """The evaluator's own parameters (besides the task and the sensing)."""
 
 
+_ARM = RobotModel()
+MAX_PERIOD = 3600.0
+"""The longest control and clock period of the plant (s): sim time counts in int64 ns."""
+
+
+def _link(name, unit, what, positive=True):
+    return Param(f'link.{name}', 'double', getattr(_ARM, name), f"the paper arm's {what}",
+                 unit=unit, low=0.0, low_open=positive)
+
+
+PLANT = (
+    Param('initial_positions', 'double_array', [0.0, 0.0],
+          'positions a reset returns to, one per joint', unit='rad'),
+    Param('control_period', 'double', 0.001, 'control period dt', unit='s', low=0.0,
+          low_open=True, high=MAX_PERIOD, high_rule=f'at most {MAX_PERIOD:g} s'),
+    Param('substeps', 'integer', 4, 'RK4 steps per control period', low=1),
+    _link('l1', 'm', 'link 1 length'),
+    _link('lc1', 'm', 'link 1 centre of mass distance', positive=False),
+    _link('lc2', 'm', 'link 2 centre of mass distance', positive=False),
+    _link('m1', 'kg', 'link 1 mass'),
+    _link('m2', 'kg', 'link 2 mass'),
+    _link('i1', 'kg m^2', 'link 1 inertia'),
+    _link('i2', 'kg m^2', 'link 2 inertia'),
+    Param('gravity', 'double', _ARM.gravity, "the paper arm's gravity", unit='m/s^2'),
+    Param('friction.viscous', 'double_array', list(_ARM.viscous),
+          'viscous friction, one per joint', unit='N m s/rad', low=0.0),
+    Param('friction.coulomb', 'double_array', list(_ARM.coulomb),
+          'Coulomb friction, one per joint', unit='N m', low=0.0),
+    Param('friction.coulomb_velocity', 'double', _ARM.coulomb_velocity,
+          'velocity of the smoothed Coulomb step', unit='rad/s', low=0.0, low_open=True),
+    Param('torque_limits', 'double_array', list(_ARM.torque_limits),
+          'saturation of the applied torque, one per joint', unit='N m', low=0.0),
+    Param('clock_period', 'double', 0.01, 'sim time between two clock messages', unit='s',
+          low=0.0, low_open=True, high=MAX_PERIOD, high_rule=f'at most {MAX_PERIOD:g} s'),
+    Param('payload_kg', 'double', 0.0,
+          "a point mass at a URDF robot's tool point (the paper arm: 0 only)", unit='kg',
+          low=0.0),
+)
+"""The plant's run-time parameters (docs/design.md section 2; the paper arm's defaults, a
+URDF robot's friction, limits, start and substeps on another arm), besides ``sensing.*``."""
+
+LOCKSTEP = Param('lockstep', 'bool', True,
+                 'lock-step (the plant owns time) or free-running on a wall timer')
+"""Read-only: the plant's and the trajectory publisher's mode (docs/design.md section 2)."""
+
 GROUPS = {'sensing': SENSING, 'ga': GA, 'search': SEARCH, 'task': TASK, 'run': RUN,
-          'trajectory': TRAJECTORY, 'evaluator': EVALUATOR}
+          'trajectory': TRAJECTORY, 'evaluator': EVALUATOR, 'plant': PLANT + (LOCKSTEP,)}
 """The groups of the schema, by the name of their table in docs/reference.md."""
 
 

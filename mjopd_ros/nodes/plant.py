@@ -32,6 +32,7 @@ recorded rollout (a plan stamped t_0 + m dt) keeps the true state and the applie
 of stream samples m, m + 1, ..., as lock-step does.
 """
 
+from functools import partial
 import sys
 import time
 
@@ -39,7 +40,8 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from diagnostic_msgs.msg import KeyValue
 from mjopd_ros.config import robot as robot_config
 from mjopd_ros.config.plant import PARAMETERS, plant_config, robot_defaults
-from mjopd_ros.config.values import to_bool
+from mjopd_ros.config.schema import check as schema_check
+from mjopd_ros.config.schema import LOCKSTEP, PLANT, SENSING
 from mjopd_ros.core.rollout_kernels import plant_sample
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
@@ -50,6 +52,7 @@ from mjopd_ros.ros import parameters
 from mjopd_ros.ros.arm import SimulatedArm
 from mjopd_ros.ros.inline import InlineServer, local_publisher
 from mjopd_ros.ros.runner import run_node
+from mjopd_ros.ros.schema import declare, Guard
 import numpy as np
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -75,6 +78,31 @@ class Plant(SimulatedArm, Node):
         super().__init__(self.NODE_NAME, **kwargs)
         self._ready = False
         self.add_on_set_parameters_callback(self.parameters_callback)
+        model = self._declare_parameters()
+        self.config = plant_config(self._parameter_values())
+        self._config_values = None  # the values self.config was applied from
+        self._ready = True
+        self._init_arm(len(self.config.joints))
+        self._init_state()
+        self._apply_config()
+        self._set_initial_state()
+
+        # The per-step messages go serialized (interface.cdr: the bytes of serialize_message;
+        # subscribers still get sensor_msgs/JointState): no message objects on the hot path.
+        self._state = cdr.JointStateTemplate(self.config.joints)
+        self._command = cdr.JointStateTemplate(self.config.joints, position=False,
+                                               velocity=False)
+        self._init_interfaces(model)
+        if self.lockstep:
+            self.create_timer(WATCHDOG_PERIOD, self.watchdog_callback)
+        else:
+            self.create_timer(self.config.control_period, self.free_run_callback)
+            self._start_stream()
+            self._publish_state([0.0] * self._n)
+        self._publish_status()
+
+    def _declare_parameters(self):
+        """Declare the robot (read-only) and every run-time parameter typed; return the robot."""
         self._robot_values = {name: parameters.declare(self, name, default, read_only=True)
                               for name, default in robot_config.ROBOT_PARAMETERS.items()}
         model = robot_config.node_robot(**{'robot': self._robot_values['robot'],
@@ -83,16 +111,18 @@ class Plant(SimulatedArm, Node):
         joints = list(names.DEFAULT_JOINTS) if robot_config.is_paper(model) \
             else list(model.joints)
         parameters.declare(self, 'joints', joints, read_only=True)
-        self.lockstep = to_bool(parameters.declare(self, 'lockstep', True, read_only=True),
-                                'lockstep')
-        for name, default in robot_defaults(model).items():
-            parameters.declare(self, name, default)
+        self.lockstep = declare(self, LOCKSTEP, read_only=True)
+        size = len(joints)
+        check = partial(schema_check, size=size)
+        defaults = robot_defaults(model)
+        for param in PLANT + SENSING:
+            declare(self, param, defaults[param.name], check=check)
+        self._guard = Guard(self, PLANT + SENSING, check)
         parameters.check_overrides(self)
-        self.config = plant_config(self._parameter_values())
-        self._config_values = None  # the values self.config was applied from
-        self._ready = True
-        self._init_arm(len(self.config.joints))
+        return model
 
+    def _init_state(self):
+        """Set the rollout state machine to idle, nothing recorded."""
         self._status = IDLE
         self._reason = ''
         self._time_ns = 0
@@ -109,15 +139,9 @@ class Plant(SimulatedArm, Node):
         self._free_plan = None
         self._wall_start_ns = time.perf_counter_ns()
         self._wall_ns = 0
-        self._apply_config()
-        self._set_initial_state()
 
-        # The per-step messages go serialized (interface.cdr: the bytes of serialize_message;
-        # subscribers still get sensor_msgs/JointState): no message objects on the hot path.
-        self._state = cdr.JointStateTemplate(self.config.joints)
-        self._command = cdr.JointStateTemplate(self.config.joints, position=False,
-                                               velocity=False)
-
+    def _init_interfaces(self, model):
+        """Create the publishers, subscriptions and the reset service."""
         # Deep writer histories: a slow reliable reader (a recorder, ros2 topic echo) must
         # not lose samples of a rollout that runs faster than it can take them.
         self._state_pub = self.create_publisher(JointState, names.JOINT_STATES, qos.burst())
@@ -139,13 +163,6 @@ class Plant(SimulatedArm, Node):
         self._fast = False  # a lock-step rollout of the paper arm without sensing: plant_sample
         self._inline.enabled = self.lockstep
         self.create_service(Trigger, f'~/{names.RESET}', self.reset_callback)
-        if self.lockstep:
-            self.create_timer(WATCHDOG_PERIOD, self.watchdog_callback)
-        else:
-            self.create_timer(self.config.control_period, self.free_run_callback)
-            self._start_stream()
-            self._publish_state([0.0] * n)
-        self._publish_status()
 
     # -- parameters --------------------------------------------------------------------
 
@@ -161,7 +178,8 @@ class Plant(SimulatedArm, Node):
         """Accept a change only if the resulting plant configuration is valid."""
         if not self._ready:  # Validated once all are declared.
             return parameters.check_result(None)
-        return parameters.check_result(plant_config, self._parameter_values(changes))
+        return self._guard.verdict() or parameters.check_result(
+            plant_config, self._parameter_values(changes))
 
     def _apply_config(self):
         """Re-read the parameters (between rollouts only) into plain attributes."""
@@ -356,6 +374,10 @@ class Plant(SimulatedArm, Node):
         if isinstance(torques, str):
             self._fail_command(torques)
             return
+        self._step(t, torques)
+
+    def _step(self, t, torques):
+        """Apply the command (finite efforts) stamped at the current sample; publish the next."""
         if self._paper:
             tau = self._actuate(torques)
             self._record(tau)

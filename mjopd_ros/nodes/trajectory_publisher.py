@@ -21,8 +21,8 @@ import time
 from diagnostic_msgs.msg import DiagnosticStatus
 from mjopd_ros.client.futures import Yield
 from mjopd_ros.config import trajectory as task
-from mjopd_ros.config.schema import TRAJECTORY
-from mjopd_ros.config.values import ParameterError, to_bool, to_float
+from mjopd_ros.config.schema import LOCKSTEP, TRAJECTORY
+from mjopd_ros.config.values import ParameterError, to_float
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
@@ -58,8 +58,7 @@ class TrajectoryPublisher(Node):
         self._ready = False
         self.add_on_set_parameters_callback(self.parameters_callback)
         model, self.joints = parameters.declare_robot(self, 'trajectory_publisher')
-        self.lockstep = to_bool(parameters.declare(self, 'lockstep', True, read_only=True),
-                                'lockstep')
+        self.lockstep = declare(self, LOCKSTEP, read_only=True)
         # Typed, from the schema; their types are checked at once, the plan at start.
         check = self._check_change
         for param in TRAJECTORY:
