@@ -6,13 +6,10 @@ clamps); ``--controller pid`` tunes [Kp, Ki, Kd]; ``--robust-samples`` S > 0 sco
 candidate on S sampled plants.
 """
 
-from mjopd_ros.cli.args import choice, integer, number_list, UsageError
+from mjopd_ros.cli.args import number_list, UsageError
 from mjopd_ros.config.controller import check_integral_clamp
-from mjopd_ros.core.robust import AGGREGATES, MAX_SAMPLES
-from mjopd_ros.core.tuning_settings import CONTROLLERS
+from mjopd_ros.config.schema import add_arguments, CONTROLLER
 import numpy as np
-
-MAX_ROBUST_SEED = 2 ** 32 - 1
 
 
 def joint_values(values, robot, flag):
@@ -83,23 +80,7 @@ def integral_from_args(args, task):
 def add_tuning_arguments(parser):
     """Add ``--controller``, ``--seed-initial`` and the robust objective's flags."""
     group = parser.add_argument_group('controller and robust objective')
-    group.add_argument('--controller', type=choice('controller', CONTROLLERS), default='pd',
-                       metavar='{' + ','.join(CONTROLLERS) + '}',
-                       help="pd: the paper's [Kp, Kd]; pid: [Kp, Ki, Kd] in ZN-PID intervals "
-                            '(our ZN: Kp = 0.6 Ku, Ki = 2 Kp/Tu, Kd = Kp Tu/8), the integral '
-                            "clamped at the joint's torque limit; default pd")
-    group.add_argument('--seed-initial', action='store_true',
-                       help='put the initial gains into the first population of every GA')
-    group.add_argument('--robust-samples', type=integer(0, MAX_SAMPLES), default=0,
-                       metavar='S', help=f'score each candidate on S sampled plants (payload '
-                       f'up to the rated one, friction x U(0.5, 1.5), noise seed; 0 to '
-                       f'{MAX_SAMPLES}), default 0 (the nominal plant)')
-    group.add_argument('--robust-aggregate', type=choice('robust aggregate', AGGREGATES),
-                       default='cvar', metavar='{' + ','.join(AGGREGATES) + '}',
-                       help='aggregate of the S costs: mean, cvar (mean of the worst 20 %%) '
-                            'or worst, default cvar')
-    group.add_argument('--robust-seed', type=integer(0, MAX_ROBUST_SEED), default=0,
-                       metavar='N', help='seed of the sampled plants, default 0')
+    add_arguments(group, CONTROLLER)
 
 
 def tuning_extras(args, task):

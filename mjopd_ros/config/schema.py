@@ -21,6 +21,9 @@ from mjopd_ros.core import sensing as sensing_mod
 from mjopd_ros.core.bounds import check_factors, KINDS, ZN_KD_FACTORS, ZN_KP_FACTORS
 from mjopd_ros.core.objective import NORMALIZATIONS
 from mjopd_ros.core.robot import RobotModel
+from mjopd_ros.core.robust import AGGREGATES
+from mjopd_ros.core.robust import MAX_SAMPLES as MAX_ROBUST_SAMPLES
+from mjopd_ros.core.tuning_settings import CONTROLLERS
 
 TYPES = ('double', 'integer', 'bool', 'string', 'double_array', 'string_array')
 """The parameter types (rcl_interfaces ParameterType without the byte and bool arrays)."""
@@ -236,6 +239,8 @@ def add_argument(group, param, **overrides):
     """Add ``param``'s flag to an argparse ``group`` (``overrides``: help, default, ...)."""
     kwargs = {'type': cli_type(param), 'default': param.cli_value,
               'metavar': cli_metavar(param), 'help': param.cli_help or param.description}
+    if param.kind == 'bool' and param.cli_parse is None:  # A switch: --flag sets it.
+        kwargs = {'action': 'store_true', 'help': kwargs['help']}
     kwargs.update(overrides)
     group.add_argument(param.flag, **kwargs)
 
@@ -453,6 +458,34 @@ EVALUATOR = (
 """The evaluator's own parameters (besides the task and the sensing)."""
 
 
+CONTROLLER = (
+    Param('controller', 'string', 'pd', "the controller tuned: pd (the paper's [Kp, Kd]) or "
+          'pid ([Kp, Ki, Kd], the integral clamped as control_toolbox clamps it)',
+          choices=CONTROLLERS, flag='--controller',
+          cli_help="pd: the paper's [Kp, Kd]; pid: [Kp, Ki, Kd] in ZN-PID intervals (our ZN: "
+                   'Kp = 0.6 Ku, Ki = 2 Kp/Tu, Kd = Kp Tu/8), the integral clamped at the '
+                   "joint's torque limit; default pd"),
+    Param('seed_initial', 'bool', False,
+          'put the initial gains into the first population of every GA', flag='--seed-initial'),
+    Param('robust_samples', 'integer', 0,
+          'sampled plants each candidate is scored on (0: the nominal plant)', low=0,
+          high=MAX_ROBUST_SAMPLES, high_rule=f'from 0 to {MAX_ROBUST_SAMPLES}',
+          flag='--robust-samples', metavar='S',
+          cli_help=f'score each candidate on S sampled plants (payload up to the rated one, '
+                   f'friction x U(0.5, 1.5), noise seed; 0 to {MAX_ROBUST_SAMPLES}), default 0 '
+                   f'(the nominal plant)'),
+    Param('robust_aggregate', 'string', 'cvar',
+          'aggregate of the sampled costs: mean, cvar (mean of the worst 20 %) or worst',
+          choices=AGGREGATES, flag='--robust-aggregate', label='robust aggregate',
+          cli_help='aggregate of the S costs: mean, cvar (mean of the worst 20 %%) or worst, '
+                   'default cvar'),
+    Param('robust_seed', 'integer', 0, 'seed of the sampled plants', low=0, high=MAX_SEED,
+          high_rule='below 2^32', flag='--robust-seed', metavar='N',
+          cli_help='seed of the sampled plants, default 0'),
+)
+"""The controller and the robust objective (docs/design.md sections 8 and 9): the tuner
+node's parameters and the flags of ``mjopd tune`` and ``mjopd compare``."""
+
 _ARM = RobotModel()
 MAX_PERIOD = 3600.0
 """The longest control and clock period of the plant (s): sim time counts in int64 ns."""
@@ -499,7 +532,8 @@ LOCKSTEP = Param('lockstep', 'bool', True,
 """Read-only: the plant's and the trajectory publisher's mode (docs/design.md section 2)."""
 
 GROUPS = {'sensing': SENSING, 'ga': GA, 'search': SEARCH, 'task': TASK, 'run': RUN,
-          'trajectory': TRAJECTORY, 'evaluator': EVALUATOR, 'plant': PLANT + (LOCKSTEP,)}
+          'controller': CONTROLLER, 'trajectory': TRAJECTORY, 'evaluator': EVALUATOR,
+          'plant': PLANT + (LOCKSTEP,)}
 """The groups of the schema, by the name of their table in docs/reference.md."""
 
 

@@ -10,24 +10,23 @@ the ros2_control export (``ros2_control_out``, ``ros2_control_name``).
 import re
 from types import SimpleNamespace
 
-from mjopd_ros.config.values import ParameterError, to_bool, to_choice, to_float_list
-from mjopd_ros.config.values import to_int, to_string
-from mjopd_ros.core.robust import AGGREGATES, MAX_SAMPLES
-from mjopd_ros.core.tuning_settings import CONTROLLERS
+from mjopd_ros.config.schema import by_name, check, CONTROLLER
+from mjopd_ros.config.values import ParameterError, to_float_list, to_string
 from mjopd_ros.core.ziegler_nichols import zn_pid_gains
 
 DEFAULT_CONTROLLER = 'joint_trajectory_controller'
 """The default entry of the exported file (as :mod:`mjopd_ros.params.ros2_control`)."""
 _NAME = re.compile(r'[A-Za-z_][A-Za-z0-9_]{0,254}')
 
+_SCHEMA = by_name(CONTROLLER)
 CONTROLLER_PARAMETERS = {
-    'controller': 'pd',
+    'controller': _SCHEMA['controller'].default,
     'initial_ki': [],
     'i_clamp': [],
-    'robust_samples': 0,
-    'robust_aggregate': 'cvar',
-    'robust_seed': 0,
-    'seed_initial': False,
+    'robust_samples': _SCHEMA['robust_samples'].default,
+    'robust_aggregate': _SCHEMA['robust_aggregate'].default,
+    'robust_seed': _SCHEMA['robust_seed'].default,
+    'seed_initial': _SCHEMA['seed_initial'].default,
     'ros2_control_out': '',
     'ros2_control_name': DEFAULT_CONTROLLER,
 }
@@ -65,17 +64,14 @@ def controller_settings(values, robot, n):
         Naming the bad parameter.
 
     """
-    controller = to_choice(values['controller'], 'controller', CONTROLLERS)
+    schema = _SCHEMA
+    controller = check(schema['controller'], values['controller'])
     initial_ki = _optional_list(values['initial_ki'], 'initial_ki', n)
     clamp = _optional_list(values['i_clamp'], 'i_clamp', n)
-    samples = to_int(values['robust_samples'], 'robust_samples', minimum=0)
-    if samples > MAX_SAMPLES:
-        raise ParameterError(f'robust_samples must be from 0 to {MAX_SAMPLES}, got {samples}')
-    aggregate = to_choice(values['robust_aggregate'], 'robust_aggregate', AGGREGATES)
-    seed = to_int(values['robust_seed'], 'robust_seed', minimum=0)
-    if seed >= 2 ** 32:
-        raise ParameterError(f'robust_seed must be below 2^32, got {seed}')
-    seed_initial = to_bool(values['seed_initial'], 'seed_initial')
+    samples = check(schema['robust_samples'], values['robust_samples'])
+    aggregate = check(schema['robust_aggregate'], values['robust_aggregate'])
+    seed = check(schema['robust_seed'], values['robust_seed'])
+    seed_initial = check(schema['seed_initial'], values['seed_initial'])
     out = to_string(values['ros2_control_out'], 'ros2_control_out')
     name = to_string(values['ros2_control_name'], 'ros2_control_name')
     if not _NAME.fullmatch(name):
