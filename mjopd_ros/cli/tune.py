@@ -160,8 +160,8 @@ def tuner_parameters(args, task=None):
     task = task_from_args(args) if task is None else task
     paper = isinstance(task.robot, RobotModel)
     limits = margin_limits(args, task)
-    parameters = {'population': args.population, 'generations': args.generations,
-                  'seed': args.seed, 'normalization': args.normalization,
+    ga = [p for p in schema.GA if p.name != 'joint_order']  # the robot's (below)
+    parameters = {**schema.flag_values(ga, args),
                   'task.start_positions': list(task.start),
                   'task.goal_positions': list(task.goal), 'task.duration': task.duration,
                   'task.control_period': task.control_period, 'task.substeps': task.substeps,
@@ -197,9 +197,7 @@ def tuner_parameters(args, task=None):
 
 def controller_parameters(args, task):
     """Return the tuner parameters of the controller, robust and export flags."""
-    parameters = {'controller': args.controller, 'robust_samples': args.robust_samples,
-                  'robust_aggregate': args.robust_aggregate, 'robust_seed': args.robust_seed,
-                  'seed_initial': bool(args.seed_initial)}
+    parameters = schema.flag_values(schema.CONTROLLER, args)
     integral = integral_from_args(args, task)
     if args.controller == 'pid' and integral is not None:
         parameters['initial_ki'] = [float(v) for v in integral[0]]

@@ -257,13 +257,12 @@ def flags(params):
     return {p.dest: p.flag for p in params if p.flag is not None}
 
 
-def node_values(params, args):
-    """Return ``{node name: value}`` of the flags in ``args`` (a namespace) that were given."""
+def flag_values(params, args):
+    """Return ``{node parameter name: value}`` of the ``params``' flags in ``args``."""
     out = {}
     for param in params:
-        value = getattr(args, param.dest, None) if param.flag else None
-        if param.name and value is not None:
-            out[param.name] = list(value) if isinstance(value, tuple) else value
+        value = getattr(args, param.dest)
+        out[param.name] = list(value) if isinstance(value, tuple) else value
     return out
 
 
