@@ -530,6 +530,10 @@ LOCKSTEP = Param('lockstep', 'bool', True,
                  'lock-step (the plant owns time) or free-running on a wall timer')
 """Read-only: the plant's and the trajectory publisher's mode (docs/design.md section 2)."""
 
+TUNER = GA + SEARCH + TASK + RUN + CONTROLLER + SENSING
+"""The tuner node's parameters on the schema (the others: :data:`mjopd_ros.config.tuner.
+PARAMETERS`, dynamically typed, checked by :func:`mjopd_ros.config.tuner.tuner_config`)."""
+
 GROUPS = {'sensing': SENSING, 'ga': GA, 'search': SEARCH, 'task': TASK, 'run': RUN,
           'controller': CONTROLLER, 'trajectory': TRAJECTORY, 'evaluator': EVALUATOR,
           'plant': PLANT + (LOCKSTEP,)}

@@ -56,12 +56,32 @@ def declare(node, param, default=None, *, read_only=False, check=None):
     ``check(param, value)`` (default :func:`mjopd_ros.config.schema.check`) before rclpy
     sees it: a bad one raises ParameterError naming the parameter.
     """
+    from rclpy.exceptions import InvalidParameterTypeException
+    from rclpy.exceptions import InvalidParameterValueException
+
     default = param.default if default is None else default
     value = override(node, param.name, default)
     (check or schema.check)(param, value)
     value = schema.coerce(param, value)
-    return node.declare_parameter(param.name, value, descriptor(param, read_only),
-                                  ignore_override=True).value
+    try:
+        return node.declare_parameter(param.name, value, descriptor(param, read_only),
+                                      ignore_override=True).value
+    except (InvalidParameterTypeException, InvalidParameterValueException) as error:
+        raise ParameterError(f'{param.name}: {" ".join(str(error).split())}') from None
+
+
+def declare_all(node, defaults, params):
+    """
+    Declare every one of ``defaults`` (``{name: default}``); return ``{name: value}``.
+
+    Those on the schema (``params``) typed, the others dynamically typed
+    (:func:`mjopd_ros.ros.parameters.declare`: their checks are the node's own).
+    """
+    from mjopd_ros.ros.parameters import declare as declare_dynamic
+
+    known = {p.name: p for p in params}
+    return {name: declare(node, known[name], default) if name in known
+            else declare_dynamic(node, name, default) for name, default in defaults.items()}
 
 
 def type_only(param, value):

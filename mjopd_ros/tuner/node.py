@@ -18,6 +18,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from diagnostic_msgs.msg import KeyValue
 from mjopd_ros import bag
 from mjopd_ros.client.worker import RolloutError
+from mjopd_ros.config.schema import TUNER as TUNER_SCHEMA
 from mjopd_ros.config.tuner import (INPROCESS_NAMESPACE, PARAMETERS, ROBOT_VALUES, TICK,
                                     tuner_config, zn_search_bounds)
 from mjopd_ros.config.tuner_controller import zn_table
@@ -31,7 +32,8 @@ from mjopd_ros.core.robust import sample_plants, sampled_task
 from mjopd_ros.core.rollout import Task
 from mjopd_ros.core.tuning import SequentialTuning
 from mjopd_ros.interface.qos import reliable
-from mjopd_ros.ros.parameters import check_overrides, declare
+from mjopd_ros.ros.parameters import check_overrides
+from mjopd_ros.ros.schema import declare_all
 from mjopd_ros.tuner import phases
 from mjopd_ros.tuner import progress
 from mjopd_ros.tuner import resume
@@ -62,8 +64,9 @@ class Tuner(Node):
 
     def __init__(self, *, stop=None, **kwargs):
         super().__init__(self.NODE_NAME, **kwargs)
-        values = {name: declare(self, name, default)
-                  for name, default in PARAMETERS.items()}
+        # The parameters on the schema typed (docs/reference.md, Parameters), the others
+        # dynamically typed; tuner_config checks them all.
+        values = declare_all(self, PARAMETERS, TUNER_SCHEMA)
         check_overrides(self)
         self._raw_values = values
         try:
