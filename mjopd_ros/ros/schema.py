@@ -75,13 +75,17 @@ def declare_all(node, defaults, params):
     Declare every one of ``defaults`` (``{name: default}``); return ``{name: value}``.
 
     Those on the schema (``params``) typed, the others dynamically typed
-    (:func:`mjopd_ros.ros.parameters.declare`: their checks are the node's own).
+    (:func:`mjopd_ros.ros.parameters.declare`: their checks are the node's own); a
+    :class:`Guard` answers ``ros2 param set`` of the typed ones.
     """
     from mjopd_ros.ros.parameters import declare as declare_dynamic
 
     known = {p.name: p for p in params}
-    return {name: declare(node, known[name], default) if name in known
-            else declare_dynamic(node, name, default) for name, default in defaults.items()}
+    values = {name: declare(node, known[name], default) if name in known
+              else declare_dynamic(node, name, default) for name, default in defaults.items()}
+    guard = Guard(node, [known[name] for name in defaults if name in known])
+    node.add_on_set_parameters_callback(guard.callback)
+    return values
 
 
 def type_only(param, value):
@@ -131,6 +135,11 @@ class Guard:
                 continue
             out.append(Parameter(parameter.name, value=schema.coerce(param, parameter.value)))
         return out
+
+    def callback(self, parameters):
+        """Answer a set-parameters request with :meth:`verdict` (for a node with no callback)."""
+        del parameters
+        return self.verdict() or SetParametersResult(successful=True)
 
     def verdict(self):
         """Return the SetParametersResult of a refused value (None: nothing was refused)."""
