@@ -10,7 +10,7 @@ Each ``add_*_arguments(parser)`` adds a group of flags; the matching
 import argparse
 import pathlib
 
-from mjopd_ros.cli.args import choice, gain_pair, integer, number, number_list
+from mjopd_ros.cli.args import choice, gain_pair, integer, number
 from mjopd_ros.cli.args import UsageError
 from mjopd_ros.cli.controller_options import integral_from_args, joint_values, tuning_extras
 from mjopd_ros.cli.sensing_options import add_sensing_arguments, check_delay
@@ -54,12 +54,6 @@ def add_task_arguments(parser):
                        f'robots lists them), default {PAPER}')
     robot.add_argument('--urdf', default=None, metavar='FILE',
                        help='instead of --robot: your own serial arm as a URDF file')
-    group.add_argument('--start', type=number_list(None), default=None, metavar='Q1,Q2,...',
-                       help="start positions (rad), one per joint, default the robot's task "
-                            '(paper arm: 0,0)')
-    group.add_argument('--goal', type=number_list(None), default=None, metavar='Q1,Q2,...',
-                       help="goal positions (rad), one per joint, default the robot's task "
-                            '(paper arm: pi/4,pi/8)')
     add_arguments(group, TASK)
     group.add_argument('--friction', type=choice('friction model', FRICTION_MODES),
                        default=None, metavar='{' + ','.join(FRICTION_MODES) + '}',

@@ -393,6 +393,18 @@ SEARCH = (
 ``mjopd demo``."""
 
 TASK = (
+    Param('task.start_positions', 'double_array', [0.0, 0.0],
+          "start positions, one per joint (the paper arm's; another robot: its task's)",
+          unit='rad', flag='--start', metavar='Q1,Q2,...', cli_default=None,
+          cli_parse=number_list(None),
+          cli_help="start positions (rad), one per joint, default the robot's task (paper "
+                   'arm: 0,0)'),
+    Param('task.goal_positions', 'double_array', [math.pi / 4, math.pi / 8],
+          "goal positions, one per joint (the paper arm's; another robot: its task's)",
+          unit='rad', flag='--goal', metavar='Q1,Q2,...', cli_default=None,
+          cli_parse=number_list(None),
+          cli_help="goal positions (rad), one per joint, default the robot's task (paper "
+                   'arm: pi/4,pi/8)'),
     Param('task.duration', 'double', 2.0, 'trajectory duration', unit='s', low=0.0,
           low_open=True, high=MAX_DURATION, flag='--duration', metavar='S', cli_default=None,
           cli_help=f'trajectory duration (s, > 0 and <= {MAX_DURATION:g}; at most '

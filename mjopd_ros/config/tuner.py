@@ -7,7 +7,6 @@ checks overrides (the rclpy Parameters: :func:`mjopd_ros.tuner.run.parameter_ove
 """
 
 from dataclasses import dataclass
-import math
 import re
 
 from mjopd_ros.config.plant import sensing_of, SENSING_PARAMETERS
@@ -62,8 +61,8 @@ PARAMETERS = {
     'initial_gains': 'zn-pd-paper',
     'initial_kp': [],
     'initial_kd': [],
-    'task.start_positions': [0.0, 0.0],
-    'task.goal_positions': [math.pi / 4, math.pi / 8],
+    'task.start_positions': _default('task.start_positions'),
+    'task.goal_positions': _default('task.goal_positions'),
     'task.duration': _default('task.duration'),
     'task.control_period': _default('task.control_period'),
     'task.substeps': _default('task.substeps'),
