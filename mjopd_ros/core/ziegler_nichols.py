@@ -18,6 +18,10 @@ so the node graph gives the same Ku as the in-process plant):
 3. run one rollout at Ku and take Tu from the times of the error's
    successive extrema (two extrema per period).
 
+The experiment computes no command of its own: each trial is a PD rollout
+``simulate_fn(task, kp, kd)``, whose command is :data:`mjopd_ros.core.control_law.PD`'s,
+in process (the kernels) or through the node graph (the pd_controller node).
+
 Growth is the least-squares slope of ``log(amplitude)`` against time, where
 the amplitudes are half the differences between successive extrema of the
 error; fewer than three extrema count as stable (no oscillation). Then
