@@ -9,35 +9,15 @@ joints are tuned in turn, each sweep starting from the last one's gains, until t
 final check of all joints together passes.
 """
 
-import math
-
 from mjopd_ros.cli.args import bad, UsageError
+from mjopd_ros.config.schema import add_arguments, MARGINS
 from mjopd_ros.core.constraint import DEFAULT_MIN_GM_DB, DEFAULT_MIN_PM_DEG, MarginConstraint
 from mjopd_ros.core.robot import RobotModel
 
-MAX_PM_DEG = 90.0
-MAX_GM_DB = 40.0
 MAX_SWEEPS = 5
 DEFAULT_SWEEPS = 2
 """Sweeps of ``mjopd tune`` unless ``--sweeps`` says otherwise (the second only when the
 first one's final check fails)."""
-
-
-def _limit(name, high, unit):
-    allowed = f'a number from 0 to {high:g} {unit}, or none'
-
-    def parse(text):
-        if text.strip().lower() == 'none':
-            return 'none'
-        try:
-            value = float(text)
-        except ValueError:
-            raise bad(f'{text[:40]!r} is not a number', allowed) from None
-        if not (math.isfinite(value) and 0.0 <= value <= high):
-            raise bad(f'{value:g} is out of range', allowed)
-        return value
-    parse.__name__ = name
-    return parse
 
 
 def _sweeps(text):
@@ -54,15 +34,7 @@ def _sweeps(text):
 def add_margin_arguments(parser, sweeps=True):
     """Add ``--min-phase-margin``, ``--min-gain-margin`` and (``sweeps``) ``--sweeps``."""
     group = parser.add_argument_group('stability margins (docs/design.md section 10)')
-    group.add_argument('--min-phase-margin', type=_limit('min_phase_margin', MAX_PM_DEG, 'deg'),
-                       default=None, metavar='DEG',
-                       help=f'the least phase margin of every joint loop over the task and '
-                            f'payloads (0 to {MAX_PM_DEG:g} deg, or none); default '
-                            f"{DEFAULT_MIN_PM_DEG:g} for a URDF robot, none for the paper's arm")
-    group.add_argument('--min-gain-margin', type=_limit('min_gain_margin', MAX_GM_DB, 'dB'),
-                       default=None, metavar='DB',
-                       help=f'the least gain margin (0 to {MAX_GM_DB:g} dB, or none); default '
-                            f"{DEFAULT_MIN_GM_DB:g} for a URDF robot, none for the paper's arm")
+    add_arguments(group, MARGINS)
     if not sweeps:
         return
     group.add_argument('--sweeps', type=_sweeps, default=None, metavar='N',

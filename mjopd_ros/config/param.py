@@ -64,6 +64,11 @@ class Param:
         The length of an array parameter with a fixed one.
     cli_parse : callable or None
         A CLI type of its own (lists of factors, joint names).
+    checker : callable or None
+        ``checker(value, name)``: the node-side check of a parameter whose values mean more
+        than a range (the margin limits: negative is the robot's default, NaN none).
+    allowed : str or None
+        The docs' text of what is allowed, for a parameter with a ``checker``.
 
     """
 
@@ -84,6 +89,8 @@ class Param:
     high_rule: str = None
     size: int = None
     cli_parse: object = None
+    checker: object = None
+    allowed: str = None
 
     @property
     def dest(self):
@@ -120,6 +127,8 @@ def check(param, value, name=None, size=None):
     ``size`` is the length of a per-joint array (default the parameter's, else any).
     """
     name = name or param.name
+    if param.checker is not None:
+        return param.checker(value, name)
     kind = param.kind
     if kind == 'double':
         positive = param.low == 0 and param.low_open
@@ -164,7 +173,8 @@ def descriptor_fields(param, read_only=False):
     if param.choices:
         text += f' (one of {", ".join(param.choices)})'
     fields = {'type': param.kind, 'description': text, 'read_only': read_only}
-    closed = param.low is not None and param.high is not None and not param.low_open
+    closed = param.low is not None and param.high is not None and not param.low_open \
+        and param.checker is None
     if closed and param.kind == 'double':
         fields['floating_point_range'] = (float(param.low), float(param.high))
     elif closed and param.kind == 'integer':
@@ -278,6 +288,8 @@ def _text(value):
 
 
 def _allowed(param):
+    if param.allowed is not None:
+        return param.allowed
     if param.choices:
         return ', '.join(param.choices)
     if param.low is None and param.high is None:

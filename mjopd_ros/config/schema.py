@@ -18,8 +18,10 @@ from mjopd_ros.config.param import add_argument, add_arguments, by_name, check  
 from mjopd_ros.config.param import cli_metavar, cli_type, coerce, descriptor_fields  # noqa
 from mjopd_ros.config.param import factors, flag_values, joint_names, markdown_table  # noqa
 from mjopd_ros.config.param import MAX_FACTOR, Param, TYPES  # noqa: F401
+from mjopd_ros.config.tuner_margins import check_limit, limit_flag, LIMITS, MARGIN_PARAMETERS
 from mjopd_ros.core import sensing as sensing_mod
 from mjopd_ros.core.bounds import KINDS, ZN_KD_FACTORS, ZN_KP_FACTORS
+from mjopd_ros.core.constraint import DEFAULT_MIN_GM_DB, DEFAULT_MIN_PM_DEG
 from mjopd_ros.core.objective import NORMALIZATIONS
 from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.robust import AGGREGATES
@@ -250,6 +252,27 @@ CONTROLLER = (
 """The controller and the robust objective (docs/design.md sections 8 and 9): the tuner
 node's parameters and the flags of ``mjopd tune`` and ``mjopd compare``."""
 
+MARGINS = (
+    Param('min_phase_margin', 'double', MARGIN_PARAMETERS['min_phase_margin'],
+          'the least phase margin of every joint loop over the task and payloads (negative: '
+          "the robot's default, 45 for a URDF robot, none for the paper's arm; NaN: none)",
+          unit='deg', high=LIMITS['min_phase_margin'][0], checker=check_limit,
+          allowed='0 to 90, NaN or negative', flag='--min-phase-margin', metavar='DEG',
+          cli_default=None, cli_parse=limit_flag('min_phase_margin'),
+          cli_help='the least phase margin of every joint loop over the task and payloads (0 '
+                   f'to 90 deg, or none); default {DEFAULT_MIN_PM_DEG:g} for a URDF robot, '
+                   "none for the paper's arm"),
+    Param('min_gain_margin', 'double', MARGIN_PARAMETERS['min_gain_margin'],
+          "the least gain margin (negative: the robot's default, 6 for a URDF robot, none "
+          "for the paper's arm; NaN: none)", unit='dB', high=LIMITS['min_gain_margin'][0],
+          checker=check_limit, allowed='0 to 40, NaN or negative', flag='--min-gain-margin',
+          metavar='DB', cli_default=None, cli_parse=limit_flag('min_gain_margin'),
+          cli_help=f'the least gain margin (0 to 40 dB, or none); default '
+                   f"{DEFAULT_MIN_GM_DB:g} for a URDF robot, none for the paper's arm"),
+)
+"""The margin constraint (docs/design.md section 10): the tuner node's parameters and
+``mjopd tune``'s flags."""
+
 _ARM = RobotModel()
 MAX_PERIOD = 3600.0
 """The longest control and clock period of the plant (s): sim time counts in int64 ns."""
@@ -295,13 +318,13 @@ LOCKSTEP = Param('lockstep', 'bool', True,
                  'lock-step (the plant owns time) or free-running on a wall timer')
 """Read-only: the plant's and the trajectory publisher's mode (docs/design.md section 2)."""
 
-TUNER = GA + SEARCH + TASK + RUN + CONTROLLER + SENSING
+TUNER = GA + SEARCH + TASK + RUN + CONTROLLER + MARGINS + SENSING
 """The tuner node's parameters on the schema (the others: :data:`mjopd_ros.config.tuner.
 PARAMETERS`, dynamically typed, checked by :func:`mjopd_ros.config.tuner.tuner_config`)."""
 
 GROUPS = {'sensing': SENSING, 'ga': GA, 'search': SEARCH, 'task': TASK, 'run': RUN,
-          'controller': CONTROLLER, 'trajectory': TRAJECTORY, 'evaluator': EVALUATOR,
-          'plant': PLANT + (LOCKSTEP,)}
+          'controller': CONTROLLER, 'margins': MARGINS, 'trajectory': TRAJECTORY,
+          'evaluator': EVALUATOR, 'plant': PLANT + (LOCKSTEP,)}
 """The groups of the schema, by the name of their table in docs/reference.md."""
 
 

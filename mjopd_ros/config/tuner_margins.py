@@ -11,6 +11,7 @@ region (:meth:`~mjopd_ros.core.constraint.MarginConstraint.search_bounds`).
 
 import math
 
+from mjopd_ros.cli.args import bad
 from mjopd_ros.config.values import is_number, ParameterError, to_float
 from mjopd_ros.core.constraint import DEFAULT_MIN_GM_DB, DEFAULT_MIN_PM_DEG
 
@@ -20,18 +21,45 @@ LIMITS = {'min_phase_margin': (90.0, 'deg', DEFAULT_MIN_PM_DEG),
           'min_gain_margin': (40.0, 'dB', DEFAULT_MIN_GM_DB)}
 
 
-def _limit(value, name):
-    """Return ``(given, limit or None)`` of one parameter; ``given`` False for the default."""
+def check_limit(value, name):
+    """Return one limit parameter as a float (NaN: none; negative: the robot's default)."""
     high, unit, _ = LIMITS[name]
     if is_number(value) and math.isnan(float(value)):
-        return True, None
+        return math.nan
     value = to_float(value, name)
-    if value < 0:
-        return False, None
     if value > high:
         raise ParameterError(f'{name} must be from 0 to {high:g} {unit} (negative: the '
                              f"robot's default; NaN: none), got {value!r}")
+    return value
+
+
+def _limit(value, name):
+    """Return ``(given, limit or None)`` of one parameter; ``given`` False for the default."""
+    value = check_limit(value, name)
+    if math.isnan(value):
+        return True, None
+    if value < 0:
+        return False, None
     return True, value
+
+
+def limit_flag(name):
+    """Return the argparse type of a limit's flag: a number from 0 to its high, or none."""
+    high, unit, _ = LIMITS[name]
+    allowed = f'a number from 0 to {high:g} {unit}, or none'
+
+    def parse(text):
+        if text.strip().lower() == 'none':
+            return 'none'
+        try:
+            value = float(text)
+        except ValueError:
+            raise bad(f'{text[:40]!r} is not a number', allowed) from None
+        if not (math.isfinite(value) and 0.0 <= value <= high):
+            raise bad(f'{value:g} is out of range', allowed)
+        return value
+    parse.__name__ = name
+    return parse
 
 
 def margin_limits_of(values, paper, bounds='fixed'):
