@@ -15,16 +15,16 @@ from mjopd_ros.cli.args import UsageError
 from mjopd_ros.cli.controller_options import integral_from_args, joint_values, tuning_extras
 from mjopd_ros.cli.sensing_options import add_sensing_arguments, check_delay
 from mjopd_ros.cli.sensing_options import profile_from_args, profile_name
-from mjopd_ros.config.schema import add_arguments, GA, joint_names, SEARCH, TASK
+from mjopd_ros.config.schema import add_argument, add_arguments, FRICTION, GA, joint_names
 # Re-exported: the bounds and the ZN-factor type of the commands (mjopd study, demo).
 from mjopd_ros.config.schema import factors, MAX_FACTOR  # noqa: F401
 from mjopd_ros.config.schema import MAX_CONTROL_PERIOD, MAX_DURATION, MAX_GENERATIONS  # noqa: F401
 from mjopd_ros.config.schema import MAX_POPULATION, MAX_SAMPLES, MAX_SEED, MAX_SUBSTEPS  # noqa
-from mjopd_ros.config.schema import MAX_TIMEOUT
+from mjopd_ros.config.schema import MAX_TIMEOUT, SEARCH, TASK
 from mjopd_ros.config.schema import zn_source_error
 from mjopd_ros.core import gains as gains_mod
 from mjopd_ros.core.bounds import fixed_bounds, FIXED_KI, zn_bounds
-from mjopd_ros.core.robot import FRICTION_MODES, JOINT_NAMES, RobotModel
+from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
 from mjopd_ros.core.rollout import check_position_limits, for_robot, Task
 from mjopd_ros.core.trajectory import sample_count
 from mjopd_ros.core.tuning import TuningSettings
@@ -55,11 +55,7 @@ def add_task_arguments(parser):
     robot.add_argument('--urdf', default=None, metavar='FILE',
                        help='instead of --robot: your own serial arm as a URDF file')
     add_arguments(group, TASK)
-    group.add_argument('--friction', type=choice('friction model', FRICTION_MODES),
-                       default=None, metavar='{' + ','.join(FRICTION_MODES) + '}',
-                       help="friction model: the paper arm's (default viscous); of a URDF "
-                            'robot which <dynamics> terms stay on (viscous = damping, coulomb '
-                            '= friction; default both, as the URDF says)')
+    add_argument(group, FRICTION)
     group.add_argument('--allow-still', type=joint_names, default=(), metavar='J1,J2,...',
                        help=f'joints the task may move by less than {MIN_MOVE:g} rad (refused '
                             'otherwise: a joint tuned on no motion gets arbitrary gains)')

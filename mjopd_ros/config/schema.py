@@ -19,11 +19,12 @@ from mjopd_ros.config.param import cli_metavar, cli_type, coerce, descriptor_fie
 from mjopd_ros.config.param import factors, flag_values, joint_names, markdown_table  # noqa
 from mjopd_ros.config.param import MAX_FACTOR, Param, TYPES  # noqa: F401
 from mjopd_ros.config.tuner_margins import check_limit, limit_flag, LIMITS, MARGIN_PARAMETERS
+from mjopd_ros.config.values import to_choice, to_string
 from mjopd_ros.core import sensing as sensing_mod
 from mjopd_ros.core.bounds import KINDS, ZN_KD_FACTORS, ZN_KP_FACTORS
 from mjopd_ros.core.constraint import DEFAULT_MIN_GM_DB, DEFAULT_MIN_PM_DEG
 from mjopd_ros.core.objective import NORMALIZATIONS
-from mjopd_ros.core.robot import RobotModel
+from mjopd_ros.core.robot import FRICTION_MODES, RobotModel
 from mjopd_ros.core.robust import AGGREGATES
 from mjopd_ros.core.robust import MAX_SAMPLES as MAX_ROBUST_SAMPLES
 from mjopd_ros.core.tuning_settings import CONTROLLERS
@@ -177,6 +178,27 @@ TASK = (
 )
 """The task of the tuner node (set on every worker) and of every command with a task."""
 
+
+def _friction(value, name):
+    """Check ``task.friction``: '' (the plant's own) or a friction model."""
+    value = to_string(value, name)
+    if value:
+        to_choice(value, name, FRICTION_MODES)
+    return value
+
+
+FRICTION = Param(
+    'task.friction', 'string', '',
+    "the friction model set on every plant ('' for the plant's own): the paper arm's, or "
+    "which of a URDF robot's <dynamics> terms stay on", checker=_friction,
+    allowed="'', " + ', '.join(FRICTION_MODES), flag='--friction',
+    metavar='{' + ','.join(FRICTION_MODES) + '}', cli_default=None,
+    cli_parse=choice('friction model', FRICTION_MODES),
+    cli_help="friction model: the paper arm's (default viscous); of a URDF robot which "
+             '<dynamics> terms stay on (viscous = damping, coulomb = friction; default both, '
+             'as the URDF says)')
+"""The task's friction model (the tuner node; every command with a task)."""
+
 RUN = (
     Param('record', 'string', 'best', 'rollout streams to record into the bag',
           choices=RECORD_MODES, flag='--record',
@@ -318,11 +340,11 @@ LOCKSTEP = Param('lockstep', 'bool', True,
                  'lock-step (the plant owns time) or free-running on a wall timer')
 """Read-only: the plant's and the trajectory publisher's mode (docs/design.md section 2)."""
 
-TUNER = GA + SEARCH + TASK + RUN + CONTROLLER + MARGINS + SENSING
+TUNER = GA + SEARCH + TASK + (FRICTION,) + RUN + CONTROLLER + MARGINS + SENSING
 """The tuner node's parameters on the schema (the others: :data:`mjopd_ros.config.tuner.
 PARAMETERS`, dynamically typed, checked by :func:`mjopd_ros.config.tuner.tuner_config`)."""
 
-GROUPS = {'sensing': SENSING, 'ga': GA, 'search': SEARCH, 'task': TASK, 'run': RUN,
+GROUPS = {'sensing': SENSING, 'ga': GA, 'search': SEARCH, 'task': TASK + (FRICTION,), 'run': RUN,
           'controller': CONTROLLER, 'margins': MARGINS, 'trajectory': TRAJECTORY,
           'evaluator': EVALUATOR, 'plant': PLANT + (LOCKSTEP,)}
 """The groups of the schema, by the name of their table in docs/reference.md."""

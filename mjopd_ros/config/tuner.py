@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import re
 
 from mjopd_ros.config.plant import sensing_of, SENSING_PARAMETERS
-from mjopd_ros.config.schema import by_name, check, GA, RUN, SEARCH, TASK
+from mjopd_ros.config.schema import by_name, check, FRICTION, GA, RUN, SEARCH, TASK
 from mjopd_ros.config.schema import zn_source_error
 from mjopd_ros.config.tuner_controller import CONTROLLER_PARAMETERS, controller_settings
 from mjopd_ros.config.tuner_controller import EXPORT_PARAMETERS, zn_table
@@ -21,7 +21,7 @@ from mjopd_ros.config.values import to_choice, to_int, to_joints, to_string
 from mjopd_ros.core import gains as core_gains
 from mjopd_ros.core.bounds import check_factors, fixed_bounds, FIXED_KI, zn_bounds
 from mjopd_ros.core.objective import Weights
-from mjopd_ros.core.robot import FRICTION_MODES, JOINT_NAMES, RobotModel
+from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
 from mjopd_ros.core.rollout import Task
 from mjopd_ros.core.tuning import TuningSettings
 from mjopd_ros.interface.names import namespace_name
@@ -66,7 +66,7 @@ PARAMETERS = {
     'task.duration': _default('task.duration'),
     'task.control_period': _default('task.control_period'),
     'task.substeps': _default('task.substeps'),
-    'task.friction': '',
+    'task.friction': FRICTION.default,
     'mode': 'ga',
     'zn_step': 0.001,
     'zn_duration': 1.0,
@@ -386,9 +386,7 @@ _CONFIG_FIELDS = ('start', 'goal', 'duration', 'control_period', 'substeps', 'fr
 
 def _robot_values(v, described):
     """Return the robot, its joints and the joint order of the parameters."""
-    friction = to_string(v['task.friction'], 'task.friction')
-    if friction:
-        to_choice(friction, 'task.friction', FRICTION_MODES)
+    friction = check(FRICTION, v['task.friction'])
     robot = tuner_robot(v['robot'], v['urdf'], friction or None, described)
     paper = isinstance(robot, RobotModel)
     joints = JOINT_NAMES if paper else tuple(robot.joints)
