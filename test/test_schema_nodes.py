@@ -16,13 +16,16 @@ from rclpy.parameter import Parameter
 from mjopd_ros.config import schema  # noqa: I100
 from mjopd_ros.config.values import ParameterError
 from mjopd_ros.nodes.evaluator import Evaluator
+from mjopd_ros.nodes.pd_controller import PdController
 from mjopd_ros.nodes.plant import Plant
 from mjopd_ros.nodes.trajectory_publisher import TrajectoryPublisher
 from mjopd_ros.tuner.node import Tuner
 
 pytestmark = pytest.mark.ros
 
+GAINS = tuple(schema.for_joint(g, j) for j in ('joint1', 'joint2') for g in schema.GAINS)
 NODES = {'plant': (Plant, schema.PLANT + schema.SENSING + (schema.LOCKSTEP,)),
+         'pd_controller': (PdController, GAINS + schema.JTC),
          'trajectory_publisher': (TrajectoryPublisher, schema.TRAJECTORY + (schema.LOCKSTEP,)),
          'evaluator': (Evaluator, schema.EVALUATOR + schema.TRAJECTORY + schema.SENSING),
          'tuner': (lambda: Tuner(parameter_overrides=[Parameter('backend', value='inprocess')]),
@@ -67,6 +70,8 @@ def test_schema_parameters_are_declared_typed_with_their_descriptors(name):
      'sensing.command_delay must be an integer from 0 to 1000, got 3000'),
     ('trajectory_publisher', 'duration', 'two', "duration must be a number, got 'two'"),
     ('evaluator', 'timeout', 0.0, 'timeout must be positive, got 0.0'),
+    ('pd_controller', 'gains.joint1.p', 'x',
+     "gains.joint1.p must be an integer or double, got 'x'"),
     ('tuner', 'population', 1, 'population must be >= 2, got 1'),
 ])
 def test_a_refused_set_answers_the_schemas_reason(name, parameter, value, reason):
@@ -85,6 +90,7 @@ def test_a_refused_set_answers_the_schemas_reason(name, parameter, value, reason
 
 
 @pytest.mark.parametrize('name, parameter', [('plant', 'control_period'),
+                                             ('pd_controller', 'gains.joint2.d'),
                                              ('trajectory_publisher', 'duration'),
                                              ('evaluator', 'timeout'),
                                              ('tuner', 'rollout_timeout')])

@@ -278,6 +278,8 @@ def joint_names(text):
 
 # -- docs --------------------------------------------------------------------------------
 def _text(value):
+    if value is None:
+        return 'see description'
     if isinstance(value, bool):
         return str(value).lower()
     if isinstance(value, float):
@@ -307,7 +309,8 @@ def markdown_table(params):
         name = f'`{p.name}`' if p.name else ''
         flag = f'`{p.flag}`' if p.flag else ''
         description = p.description.replace('|', '\\|')
-        rows.append(f'| {name} | {p.kind} | `{_text(p.default)}` | {_allowed(p)} | {p.unit} | '
+        default = 'see description' if p.default is None else f'`{_text(p.default)}`'
+        rows.append(f'| {name} | {p.kind} | {default} | {_allowed(p)} | {p.unit} | '
                     f'{flag} | {description} |')
     return '\n'.join(rows)
 

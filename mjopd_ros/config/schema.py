@@ -10,9 +10,11 @@ nodes and the CLI both import this module. docs/design.md section 2 lists the no
 parameters; section 7 the sensing stages; section 11 the GA; section 10 the margin region.
 """
 
+from dataclasses import replace
 import math
 
 from mjopd_ros.cli.args import choice, number_list
+from mjopd_ros.config import controller
 # The machinery of a parameter, re-exported: the CLI and the nodes use it from here.
 from mjopd_ros.config.param import add_argument, add_arguments, by_name, check  # noqa: F401
 from mjopd_ros.config.param import cli_metavar, cli_type, coerce, descriptor_fields  # noqa
@@ -295,6 +297,70 @@ MARGINS = (
 """The margin constraint (docs/design.md section 10): the tuner node's parameters and
 ``mjopd tune``'s flags."""
 
+JOINT = '<joint>'
+"""Where a per-joint parameter's name takes the joint (``gains.<joint>.p``, as
+generate_parameter_library's ``__map_joints``): :func:`for_joint`."""
+
+
+def _gain_checker(value, name):
+    """Check one gain, integral clamp, output clamp or feed-forward as pd_controller does."""
+    kind = name.rsplit('.', 1)[-1]
+    if kind == 'ff_velocity_scale':
+        return controller.check_ff_value(controller.value_type(value), value, name)
+    return controller.gain_updates([(name, controller.value_type(value), value)],
+                                   {name: (0, kind)})[name]
+
+
+def _gain(kind, description, unit, default=None, low=0.0):
+    return Param(f'gains.{JOINT}.{kind}', 'double', default, description, unit=unit, low=low,
+                 checker=_gain_checker, allowed='>= 0' if low == 0.0 else None)
+
+
+GAINS = (
+    _gain('p', 'Kp of the joint (default the zn-pd-paper preset; 0 past its joints)',
+          'N m/rad'),
+    _gain('d', 'Kd of the joint (default the zn-pd-paper preset; 0 past its joints)',
+          'N m s/rad'),
+    _gain('i', 'Ki of the joint (0: PD)', 'N m/(rad s)', 0.0),
+    _gain('i_clamp_max', 'upper clamp of the integral state (default the torque limit, or '
+          '+i_clamp)', 'N m'),
+    replace(_gain('i_clamp_min', 'lower clamp of the integral state (default minus the torque '
+                  'limit, or -i_clamp)', 'N m', low=None), allowed='<= 0'),
+    _gain('i_clamp', "read-only: a joint_trajectory_controller file's deprecated symmetric "
+          'integral clamp (default the torque limit)', 'N m'),
+    replace(_gain('u_clamp_max', 'upper clamp of the output (inf: none; never inside the '
+                  'torque limit)', 'N m', math.inf, low=None),
+            allowed='>= the torque limit, inf'),
+    replace(_gain('u_clamp_min', 'lower clamp of the output (-inf: none; never inside the '
+                  'torque limit)', 'N m', -math.inf, low=None),
+            allowed='<= minus the torque limit, -inf'),
+    replace(_gain('ff_velocity_scale', 'velocity feed-forward of a joint_trajectory_controller '
+                  'file (none applied)', '', 0.0, low=None), allowed='0 only'),
+)
+"""The pd_controller's gains and clamps of every joint (docs/design.md sections 2 and 9),
+the names of a joint_trajectory_controller file."""
+
+JTC = (
+    Param('type', 'string', controller.JTC_TYPE,
+          "read-only: the controller manager's plugin of a joint_trajectory_controller file",
+          checker=lambda value, name: controller.check_type(value),
+          allowed=controller.JTC_TYPE),
+    Param('command_interfaces', 'string_array', controller.INTERFACES['command_interfaces'],
+          'read-only: the commanded interfaces (effort only)', allowed='[effort]',
+          checker=lambda value, name: controller.check_interfaces(name, value)),
+    Param('state_interfaces', 'string_array', controller.INTERFACES['state_interfaces'],
+          'read-only: the state interfaces read (position and velocity)',
+          allowed='position and velocity among them',
+          checker=lambda value, name: controller.check_interfaces(name, value)),
+)
+"""The other parameters of a joint_trajectory_controller file, taken as they are."""
+
+
+def for_joint(param, joint):
+    """Return the per-joint ``param`` of ``joint`` (its name with the joint in it)."""
+    return replace(param, name=param.name.replace(JOINT, joint))
+
+
 _ARM = RobotModel()
 MAX_PERIOD = 3600.0
 """The longest control and clock period of the plant (s): sim time counts in int64 ns."""
@@ -346,7 +412,7 @@ PARAMETERS`, dynamically typed, checked by :func:`mjopd_ros.config.tuner.tuner_c
 
 GROUPS = {'sensing': SENSING, 'ga': GA, 'search': SEARCH, 'task': TASK + (FRICTION,), 'run': RUN,
           'controller': CONTROLLER, 'margins': MARGINS, 'trajectory': TRAJECTORY,
-          'evaluator': EVALUATOR, 'plant': PLANT + (LOCKSTEP,)}
+          'evaluator': EVALUATOR, 'plant': PLANT + (LOCKSTEP,), 'pd_controller': GAINS + JTC}
 """The groups of the schema, by the name of their table in docs/reference.md."""
 
 

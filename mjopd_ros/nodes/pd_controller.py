@@ -32,6 +32,7 @@ import math
 import sys
 
 from mjopd_ros.config import controller
+from mjopd_ros.config.schema import for_joint, GAINS, JTC
 from mjopd_ros.config.values import ParameterError
 from mjopd_ros.core import control_law
 from mjopd_ros.core.joints import reorder_joints
@@ -41,6 +42,7 @@ from mjopd_ros.interface import qos
 from mjopd_ros.ros import parameters
 from mjopd_ros.ros.inline import InlineServer, local_publisher
 from mjopd_ros.ros.runner import run_node
+from mjopd_ros.ros.schema import declare, Guard
 import numpy as np
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -93,17 +95,14 @@ class PdController(Node):
 
     def _declare_parameters(self):
         """Declare the gains and a joint_trajectory_controller file's other parameters."""
+        self._ff_names = controller.ff_parameter_names(self.joints)
         self._declare_gains()
         # A joint_trajectory_controller file as it is: its type, interfaces and feed-forward.
-        controller.check_type(parameters.declare(self, 'type', controller.JTC_TYPE,
-                                                 read_only=True))
-        for name, default in controller.INTERFACES.items():
-            controller.check_interfaces(name, parameters.declare(self, name, default,
-                                                                 read_only=True))
-        self._ff_names = controller.ff_parameter_names(self.joints)
+        for param in JTC:  # Typed, read-only, checked by the schema.
+            declare(self, param, read_only=True)
         for name in self._ff_names:
-            value = parameters.declare(self, name, 0.0)
-            controller.check_ff_value(self.get_parameter(name).type_.value, value, name)
+            declare(self, self._params[name], 0.0, check=self._check_value)
+        self._guard = Guard(self, self._params.values(), self._check_value)
         parameters.check_overrides(self)
         controller.check_clamps(self.gains['i_clamp_min'], self.gains['i_clamp_max'],
                                 self.joints)
@@ -139,6 +138,8 @@ class PdController(Node):
         4.33.1 and later (given clamps take precedence); the output clamps default +-inf.
         """
         joints = self.joints
+        self._params = {p.name: p for p in (for_joint(g, joint) for joint in joints
+                                            for g in GAINS)}
         legacy = controller.legacy_clamp_names(joints)
         output = controller.output_clamp_names(joints)
         self._gain_names = dict(controller.gain_parameter_names(joints),
@@ -154,8 +155,18 @@ class PdController(Node):
             index, kind = self._gain_names[name]
             self.gains[kind][index] = self._declare_gain(name, default, kind)
 
+    def _check_value(self, param, value):
+        """Check one gain-like value as the set-parameters callback does (integers too)."""
+        name = param.name
+        if name in self._ff_names:
+            return controller.check_ff_value(controller.value_type(value), value, name)
+        return controller.gain_updates([(name, controller.value_type(value), value)],
+                                       self._gain_names, self._limits)[name]
+
     def _declare_gain(self, name, default, kind, read_only=False):
-        value = parameters.declare(self, name, float(default), read_only=read_only)
+        # Typed (a double; an integer override is taken), checked before rclpy sees it.
+        value = declare(self, self._params[name], float(default), read_only=read_only,
+                        check=self._check_value)
         parameter_type = self.get_parameter(name).type_.value
         index = self._gain_names[name][0]
         if kind in controller.OUTPUT_KINDS:
@@ -167,6 +178,9 @@ class PdController(Node):
 
     def parameters_callback(self, changes):
         """Validate gain changes; apply accepted gains from the next control step."""
+        refused = self._guard.verdict() if self._ready else None
+        if refused is not None:  # The schema's reason, ahead of rclpy's type check.
+            return refused
         result, accepted = parameters.check_gain_parameters(changes, self._gain_names,
                                                             getattr(self, '_limits', None))
         for change in changes:

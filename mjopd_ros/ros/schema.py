@@ -124,8 +124,10 @@ class Guard:
         out = []
         for parameter in parameters:
             param = self._params.get(parameter.name)
-            if param is None or parameter.type_ == Parameter.Type.NOT_SET:
-                out.append(parameter)
+            if param is None or parameter.type_ == Parameter.Type.NOT_SET \
+                    or not self._node.has_parameter(parameter.name) \
+                    or self._node.describe_parameter(parameter.name).read_only:
+                out.append(parameter)  # rclpy's answer: undeclared, read-only, NOT_SET
                 continue
             try:
                 self._check(param, parameter.value)
