@@ -21,7 +21,8 @@ from mjopd_ros.config.param import cli_metavar, cli_type, coerce, descriptor_fie
 from mjopd_ros.config.param import factors, flag_values, joint_names, markdown_table  # noqa
 from mjopd_ros.config.param import MAX_FACTOR, Param, TYPES  # noqa: F401
 from mjopd_ros.config.tuner_margins import check_limit, limit_flag, LIMITS, MARGIN_PARAMETERS
-from mjopd_ros.config.values import to_choice, to_string
+from mjopd_ros.config.values import ParameterError, to_choice, to_float, to_string
+from mjopd_ros.core import gains as core_gains
 from mjopd_ros.core import sensing as sensing_mod
 from mjopd_ros.core.bounds import KINDS, ZN_KD_FACTORS, ZN_KP_FACTORS
 from mjopd_ros.core.constraint import DEFAULT_MIN_GM_DB, DEFAULT_MIN_PM_DEG
@@ -297,6 +298,59 @@ MARGINS = (
 """The margin constraint (docs/design.md section 10): the tuner node's parameters and
 ``mjopd tune``'s flags."""
 
+
+def _probability(value, name):
+    """Check a probability: a number in [0, 1]."""
+    value = to_float(value, name)
+    if not 0.0 <= value <= 1.0:
+        raise ParameterError(f'{name} must be in [0, 1], got {value}')
+    return value
+
+
+def _weight(key, default, what):
+    return Param(f'weights.{key}', 'double', default, f'Eq. 14 weight of {what}', low=0.0)
+
+
+TUNER_OWN = (
+    Param('crossover_probability', 'double', 0.8, 'GA crossover probability', low=0.0,
+          high=1.0, checker=_probability),
+    Param('mutation_probability', 'double', 0.1, 'GA mutation probability per gene',
+          low=0.0, high=1.0, checker=_probability),
+    Param('sigma', 'double', 0.1, 'GA mutation width, a fraction of the search interval',
+          low=0.0),
+    Param('elitism', 'bool', True, 'the best candidate survives every generation'),
+    _weight('alpha', 10.0, 'the acceleration error'),
+    _weight('beta', 0.01, 'the jerk'),
+    _weight('gamma', 0.1, 'the jerk error'),
+    _weight('delta', 1.0, 'the torque'),
+    Param('initial_gains', 'string', 'zn-pd-paper',
+          'preset of the initial gains (the paper arm; initial_kp/initial_kd override it)',
+          choices=tuple(sorted(core_gains.PRESETS))),
+    Param('mode', 'string', 'ga', 'what to run: the GA, our Ziegler-Nichols experiment, or both',
+          choices=('ga', 'zn', 'zn+ga')),
+    Param('zn_step', 'double', 0.001, 'Ziegler-Nichols set-point step', unit='rad', low=0.0,
+          low_open=True),
+    Param('zn_duration', 'double', 1.0,
+          'Ziegler-Nichols rollout length (at least 10 control periods)', unit='s', low=0.0,
+          low_open=True),
+    Param('zn_hold_gains', 'string', 'zn-pd-paper',
+          'preset holding the other joints during Ziegler-Nichols',
+          choices=tuple(sorted(core_gains.PRESETS))),
+    Param('bag', 'string', '', 'bag directory to record the run into (empty: none)'),
+    Param('output', 'string', '', 'gains file to write at the end (empty: none)'),
+    Param('ready_timeout', 'double', 60.0,
+          'wall seconds for the workers at start (and for one to answer again)', unit='s',
+          low=0.0, low_open=True),
+    Param('min_workers', 'integer', 1, 'with workers [auto]: the workers to wait for at start',
+          low=1),
+    Param('backend', 'string', 'graph', 'where rollouts run: the worker graphs or in-process',
+          choices=('graph', 'inprocess')),
+    Param('resume', 'bool', False, 'continue the run recorded in the bag'),
+    Param('apply', 'bool', False, 'set the tuned gains on the live controllers'),
+    Param('compare', 'bool', True, 'run the comparison rollouts at the end'),
+)
+"""The tuner node's own parameters (no CLI flag of their own; docs/design.md section 2)."""
+
 JOINT = '<joint>'
 """Where a per-joint parameter's name takes the joint (``gains.<joint>.p``, as
 generate_parameter_library's ``__map_joints``): :func:`for_joint`."""
@@ -406,13 +460,14 @@ LOCKSTEP = Param('lockstep', 'bool', True,
                  'lock-step (the plant owns time) or free-running on a wall timer')
 """Read-only: the plant's and the trajectory publisher's mode (docs/design.md section 2)."""
 
-TUNER = GA + SEARCH + TASK + (FRICTION,) + RUN + CONTROLLER + MARGINS + SENSING
+TUNER = GA + SEARCH + TASK + (FRICTION,) + RUN + CONTROLLER + MARGINS + SENSING + TUNER_OWN
 """The tuner node's parameters on the schema (the others: :data:`mjopd_ros.config.tuner.
 PARAMETERS`, dynamically typed, checked by :func:`mjopd_ros.config.tuner.tuner_config`)."""
 
 GROUPS = {'sensing': SENSING, 'ga': GA, 'search': SEARCH, 'task': TASK + (FRICTION,), 'run': RUN,
           'controller': CONTROLLER, 'margins': MARGINS, 'trajectory': TRAJECTORY,
-          'evaluator': EVALUATOR, 'plant': PLANT + (LOCKSTEP,), 'pd_controller': GAINS + JTC}
+          'evaluator': EVALUATOR, 'plant': PLANT + (LOCKSTEP,), 'pd_controller': GAINS + JTC,
+          'tuner': TUNER_OWN}
 """The groups of the schema, by the name of their table in docs/reference.md."""
 
 

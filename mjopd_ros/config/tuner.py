@@ -10,14 +10,14 @@ from dataclasses import dataclass
 import re
 
 from mjopd_ros.config.plant import sensing_of, SENSING_PARAMETERS
-from mjopd_ros.config.schema import by_name, check, FRICTION, GA, RUN, SEARCH, TASK
+from mjopd_ros.config.schema import by_name, check, FRICTION, GA, RUN, SEARCH, TASK, TUNER_OWN
 from mjopd_ros.config.schema import zn_source_error
 from mjopd_ros.config.tuner_controller import CONTROLLER_PARAMETERS, controller_settings
 from mjopd_ros.config.tuner_controller import EXPORT_PARAMETERS, zn_table
 from mjopd_ros.config.tuner_margins import margin_limits_of, MARGIN_PARAMETERS, margin_values
 from mjopd_ros.config.tuner_robot import robot_task_positions, tuner_robot
-from mjopd_ros.config.values import ParameterError, to_bool, to_float, to_float_list
-from mjopd_ros.config.values import to_choice, to_int, to_joints, to_string
+from mjopd_ros.config.values import ParameterError, to_float_list
+from mjopd_ros.config.values import to_joints
 from mjopd_ros.core import gains as core_gains
 from mjopd_ros.core.bounds import check_factors, fixed_bounds, FIXED_KI, zn_bounds
 from mjopd_ros.core.objective import Weights
@@ -26,10 +26,10 @@ from mjopd_ros.core.rollout import Task
 from mjopd_ros.core.tuning import TuningSettings
 from mjopd_ros.interface.names import namespace_name
 
-MODES = ('ga', 'zn', 'zn+ga')
-BACKENDS = ('graph', 'inprocess')
-_SCHEMA = by_name(GA + SEARCH + TASK + RUN)
-"""The tuner parameters the CLI shares (its GA and search-interval flags)."""
+_SCHEMA = by_name(GA + SEARCH + TASK + RUN + TUNER_OWN)
+"""The tuner parameters on the schema (the CLI shares the GA, search, task and run ones)."""
+MODES = _SCHEMA['mode'].choices
+BACKENDS = _SCHEMA['backend'].choices
 
 
 def _default(name):
@@ -42,10 +42,10 @@ PARAMETERS = {
     'joint_order': _default('joint_order'),
     'population': _default('population'),
     'generations': _default('generations'),
-    'crossover_probability': 0.8,
-    'mutation_probability': 0.1,
-    'sigma': 0.1,
-    'elitism': True,
+    'crossover_probability': _default('crossover_probability'),
+    'mutation_probability': _default('mutation_probability'),
+    'sigma': _default('sigma'),
+    'elitism': _default('elitism'),
     'seed': _default('seed'),
     'kp_bounds': [0.0, 10000.0],
     'kd_bounds': [0.0, 1000.0],
@@ -53,12 +53,12 @@ PARAMETERS = {
     'kp_factors': _default('kp_factors'),
     'kd_factors': _default('kd_factors'),
     'zn_source': _default('zn_source'),
-    'weights.alpha': 10.0,
-    'weights.beta': 0.01,
-    'weights.gamma': 0.1,
-    'weights.delta': 1.0,
+    'weights.alpha': _default('weights.alpha'),
+    'weights.beta': _default('weights.beta'),
+    'weights.gamma': _default('weights.gamma'),
+    'weights.delta': _default('weights.delta'),
     'normalization': _default('normalization'),
-    'initial_gains': 'zn-pd-paper',
+    'initial_gains': _default('initial_gains'),
     'initial_kp': [],
     'initial_kd': [],
     'task.start_positions': _default('task.start_positions'),
@@ -67,22 +67,22 @@ PARAMETERS = {
     'task.control_period': _default('task.control_period'),
     'task.substeps': _default('task.substeps'),
     'task.friction': FRICTION.default,
-    'mode': 'ga',
-    'zn_step': 0.001,
-    'zn_duration': 1.0,
-    'zn_hold_gains': 'zn-pd-paper',
+    'mode': _default('mode'),
+    'zn_step': _default('zn_step'),
+    'zn_duration': _default('zn_duration'),
+    'zn_hold_gains': _default('zn_hold_gains'),
     'zn_kp': [],
     'zn_kd': [],
-    'bag': '',
+    'bag': _default('bag'),
     'record': _default('record'),
     'rollout_timeout': _default('rollout_timeout'),
-    'ready_timeout': 60.0,
-    'min_workers': 1,
-    'backend': 'graph',
-    'resume': False,
-    'output': '',
-    'apply': False,
-    'compare': True,
+    'ready_timeout': _default('ready_timeout'),
+    'min_workers': _default('min_workers'),
+    'backend': _default('backend'),
+    'resume': _default('resume'),
+    'output': _default('output'),
+    'apply': _default('apply'),
+    'compare': _default('compare'),
     'robot': '',
     'urdf': '',
     **SENSING_PARAMETERS,
@@ -245,13 +245,6 @@ class TunerConfig:
         return self.robot is None or isinstance(self.robot, RobotModel)
 
 
-def _probability(value, name):
-    value = to_float(value, name)
-    if not 0.0 <= value <= 1.0:
-        raise ParameterError(f'{name} must be in [0, 1], got {value}')
-    return value
-
-
 def _bounds(value, name):
     low, high = to_float_list(value, name, 2)
     if not low < high:
@@ -331,10 +324,6 @@ def _optional_gains(values, kp_name, kd_name, n=2):
             tuple(to_float_list(kd, kd_name, n, nonnegative=True)))
 
 
-def _preset(value, name):
-    return to_choice(value, name, sorted(core_gains.PRESETS))
-
-
 def tuner_config(values, described=None):
     """
     Return a :class:`TunerConfig` from ``{parameter: value}``; ParameterError names a bad one.
@@ -351,7 +340,7 @@ def tuner_config(values, described=None):
     v = dict(values)
     c = {}
     c['workers'], c['auto'] = _workers(v['workers'])
-    c['min_workers'] = to_int(v['min_workers'], 'min_workers', minimum=1)
+    c['min_workers'] = check(_SCHEMA['min_workers'], v['min_workers'])
     c.update(_robot_values(v, described))
     c.update(_ga_values(v))
     c.update(_search_values(v))
@@ -404,13 +393,8 @@ def _robot_values(v, described):
 def _ga_values(v):
     """Return the GA settings and the objective's weights and normalization."""
     out = {name: check(_SCHEMA[name], v[name]) for name in ('population', 'generations')}
-    out['crossover_probability'] = _probability(v['crossover_probability'],
-                                                'crossover_probability')
-    out['mutation_probability'] = _probability(v['mutation_probability'],
-                                               'mutation_probability')
-    out['sigma'] = to_float(v['sigma'], 'sigma', nonnegative=True)
-    out['elitism'] = to_bool(v['elitism'], 'elitism')
-    out['seed'] = check(_SCHEMA['seed'], v['seed'])
+    out.update({name: check(_SCHEMA[name], v[name]) for name in (
+        'crossover_probability', 'mutation_probability', 'sigma', 'elitism', 'seed')})
     return out
 
 
@@ -422,7 +406,7 @@ def _search_values(v):
            'kp_factors': _factors(v['kp_factors'], 'kp_factors'),
            'kd_factors': _factors(v['kd_factors'], 'kd_factors'),
            'zn_source': check(_SCHEMA['zn_source'], v['zn_source'])}
-    out['weights'] = {key: to_float(v[f'weights.{key}'], f'weights.{key}', nonnegative=True)
+    out['weights'] = {key: check(_SCHEMA[f'weights.{key}'], v[f'weights.{key}'])
                       for key in ('alpha', 'beta', 'gamma', 'delta')}
     out['normalization'] = check(_SCHEMA['normalization'], v['normalization'])
     return out
@@ -430,7 +414,7 @@ def _search_values(v):
 
 def _initial_values(v, robot, paper, n):
     """Return the initial gains, the controller's settings and whether ZN gives the start."""
-    initial_preset = _preset(v['initial_gains'], 'initial_gains')
+    initial_preset = check(_SCHEMA['initial_gains'], v['initial_gains'])
     given_initial = _optional_gains(v, 'initial_kp', 'initial_kd', n)
     extras, controller_values = controller_settings(v, robot, n)
     pid = extras['controller'] == 'pid'
@@ -459,25 +443,21 @@ def _task_values(v, robot):
 
 def _zn_values(v, period, n):
     """Return the mode and the Ziegler-Nichols experiment's parameters."""
-    mode = to_choice(v['mode'], 'mode', MODES)
-    zn_step = to_float(v['zn_step'], 'zn_step', positive=True)
-    zn_duration = to_float(v['zn_duration'], 'zn_duration', positive=True)
+    mode, zn_step, zn_duration = (check(_SCHEMA[name], v[name])
+                                  for name in ('mode', 'zn_step', 'zn_duration'))
     if zn_duration < 10 * period:
         raise ParameterError(f'zn_duration must be at least 10 control periods, got '
                              f'{zn_duration}')
     return {'mode': mode, 'zn_step': zn_step, 'zn_duration': zn_duration,
-            'zn_hold_gains': _preset(v['zn_hold_gains'], 'zn_hold_gains'),
+            'zn_hold_gains': check(_SCHEMA['zn_hold_gains'], v['zn_hold_gains']),
             'zn_gains': _optional_gains(v, 'zn_kp', 'zn_kd', n)}
 
 
 def _run_values(v):
     """Return how the run goes: the bag, what it records, the timeouts, the backend."""
-    return {'bag': to_string(v['bag'], 'bag'), 'record': check(_SCHEMA['record'], v['record']),
-            'rollout_timeout': check(_SCHEMA['rollout_timeout'], v['rollout_timeout']),
-            'ready_timeout': to_float(v['ready_timeout'], 'ready_timeout', positive=True),
-            'backend': to_choice(v['backend'], 'backend', BACKENDS),
-            'resume': to_bool(v['resume'], 'resume'), 'output': to_string(v['output'], 'output'),
-            'apply': to_bool(v['apply'], 'apply'), 'compare': to_bool(v['compare'], 'compare')}
+    return {name: check(_SCHEMA[name], v[name]) for name in (
+        'bag', 'record', 'rollout_timeout', 'ready_timeout', 'backend', 'resume', 'output',
+        'apply', 'compare')}
 
 
 def _check_together(c):
