@@ -66,9 +66,8 @@ def jobs_type(text):
 def add_arguments(parser):
     """Add the ``mjopd tune`` arguments."""
     p = parser
-    p.add_argument('--backend', choices=('inprocess', 'graph'), default='inprocess',
-                   help='where rollouts run: inprocess (core) or graph (the tuner node on '
-                        'worker graphs it brings up), default inprocess')
+    own = schema.by_name(schema.TUNER_OWN)
+    schema.add_argument(p, own['backend'])
     p.add_argument('--workers', type=workers_type, default=None, metavar='N',
                    help=f'worker graphs of --backend graph (1 to {MAX_WORKERS}), default 2 '
                         '(/w0, /w1); with --workers-from-graph: the least to wait for, '
@@ -79,8 +78,7 @@ def add_arguments(parser):
     p.add_argument('--params-file', metavar='FILE', type=worker_params_file,
                    help='parameters file of the worker nodes (default config/sim.yaml)')
     add_compose_argument(p)
-    p.add_argument('--mode', choices=('ga', 'zn', 'zn+ga'), default='ga',
-                   help='what the tuner node runs (zn+ga: Ziegler-Nichols first), default ga')
+    schema.add_argument(p, own['mode'])
     p.add_argument('--bag', metavar='DIR', type=new_directory,
                    help='record the run into a new bag DIR')
     p.add_argument('--resume', metavar='DIR',
