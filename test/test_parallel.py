@@ -135,11 +135,14 @@ def test_a_signal_to_a_pooled_command_ends_every_worker_without_a_traceback(
             time.sleep(0.05)
         time.sleep(2.0)
         workers = pool_children(process.pid)
+        signalled_at = len(log.read_text())
         if to_group:  # What a terminal does on Ctrl-C.
             os.killpg(process.pid, sig)
         else:
             os.kill(process.pid, sig)
-        assert process.wait(90) == status, log.read_text()[-2000:]
+        # On failure: what the command printed once it had the signal, and its end.
+        assert process.wait(90) == status, \
+            (log.read_text()[signalled_at:][:1500], log.read_text()[-1000:])
         assert gone(workers), f'workers left running: {workers}'
     finally:
         if process.poll() is None:

@@ -9,7 +9,9 @@ import argparse
 from dataclasses import replace
 import json
 import os
+import signal
 import sys
+import threading
 
 from mjopd_ros.cli.args import add_compose_argument, bad, integer, new_directory, UsageError
 from mjopd_ros.cli.args import writable_file
@@ -37,6 +39,7 @@ from mjopd_ros.core.ziegler_nichols import zn_pid_gains
 from mjopd_ros.params.files import worker_params_file
 from mjopd_ros.params.gains import write_gains
 from mjopd_ros.params.ros2_control import check_controller_name, DEFAULT_CONTROLLER
+from mjopd_ros.tuner.stop import RunStop
 from mjopd_ros.params.ros2_control import ExportError, NAME_RULE, task_context, write_jtc
 
 HELP = "the paper's GA, one joint at a time from the tip to the base"
@@ -262,7 +265,6 @@ def run_node(args, parameters, log_level):
     """Run the tuner node with ``parameters`` on the flags' backend; return the exit status."""
     from mjopd_ros.tuner.errors import TunerError
     from mjopd_ros.tuner.run import run_tuner, run_with_graphs
-    from mjopd_ros.tuner.stop import RunStop
 
     stop = RunStop()
     previous = stop.install()
@@ -390,12 +392,25 @@ def main(args):
     constraint = constraint_from_args(args, task)
     settings, reference = initial_settings(args, task, constraint)
 
+    stop = RunStop()
+
     def report(tuning, results):
+        if stop.signum is not None:
+            raise KeyboardInterrupt  # A Ctrl-C, taken at the generation's end.
         if not args.json and not args.quiet:
             print(progress_line(tuning, results), flush=True)
 
     jobs = auto_jobs(settings.robust_samples) if args.jobs == 'auto' else args.jobs
-    summary = run_sweeps(args, task, settings, constraint, reference, report, jobs)
+    # A Ctrl-C during the sweeps stops the tune at the end of the generation (a second one
+    # at once), not wherever the interpreter would raise it: a pooled tune once ran on.
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = stop.install((signal.SIGINT,)) if main_thread else {}
+    try:
+        summary = run_sweeps(args, task, settings, constraint, reference, report, jobs)
+    finally:
+        RunStop.restore(previous)
+    if stop.signum is not None:
+        raise KeyboardInterrupt
     if summary['final']['status'] == 'passed':
         write_export(args, task, summary)
     return 0 if print_result(args, summary) else 1
