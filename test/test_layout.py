@@ -27,9 +27,7 @@ NEAR_LINES = (450, 500)
 
 # Being split by their owners (issue 28): each entry must still be over its limit
 # (test_exempt_definitions_are_still_over_the_limit), so remove it once it is not.
-EXEMPT = frozenset((
-    'mjopd_ros.nodes.plant.Plant',
-))
+EXEMPT = frozenset()
 
 # Modules outside core/ that core/ may import: the standard library and numerics.
 CORE_THIRD_PARTY = frozenset(('numpy', 'scipy', 'numba'))
