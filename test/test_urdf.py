@@ -53,6 +53,14 @@ def test_valid_urdf_loads():
     assert robot.n_joints == 2 and robot.coulomb_velocity == 0.01
 
 
+def test_a_joint_named_as_the_tool_link_takes_the_links_frame():
+    # Found by test_mutated_urdf_loads_or_refuses: pinocchio's getFrameId('tool') matched
+    # the joint's frame and the link's and raised a ValueError (a traceback).
+    robot = load_urdf(edit('joint name="shoulder"', 'joint name="tool"'), 'two')
+    assert robot.joints == ('tool', 'elbow') and robot.tool_link == 'tool'
+    np.testing.assert_array_equal(robot.tool_offset, [0, 0, -0.3])
+
+
 def test_mjopd_element_gives_the_task():
     text = edit('<link name="base"/>', '<mjopd task_start="0.1 0.2" task_goal="1 -1" '
                 'task_duration="3" payload_kg="2.5" description="a test"/><link name="base"/>')

@@ -39,8 +39,8 @@ from mjopd_ros.core.ziegler_nichols import zn_pid_gains
 from mjopd_ros.params.files import worker_params_file
 from mjopd_ros.params.gains import write_gains
 from mjopd_ros.params.ros2_control import check_controller_name, DEFAULT_CONTROLLER
-from mjopd_ros.tuner.stop import RunStop
 from mjopd_ros.params.ros2_control import ExportError, NAME_RULE, task_context, write_jtc
+from mjopd_ros.tuner.stop import RunStop
 
 HELP = "the paper's GA, one joint at a time from the tip to the base"
 

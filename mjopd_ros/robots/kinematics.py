@@ -70,9 +70,10 @@ class Kinematics:
             joint = self.model.joints[self.model.getJointId(name)]
             self._index.append((joint.idx_q, joint.nq))
         self._frames = {}
+        body = pinocchio.FrameType.BODY  # A link's frame: a joint may have the same name.
         for link in links:
-            if self.model.existFrame(link):
-                self._frames[link] = self.model.getFrameId(link)
+            if self.model.existFrame(link, body):
+                self._frames[link] = self.model.getFrameId(link, body)
         self._q = pinocchio.neutral(self.model)
 
     def configuration(self, positions):

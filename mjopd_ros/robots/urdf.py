@@ -364,7 +364,10 @@ def load_urdf(text, name='urdf'):
     except Exception as error:  # noqa: B902 - any parser failure is a refusal
         _fail(f'pinocchio could not parse it ({_short(error, 80)})')
     arrays = _model_arrays(model, chain)
-    frame = model.frames[model.getFrameId(tool)]
+    body = pinocchio.FrameType.BODY  # A link's frame: a joint may have the same name.
+    if not model.existFrame(tool, body):
+        _fail(f"link '{tool}': pinocchio has no frame of it")
+    frame = model.frames[model.getFrameId(tool, body)]
     offset = np.array(frame.placement.translation, dtype=float)
     if frame.parentJoint != len(chain) or not np.all(np.isfinite(offset)):
         _fail(f"link '{tool}': its frame is not on the last joint")
