@@ -23,9 +23,6 @@ set's shortfall grows with its spectral radius.
 import math
 
 from mjopd_ros.core.bounds import SearchBounds
-from mjopd_ros.core.coupled import task_coupled_loops
-from mjopd_ros.core.joint_margins import bandwidth_gains, joint_margins, margin_shortfall
-from mjopd_ros.core.joint_margins import task_loops, UNSTABLE_SHORTFALL
 import numpy as np
 
 INFEASIBLE_COST = 1e12
@@ -50,6 +47,17 @@ def penalized(cost, feasible, shortfall):
     return INFEASIBLE_COST * (1.0 + shortfall)
 
 
+def _margins():
+    """
+    Return :mod:`mjopd_ros.core.joint_margins`, imported on first use.
+
+    It pulls numba and scipy.linalg (about 0.8 s), which the nodes and commands that only
+    read this module's defaults (config/schema.py) never need.
+    """
+    from mjopd_ros.core import joint_margins
+    return joint_margins
+
+
 class MarginConstraint:
     """
     The margin constraint of one task.
@@ -66,7 +74,7 @@ class MarginConstraint:
     def __init__(self, task, min_pm_deg=DEFAULT_MIN_PM_DEG, min_gm_db=DEFAULT_MIN_GM_DB):
         self.min_pm_deg = None if min_pm_deg is None else float(min_pm_deg)
         self.min_gm_db = None if min_gm_db is None else float(min_gm_db)
-        self.loops = task_loops(task)
+        self.loops = _margins().task_loops(task)
         self._probe = {joint: sorted({int(np.argmin(l.inertias)), int(np.argmax(l.inertias))})
                        for joint, l in self.loops.items()}
         self._bandwidth = {}
@@ -79,23 +87,24 @@ class MarginConstraint:
 
     def shortfall(self, margins):
         """Return ``(feasible, shortfall)`` of a joint's margins."""
-        return margin_shortfall(margins, self.min_pm_deg, self.min_gm_db)
+        return _margins().margin_shortfall(margins, self.min_pm_deg, self.min_gm_db)
 
     def screen(self, joint, kp, kd, ki=0.0):
         """Return ``(feasible, shortfall)`` on the joint's extreme-inertia loops."""
         loops = self.loops[joint]
         subset = self._probe[joint] if len(loops.inertias) > 2 else None
-        return self.shortfall(joint_margins(loops, kp, kd, ki, subset=subset))
+        return self.shortfall(_margins().joint_margins(loops, kp, kd, ki, subset=subset))
 
     def check(self, joint, kp, kd, ki=0.0):
         """Return ``(feasible, shortfall, margins)`` on every loop of the joint."""
-        margins = joint_margins(self.loops[joint], kp, kd, ki)
+        margins = _margins().joint_margins(self.loops[joint], kp, kd, ki)
         return (*self.shortfall(margins), margins)
 
     @property
     def coupled(self):
         """Return the task's :class:`~mjopd_ros.core.coupled.CoupledLoops` (built once)."""
         if self._coupled is None:
+            from mjopd_ros.core.coupled import task_coupled_loops
             self._coupled = task_coupled_loops(self._task)
         return self._coupled
 
@@ -103,7 +112,7 @@ class MarginConstraint:
         """Return ``(stable, shortfall, spectral radius)`` of all joints together."""
         radius = self.coupled.spectral_radius(kp, kd, ki)
         stable = radius < 1.0
-        return stable, 0.0 if stable else UNSTABLE_SHORTFALL * radius, radius
+        return stable, 0.0 if stable else _margins().UNSTABLE_SHORTFALL * radius, radius
 
     def active(self, margins):
         """Return 'pm' or 'gm' when that margin sits at its limit (None otherwise)."""
@@ -118,8 +127,8 @@ class MarginConstraint:
     def bandwidth(self, joint):
         """Return the joint's bandwidth-rule gains (computed once)."""
         if joint not in self._bandwidth:
-            self._bandwidth[joint] = bandwidth_gains(self.loops[joint], self.min_pm_deg,
-                                                     self.min_gm_db)
+            self._bandwidth[joint] = _margins().bandwidth_gains(
+                self.loops[joint], self.min_pm_deg, self.min_gm_db)
         return self._bandwidth[joint]
 
     def _edges_infeasible(self, joint, kp_hi, kd_hi):
