@@ -29,6 +29,26 @@ _worker_leftovers = []  # xdist controller: the leftover messages the workers re
 # Discovery never leaves this host (set before any test module can import rclpy).
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
+LONGEST_FIRST = (
+    'test_tune_deployable', 'test_faults', 'test_graph_tuner_any_arm', 'test_bringup',
+    'test_graph_pid_robust', 'test_tuner', 'test_cli_margins', 'test_bag_viewers',
+    'test_lossless', 'test_evaluate', 'test_replay', 'test_report_n_joints', 'test_netns_ga',
+    'test_parallel', 'test_ros2_control', 'test_hostile_bags', 'test_figure_text',
+    'test_robustness', 'test_flake8', 'test_bag_sensing', 'test_figures',
+    'test_worker_composed', 'test_study', 'test_config_files', 'test_isolation',
+    'test_free_running_sensing', 'test_bag', 'test_motion', 'test_compare_any_arm',
+    'test_bad_input', 'test_no_traceback', 'test_netns', 'test_nodes_graph',
+    'test_hostile_topics', 'test_evaluate_any_arm', 'test_params_validation', 'test_soak',
+    'test_config', 'test_layout', 'test_cli_any_arm', 'test_margins', 'test_bag_tf',
+)
+"""The modules that take longest (15 s or more of a ``make test``), longest first.
+
+Under ``--dist loadfile`` a worker takes the next module when it has two tests or fewer
+left, so a long module handed out late keeps one worker busy while the other has run out
+of modules. :func:`pytest_collection_modifyitems` runs these first and every other module
+after them (in the order collected), so the run ends on short modules
+(docs/testing.md, "Time and coverage")."""
+
 
 def _is_xdist_controller(config):
     """Say whether this process hands tests to xdist workers (and runs none itself)."""
@@ -49,6 +69,9 @@ def pytest_configure(config):
     if hasattr(config, 'workerinput') and DOMAIN_KEY in config.workerinput:
         TEST_DOMAIN_ID = config.workerinput[DOMAIN_KEY]
     elif _is_xdist_controller(config):
+        # Hand the modules out in the collected order (pytest_collection_modifyitems),
+        # not xdist's default of the modules with the most tests first.
+        config.option.loadscopereorder = False
         try:
             _worker_domains.update(worker_domains(len(config.getoption('tx')), pinned))
         except ValueError as error:
@@ -60,6 +83,18 @@ def pytest_configure(config):
     else:
         TEST_DOMAIN_ID = str(reserve_domain())
     os.environ['ROS_DOMAIN_ID'] = TEST_DOMAIN_ID
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """Run the modules of :data:`LONGEST_FIRST` first, in its order; keep each module's order."""
+    del session, config
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    last = len(LONGEST_FIRST)
+    order = {}
+    for item in items:  # The modules in the order collected (the rest keep theirs).
+        name = item.path.stem
+        order.setdefault(name, (rank.get(name, last), len(order)))
+    items.sort(key=lambda item: order[item.path.stem])
 
 
 @pytest.hookimpl(optionalhook=True)
