@@ -14,6 +14,7 @@ import sys
 
 from mjopd_ros import bag
 import pytest
+from test_bad_input import run_cli
 from tuner_fixtures import logged_process, wait_for_line
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -30,9 +31,21 @@ def _tune(*args, json_out=True, timeout=400):
     return json.loads(done.stdout) if json_out else done.stdout
 
 
-def test_graph_pid_tuning_equals_inprocess():
+def _inprocess(capsys, *args, json_out=True):
+    """
+    Run the in-process ``mjopd tune ARGS`` in this process; return its JSON (or stdout).
+
+    The oracle of the graph runs: the same command and output as in a subprocess of its
+    own, without the 1.5 CPU-s a new interpreter takes to import the package.
+    """
+    status, out, err = run_cli(['tune', *args, *(['--json'] if json_out else [])], capsys)
+    assert status == 0, err[-3000:]
+    return json.loads(out) if json_out else out
+
+
+def test_graph_pid_tuning_equals_inprocess(capsys):
     args = ['--controller', 'pid', *SMALL]
-    inprocess = _tune(*args)
+    inprocess = _inprocess(capsys, *args)
     graph = _tune('--backend', 'graph', '--workers', '1', *args)
     assert graph == inprocess
     assert all(g['i'] > 0 for g in graph['gains'].values())
@@ -42,19 +55,19 @@ def test_graph_pid_tuning_equals_inprocess():
     ('paper_2dof', []),
     ('ur5e', ['--robust-aggregate', 'worst', '--robust-seed', '7']),
 ])
-def test_graph_robust_tuning_equals_inprocess(robot, extra):
+def test_graph_robust_tuning_equals_inprocess(robot, extra, capsys):
     args = ['--robot', robot, '--robust-samples', '3', *extra, *SMALL]
-    inprocess = _tune(*args)
+    inprocess = _inprocess(capsys, *args)
     graph = _tune('--backend', 'graph', '--workers', '2', *args)
     assert graph == inprocess
     assert graph['robust']['samples'] == 3
 
 
-def test_graph_robust_pid_writes_the_export_and_the_warnings_as_inprocess(tmp_path):
+def test_graph_robust_pid_writes_the_export_and_the_warnings_as_inprocess(tmp_path, capsys):
     args = ['--controller', 'pid', '--robust-samples', '2', '--seed-initial',
             '--controller-name', 'arm_controller', '--position-noise', '1e-5', *SMALL]
-    text_in = _tune(*args, '--ros2-control', str(tmp_path / 'in.yaml'), '--bag',
-                    str(tmp_path / 'in-bag'), json_out=False)
+    text_in = _inprocess(capsys, *args, '--ros2-control', str(tmp_path / 'in.yaml'), '--bag',
+                         str(tmp_path / 'in-bag'), json_out=False)
     text_graph = _tune('--backend', 'graph', '--workers', '2', *args, '--ros2-control',
                        str(tmp_path / 'graph.yaml'), '--bag', str(tmp_path / 'graph-bag'),
                        json_out=False)
@@ -78,7 +91,7 @@ def test_graph_robust_pid_writes_the_export_and_the_warnings_as_inprocess(tmp_pa
                         for e in best)
 
 
-def test_graph_warns_when_a_joint_ended_no_better(tmp_path):
+def test_graph_warns_when_a_joint_ended_no_better(tmp_path, capsys):
     """
     The tuner's log names each joint whose GA ended no better (issue 19 item 5).
 
@@ -87,7 +100,7 @@ def test_graph_warns_when_a_joint_ended_no_better(tmp_path):
     """
     args = ['--robot', 'ur5e', '--robust-samples', '3', '--robust-aggregate', 'worst',
             '--robust-seed', '7', '--sweeps', '1', *SMALL]
-    expected = [line for line in _tune(*args, json_out=False).splitlines()
+    expected = [line for line in _inprocess(capsys, *args, json_out=False).splitlines()
                 if 'kept its reference gains' in line]
     assert expected
     argv = [sys.executable, '-m', 'mjopd_ros.cli', 'tune', '--backend', 'graph', '--workers',
@@ -102,13 +115,13 @@ def test_graph_warns_when_a_joint_ended_no_better(tmp_path):
             done.stderr[-3000:]
 
 
-def test_the_tuner_tunes_the_robot_its_first_worker_describes(tmp_path):
+def test_the_tuner_tunes_the_robot_its_first_worker_describes(tmp_path, capsys):
     """No robot/urdf: the first worker's robot; a worker of another robot is refused."""
     from mjopd_ros.cli.command import build_parser
     from mjopd_ros.cli.tune import tuner_parameters
 
     args = ['--robot', 'ur5e', *SMALL]
-    expected = _tune(*args)
+    expected = _inprocess(capsys, *args)
     parameters = tuner_parameters(build_parser().parse_args(['tune', *args]))
     # The robot's own task (its default positions), as a user who names no robot gets it.
     for name in ('robot', 'urdf', 'task.start_positions', 'task.goal_positions'):
