@@ -7,7 +7,10 @@ its unit axis in its own frame and the spatial inertia of its body in that frame
 :func:`aba` is Featherstone's articulated-body algorithm in the conventions of
 ``pinocchio.aba`` (spatial vectors ordered linear then angular, body frames), compiled
 with numba, written in scalar arithmetic over preallocated scratch (:func:`make_work`)
-so that one call allocates nothing. It is rigid body only: :func:`forward_dynamics`
+so that one call allocates nothing; it is the general path. For a planar chain (every
+joint axis parallel) :func:`make_arrays` also fills the parameters of the faster exact
+path of :mod:`mjopd_ros.core.planar`, which the rollouts of
+:mod:`mjopd_ros.core.chain_rollout` take. It is rigid body only: :func:`forward_dynamics`
 subtracts the joint damping and the smoothed Coulomb friction of section 6 first,
 ``M qdd + h = tau - damping qd - friction tanh(qd / 0.01)``.
 
@@ -18,6 +21,8 @@ from dataclasses import dataclass, replace
 import math
 from typing import NamedTuple
 
+from mjopd_ros.core.planar import not_planar, planar_parameters
+from mjopd_ros.core.planar import WORK_COLUMNS as PLANAR_WORK_COLUMNS
 from numba import njit
 import numpy as np
 
@@ -64,6 +69,13 @@ class ChainArrays(NamedTuple):
         (kg m^2).
     gravity : numpy.ndarray
         (3,) gravity in the base frame (m/s^2).
+    plane : numpy.ndarray
+        (n, 7) the planar parameters of :func:`mjopd_ros.core.planar.planar_parameters`
+        when every joint axis is parallel (the chain is planar), else (0, 7).
+    plane_gravity : numpy.ndarray
+        (2,) gravity in the plane (zeros if not planar).
+
+    Build it with :func:`make_arrays` (``plane`` is derived from the other fields).
 
     """
 
@@ -74,12 +86,26 @@ class ChainArrays(NamedTuple):
     com: np.ndarray
     inertia: np.ndarray
     gravity: np.ndarray
+    plane: np.ndarray
+    plane_gravity: np.ndarray
+
+    @property
+    def planar(self):
+        """Return True for a chain whose joint axes are all parallel (the faster path)."""
+        return self.plane.shape[0] > 0
 
 
-def make_arrays(rotation, translation, axis, mass, com, inertia, gravity=GRAVITY):
-    """Return a :class:`ChainArrays` of float64 arrays; ValueError on a bad shape or axis."""
-    arrays = ChainArrays(*(np.ascontiguousarray(a, dtype=np.float64) for a in (
-        rotation, translation, axis, mass, com, inertia, gravity)))
+def make_arrays(rotation, translation, axis, mass, com, inertia, gravity=GRAVITY,
+                planar=True):
+    """
+    Return a :class:`ChainArrays` of float64 arrays; ValueError on a bad shape or axis.
+
+    With ``planar`` (the default) a chain whose joint axes are all parallel gets its
+    planar parameters (:mod:`mjopd_ros.core.planar`); False keeps it on :func:`aba`.
+    """
+    fields = [np.ascontiguousarray(a, dtype=np.float64) for a in (
+        rotation, translation, axis, mass, com, inertia, gravity)]
+    arrays = ChainArrays(*fields, *not_planar())
     n = arrays.mass.shape[0] if arrays.mass.ndim == 1 else -1
     shapes = {'rotation': (n, 3, 3), 'translation': (n, 3), 'axis': (n, 3), 'mass': (n,),
               'com': (n, 3), 'inertia': (n, 3, 3), 'gravity': (3,)}
@@ -89,12 +115,14 @@ def make_arrays(rotation, translation, axis, mass, com, inertia, gravity=GRAVITY
                              f'expected {shape}')
     if not np.allclose(np.linalg.norm(arrays.axis, axis=1), 1.0, rtol=0, atol=1e-12):
         raise ValueError('chain: every joint axis must be a unit vector')
-    return arrays
+    if not planar:
+        return arrays
+    return arrays._replace(**dict(zip(('plane', 'plane_gravity'), planar_parameters(*fields))))
 
 
 def make_work(n):
-    """Return the scratch array :func:`aba` and :func:`rnea_gravity` need for n joints."""
-    return np.zeros((n, WORK_COLUMNS))
+    """Return the scratch array of :func:`aba`, :func:`rnea_gravity` and the planar path."""
+    return np.zeros((n, max(WORK_COLUMNS, PLANAR_WORK_COLUMNS + n)))
 
 
 @njit(cache=True, inline='always')
@@ -514,7 +542,9 @@ class ChainRobot:
         inertia = a.inertia[-1] + shift(m, c - com) + shift(mass, tool - com)
         masses, coms, inertias = a.mass.copy(), a.com.copy(), a.inertia.copy()
         masses[-1], coms[-1], inertias[-1] = total, com, inertia
-        return replace(self, arrays=a._replace(mass=masses, com=coms, inertia=inertias))
+        arrays = make_arrays(a.rotation, a.translation, a.axis, masses, coms, inertias,
+                             a.gravity, planar=a.planar)
+        return replace(self, arrays=arrays)
 
 
 def forward_dynamics(robot, q, qd, tau):

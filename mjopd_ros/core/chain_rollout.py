@@ -7,7 +7,9 @@ for divergence, ``tau_k`` is the PD law of Eq. 13 (:mod:`mjopd_ros.core.control_
 with the joint's
 effort limit, held over ``[t_k, t_k+1)`` while ``substeps`` classical RK4 steps
 integrate ``M(q) qdd + h(q, qd) = tau - damping qd - friction tanh(qd / 0.01)``
-with the articulated-body algorithm (:func:`mjopd_ros.core.chain.aba`).
+with the articulated-body algorithm (:func:`mjopd_ros.core.chain.aba`), or for a planar
+chain (every joint axis parallel) the exact and faster composite-inertia path of
+:mod:`mjopd_ros.core.planar`.
 
 Nothing here allocates inside the loops: the caller passes a scratch buffer
 (:func:`scratch`) and the ABA work space (:func:`mjopd_ros.core.chain.make_work`).
@@ -17,16 +19,18 @@ import math
 
 from mjopd_ros.core.chain import aba, make_work
 from mjopd_ros.core.control_law import pd_law_compiled
-from numba import njit
+from mjopd_ros.core.planar import accelerations
+from numba import literally, njit
 import numpy as np
 
 
 VELOCITY_LIMIT = 100.0
 """Divergence threshold on |qd| at a sample (rad/s), as :mod:`mjopd_ros.core.rollout`."""
 
-# Rows of the scratch buffer (see scratch()).
-_YQ, _W1, _W2, _W3, _A1, _A2, _A3, _A4, _TE, _Q, _V, _TAU = range(12)
-SCRATCH_ROWS = 12
+# Rows of the scratch buffer (see scratch()): an RK4 stage's state, its accelerations, the
+# weighted sums of the stages, the effective torque; the rollout's state and torque.
+_YQ, _YV, _A, _SUM_V, _SUM_A, _TE, _Q, _V, _TAU = range(9)
+SCRATCH_ROWS = 9
 
 
 def scratch(n_joints):
@@ -34,11 +38,39 @@ def scratch(n_joints):
     return np.zeros((SCRATCH_ROWS, n_joints))
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
+def _planar(n, model, q, v, tau, qdd, work):
+    """Write the rigid accelerations of a planar chain, ``model = (plane, plane_gravity)``."""
+    accelerations(n, model[0], model[1], q, v, tau, qdd, work)
+
+
+@njit(cache=True, inline='always')
+def _general(n, model, q, v, tau, qdd, work):
+    """Write the rigid accelerations of any chain, ``model`` its ChainArrays (ABA)."""
+    aba(model, q, v, tau, qdd, work)
+
+
+@njit(cache=True, inline='always')
+def _accelerations(rigid, n, model, damping, friction, friction_velocity, q, v, tau, qdd,
+                   tau_eff, work):
+    """Write ``qdd``: ``rigid`` (:func:`_planar` or :func:`_general`) of the effective torque."""
+    for j in range(n):
+        t = tau[j] - damping[j] * v[j]
+        if friction[j] != 0.0:  # (0 tanh(x) is 0: skipping it changes no bit)
+            t -= friction[j] * math.tanh(v[j] / friction_velocity)
+        tau_eff[j] = t
+    rigid(n, model, q, v, tau_eff, qdd, work)
+
+
+@njit(cache=True, error_model='numpy')
 def chain_accelerations(arrays, damping, friction, friction_velocity, q, v, tau, qdd,
                         tau_eff, work):
     """
     Write ``qdd`` of the chain for one state and held torque (docs/design.md section 6).
+
+    A planar chain (``arrays.plane`` has rows) takes
+    :func:`mjopd_ros.core.planar.planar_accelerations`, any other
+    :func:`mjopd_ros.core.chain.aba`.
 
     Parameters
     ----------
@@ -53,16 +85,65 @@ def chain_accelerations(arrays, damping, friction, friction_velocity, q, v, tau,
     qdd : numpy.ndarray
         Output accelerations.
     tau_eff, work : numpy.ndarray
-        Scratch: the torque after damping and friction, the ABA work space.
+        Scratch: the torque after damping and friction, the work space
+        (:func:`~mjopd_ros.core.chain.make_work`).
 
     """
-    for j in range(q.shape[0]):
-        tau_eff[j] = tau[j] - damping[j] * v[j] \
-            - friction[j] * math.tanh(v[j] / friction_velocity)
-    aba(arrays, q, v, tau_eff, qdd, work)
+    n = q.shape[0]
+    if arrays.plane.shape[0] != 0:
+        _accelerations(_planar, n, (arrays.plane, arrays.plane_gravity), damping, friction,
+                       friction_velocity, q, v, tau, qdd, tau_eff, work)
+    else:
+        _accelerations(_general, n, arrays, damping, friction, friction_velocity, q, v, tau,
+                       qdd, tau_eff, work)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
+def _rk4(rigid, n, model, damping, friction, friction_velocity, q, v, tau, period, substeps,
+         buf, work):
+    """
+    Integrate one hold interval in place with ``rigid``'s accelerations (see below).
+
+    One call site of the accelerations (each inlined copy costs seconds of compilation):
+    stage s evaluates ``a_s`` at ``(yq, yv)``, adds ``b_s (yv, a_s)`` (``b = 1, 2, 2, 1``)
+    to the sums, then moves ``(yq, yv)`` to ``(q + c_s h yv, v + c_s h a_s)``
+    (``c = 1/2, 1/2, 1``): the same operations, in the same order, as the four stages
+    written out.
+    """
+    h = period / substeps
+    yq = buf[_YQ]
+    yv = buf[_YV]
+    a = buf[_A]
+    sum_v = buf[_SUM_V]
+    sum_a = buf[_SUM_A]
+    te = buf[_TE]
+    for _ in range(substeps):
+        for j in range(n):
+            yq[j] = q[j]
+            yv[j] = v[j]
+        for stage in range(4):
+            _accelerations(rigid, n, model, damping, friction, friction_velocity, yq, yv, tau,
+                           a, te, work)
+            if stage == 0:
+                for j in range(n):
+                    sum_v[j] = yv[j]
+                    sum_a[j] = a[j]
+            else:
+                weight = 1.0 if stage == 3 else 2.0
+                for j in range(n):
+                    sum_v[j] = sum_v[j] + weight * yv[j]
+                    sum_a[j] = sum_a[j] + weight * a[j]
+            if stage < 3:
+                step = h if stage == 2 else 0.5 * h
+                for j in range(n):
+                    yq[j] = q[j] + step * yv[j]
+                    yv[j] = v[j] + step * a[j]
+        for j in range(n):
+            q[j] = q[j] + h / 6.0 * sum_v[j]
+            v[j] = v[j] + h / 6.0 * sum_a[j]
+
+
+@njit(cache=True, error_model='numpy')
 def chain_hold_interval(arrays, damping, friction, friction_velocity, q, v, tau, period,
                         substeps, buf, work):
     """
@@ -70,64 +151,41 @@ def chain_hold_interval(arrays, damping, friction, friction_velocity, q, v, tau,
 
     The stages are those of the paper arm's :func:`mjopd_ros.core.rollout.hold_interval`:
     ``k1 = (v, a(q, v))``, ``k2 = (w1, a(q + h/2 v, w1))`` with ``w1 = v + h/2 a1``, and
-    so on; ``q += h/6 (v + 2 w1 + 2 w2 + w3)``, ``v += h/6 (a1 + 2 a2 + 2 a3 + a4)``.
+    so on; ``q += h/6 (v + 2 w1 + 2 w2 + w3)``, ``v += h/6 (a1 + 2 a2 + 2 a3 + a4)``;
+    ``a`` is :func:`chain_accelerations`'s, its path chosen once per interval.
     """
     n = q.shape[0]
-    h = period / substeps
-    yq = buf[_YQ]
-    w1 = buf[_W1]
-    w2 = buf[_W2]
-    w3 = buf[_W3]
-    a1 = buf[_A1]
-    a2 = buf[_A2]
-    a3 = buf[_A3]
-    a4 = buf[_A4]
-    te = buf[_TE]
-    for _ in range(substeps):
-        chain_accelerations(arrays, damping, friction, friction_velocity, q, v, tau, a1, te,
-                            work)
-        for j in range(n):
-            yq[j] = q[j] + 0.5 * h * v[j]
-            w1[j] = v[j] + 0.5 * h * a1[j]
-        chain_accelerations(arrays, damping, friction, friction_velocity, yq, w1, tau, a2,
-                            te, work)
-        for j in range(n):
-            yq[j] = q[j] + 0.5 * h * w1[j]
-            w2[j] = v[j] + 0.5 * h * a2[j]
-        chain_accelerations(arrays, damping, friction, friction_velocity, yq, w2, tau, a3,
-                            te, work)
-        for j in range(n):
-            yq[j] = q[j] + h * w2[j]
-            w3[j] = v[j] + h * a3[j]
-        chain_accelerations(arrays, damping, friction, friction_velocity, yq, w3, tau, a4,
-                            te, work)
-        for j in range(n):
-            q[j] = q[j] + h / 6.0 * (v[j] + 2.0 * w1[j] + 2.0 * w2[j] + w3[j])
-            v[j] = v[j] + h / 6.0 * (a1[j] + 2.0 * a2[j] + 2.0 * a3[j] + a4[j])
+    if arrays.plane.shape[0] != 0:
+        _rk4(_planar, n, (arrays.plane, arrays.plane_gravity), damping, friction,
+             friction_velocity, q, v, tau, period, substeps, buf, work)
+    else:
+        _rk4(_general, n, arrays, damping, friction, friction_velocity, q, v, tau, period,
+             substeps, buf, work)
 
 
-@njit(cache=True)
-def chain_diverged(q, v):
+@njit(cache=True, inline='always')
+def _diverged(n, q, v):
     """Return True for a non-finite state or any |qd| > VELOCITY_LIMIT."""
-    for j in range(q.shape[0]):
+    for j in range(n):
         if not (math.isfinite(q[j]) and math.isfinite(v[j])):
             return True
-    for j in range(q.shape[0]):
+    for j in range(n):
         if abs(v[j]) > VELOCITY_LIMIT:
             return True
     return False
 
 
 @njit(cache=True)
-def chain_rollout_kernel(arrays, damping, friction, friction_velocity, limits, q_des, qd_des,
-                         kp, kd, q0, period, substeps, q_out, qd_out, tau_out, buf, work):
-    """
-    Run one rollout into the output arrays; return the number of valid samples.
+def chain_diverged(q, v):
+    """Return True for a non-finite state or any |qd| > VELOCITY_LIMIT."""
+    return _diverged(q.shape[0], q, v)
 
-    The command is :data:`mjopd_ros.core.control_law.PD`'s (Eq. 13), saturated at ``limits``.
-    """
+
+@njit(cache=True, inline='always')
+def _rollout(rigid, n, model, damping, friction, friction_velocity, limits, q_des, qd_des, kp,
+             kd, q0, period, substeps, q_out, qd_out, tau_out, buf, work):
+    """Run :func:`chain_rollout_kernel`'s loop with ``rigid``'s accelerations."""
     n_samples = q_des.shape[0]
-    n = q0.shape[0]
     q = buf[_Q]
     v = buf[_V]
     tau = buf[_TAU]
@@ -135,7 +193,7 @@ def chain_rollout_kernel(arrays, damping, friction, friction_velocity, limits, q
         q[j] = q0[j]
         v[j] = 0.0
     for k in range(n_samples):
-        if chain_diverged(q, v):
+        if _diverged(n, q, v):
             return k
         for j in range(n):
             q_out[k, j] = q[j]
@@ -145,9 +203,68 @@ def chain_rollout_kernel(arrays, damping, friction, friction_velocity, limits, q
             tau[j] = min(max(command, -limits[j]), limits[j])
             tau_out[k, j] = tau[j]
         if k + 1 < n_samples:
-            chain_hold_interval(arrays, damping, friction, friction_velocity, q, v, tau,
-                                period, substeps, buf, work)
+            _rk4(rigid, n, model, damping, friction, friction_velocity, q, v, tau, period,
+                 substeps, buf, work)
     return n_samples
+
+
+@njit(cache=True, error_model='numpy')
+def _general_rollout(arrays, damping, friction, friction_velocity, limits, q_des, qd_des, kp,
+                     kd, q0, period, substeps, q_out, qd_out, tau_out, buf, work):
+    """:func:`_rollout` of a chain that is not planar (ABA)."""
+    return _rollout(_general, q0.shape[0], arrays, damping, friction, friction_velocity,
+                    limits, q_des, qd_des, kp, kd, q0, period, substeps, q_out, qd_out,
+                    tau_out, buf, work)
+
+
+@njit(cache=True, error_model='numpy')
+def _planar_rollout(plane, gravity, damping, friction, friction_velocity, limits, q_des,
+                    qd_des, kp, kd, q0, period, substeps, q_out, qd_out, tau_out, buf, work):
+    """:func:`_rollout` of a planar chain of any size."""
+    return _rollout(_planar, q0.shape[0], (plane, gravity), damping, friction,
+                    friction_velocity, limits, q_des, qd_des, kp, kd, q0, period, substeps,
+                    q_out, qd_out, tau_out, buf, work)
+
+
+@njit(cache=True, error_model='numpy')
+def _sized_planar_rollout(n, plane, gravity, damping, friction, friction_velocity, limits,
+                          q_des, qd_des, kp, kd, q0, period, substeps, q_out, qd_out, tau_out,
+                          buf, work):
+    """:func:`_rollout` of a planar chain of ``n`` joints, compiled for that ``n``."""
+    literally(n)
+    return _rollout(_planar, n, (plane, gravity), damping, friction, friction_velocity,
+                    limits, q_des, qd_des, kp, kd, q0, period, substeps, q_out, qd_out,
+                    tau_out, buf, work)
+
+
+@njit(cache=True)
+def chain_rollout_kernel(arrays, damping, friction, friction_velocity, limits, q_des, qd_des,
+                         kp, kd, q0, period, substeps, q_out, qd_out, tau_out, buf, work):
+    """
+    Run one rollout into the output arrays; return the number of valid samples.
+
+    The command is :data:`mjopd_ros.core.control_law.PD`'s (Eq. 13), saturated at ``limits``.
+    The loop is compiled three ways, one chosen per rollout: for a chain that is not
+    planar (ABA), for a planar chain of 2 or 3 joints (its size a constant: fixed
+    loops, the fastest), for a planar chain of any other size.
+    """
+    n = q0.shape[0]
+    if arrays.plane.shape[0] == 0:
+        return _general_rollout(arrays, damping, friction, friction_velocity, limits, q_des,
+                                qd_des, kp, kd, q0, period, substeps, q_out, qd_out,
+                                tau_out, buf, work)
+    p = arrays.plane
+    g = arrays.plane_gravity
+    if n == 2:
+        return _sized_planar_rollout(2, p, g, damping, friction, friction_velocity, limits,
+                                     q_des, qd_des, kp, kd, q0, period, substeps, q_out,
+                                     qd_out, tau_out, buf, work)
+    if n == 3:
+        return _sized_planar_rollout(3, p, g, damping, friction, friction_velocity, limits,
+                                     q_des, qd_des, kp, kd, q0, period, substeps, q_out,
+                                     qd_out, tau_out, buf, work)
+    return _planar_rollout(p, g, damping, friction, friction_velocity, limits, q_des, qd_des,
+                           kp, kd, q0, period, substeps, q_out, qd_out, tau_out, buf, work)
 
 
 def mass_matrix(robot, q):

@@ -33,9 +33,9 @@ import numpy as np
 
 
 @njit(cache=True)
-def chain_step(rotation, translation, axis, mass, com, inertia, gravity, damping, friction,
-               friction_velocity, limits, command, saturate, q, v, tau, record_q, record_qd,
-               record_tau, k, integrate, period, substeps, buf, work):
+def chain_step(rotation, translation, axis, mass, com, inertia, gravity, plane, plane_gravity,
+               damping, friction, friction_velocity, limits, command, saturate, q, v, tau,
+               record_q, record_qd, record_tau, k, integrate, period, substeps, buf, work):
     """
     Apply one command to a URDF chain in place; return True if the new state diverged.
 
@@ -62,7 +62,8 @@ def chain_step(rotation, translation, axis, mass, com, inertia, gravity, damping
         record_tau[k, j] = t
     if not integrate:
         return False
-    arrays = ChainArrays(rotation, translation, axis, mass, com, inertia, gravity)
+    arrays = ChainArrays(rotation, translation, axis, mass, com, inertia, gravity, plane,
+                         plane_gravity)
     chain_hold_interval(arrays, damping, friction, friction_velocity, q, v, tau, period,
                         substeps, buf, work)
     return chain_diverged(q, v)
