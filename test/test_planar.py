@@ -320,18 +320,20 @@ def test_rollout_of_random_planar_chain_equals_aba(n):
     assert np.max(np.abs(results[0][0][-1])) > 0.05
 
 
-def test_hold_interval_planar_equals_aba():
-    rng = np.random.default_rng(50)
-    robot = load_urdf(planar_urdf(rng, 4), 'planar')
+@pytest.mark.parametrize('n', (2, 3, 4))
+def test_hold_interval_planar_equals_aba(n):
+    """2 and 3 joints: the integrator compiled for the size (SIZES); 4: any size."""
+    rng = np.random.default_rng(50 + n)
+    robot = load_urdf(planar_urdf(rng, n), 'planar')
     general = on_aba(robot)
     damping, friction = np.array(robot.viscous), np.array(robot.coulomb)
-    q0, v0, tau = rng.uniform(-2, 2, 4), rng.normal(0, 1, 4), rng.normal(0, 5, 4)
+    q0, v0, tau = rng.uniform(-2, 2, n), rng.normal(0, 1, n), rng.normal(0, 5, n)
     ends = []
     for arrays in (robot.arrays, general.arrays):
         q, v = q0.copy(), v0.copy()
         for _ in range(50):
             chain_hold_interval(arrays, damping, friction, 0.01, q, v, tau, 1e-3, 4,
-                                scratch(4), chain.make_work(4))
+                                scratch(n), chain.make_work(n))
         ends.append((q, v))
     assert np.max(np.abs(ends[0][0] - ends[1][0])) <= 1e-9
     assert np.max(np.abs(ends[0][1] - ends[1][1])) <= 1e-7

@@ -3,16 +3,23 @@ Compiled rollouts of a URDF chain (:class:`~mjopd_ros.core.chain.ChainRobot`).
 
 The same semantics as the paper arm's kernel in :mod:`mjopd_ros.core.rollout`
 (docs/design.md sections 3 and 6), for n joints: at each sample the state is checked
-for divergence, ``tau_k`` is the PD law of Eq. 13 (:mod:`mjopd_ros.core.control_law`) saturated
-with the joint's
-effort limit, held over ``[t_k, t_k+1)`` while ``substeps`` classical RK4 steps
-integrate ``M(q) qdd + h(q, qd) = tau - damping qd - friction tanh(qd / 0.01)``
-with the articulated-body algorithm (:func:`mjopd_ros.core.chain.aba`), or for a planar
-chain (every joint axis parallel) the exact and faster composite-inertia path of
-:mod:`mjopd_ros.core.planar`.
+for divergence, ``tau_k`` is the PD law of Eq. 13 (:mod:`mjopd_ros.core.control_law`)
+saturated with the joint's effort limit, held over ``[t_k, t_k+1)`` while ``substeps``
+classical RK4 steps integrate
+``M(q) qdd + h(q, qd) = tau - damping qd - friction tanh(qd / 0.01)`` with the
+articulated-body algorithm (:func:`mjopd_ros.core.chain.aba`), or for a planar chain
+(every joint axis parallel, ``ChainArrays.plane`` has rows) with the exact and faster
+path of :mod:`mjopd_ros.core.planar`.
+
+The path is chosen once per hold interval (:func:`chain_hold_interval`) or per rollout
+(:func:`chain_rollout_kernel`); a planar chain of 2 or 3 joints gets an integrator
+compiled for its size (:data:`SIZES`). Each integrator is one compiled function with
+everything inlined and unchecked divisions (``error_model='numpy'``): for a 2-joint arm
+a call passing a dozen arrays, or a ZeroDivisionError branch, costs as much as the
+dynamics.
 
 Nothing here allocates inside the loops: the caller passes a scratch buffer
-(:func:`scratch`) and the ABA work space (:func:`mjopd_ros.core.chain.make_work`).
+(:func:`scratch`) and the work space (:func:`mjopd_ros.core.chain.make_work`).
 """
 
 import math
@@ -26,6 +33,11 @@ import numpy as np
 
 VELOCITY_LIMIT = 100.0
 """Divergence threshold on |qd| at a sample (rad/s), as :mod:`mjopd_ros.core.rollout`."""
+
+SIZES = (2, 3)
+"""The sizes of planar chain the integrators are compiled for (``numba.literally``): loops
+of fixed length, twice as fast as those of any size for 2 joints; each size costs seconds
+of compilation, once. (The dispatchers spell them out: a literal is needed.)"""
 
 # Rows of the scratch buffer (see scratch()): an RK4 stage's state, its accelerations, the
 # weighted sums of the stages, the effective torque; the rollout's state and torque.
@@ -144,6 +156,31 @@ def _rk4(rigid, n, model, damping, friction, friction_velocity, q, v, tau, perio
 
 
 @njit(cache=True, error_model='numpy')
+def _general_hold(n, model, damping, friction, friction_velocity, q, v, tau, period, substeps,
+                  buf, work):
+    """:func:`_rk4` with ABA, ``model`` the ChainArrays."""
+    _rk4(_general, n, model, damping, friction, friction_velocity, q, v, tau, period,
+         substeps, buf, work)
+
+
+@njit(cache=True, error_model='numpy')
+def _planar_hold(n, model, damping, friction, friction_velocity, q, v, tau, period, substeps,
+                 buf, work):
+    """:func:`_rk4` with the planar path, ``model = (plane, plane_gravity)``, any size."""
+    _rk4(_planar, n, model, damping, friction, friction_velocity, q, v, tau, period,
+         substeps, buf, work)
+
+
+@njit(cache=True, error_model='numpy')
+def _sized_planar_hold(n, model, damping, friction, friction_velocity, q, v, tau, period,
+                       substeps, buf, work):
+    """:func:`_planar_hold` compiled for the size ``n`` (a literal): loops of fixed length."""
+    literally(n)
+    _rk4(_planar, n, model, damping, friction, friction_velocity, q, v, tau, period,
+         substeps, buf, work)
+
+
+@njit(cache=True)
 def chain_hold_interval(arrays, damping, friction, friction_velocity, q, v, tau, period,
                         substeps, buf, work):
     """
@@ -152,15 +189,24 @@ def chain_hold_interval(arrays, damping, friction, friction_velocity, q, v, tau,
     The stages are those of the paper arm's :func:`mjopd_ros.core.rollout.hold_interval`:
     ``k1 = (v, a(q, v))``, ``k2 = (w1, a(q + h/2 v, w1))`` with ``w1 = v + h/2 a1``, and
     so on; ``q += h/6 (v + 2 w1 + 2 w2 + w3)``, ``v += h/6 (a1 + 2 a2 + 2 a3 + a4)``;
-    ``a`` is :func:`chain_accelerations`'s, its path chosen once per interval.
+    ``a`` is :func:`chain_accelerations`'s, its path chosen once per interval: ABA, or the
+    planar path compiled for the chain's size if it is one of :data:`SIZES`.
     """
     n = q.shape[0]
-    if arrays.plane.shape[0] != 0:
-        _rk4(_planar, n, (arrays.plane, arrays.plane_gravity), damping, friction,
-             friction_velocity, q, v, tau, period, substeps, buf, work)
+    if arrays.plane.shape[0] == 0:
+        _general_hold(n, arrays, damping, friction, friction_velocity, q, v, tau, period,
+                      substeps, buf, work)
+        return
+    model = (arrays.plane, arrays.plane_gravity)
+    if n == 2:
+        _sized_planar_hold(2, model, damping, friction, friction_velocity, q, v, tau, period,
+                           substeps, buf, work)
+    elif n == 3:
+        _sized_planar_hold(3, model, damping, friction, friction_velocity, q, v, tau, period,
+                           substeps, buf, work)
     else:
-        _rk4(_general, n, arrays, damping, friction, friction_velocity, q, v, tau, period,
-             substeps, buf, work)
+        _planar_hold(n, model, damping, friction, friction_velocity, q, v, tau, period,
+                     substeps, buf, work)
 
 
 @njit(cache=True, inline='always')
@@ -182,9 +228,9 @@ def chain_diverged(q, v):
 
 
 @njit(cache=True, inline='always')
-def _rollout(rigid, n, model, damping, friction, friction_velocity, limits, q_des, qd_des, kp,
+def _rollout(hold, n, model, damping, friction, friction_velocity, limits, q_des, qd_des, kp,
              kd, q0, period, substeps, q_out, qd_out, tau_out, buf, work):
-    """Run :func:`chain_rollout_kernel`'s loop with ``rigid``'s accelerations."""
+    """Run :func:`chain_rollout_kernel`'s loop, ``hold`` integrating each interval."""
     n_samples = q_des.shape[0]
     q = buf[_Q]
     v = buf[_V]
@@ -203,36 +249,36 @@ def _rollout(rigid, n, model, damping, friction, friction_velocity, limits, q_de
             tau[j] = min(max(command, -limits[j]), limits[j])
             tau_out[k, j] = tau[j]
         if k + 1 < n_samples:
-            _rk4(rigid, n, model, damping, friction, friction_velocity, q, v, tau, period,
-                 substeps, buf, work)
+            hold(n, model, damping, friction, friction_velocity, q, v, tau, period, substeps,
+                 buf, work)
     return n_samples
 
 
 @njit(cache=True, error_model='numpy')
-def _general_rollout(arrays, damping, friction, friction_velocity, limits, q_des, qd_des, kp,
+def _general_rollout(model, damping, friction, friction_velocity, limits, q_des, qd_des, kp,
                      kd, q0, period, substeps, q_out, qd_out, tau_out, buf, work):
-    """:func:`_rollout` of a chain that is not planar (ABA)."""
-    return _rollout(_general, q0.shape[0], arrays, damping, friction, friction_velocity,
+    """:func:`_rollout` with ABA, ``model`` the ChainArrays."""
+    return _rollout(_general_hold, q0.shape[0], model, damping, friction, friction_velocity,
                     limits, q_des, qd_des, kp, kd, q0, period, substeps, q_out, qd_out,
                     tau_out, buf, work)
 
 
 @njit(cache=True, error_model='numpy')
-def _planar_rollout(plane, gravity, damping, friction, friction_velocity, limits, q_des,
-                    qd_des, kp, kd, q0, period, substeps, q_out, qd_out, tau_out, buf, work):
-    """:func:`_rollout` of a planar chain of any size."""
-    return _rollout(_planar, q0.shape[0], (plane, gravity), damping, friction,
-                    friction_velocity, limits, q_des, qd_des, kp, kd, q0, period, substeps,
-                    q_out, qd_out, tau_out, buf, work)
+def _planar_rollout(model, damping, friction, friction_velocity, limits, q_des, qd_des, kp,
+                    kd, q0, period, substeps, q_out, qd_out, tau_out, buf, work):
+    """:func:`_rollout` with the planar path, ``model = (plane, plane_gravity)``, any size."""
+    return _rollout(_planar_hold, q0.shape[0], model, damping, friction, friction_velocity,
+                    limits, q_des, qd_des, kp, kd, q0, period, substeps, q_out, qd_out,
+                    tau_out, buf, work)
 
 
 @njit(cache=True, error_model='numpy')
-def _sized_planar_rollout(n, plane, gravity, damping, friction, friction_velocity, limits,
-                          q_des, qd_des, kp, kd, q0, period, substeps, q_out, qd_out, tau_out,
-                          buf, work):
-    """:func:`_rollout` of a planar chain of ``n`` joints, compiled for that ``n``."""
+def _sized_planar_rollout(n, model, damping, friction, friction_velocity, limits, q_des,
+                          qd_des, kp, kd, q0, period, substeps, q_out, qd_out, tau_out, buf,
+                          work):
+    """:func:`_planar_rollout` compiled for the size ``n`` (a literal)."""
     literally(n)
-    return _rollout(_planar, n, (plane, gravity), damping, friction, friction_velocity,
+    return _rollout(_sized_planar_hold, n, model, damping, friction, friction_velocity,
                     limits, q_des, qd_des, kp, kd, q0, period, substeps, q_out, qd_out,
                     tau_out, buf, work)
 
@@ -243,27 +289,24 @@ def chain_rollout_kernel(arrays, damping, friction, friction_velocity, limits, q
     """
     Run one rollout into the output arrays; return the number of valid samples.
 
-    The command is :data:`mjopd_ros.core.control_law.PD`'s (Eq. 13), saturated at ``limits``.
-    The loop is compiled three ways, one chosen per rollout: for a chain that is not
-    planar (ABA), for a planar chain of 2 or 3 joints (its size a constant: fixed
-    loops, the fastest), for a planar chain of any other size.
+    The command is :data:`mjopd_ros.core.control_law.PD`'s (Eq. 13), saturated at ``limits``;
+    each interval is integrated as :func:`chain_hold_interval` does, the path chosen once.
     """
     n = q0.shape[0]
     if arrays.plane.shape[0] == 0:
         return _general_rollout(arrays, damping, friction, friction_velocity, limits, q_des,
                                 qd_des, kp, kd, q0, period, substeps, q_out, qd_out,
                                 tau_out, buf, work)
-    p = arrays.plane
-    g = arrays.plane_gravity
+    model = (arrays.plane, arrays.plane_gravity)
     if n == 2:
-        return _sized_planar_rollout(2, p, g, damping, friction, friction_velocity, limits,
+        return _sized_planar_rollout(2, model, damping, friction, friction_velocity, limits,
                                      q_des, qd_des, kp, kd, q0, period, substeps, q_out,
                                      qd_out, tau_out, buf, work)
     if n == 3:
-        return _sized_planar_rollout(3, p, g, damping, friction, friction_velocity, limits,
+        return _sized_planar_rollout(3, model, damping, friction, friction_velocity, limits,
                                      q_des, qd_des, kp, kd, q0, period, substeps, q_out,
                                      qd_out, tau_out, buf, work)
-    return _planar_rollout(p, g, damping, friction, friction_velocity, limits, q_des, qd_des,
+    return _planar_rollout(model, damping, friction, friction_velocity, limits, q_des, qd_des,
                            kp, kd, q0, period, substeps, q_out, qd_out, tau_out, buf, work)
 
 

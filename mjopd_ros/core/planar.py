@@ -17,7 +17,9 @@ origin ``o_i``, ``M_ij = s_i s_j (Q_i + P_i . (o_i - o_j))`` for ``j <= i`` (the
 composite formula ``sum_{k>=i} s_i s_j [m_k (c_k - o_i) . (c_k - o_j) + I_k]``); the
 bias ``h(q, qd)`` (Coriolis and gravity) is a planar recursive Newton-Euler pass at
 ``qdd = 0`` (the base accelerating at minus gravity); ``M qdd = tau - h`` is solved by
-the square-root-free Cholesky factorization ``M = L D L^T``, in place. It works in the
+the square-root-free Cholesky factorization ``M = L^T D L`` taken tip to base (as
+Featherstone factors the mass matrix of the composite-rigid-body algorithm), in place and
+in the same pass: each row's division overlaps the next row's work. It works in the
 scratch rows of :func:`mjopd_ros.core.chain.make_work` (at least ``WORK_COLUMNS + n``
 columns) and allocates nothing.
 """
@@ -39,7 +41,7 @@ _OX, _OY = 0, 1    # joint origin o_i in the plane
 _EX, _EY = 2, 3    # centre of mass minus joint origin, c_i - o_i
 _RX, _RY = 4, 5    # joint origin minus the parent's, o_i - o_{i-1}
 _FX, _FY = 6, 7    # m_i times the acceleration of c_i at qdd = 0 (base at -gravity)
-_M = 8             # row i of M (j <= i), then of L (j < i), 1 / D_i, L_ji D_i (j > i)
+_M = 8             # row i of L (j < i), 1 / D_i (j = i), D_i L_ji (j > i)
 WORK_COLUMNS = _M
 """Scratch columns besides the n of the mass matrix."""
 
@@ -166,13 +168,41 @@ def _forward(n, plane, gravity, q, v, w):
 
 
 @njit(cache=True, inline='always')
+def _factor_row(n, i, s, qq, px, py, plane, qdd, w):
+    """
+    Write row i of ``M = L^T D L`` and of ``L^T y = b`` (b in ``qdd``), the rows > i done.
+
+    ``M_ij = s_i s_j (Q_i + P_i . (o_i - o_j))`` (``j <= i``); ``M'_ij = M_ij -
+    sum_{k>i} L_ki M'_kj`` (``M'_kj = D_k L_kj``, kept in the upper triangle, row j),
+    ``D_i = M'_ii`` (``1 / D_i`` on the diagonal), ``L_ij = M'_ij / D_i``;
+    ``y_i = b_i - sum_{k>i} L_ki y_k``.
+    """
+    d = qq
+    for k in range(i + 1, n):
+        d -= w[k, _M + i] * w[i, _M + k]
+    for j in range(i):
+        m = s * plane[j, SIGN] * (qq + px * (w[i, _OX] - w[j, _OX])
+                                  + py * (w[i, _OY] - w[j, _OY]))
+        for k in range(i + 1, n):
+            m -= w[k, _M + i] * w[j, _M + k]
+        w[j, _M + i] = m
+    inverse = np.divide(1.0, d)  # (no ZeroDivisionError check: inf, then NaN)
+    w[i, _M + i] = inverse
+    y = qdd[i]
+    for j in range(i):
+        w[i, _M + j] = w[j, _M + i] * inverse
+    for k in range(i + 1, n):
+        y -= w[k, _M + i] * qdd[k]
+    qdd[i] = y
+
+
+@njit(cache=True, inline='always')
 def _backward(n, plane, tau, qdd, w):
     """
-    Write ``M`` (lower triangle) into the scratch and ``tau - h`` into ``qdd``.
+    Factor ``M`` and solve ``L^T y = tau - h`` tip to base (y in ``qdd``, see _factor_row).
 
-    Tip to base: the composite mass, first moment ``P`` and second moment ``Q`` of the
-    bodies i..n-1 and their Newton-Euler force and moment ``n``, about ``o_i``;
-    ``h_i = s_i n`` and ``M_ij = s_i s_j (Q_i + P_i . (o_i - o_j))`` for ``j <= i``.
+    The composite mass, first moment ``P`` and second moment ``Q`` of the bodies
+    i..n-1 and their Newton-Euler force and moment ``n``, about ``o_i``; ``h_i = s_i n``.
     """
     mc = 0.0
     px = 0.0
@@ -201,39 +231,16 @@ def _backward(n, plane, tau, qdd, w):
         nz += ex * w[i, _FY] - ey * w[i, _FX]
         s = plane[i, SIGN]
         qdd[i] = tau[i] - s * nz
-        w[i, _M + i] = qq
-        for j in range(i):
-            w[i, _M + j] = s * plane[j, SIGN] * (
-                qq + px * (w[i, _OX] - w[j, _OX]) + py * (w[i, _OY] - w[j, _OY]))
+        _factor_row(n, i, s, qq, px, py, plane, qdd, w)
 
 
 @njit(cache=True, inline='always')
 def _solve(n, x, w):
-    """
-    Factor the scratch's ``M = L D L^T`` in place and solve ``M x = b`` (b in ``x``).
-
-    Row by row: ``L_ij = (M_ij - sum_{k<j} L_ik D_k L_jk) / D_j``, ``D_i = M_ii -
-    sum_{k<i} L_ik^2 D_k`` (``L_ik D_k`` kept in the upper triangle, ``1 / D_i`` on the
-    diagonal), with the forward substitution ``L y = b`` in the same pass.
-    """
+    """Solve ``L x = D^-1 y`` base to tip (y in ``x``), the last step of ``M x = b``."""
     for i in range(n):
-        d = w[i, _M + i]
-        y = x[i]
-        for j in range(i):
-            e = w[i, _M + j]
-            for k in range(j):
-                e -= w[i, _M + k] * w[k, _M + j]
-            lij = e * w[j, _M + j]
-            w[j, _M + i] = e  # L_ij D_j
-            w[i, _M + j] = lij
-            d -= lij * e
-            y -= lij * x[j]
-        w[i, _M + i] = np.divide(1.0, d)  # (no ZeroDivisionError check: inf, then NaN)
-        x[i] = y
-    for i in range(n - 1, -1, -1):  # D L^T x = y
         e = x[i] * w[i, _M + i]
-        for k in range(i + 1, n):
-            e -= w[k, _M + i] * x[k]
+        for j in range(i):
+            e -= w[i, _M + j] * x[j]
         x[i] = e
 
 
