@@ -33,21 +33,12 @@
     substeps: 4                                      # RK4 steps per control period
     lockstep: true
     clock_period: 0.01                               # sim s between clock messages
-    link:
-      l1: 0.45                                       # m
-      lc1: 0.091                                     # m
-      lc2: 0.048                                     # m
-      m1: 23.902                                     # kg
-      m2: 3.880                                      # kg
-      i1: 1.266                                      # kg m^2
-      i2: 0.093                                      # kg m^2
-    gravity: 9.81                                    # m/s^2
     friction:
       viscous: [2.288, 0.175]                        # N m s/rad
       coulomb: [0.0, 0.0]                            # N m (off)
       coulomb_velocity: 0.01                         # rad/s, tanh smoothing
     torque_limits: [150.0, 15.0]                     # N m
-    sensing:                                         # DESIGN.md section 7; all off = ideal
+    sensing:                                         # docs/design.md section 7; all off = ideal
       encoder_counts: 0                              # counts/rev; 0 = exact position
       position_noise: 0.0                            # rad, standard deviation
       velocity_estimate: exact                       # exact | difference

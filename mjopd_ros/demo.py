@@ -39,13 +39,10 @@ from pathlib import Path
 import sys
 import time
 
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES, PAPER, traits
 from mjopd_ros.report.demo_run import demo_section, where_time_goes
 
 PROG = 'mjopd demo'
-
-PAPER = 'paper_2dof'
-"""The paper's arm, the demo's default robot."""
 
 
 def demo_parser():
@@ -154,7 +151,7 @@ def run_study(args, rundir):
 
     """
     from mjopd_ros.cli.study import write_outputs
-    from mjopd_ros.core.rollout import Task
+    from mjopd_ros.robots.models import paper_task
     from mjopd_ros.study import demo as study_demo
     from mjopd_ros.study import mechanism
     from mjopd_ros.study.run import run_study as run_grid
@@ -173,7 +170,7 @@ def run_study(args, rundir):
         out.update(reading=reading, choice=f'the graph GA runs at {_label(reading)} '
                    f'({"the flags" if given else "the default reading"}; no study ran)')
         return out
-    task = Task(duration=args.duration)
+    task = paper_task(duration=args.duration)
     grid = study_demo.demo_grid()
     print(f'{PROG}: reproduction study in-process: {len(grid)} readings x '
           f'{len(args.study_seeds)} seeds', flush=True)
@@ -215,8 +212,8 @@ def reading_parameters(args, reading):
 
 
 def other_robot(args):
-    """Return True when the flags name an arm other than the paper's."""
-    return args.urdf is not None or args.robot not in (None, PAPER)
+    """Return True when the flags name an arm the paper's study does not apply to."""
+    return args.urdf is not None or not traits(args.robot or PAPER).paper_tables
 
 
 def robot_run(args):

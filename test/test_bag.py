@@ -7,6 +7,7 @@ helpers here (:func:`write_run_bag`) are shared with test_evaluate and
 test_replay.
 """
 
+from dataclasses import replace
 import json
 import math
 import os
@@ -21,9 +22,10 @@ from mjopd_ros import cli
 from mjopd_ros.core import gains
 from mjopd_ros.core.control_law import pd_law
 from mjopd_ros.core.metrics import metrics
-from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.core.rollout import simulate, Task
 from mjopd_ros.core.tuning import SequentialTuning, TuningSettings
+from mjopd_ros.robots.models import paper_robot, paper_task
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
@@ -36,7 +38,7 @@ NS_PER_S = 1_000_000_000
 ZN = gains.preset('zn-pd-paper')
 MJ = gains.preset('mj-opd-paper')
 # A task on which large gains diverge within a few samples (huge torque limits).
-DIVERGING_TASK = Task(duration=0.05, robot=RobotModel(torque_limits=(1e5, 1e5)))
+DIVERGING_TASK = Task(duration=0.05, robot=replace(paper_robot(), torque_limits=(1e5, 1e5)))
 DIVERGING_GAINS = ((5000.0, 1000.0), (1000.0, 1000.0))
 
 
@@ -167,7 +169,7 @@ def write_run_bag(path, *, namespace='/w0', task=None, tune=True, close=True,
 
     Returns a dict with the task, the records by label, the tuning and the candidates.
     """
-    task = Task() if task is None else task
+    task = paper_task() if task is None else task
     settings = {'task': task, 'tuner': TuningSettings(population=4, generations=2, seed=3),
                 'backend': 'test'}
     recorder = bag.BagRecorder(path, settings, chunk_size=chunk_size)
@@ -239,7 +241,7 @@ def test_run_records_round_trip(run_bag):
     run = bag.read_run(path)
     assert run.settings['layout'] == 'mjopd-bag/2'
     assert run.settings['tuner']['population'] == 4
-    assert run.task == made['task']
+    assert bag.task_settings(run.task) == bag.task_settings(made['task'])
     # The reference, then per joint 4 + 3 (the elite is not evaluated again).
     assert len(run.candidates) == len(made['candidates']) == 1 + 2 * (4 + 3)
     for got, wrote in zip(run.candidates, made['candidates']):
@@ -279,8 +281,9 @@ def test_diverged_rollout_round_trip(tmp_path):
 
 def test_rollout_entry_without_streams_has_no_record(tmp_path):
     path = tmp_path / 'bag'
-    with bag.BagRecorder(path, {'task': Task()}) as recorder:
-        record_rollout(recorder, '/w1', 'best/joint2/1', Task(), *ZN, NS_PER_S, streams=False)
+    with bag.BagRecorder(path, {'task': paper_task()}) as recorder:
+        record_rollout(recorder, '/w1', 'best/joint2/1', paper_task(), *ZN, NS_PER_S,
+                       streams=False)
     entry = bag.read_run(path).rollout('best/joint2/1')
     assert entry['record'] is None and entry['samples'] == 2001
 
@@ -288,7 +291,7 @@ def test_rollout_entry_without_streams_has_no_record(tmp_path):
 def test_rollout_entry_keeps_integral_gains_sampled_plant_and_seed(tmp_path):
     path = tmp_path / 'bag'
     seed = 2 ** 62 + 12345  # More digits than a float keeps.
-    with bag.BagRecorder(path, {'task': Task()}) as recorder:
+    with bag.BagRecorder(path, {'task': paper_task()}) as recorder:
         recorder.rollout('best/joint1/2', '/w0', NS_PER_S, 2 * NS_PER_S, 1001, 'completed',
                          (100.0, 50.0), (10.0, 5.0), ki=(7.5, 0.0), plant=3, seed=seed)
         recorder.rollout('mj-opd', '/w0', 3 * NS_PER_S, 4 * NS_PER_S, 1001, 'completed',
@@ -305,7 +308,7 @@ def test_rollout_entry_keeps_integral_gains_sampled_plant_and_seed(tmp_path):
 
 def test_write_accepts_dicts_and_rosbags_messages(tmp_path):
     path = tmp_path / 'bag'
-    with bag.BagRecorder(path, {'task': Task()}) as recorder:
+    with bag.BagRecorder(path, {'task': paper_task()}) as recorder:
         recorder.write('/w0/clock', 'rosgraph_msgs/Clock', {'clock': {'sec': 3}}, 3 * NS_PER_S)
         msg = bag.from_dict(bag.JOINT_STATE, {'name': ['joint1'], 'position': [1.5]})
         recorder.write('/extra', bag.JOINT_STATE, msg, 7)
@@ -323,7 +326,7 @@ def test_write_accepts_dicts_and_rosbags_messages(tmp_path):
 def test_context_manager_records_failure(tmp_path):
     path = tmp_path / 'bag'
     with pytest.raises(RuntimeError):
-        with bag.BagRecorder(path, {'task': Task()}):
+        with bag.BagRecorder(path, {'task': paper_task()}):
             raise RuntimeError('worker lost')
     assert bag.read_run(path).status == {'state': 'failed', 'reason': 'RuntimeError: worker lost'}
 
@@ -386,7 +389,7 @@ def _unknown_layout(path):
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         connection = writer.add_connection(bag.SETTINGS_TOPIC, bag.STRING, typestore=store)
         writer.write(connection, 0, bag.serialize(bag.STRING, {'data': json.dumps(
-            {'layout': 'mjopd-bag/3', 'task': bag.task_settings(Task())})}))
+            {'layout': 'mjopd-bag/3', 'task': bag.task_settings(paper_task())})}))
 
 
 def _no_metadata(path):
@@ -472,7 +475,7 @@ def test_sigkilled_recording_recovers_to_its_last_chunk(tmp_path):
     # Everything but the unflushed tail of the mj-opd rollout survived.
     zn = run.rollout('zn-pd')
     assert zn['executed'] == 'match'
-    assert metrics(zn['record']) == metrics(simulate(Task(), *ZN))
+    assert metrics(zn['record']) == metrics(simulate(paper_task(), *ZN))
     assert bag.recover(path)['action'] == 'none'
 
 

@@ -20,8 +20,9 @@ from mjopd_ros.bag.codec import deserialize
 from mjopd_ros.bag.layout import NS_PER_S, stream_topic
 from mjopd_ros.core.metrics import metrics
 from mjopd_ros.core.record import build_record
-from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.core.rollout import simulate
 from mjopd_ros.core.sensing import preset, Sensing
+from mjopd_ros.robots.models import paper_task
 
 SMALL = ['--duration', '0.3', '--population', '4', '--generations', '2']
 SENSED = ['--sensing', 'typical', '--position-noise', '2e-5', '--noise-seed', '4', *SMALL]
@@ -39,11 +40,11 @@ def _tune(*args, timeout=300):
 
 
 def test_settings_of_an_ideal_task_are_as_before_and_sensing_round_trips():
-    ideal = task_settings(Task(duration=0.3))
+    ideal = task_settings(paper_task(duration=0.3))
     assert 'sensing' not in ideal and 'seed' not in ideal
     sensing = preset('typical')
-    task = Task(duration=0.3, sensing=Sensing(**dict(sensing.as_dict(), position_noise=1e-4)),
-                seed=7)
+    task = paper_task(duration=0.3, seed=7,
+                      sensing=Sensing(**dict(sensing.as_dict(), position_noise=1e-4)))
     entry = task_settings(task)
     assert entry['sensing']['encoder_counts'] == sensing.encoder_counts
     assert entry['seed'] == 7
@@ -54,8 +55,8 @@ def test_settings_of_an_ideal_task_are_as_before_and_sensing_round_trips():
 
 
 def test_build_record_with_sensing_equals_the_in_process_record():
-    task = Task(duration=0.2, sensing=Sensing(**dict(preset('typical').as_dict(),
-                                                     position_noise=1e-4)), seed=3)
+    task = paper_task(duration=0.2, sensing=Sensing(**dict(preset('typical').as_dict(),
+                                                           position_noise=1e-4)), seed=3)
     ref = simulate(task, (3000.0, 300.0), (300.0, 20.0))
     record = build_record(task.trajectory, task.robot.torque_limits, ref.qm, ref.qdm,
                           ref.q_des, ref.qd_des, ref.command, 'completed',
@@ -70,7 +71,7 @@ def test_build_record_with_sensing_equals_the_in_process_record():
 
 
 def test_build_record_with_ideal_sensing_is_todays():
-    task = Task(duration=0.2)
+    task = paper_task(duration=0.2)
     ref = simulate(task, (3000.0, 300.0), (300.0, 20.0))
     args = (task.trajectory, task.robot.torque_limits, ref.q, ref.qd, ref.q_des, ref.qd_des,
             ref.tau, 'completed')

@@ -19,7 +19,7 @@ from tuner_fixtures import QUIET
 from mjopd_ros import bag  # noqa: I100 - the test helpers first
 from mjopd_ros.bag import writer as bag_writer
 from mjopd_ros.core.metrics import metrics
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.interface.messages import metrics_labels, metrics_values
 from mjopd_ros.report.evaluate import evaluate_bag
 import numpy as np

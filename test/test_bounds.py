@@ -7,8 +7,9 @@ within 1 % of its interval's width from an edge. The per-joint bounds of
 the fixed box given as per-joint bounds gives the same run as the default.
 """
 
-from mjopd_ros.core import bounds, rollout, tuning
+from mjopd_ros.core import bounds, tuning
 from mjopd_ros.core.ziegler_nichols import ZNResult
+from mjopd_ros.robots.models import paper_task
 import pytest
 
 SMALL = {'population': 4, 'generations': 2}
@@ -99,7 +100,7 @@ def test_per_joint_bounds_reach_each_joints_ga():
     settings = tuning.TuningSettings(seed=3, bounds=b, **SMALL)
     assert settings.joint_bounds('joint1') == ((5000.0, 6000.0), (400.0, 500.0))
     seen = {'joint1': [], 'joint2': []}
-    tuning.tune_inprocess(rollout.Task(), settings, callback=lambda tun, results: [
+    tuning.tune_inprocess(paper_task(), settings, callback=lambda tun, results: [
         seen[r.candidate.joint].append(r.candidate) for r in results if r.candidate.joint])
     for c in seen['joint1']:
         assert 5000 <= c.kp[0] <= 6000 and 400 <= c.kd[0] <= 500
@@ -110,7 +111,7 @@ def test_per_joint_bounds_reach_each_joints_ga():
 
 def test_fixed_box_as_per_joint_bounds_gives_the_same_run():
     """Check bounds=fixed_bounds() equals the default settings exactly."""
-    task = rollout.Task()
+    task = paper_task()
     default = tuning.tune_inprocess(task, tuning.TuningSettings(seed=5, **SMALL))
     explicit = tuning.tune_inprocess(task, tuning.TuningSettings(
         seed=5, bounds=bounds.fixed_bounds(), **SMALL))
@@ -121,8 +122,8 @@ def test_fixed_box_as_per_joint_bounds_gives_the_same_run():
 def test_tuning_at_bound_reports_hits():
     """Check SequentialTuning.at_bound is bound_hits of the tuned gains and intervals."""
     b = bounds.SearchBounds(kp=((0.0, 1e4), (0.0, 1e4)), kd=((0.0, 1e3), (0.0, 1.0)))
-    tun = tuning.tune_inprocess(rollout.Task(), tuning.TuningSettings(seed=0, bounds=b,
-                                                                      **SMALL))
+    tun = tuning.tune_inprocess(paper_task(), tuning.TuningSettings(seed=0, bounds=b,
+                                                                    **SMALL))
     gains = tun.summary()['gains']
     assert tun.at_bound() == bounds.bound_hits(gains, b)
     assert tun.at_bound(tolerance=0.4999) == bounds.bound_hits(gains, b, 0.4999)

@@ -20,9 +20,10 @@ from rosgraph_msgs.msg import Clock  # noqa: I100
 from mjopd_ros.cli import sim  # noqa: I100
 from mjopd_ros.client.worker import WorkerClient
 from mjopd_ros.core import gains
-from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.core.rollout import simulate
 from mjopd_ros.graph import bringup
 from mjopd_ros.interface.qos import reliable
+from mjopd_ros.robots.models import paper_task
 
 pytestmark = [pytest.mark.ros]
 
@@ -103,7 +104,7 @@ def test_sim_one_worker_root_namespace_sigint():
         client = ros.client('')
         kp, kd = gains.preset('zn-pd-paper')
         record = ros.wait(client.rollout_async(kp, kd, timeout=60.0), 70.0)
-        reference = simulate(Task(), kp, kd)
+        reference = simulate(paper_task(), kp, kd)
         assert record.ok
         assert np.array_equal(record.q, reference.q)
         assert np.array_equal(record.tau, reference.tau)
@@ -159,7 +160,7 @@ def test_sim_two_workers_isolated_clocks_child_exit_sigterm():
         # controller gets no joint_states until it leaves (docs/reliability.md; one fresh-
         # clone CI run timed out at 60 s): give the rollout the time a tuner's retry would.
         record = ros.wait(w1.rollout_async(kp, kd, timeout=150.0), 160.0)
-        reference = simulate(Task(), kp, kd)
+        reference = simulate(paper_task(), kp, kd)
         assert np.array_equal(record.q, reference.q)
         assert np.array_equal(record.tau, reference.tau)
     finally:

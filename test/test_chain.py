@@ -3,11 +3,12 @@
 import math
 
 from mjopd_ros.core import chain
-from mjopd_ros.core import robot as paper
 from mjopd_ros.robots.catalog import load_robot, SHIPPED
+from mjopd_ros.robots.models import paper_robot
 from mjopd_ros.robots.urdf import load_urdf
 from numba import njit
 import numpy as np
+import paper_oracle as paper
 import pinocchio
 import pytest
 
@@ -111,11 +112,12 @@ def test_forward_dynamics_subtracts_damping_and_friction(robot):
 def test_paper_arm_urdf_equals_section_3():
     robot = load_robot('paper_2dof')
     model, data = pin_model(robot)
-    arm = paper.RobotModel()
+    arm = paper.RobotModel()  # The closed form (the tests' oracle).
     rng = np.random.default_rng(11)
     assert robot.joints == paper.JOINT_NAMES
     assert robot.torque_limits == arm.torque_limits
-    assert robot.viscous == arm.viscous and robot.coulomb == (0.0, 0.0)
+    assert robot.viscous == arm.viscous and robot.coulomb == paper.COULOMB_DEFAULT
+    assert paper_robot().coulomb == (0.0, 0.0)  # The paper's model: viscous only.
     assert robot.default_start == (0.0, 0.0)
     assert robot.default_goal == (math.pi / 4, math.pi / 8)
     assert robot.default_duration == 2.0 and robot.payload_kg == 0.0
@@ -133,8 +135,8 @@ def test_paper_arm_urdf_equals_section_3():
         np.testing.assert_allclose(cqd, paper.coriolis_torque(arm, q, qd), rtol=0, atol=1e-12)
         tau = rng.uniform(-10, 10, 2)
         np.testing.assert_allclose(chain.forward_dynamics(robot, q, qd, tau),
-                                   paper.forward_dynamics(arm, q, qd, tau), rtol=1e-12,
-                                   atol=1e-12)
+                                   paper.forward_dynamics(paper.oracle_of(robot), q, qd, tau),
+                                   rtol=1e-12, atol=1e-12)
 
 
 @njit(cache=True)

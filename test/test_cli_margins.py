@@ -213,8 +213,6 @@ def test_text_output_is_a_table_of_every_joint(capsys):
     (['--payload', '1e9'], r'argument --payload: 1e9 is too large; expected'),
     (['--payload', 'heavy'], r"argument --payload: 'heavy' is not a number; expected"),
     (['--payload', '1,,2'], r"argument --payload: '' is not a number"),
-    (['--payload', '1'], r'argument --payload: paper_2dof has no tool point for a payload; '
-                         r'expected 0 kg'),
     (['--robot', 'ur5e', '--kp', '1e300,1,1,1,1,1', '--kd', '1,1,1,1,1,1'],
      r'argument --kp: kp of shoulder_pan_joint is 1e\+300; expected a gain from 0 to 1e\+12'),
     (['--robot', 'ur5e', '--kp', '1,2', '--kd', '1,2'],
@@ -244,8 +242,6 @@ def test_bad_input_is_one_line_naming_the_argument_and_exit_2(argv, match, capsy
 
 
 @pytest.mark.parametrize('argv, match', [
-    (['--payload', '1'], r'^argument --payload: paper_2dof has no tool point for a payload; '
-                         r'expected 0 kg$'),
     (['--robot', 'panda', '--kp', '1,1,1,1,1,1,1', '--kd', '1,1,1,1,1,1,1e13'],
      r'^argument --kd: kd of panda_joint7 is 1e\+13; expected a gain from 0 to 1e\+12$'),
 ])

@@ -12,11 +12,12 @@ import json
 from mjopd_ros.cli.zn import run_zn
 from mjopd_ros.core import gains as gains_mod
 from mjopd_ros.core.metrics import metrics
-from mjopd_ros.core.robot import JOINT_NAMES
-from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.core.paper import JOINT_NAMES
+from mjopd_ros.core.rollout import simulate
 from mjopd_ros.core.ziegler_nichols import zn_pid_gains
 from mjopd_ros.report.evaluate import tables_json
 from mjopd_ros.report.tables import column
+from mjopd_ros.robots.models import paper_task
 import numpy as np
 import pytest
 from test_bad_input import run_cli
@@ -72,7 +73,7 @@ def test_the_paper_arms_json_is_what_it_was(capsys):
     """The columns and tables as the command built them before it took any arm."""
     data = _json(['compare', *SMALL, '--json'], capsys)
     summary = _json(['tune', *SMALL, '--json'], capsys)
-    task = Task()
+    task = paper_task()
     zn = run_zn(task, type('Args', (), {'step': 0.001})(), gains_mod.preset('zn-pd-paper'))
     tuned = summary['gains']
     controllers = [
@@ -101,7 +102,7 @@ def test_pid_compares_zn_pid_with_a_pid_ga(capsys):
     labels = [c['label'] for c in data['columns']]
     assert labels == ['ours: paper ZN-PD gains', 'ours: our ZN-PID gains',
                       'ours: MJ-OPD (tuned)', 'ours: paper MJ-OPD gains']
-    task = Task()
+    task = paper_task()
     zn = data['zn']
     table = [zn_pid_gains(type('R', (), zn[j])) for j in JOINT_NAMES]
     zn_col = data['columns'][1]

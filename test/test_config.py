@@ -153,8 +153,8 @@ def test_plant_validate():
         plant.validate(dict(plant.defaults(), lockstep=1))
     with pytest.raises(ParameterError, match=r'^control_period must be at least 1 ns, got 1e-12$'):
         plant.validate(dict(plant.defaults(), control_period=1e-12))
-    with pytest.raises(ParameterError, match=r'^gravity must be a number'):
-        plant.validate(dict(plant.defaults(), gravity='g'))
+    with pytest.raises(ParameterError, match=r'^clock_period must be a number'):
+        plant.validate(dict(plant.defaults(), clock_period='g'))
 
 
 def test_trajectory_validate_and_check_change():

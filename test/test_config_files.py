@@ -52,7 +52,8 @@ def test_shipped_config_files_pass_the_check():
     assert [key for key, *_ in entries] == ['/**/trajectory_publisher', '/**/pd_controller',
                                             '/**/plant']
     plant = entries[2][2]
-    assert plant['link.m1'] == 23.902 and plant['substeps'] == 4 and plant['lockstep'] is True
+    assert plant['friction.viscous'] == [2.288, 0.175] and plant['substeps'] == 4
+    assert plant['lockstep'] is True
     assert entries[1][2]['gains.joint1.p'] == 8550.0
     check_params_file(SIM_YAML, params_file.NODE_SPECS)  # No tuner entry: nothing more.
     entries = check_params_file(TUNER_YAML, ['tuner'])
@@ -80,9 +81,9 @@ def test_the_tuner_file_lists_every_parameter_with_its_default():
 PLANT = '/**/plant:\n  ros__parameters:\n'
 BAD_FILES = [
     # unknown keys
-    (PLANT + '    link:\n      m3: 1.0\n', 'WORKERS',
-     r'^F: /\*\*/plant\.ros__parameters\.link\.m3: unknown parameter of plant '
-     r'\(did you mean link\.m2\?\)$'),
+    (PLANT + '    friction:\n      viscuos: [1.0, 1.0]\n', 'WORKERS',
+     r'^F: /\*\*/plant\.ros__parameters\.friction\.viscuos: unknown parameter of plant '
+     r'\(did you mean friction\.viscous\?\)$'),
     (PLANT + '    substep: 4\n', 'WORKERS',
      r'^F: /\*\*/plant\.ros__parameters\.substep: unknown parameter of plant'),
     ('/w0/pd_controller:\n  ros__parameters:\n    gains: {joint3: {p: 1.0}}\n', 'WORKERS',
@@ -108,8 +109,9 @@ BAD_FILES = [
      r'double, got True$'),
     (PLANT + '    substeps: 2.0\n', 'WORKERS',
      r'^F: /\*\*/plant\.ros__parameters\.substeps: must be an integer, got 2\.0$'),
-    (PLANT + '    link: {m1: -1}\n', 'WORKERS',
-     r'^F: /\*\*/plant\.ros__parameters\.link\.m1: must be positive, got -1\.0$'),
+    (PLANT + '    friction: {coulomb_velocity: -1}\n', 'WORKERS',
+     r'^F: /\*\*/plant\.ros__parameters\.friction\.coulomb_velocity: must be positive, '
+     r'got -1\.0$'),
     (PLANT + '    lockstep: 1\n', 'WORKERS',
      r'^F: /\*\*/plant\.ros__parameters\.lockstep: must be true or false, got 1$'),
     (PLANT + '    torque_limits: [150.0]\n', 'WORKERS',
@@ -133,9 +135,10 @@ BAD_FILES = [
      r'^F: /\*\*/plant\.ros__parameters\.torque_limits: a list of plain values is needed'),
     (PLANT + '    substeps:\n', 'WORKERS',
      r'^F: /\*\*/plant\.ros__parameters\.substeps: no value$'),
-    (PLANT + '    link.m1: 1\n    link: {m1: 2.0}\n', 'WORKERS',
-     r'^F: /\*\*/plant\.ros__parameters\.link\.m1: given twice with two types \(int, then '
-     r'float\); rcl keeps both and the node gets one of them by type, not by order$'),
+    (PLANT + '    friction.coulomb_velocity: 1\n    friction: {coulomb_velocity: 2.0}\n',
+     'WORKERS', r'^F: /\*\*/plant\.ros__parameters\.friction\.coulomb_velocity: given twice '
+     r'with two types \(int, then float\); rcl keeps both and the node gets one of them by '
+     r'type, not by order$'),
     (PLANT + '    substeps: 4\n    substeps: [5]\n', 'WORKERS',
      r'^F: /\*\*/plant\.ros__parameters\.substeps: given twice with two types \(int, then '
      r'list of int\)'),
@@ -306,7 +309,7 @@ def test_scalar_typing_equals_the_rcl_parser(tmp_path):
 
 
 # -- the CLIs refuse a bad --params-file before starting anything ---------------------------
-BAD_PLANT = PLANT + '    link:\n      m3: 1.0\n'
+BAD_PLANT = PLANT + '    friction:\n      viscuos: [1.0, 1.0]\n'
 
 
 def node_processes_with(text):
@@ -336,8 +339,9 @@ def test_cli_bad_params_file_exits_2_with_one_line(tmp_path, argv):
     prog = 'mjopd sim' if argv[0] == 'sim' else f'mjopd {argv[0]}'
     assert result.returncode == 2, result.stderr
     assert result.stderr.splitlines() == [
-        f'{prog}: error: argument --params-file: {path}: /**/plant.ros__parameters.link.m3: '
-        f'unknown parameter of plant (did you mean link.m2?)'], result.stderr
+        f'{prog}: error: argument --params-file: {path}: /**/plant.ros__parameters.'
+        f'friction.viscuos: unknown parameter of plant (did you mean friction.viscous?)'
+    ], result.stderr
     assert result.stdout == ''
     assert node_processes_with(path) == []
     assert not (tmp_path / 'runs').exists()
@@ -372,7 +376,7 @@ def test_cli_parsers_check_before_any_start(tmp_path, monkeypatch, capsys):
 
 # -- the nodes refuse what they do not declare ----------------------------------------------
 NODE_STARTS = [
-    ('plant', BAD_PLANT, [], 'plant: bad parameter link.m3: unknown parameter (known: '),
+    ('plant', BAD_PLANT, [], 'plant: bad parameter friction.viscuos: unknown parameter (known: '),
     ('plant', PLANT + '    foo: 1\n', [], 'plant: bad parameter foo: unknown parameter'),
     ('plant', PLANT + '    substeps: two\n', [],
      "plant: bad parameter substeps must be an integer, got 'two'"),

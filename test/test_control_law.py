@@ -11,9 +11,9 @@ recording exactly the commands of the definitions.
 from mjopd_ros.core import closed_loop, control_law, rollout
 from mjopd_ros.core.control_law import CONTROLLERS, GAIN_ROWS, PD, PID
 from mjopd_ros.core.gains import preset
-from mjopd_ros.core.rollout import for_robot, Task
+from mjopd_ros.core.rollout import for_robot
 from mjopd_ros.core.ziegler_nichols import holding_gains
-from mjopd_ros.robots.models import robot_model
+from mjopd_ros.robots.models import paper_task, robot_model
 import numpy as np
 import pytest
 
@@ -131,7 +131,7 @@ def test_the_table():
 def test_paper_rollout_records_the_pd_law():
     """Check the paper arm's kernel recorded exactly PD's commands (nothing saturated)."""
     kp, kd = preset('zn-pd-paper')
-    record = rollout.simulate(Task(), kp, kd)
+    record = rollout.simulate(paper_task(), kp, kd)
     assert np.all(np.abs(record.tau) < np.array([150.0, 15.0]))
     law = [PD.step((list(kp), list(kd)), [], record.q_des[k].tolist(), record.q[k].tolist(),
                    record.qd_des[k].tolist(), record.qd[k].tolist(), 0.001)
@@ -155,7 +155,7 @@ def test_chain_rollout_records_the_pd_law():
 
 def test_closed_loop_pid_records_the_pid_law():
     """Check the closed loop's PID commands are the definition's, step after step."""
-    task = Task()
+    task = paper_task()
     kp, kd = preset('zn-pd-paper')
     ki = [300.0, 20.0]
     gains = rollout.pid_gains(task, kp, kd, ki, [-2.0, -0.5], [2.0, 0.5])

@@ -16,11 +16,12 @@ import sys
 from mjopd_ros import cli
 from mjopd_ros.bag import BagRecorder
 from mjopd_ros.core.metrics import metrics, UNITS
-from mjopd_ros.core.robot import JOINT_NAMES
-from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.core.paper import JOINT_NAMES
+from mjopd_ros.core.rollout import simulate
 from mjopd_ros.report import evaluate
 from mjopd_ros.report.figures import figure_names
 from mjopd_ros.report.tables import PAPER
+from mjopd_ros.robots.models import paper_task
 import pytest
 from test_bag import MJ, small_tuning, write_run_bag, ZN
 
@@ -73,7 +74,7 @@ def test_json_metrics_equal_in_process_metrics(evaluated):
     for entry, (kp, kd) in zip(document['rollouts'], (ZN, MJ)):
         assert entry['gains'] == {'joint1': {'p': kp[0], 'd': kd[0]},
                                   'joint2': {'p': kp[1], 'd': kd[1]}}
-        assert entry['metrics'] == metrics(simulate(Task(), kp, kd))
+        assert entry['metrics'] == metrics(simulate(paper_task(), kp, kd))
         assert set(entry['metrics']['joint1']) == set(UNITS) | {'cost_terms'}
         assert entry['status'] == 'completed' and entry['executed'] == 'match'
 
@@ -158,8 +159,8 @@ def test_recover_option(tmp_path, capsys):
 
 def test_a_run_without_comparison_rollouts_still_reports(tmp_path, capsys):
     path = tmp_path / 'bag'
-    with BagRecorder(path, {'task': Task()}) as recorder:
-        small_tuning(Task(), recorder, 1, population=3, generations=2)
+    with BagRecorder(path, {'task': paper_task()}) as recorder:
+        small_tuning(paper_task(), recorder, 1, population=3, generations=2)
     assert cli.main(['evaluate', str(path), '--json']) == 0
     assert json.loads(capsys.readouterr().out) == {'rollouts': [], 'candidates': 1 + 2 * 5}
     text = (tmp_path / 'report' / 'report.md').read_text()

@@ -41,10 +41,11 @@ from sensor_msgs.msg import JointState  # noqa: I100
 from mjopd_ros.bag import BagError, read_run, recover  # noqa: I100
 from mjopd_ros.client.worker import RolloutError, WorkerClient
 from mjopd_ros.core import gains
-from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.core.rollout import simulate
 from mjopd_ros.graph.bringup import child_environment, GraphBringup
 from mjopd_ros.interface.names import stamp_ns
 from mjopd_ros.interface.qos import reliable
+from mjopd_ros.robots.models import paper_task
 from mjopd_ros.tuner.run import run_tuner
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -187,7 +188,7 @@ def test_a_restarted_controller_does_not_join_the_rollout_in_progress(sim, ros):
     assert ros.spin_until(future.done, 90.0), sim.log()[-4000:]
     assert future.exception() is None, (future.exception(), sim.log()[-4000:])
     record = future.result()
-    reference = simulate(Task(duration=0.5), kp, kd)
+    reference = simulate(paper_task(duration=0.5), kp, kd)
     assert np.array_equal(record.q, reference.q)
     assert np.array_equal(record.tau, reference.tau)
 
@@ -226,7 +227,7 @@ def test_sigkill_of_a_worker_node_mid_rollout_gives_the_undisturbed_result(
     kp, kd = gains.preset('zn-pd-paper')
     client = ros.client('/w0')
     record = ros.wait(client.rollout_async(kp, kd, timeout=60.0), 90.0)
-    reference = simulate(Task(duration=0.5), kp, kd)
+    reference = simulate(paper_task(duration=0.5), kp, kd)
     assert np.array_equal(record.q, reference.q)
     assert np.array_equal(record.tau, reference.tau)
 
@@ -434,7 +435,7 @@ def test_a_restarted_worker_repeating_a_start_stamp_gets_its_own_record(ros, tmp
         second_gains = gains.preset('mj-opd-paper')
         second = ros.wait(client.rollout_async(*second_gains, timeout=60.0), 70.0)
         assert client.last_start_ns == first_start  # The stamp repeats ...
-        reference = simulate(Task(), *second_gains)  # ... the record does not.
+        reference = simulate(paper_task(), *second_gains)  # ... the record does not.
         assert np.array_equal(second.q, reference.q)
         assert np.array_equal(second.tau, reference.tau)
         assert not np.array_equal(second.tau, first.tau)

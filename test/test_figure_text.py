@@ -9,9 +9,10 @@ for the Panda's 7; matplotlib's window extents of the visible tick labels of eve
 from types import SimpleNamespace
 
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.report import figures
 from mjopd_ros.report.tables import LABELS
+from mjopd_ros.robots.models import paper_robot
 import numpy as np
 import pytest
 
@@ -91,12 +92,11 @@ def test_no_tick_labels_overlap(tmp_path, joints):
 
 @pytest.mark.parametrize('name', ['paper_2dof', 'panda'])
 def test_no_tick_labels_overlap_in_the_motion_figure(tmp_path, name):
-    from mjopd_ros.core.robot import RobotModel
     from mjopd_ros.core.rollout import for_robot, simulate
     from mjopd_ros.report import motion
     from mjopd_ros.robots.catalog import load_robot
 
-    task = for_robot(RobotModel() if name == 'paper_2dof' else load_robot(name), duration=0.3)
+    task = for_robot(paper_robot() if name == 'paper_2dof' else load_robot(name), duration=0.3)
     n = len(task.start)
     record = simulate(task, [2000.0] * n, [50.0] * n)
     kinematics, tool, _ = motion.motion_source(task.robot, task.joints)

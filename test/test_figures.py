@@ -10,15 +10,16 @@ import math
 
 from matplotlib.image import imread
 from mjopd_ros.core import gains
-from mjopd_ros.core.robot import JOINT_NAMES
-from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.core.paper import JOINT_NAMES
+from mjopd_ros.core.rollout import simulate
 from mjopd_ros.report import figures
 from mjopd_ros.report.tables import LABELS
+from mjopd_ros.robots.models import paper_task
 import numpy as np
 import pytest
 
 PNG = b'\x89PNG\r\n\x1a\n'
-TASK = Task(duration=0.3)
+TASK = paper_task(duration=0.3)
 
 
 @pytest.fixture(scope='module')

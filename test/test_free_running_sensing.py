@@ -17,10 +17,10 @@ from mjopd_ros.config import robot as robot_config
 from mjopd_ros.config.plant import plant_config, robot_defaults
 from mjopd_ros.core import closed_loop, control_law
 from mjopd_ros.core.gains import preset as gains_preset
-from mjopd_ros.core.rollout import for_robot, Task
+from mjopd_ros.core.rollout import for_robot
 from mjopd_ros.core.sensing import Sensing
 from mjopd_ros.core.ziegler_nichols import holding_gains
-from mjopd_ros.robots.models import robot_model
+from mjopd_ros.robots.models import paper_task, robot_model
 from mjopd_ros.ros.arm import SimulatedArm
 import numpy as np
 import pytest
@@ -32,7 +32,7 @@ SEED = 11
 
 def _task(robot, sensing=SENSED, seed=SEED):
     if robot == 'paper_2dof':
-        return Task(sensing=sensing, seed=seed, duration=0.3)
+        return paper_task(sensing=sensing, seed=seed, duration=0.3)
     return replace(for_robot(robot_model(robot), duration=0.3), sensing=sensing, seed=seed)
 
 

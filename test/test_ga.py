@@ -8,11 +8,13 @@ seeded generator over many draws; a crafted population is installed with
 :meth:`~mjopd_ros.core.ga.GeneticSolver.restore`.
 """
 
+from dataclasses import replace
 import json
 import math
 
-from mjopd_ros.core import ga, objective, robot, rollout
+from mjopd_ros.core import ga, objective, rollout
 from mjopd_ros.core.gains import preset
+from mjopd_ros.robots.models import paper_robot, paper_task
 import numpy as np
 import pytest
 
@@ -226,8 +228,8 @@ def test_state_restore_mid_run_gives_same_result(stop_after):
 
 def test_diverged_rollout_gets_zero_probability():
     """Check a diverged rollout's cost (inf) gets zero selection probability."""
-    reference = rollout.simulate(rollout.Task(), *preset('zn-pd-paper'))
-    unlimited = rollout.Task(robot=robot.RobotModel(torque_limits=(1e9, 1e9)))
+    reference = rollout.simulate(paper_task(), *preset('zn-pd-paper'))
+    unlimited = rollout.Task(robot=replace(paper_robot(), torque_limits=(1e9, 1e9)))
     diverged = rollout.simulate(unlimited, (1e4, 1e4), (1e3, 1e3))
     assert diverged.diverged
     obj = objective.Objective.from_reference_record(reference)

@@ -14,14 +14,14 @@ import tempfile
 from hypothesis import given, HealthCheck, settings
 from hypothesis import strategies as st
 from mjopd_ros import cli
-from mjopd_ros.core.rollout import Task
+from mjopd_ros.robots.models import paper_task
 import pytest
 from test_bag import ERROR_CASES, write_run_bag
 import yaml
 
 pytestmark = [pytest.mark.slow]
 
-SMALL_TASK = Task(duration=0.02)
+SMALL_TASK = paper_task(duration=0.02)
 
 
 @pytest.mark.parametrize('make, expected', [c[1:] for c in ERROR_CASES],

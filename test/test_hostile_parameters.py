@@ -30,8 +30,9 @@ from mjopd_ros.config.controller import ff_parameter_names, gain_parameter_names
 from mjopd_ros.config.controller import pid_parameter_names
 from mjopd_ros.config.values import to_float, to_float_list
 from mjopd_ros.core import gains as core_gains
-from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.core.rollout import simulate
 from mjopd_ros.interface.names import DEFAULT_JOINTS
+from mjopd_ros.robots.models import paper_task
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -209,7 +210,7 @@ def test_after_the_barrage_a_known_rollout_matches_core(graph, ros_node, client)
     client._task = None  # The publisher parameters changed behind the client.
     kp, kd = core_gains.preset('mj-opd-paper')
     record = ros_node.wait(client.rollout_async(kp, kd, timeout=60.0), 70.0)
-    reference = simulate(Task(), kp, kd)
+    reference = simulate(paper_task(), kp, kd)
     assert record.status == reference.status == 'completed', record.reason
     for name in ('q', 'qd', 'tau', 'q_des', 'qd_des'):
         assert np.array_equal(getattr(record, name), getattr(reference, name)), name

@@ -24,9 +24,10 @@ import pytest
 from sensor_msgs.msg import JointState  # noqa: I100
 
 from mjopd_ros.core import gains as core_gains  # noqa: I100
-from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.core.rollout import simulate
 from mjopd_ros.interface.names import DEFAULT_JOINTS, set_stamp, stamp_ns
 from mjopd_ros.interface.qos import reliable
+from mjopd_ros.robots.models import paper_task
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -83,7 +84,7 @@ def assert_next_rollout_exact(ros, graph, label):  # noqa: F811
     assert not dead, dead
     client = ros.client('')
     record = ros.wait(client.rollout_async(KP, KD, timeout=60.0), 70.0)
-    assert_exact(record, simulate(Task(), KP, KD), f'after {label}')
+    assert_exact(record, simulate(paper_task(), KP, KD), f'after {label}')
 
 
 class FrozenController:
@@ -154,7 +155,7 @@ def test_stale_and_future_commands_are_ignored(graph, ros_node, wire):  # noqa: 
         assert wire.latest_ns == start_ns  # The plant did not move on any of them.
         assert not future.done()
     record = ros_node.wait(future, 60.0)  # The thawed controller drives it to the end.
-    assert_exact(record, simulate(Task(), KP, KD), 'stale/future commands')
+    assert_exact(record, simulate(paper_task(), KP, KD), 'stale/future commands')
     log = graph.log_path.read_text()
     assert 'future joint_commands' in log
 
@@ -180,7 +181,7 @@ def test_malformed_states_are_dropped_by_the_controller(graph, ros_node, wire): 
                 wire.state_pub.publish(make(stamp))
     # Whatever of the garbage the frozen controller still takes, it drops.
     record = ros_node.wait(future, 60.0)
-    assert_exact(record, simulate(Task(), KP, KD), 'malformed joint_states')
+    assert_exact(record, simulate(paper_task(), KP, KD), 'malformed joint_states')
     for make in BAD_STATES.values():  # And with the controller running.
         wire.state_pub.publish(make(wire.latest_ns))
     log_has = lambda: 'dropped joint state' in graph.log_path.read_text()  # noqa: E731
@@ -199,4 +200,4 @@ def test_future_state_does_not_stall_the_controller(graph, ros_node, wire):  # n
     ahead = start_ns + 1500 * DT_NS
     wire.state_pub.publish(message(ahead, JOINTS, (0.1, 0.1), (0.0, 0.0)))
     record = ros_node.wait(future, 30.0)
-    assert_exact(record, simulate(Task(), KP, KD), 'future joint_states')
+    assert_exact(record, simulate(paper_task(), KP, KD), 'future joint_states')

@@ -3,7 +3,7 @@
 import subprocess
 import sys
 
-from mjopd_ros.core import robot
+from mjopd_ros.core import paper
 from mjopd_ros.core import rollout
 from mjopd_ros.interface import names
 import pytest
@@ -17,7 +17,7 @@ def test_names_import_no_rclpy():
 
 
 def test_one_definition_of_the_joints_and_record_states():
-    assert names.DEFAULT_JOINTS is robot.JOINT_NAMES
+    assert names.DEFAULT_JOINTS is paper.JOINT_NAMES
     assert (names.COMPLETED, names.DIVERGED, names.FAILED) == (
         rollout.COMPLETED, rollout.DIVERGED, rollout.FAILED)
     assert names.TERMINAL == ('completed', 'diverged', 'failed', 'aborted')

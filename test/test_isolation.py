@@ -32,8 +32,9 @@ from rosgraph_msgs.msg import Clock
 from mjopd_ros.bench.soak import GAIN_SETS, record_differences  # noqa: I100
 from mjopd_ros.bench.soak import WORKER_TOPICS
 from mjopd_ros.client.worker import WorkerClient
-from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.core.rollout import simulate
 from mjopd_ros.graph.bringup import GraphBringup
+from mjopd_ros.robots.models import paper_task
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -206,7 +207,7 @@ def test_each_domain_sees_only_its_own_nodes(domains):
 
 def test_concurrent_rollouts_with_separate_clocks(domains):
     (_, view_a), (_, view_b) = domains['a'], domains['b']
-    task = Task()
+    task = paper_task()
     # Two rollouts first in A only, so that A's sim time runs 6 s ahead of B's.
     client_a = view_a.client('')
     for _ in range(2):

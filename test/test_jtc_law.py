@@ -11,9 +11,9 @@ and ``i = 0`` giving today's PD records byte for byte.
 
 import math
 
-from mjopd_ros.core.rollout import for_robot, simulate, Task
+from mjopd_ros.core.rollout import for_robot, simulate
 from mjopd_ros.core.ziegler_nichols import holding_gains
-from mjopd_ros.robots.models import robot_model
+from mjopd_ros.robots.models import paper_task, robot_model
 import numpy as np
 import pytest
 
@@ -99,7 +99,7 @@ def _check_same(record, commands, limits, exact):
 
 
 def test_the_paper_arms_pd_is_the_jtc_law_sample_by_sample():
-    task = Task()
+    task = paper_task()
     kp, kd = (5611.43, 1495.46), (969.85, 424.93)
     record = simulate(task, kp, kd)
     commands = jtc_commands(record, kp, kd, limits=task.robot.torque_limits)
@@ -109,7 +109,7 @@ def test_the_paper_arms_pd_is_the_jtc_law_sample_by_sample():
 @pytest.mark.parametrize('robot', ['paper', 'ur5e'])
 def test_pid_is_the_jtc_law_sample_by_sample(robot):
     if robot == 'paper':
-        task = Task()
+        task = paper_task()
         kp, kd = np.array([5611.43, 1495.46]), np.array([969.85, 424.93])
         ki = np.array([20000.0, 4000.0])
         low, high = np.array([-20.0, -1.0]), np.array([25.0, 2.0])
@@ -143,7 +143,7 @@ def _integral_formula(errors, ki, dt, low, high):
 def test_integral_accumulates_and_stops_at_each_clamp(sign, clamp):
     """A constant set point the arm sags from under gravity: e keeps one sign."""
     point = (sign * math.pi / 4, sign * math.pi / 8)
-    task = Task(start=point, goal=point)
+    task = paper_task(start=point, goal=point)
     kp, kd = np.array([1000.0, 100.0]), np.array([50.0, 5.0])
     ki = np.array([500.0, 100.0])
     low, high = np.array([-3.0, -0.4]), np.array([3.0, 0.4])
@@ -186,7 +186,7 @@ def test_jtc_pid_clamps_on_a_constructed_error_sequence():
 # -- i = 0 is today's PD ---------------------------------------------------------------------
 @pytest.mark.parametrize('robot', ['paper', 'ur5e'])
 def test_zero_ki_gives_todays_records_byte_for_byte(robot):
-    task = Task() if robot == 'paper' else for_robot(robot_model('ur5e'))
+    task = paper_task() if robot == 'paper' else for_robot(robot_model('ur5e'))
     n = len(task.joints)
     kp, kd = ((5611.43, 1495.46), (969.85, 424.93)) if robot == 'paper' \
         else holding_gains(task)

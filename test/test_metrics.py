@@ -10,6 +10,7 @@ import math
 
 from mjopd_ros.core import metrics, rollout
 from mjopd_ros.core.gains import preset
+from mjopd_ros.robots.models import paper_task
 import numpy as np
 import pytest
 
@@ -89,7 +90,7 @@ def test_metrics_of_diverged_record_use_its_samples():
 
 def test_metrics_of_a_rollout_are_consistent_with_its_cost_terms():
     """Check jerk_total and torque_total equal the J and T terms on a real rollout."""
-    record = rollout.simulate(rollout.Task(), *preset('zn-pd-paper'))
+    record = rollout.simulate(paper_task(), *preset('zn-pd-paper'))
     out = metrics.metrics(record)
     for name in ('joint1', 'joint2'):
         values = out[name]

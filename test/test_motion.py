@@ -12,10 +12,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from mjopd_ros.core.robot import RobotModel  # noqa: I100
-from mjopd_ros.core.rollout import for_robot, RolloutRecord, simulate
+from mjopd_ros.core.rollout import for_robot, RolloutRecord, simulate  # noqa: I100
 from mjopd_ros.report import evaluate, motion
 from mjopd_ros.robots.catalog import load_robot
+from mjopd_ros.robots.models import paper_robot
 
 PNG = b'\x89PNG\r\n\x1a\n'
 GAINS = {'paper_2dof': ([200.0, 50.0], [20.0, 5.0]), 'panda': ([200.0] * 7, [20.0] * 7),
@@ -24,7 +24,7 @@ GAINS = {'paper_2dof': ([200.0, 50.0], [20.0, 5.0]), 'panda': ([200.0] * 7, [20.
 
 
 def _robot(name):
-    return RobotModel() if name == 'paper_2dof' else load_robot(name)
+    return paper_robot() if name == 'paper_2dof' else load_robot(name)
 
 
 def _task(name):

@@ -18,9 +18,10 @@ from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
 
 from mjopd_ros.core import gains  # noqa: I100
-from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.core.rollout import simulate
 from mjopd_ros.interface.names import BURST_DEPTH, format_ns, stamp_ns
 from mjopd_ros.interface.qos import reliable
+from mjopd_ros.robots.models import paper_task
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -35,7 +36,7 @@ def random_stable_gains(seed=20240611):
     while True:
         kp = (float(rng.uniform(1000, 9000)), float(rng.uniform(50, 1500)))
         kd = (float(rng.uniform(100, 900)), float(rng.uniform(5, 400)))
-        if simulate(Task(), kp, kd).ok:
+        if simulate(paper_task(), kp, kd).ok:
             return kp, kd
 
 
@@ -107,7 +108,7 @@ def assert_states_match(recorder, start_ns, reference, label):
 @pytest.mark.parametrize('case', sorted(GAIN_CASES))
 def test_rollout_matches_core(ros_node, recorders, case):  # noqa: F811
     kp, kd = GAIN_CASES[case]
-    reference = simulate(Task(), kp, kd)
+    reference = simulate(paper_task(), kp, kd)
     client = ros_node.client('/w0')
     record = ros_node.wait(client.rollout_async(kp, kd, timeout=60.0), 70.0)
     assert record.ok
@@ -143,7 +144,7 @@ def test_integer_and_double_gains_change_the_next_rollout(ros_node, recorders): 
     assert _get_gains(ros_node, controller) == [5000, 900.5, 700, 120.25]
     client = ros_node.client('/w0')
     record = ros_node.wait(client.rollout_async(timeout=60.0), 70.0)  # gains as set above
-    reference = simulate(Task(), (5000.0, 900.5), (700.0, 120.25))
+    reference = simulate(paper_task(), (5000.0, 900.5), (700.0, 120.25))
     assert_matches(record, reference, 'integer/double gains')
     assert_states_match(recorders['/w0'], client.last_start_ns, reference, 'int/double')
 
@@ -174,7 +175,7 @@ def test_rejected_gains_leave_the_gains_in_use(ros_node):  # noqa: F811
             assert name in result.reason, (label, result.reason)
     assert _get_gains(ros_node, controller) == before
     record = ros_node.wait(client.rollout_async(timeout=60.0), 70.0)
-    assert_matches(record, simulate(Task(), kp, kd), 'after rejections')
+    assert_matches(record, simulate(paper_task(), kp, kd), 'after rejections')
 
 
 def test_two_workers_at_once_match_their_own_reference(ros_node, recorders):  # noqa: F811
@@ -183,7 +184,7 @@ def test_two_workers_at_once_match_their_own_reference(ros_node, recorders):  # 
                for ns in cases}
     for ns, future in futures.items():
         record = ros_node.wait(future, 100.0)
-        reference = simulate(Task(), *cases[ns])
+        reference = simulate(paper_task(), *cases[ns])
         assert_matches(record, reference, ns)
         assert_states_match(recorders[ns], ros_node.client(ns).last_start_ns, reference, ns)
 
@@ -194,7 +195,7 @@ def test_back_to_back_and_reset_mid_rollout(ros_node, recorders):  # noqa: F811
     starts = []
     for case in ('zn-pd-paper', 'mj-opd-paper', 'random-stable'):
         record = ros_node.wait(client.rollout_async(*GAIN_CASES[case]), 70.0)
-        assert_matches(record, simulate(Task(), *GAIN_CASES[case]), f'back-to-back {case}')
+        assert_matches(record, simulate(paper_task(), *GAIN_CASES[case]), f'back-to-back {case}')
         starts.append(client.last_start_ns)
     assert starts == sorted(starts) and len(set(starts)) == 3
 
@@ -230,14 +231,14 @@ def test_back_to_back_and_reset_mid_rollout(ros_node, recorders):  # noqa: F811
     assert aborted.status == 'failed' and 'aborted' in aborted.reason
     partial = aborted.q.shape[0]
     assert 1 <= partial < 20001
-    reference = simulate(Task(duration=20.0), kp, kd)
+    reference = simulate(paper_task(duration=20.0), kp, kd)
     assert max_diff(aborted.q, reference.q[:partial]) <= TOLERANCE
     assert max_diff(aborted.tau, reference.tau[:partial]) <= TOLERANCE
 
     # The rollout right after the reset is clean: nothing of the aborted one leaks in.
     kp2, kd2 = GAIN_CASES['mj-opd-paper']
     record = ros_node.wait(client.rollout_async(kp2, kd2, timeout=60.0), 70.0)
-    reference2 = simulate(Task(), kp2, kd2)
+    reference2 = simulate(paper_task(), kp2, kd2)
     assert_matches(record, reference2, 'after reset')
     assert_states_match(recorder, client.last_start_ns, reference2, 'after reset')
 
@@ -259,7 +260,7 @@ def test_start_refused_while_running(ros_node):  # noqa: F811
 
 def test_task_parameters_change_the_plan(ros_node):  # noqa: F811
     client = ros_node.client('/w1')
-    task = Task(start=(0.1, -0.2), goal=(0.5, 0.3), duration=1.0)
+    task = paper_task(start=(0.1, -0.2), goal=(0.5, 0.3), duration=1.0)
     ros_node.wait(client.set_task_parameters_async(start=task.start, goal=task.goal,
                                                    duration=task.duration), 30.0)
     try:
@@ -273,7 +274,7 @@ def test_task_parameters_change_the_plan(ros_node):  # noqa: F811
         answer = ros_node.wait(client.start_async(), 30.0)
         assert not answer.success and 'invalid plan' in answer.message
     finally:
-        default = Task()
+        default = paper_task()
         ros_node.wait(client.set_task_parameters_async(start=default.start, goal=default.goal,
                                                        duration=default.duration), 30.0)
 

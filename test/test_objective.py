@@ -12,6 +12,7 @@ import math
 
 from mjopd_ros.core import objective, rollout
 from mjopd_ros.core.gains import preset
+from mjopd_ros.robots.models import paper_task
 import numpy as np
 import pytest
 
@@ -101,7 +102,7 @@ def test_normalization_reference_divides_by_reference_terms():
 
 def test_reference_rollout_costs_sum_of_weights():
     """Check the reference rollout itself costs alpha+beta+gamma+delta = 11.11 per joint."""
-    record = rollout.simulate(rollout.Task(), *preset('zn-pd-paper'))
+    record = rollout.simulate(paper_task(), *preset('zn-pd-paper'))
     obj = objective.Objective.from_reference_record(record)
     assert obj.normalization == 'reference'
     for joint in (0, 1):

@@ -8,18 +8,18 @@ import time
 
 from mjopd_ros.core.objective import cost_terms
 from mjopd_ros.core.parallel import auto_jobs, RolloutPool
-from mjopd_ros.core.rollout import for_robot, simulate, Task
+from mjopd_ros.core.rollout import for_robot, simulate
 from mjopd_ros.core.sensing import preset
 from mjopd_ros.core.tuning import tune_inprocess, TuningSettings
 from mjopd_ros.core.ziegler_nichols import holding_gains
-from mjopd_ros.robots.models import robot_model
+from mjopd_ros.robots.models import paper_task, robot_model
 import numpy as np
 import pytest
 from tuner_fixtures import alive
 
 
 def test_robust_pid_tuning_with_two_jobs_equals_the_serial_run():
-    task = Task(duration=0.3, sensing=preset('typical'))
+    task = paper_task(duration=0.3, sensing=preset('typical'))
     settings = TuningSettings(population=4, generations=2, robust_samples=3,
                               controller='pid', i_clamp=(150.0, 15.0),
                               bounds=None)
@@ -41,7 +41,7 @@ def test_pool_records_equal_simulate_for_a_urdf_arm():
 
 
 def test_pool_outcomes_are_the_status_and_terms_of_simulate():
-    task = Task(duration=0.2)
+    task = paper_task(duration=0.2)
     jobs = [(0, (5000.0, 5000.0), (300.0, 30.0), None), (0, (50.0, 5.0), (1.0, 0.1), None)]
     with RolloutPool([task], 2) as pool:
         outcomes, terms = pool.outcomes(jobs)
@@ -57,7 +57,7 @@ def test_pool_outcomes_are_the_status_and_terms_of_simulate():
 @pytest.mark.parametrize('jobs', [0, 1, 33, True, 2.0])
 def test_bad_job_counts_name_themselves(jobs):
     with pytest.raises(ValueError, match=r'jobs must be an integer from 2 to 32'):
-        RolloutPool([Task()], jobs)
+        RolloutPool([paper_task()], jobs)
 
 
 def test_auto_jobs_is_one_per_core_for_robust_tuning_only():

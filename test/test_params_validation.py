@@ -20,6 +20,7 @@ from mjopd_ros.config import trajectory as trajectory_publisher
 from mjopd_ros.config import values
 from mjopd_ros.graph import bringup
 from mjopd_ros.interface import names
+from mjopd_ros.robots.models import paper_robot
 from mjopd_ros.ros import parameters
 
 
@@ -91,13 +92,13 @@ def _plant_values(**changes):
 def test_plant_config_defaults_pack_the_core_model():
     config = plant.plant_config(_plant_values())
     assert config.dt_ns == 1_000_000 and config.substeps == 4
-    assert config.robot == plant.robot_model.RobotModel()
+    assert plant.robot_signature(config) == plant.robot_signature(
+        plant.PlantConfig((), (), 0.0, 0, 1, 1, paper_robot()))
 
 
 @pytest.mark.parametrize('name, value, match', [
-    ('link.m1', -1.0, 'link.m1 must be positive'),
-    ('link.i2', 0.0, 'link.i2 must be positive'),
-    ('link.lc1', -0.1, 'link.lc1 must be >= 0'),
+    ('friction.coulomb_velocity', 0.0, 'friction.coulomb_velocity must be positive'),
+    ('payload_kg', -1.0, 'payload_kg must be >= 0'),
     ('control_period', 0.0, 'control_period must be positive'),
     ('control_period', 1e-12, 'control_period must be at least 1 ns'),
     ('substeps', 0, 'substeps must be >= 1'),
@@ -134,10 +135,10 @@ def test_stamps_and_start_message():
 
 
 BAD_STARTS = [
-    ('plant', ['-p', 'link.m1:=-1.0'], 'link.m1'),
+    ('plant', ['-p', 'friction.coulomb_velocity:=-1.0'], 'friction.coulomb_velocity'),
     ('plant', ['-p', 'control_period:=0.0'], 'control_period'),
     ('plant', ['-p', 'joints:=[joint1]'], 'joints'),
-    ('plant', ['-p', 'link.m3:=1.0'], 'link.m3'),
+    ('plant', ['-p', 'link.m1:=1.0'], 'link.m1'),
     ('plant', ['-p', 'substeps:=two'], 'substeps'),
     ('pd_controller', ['-p', 'gains.joint1.p:=-5.0'], 'gains.joint1.p'),
     ('pd_controller', ['-p', 'gains.joint3.p:=5.0'], 'gains.joint3.p'),

@@ -12,8 +12,8 @@ import itertools
 from mjopd_ros.core.gains import preset
 from mjopd_ros.core.joints import reorder_joints
 from mjopd_ros.core.record import build_record
-from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.rollout import COMPLETED, DIVERGED, FAILED, simulate, Task
+from mjopd_ros.robots.models import paper_robot, paper_task
 import numpy as np
 import pytest
 
@@ -76,21 +76,22 @@ def _assert_same_record(rebuilt, expected):
 
 
 @pytest.mark.parametrize('gains, limits, status', [
-    (preset('zn-pd-paper'), RobotModel().torque_limits, COMPLETED),
-    (preset('mj-opd-paper'), RobotModel().torque_limits, COMPLETED),  # chatters at the limits
+    (preset('zn-pd-paper'), paper_robot().torque_limits, COMPLETED),
+    (preset('mj-opd-paper'), paper_robot().torque_limits, COMPLETED),  # chatters at the limits
     (((1e4, 1e4), (1e3, 1e3)), (1e9, 1e9), DIVERGED)])
 def test_build_record_equals_simulate(gains, limits, status):
-    task = Task(duration=0.3, robot=RobotModel(torque_limits=limits))
+    task = Task(duration=0.3, robot=dataclasses.replace(paper_robot(), torque_limits=limits))
     expected = simulate(task, *gains)
     assert expected.status == status
     assert (status == COMPLETED) == (expected.q.shape[0] == task.trajectory.n_samples)
     rebuilt = build_record(task.trajectory, task.robot.torque_limits, expected.q, expected.qd,
-                           expected.q_des, expected.qd_des, expected.tau, expected.status)
+                           expected.q_des, expected.qd_des, expected.tau, expected.status,
+                           task.joints)
     _assert_same_record(rebuilt, expected)
 
 
 def test_build_record_saturates_and_fails_other_statuses():
-    task = Task(duration=0.05)
+    task = paper_task(duration=0.05)
     traj = task.trajectory
     count = 10
     limits = np.asarray(task.robot.torque_limits, dtype=float)

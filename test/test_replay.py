@@ -18,9 +18,9 @@ import time
 from mjopd_ros import bag
 from mjopd_ros.core.metrics import metrics
 from mjopd_ros.core.record import build_record
-from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.rollout import simulate, Task
 from mjopd_ros.core.sensing import preset
+from mjopd_ros.robots.models import paper_robot, paper_task
 from mjopd_ros.tuner.streams import synthesized_streams
 import numpy as np
 import pytest
@@ -30,12 +30,12 @@ pytestmark = pytest.mark.ros
 
 # Without saturation the paper's MJ-OPD gains diverge on this plant within a few samples,
 # so this short task has one completed and two diverged rollouts.
-TASK = Task(duration=0.5, robot=RobotModel(torque_limits=(1e5, 1e5)))
+TASK = Task(duration=0.5, robot=replace(paper_robot(), torque_limits=(1e5, 1e5)))
 EVALUATOR_ARGS = ['-p', 'duration:=0.5', '-p', 'torque_limits:=[100000.0, 100000.0]']
 # Sensing on (docs/design.md section 7): the typical preset with position noise, the paper's
 # limits.
-SENSED_TASK = Task(duration=0.5, seed=4,
-                   sensing=replace(preset('typical'), position_noise=1e-5))
+SENSED_TASK = paper_task(duration=0.5, seed=4,
+                         sensing=replace(preset('typical'), position_noise=1e-5))
 SENSED_ARGS = ['-p', 'duration:=0.5', '-p', 'sensing.seed:=4'] + [
     arg for name, value in SENSED_TASK.sensing.as_dict().items()
     for arg in ('-p', f'sensing.{name}:={value}')]
@@ -407,7 +407,7 @@ def test_the_evaluator_takes_the_robot_as_the_worker_nodes_do():
 
     joints, limits, trajectory = _evaluator([])
     assert (joints, limits) == (['joint1', 'joint2'], [150.0, 15.0])
-    paper = Task().trajectory
+    paper = paper_task().trajectory
     assert np.array_equal(trajectory.jerk, paper.jerk) and trajectory.n_samples == 2001
     ur5e = robot_model('ur5e')
     task = for_robot(ur5e)

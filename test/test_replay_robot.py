@@ -13,12 +13,11 @@ import time
 
 from mjopd_ros import bag  # noqa: I100
 from mjopd_ros.bag import tf
-from mjopd_ros.config.robot import paper_description
-from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.rollout import for_robot
 from mjopd_ros.replay import robot_description
-from mjopd_ros.robots.catalog import load_robot
+from mjopd_ros.robots.catalog import load_robot, shipped_text
 from mjopd_ros.robots.kinematics import Kinematics
+from mjopd_ros.robots.models import paper_robot
 import pytest
 from test_bag import write_run_bag
 
@@ -26,9 +25,9 @@ from test_bag import write_run_bag
 def _bag(path, robot, with_topic):
     task = for_robot(robot, duration=0.3)
     recorder = bag.BagRecorder(path, {'task': task})
-    urdf = paper_description() if isinstance(robot, RobotModel) else robot.urdf
+    urdf = robot.urdf
     if with_topic:
-        joints = ('joint1', 'joint2') if isinstance(robot, RobotModel) else task.joints
+        joints = task.joints
         tf.write_robot(recorder, Kinematics(urdf, joints), urdf, 0)
     recorder.close()
     return urdf
@@ -37,7 +36,7 @@ def _bag(path, robot, with_topic):
 @pytest.mark.parametrize('name, with_topic', [('ur5e', True), ('ur5e', False),
                                               ('paper_2dof', False), ('panda', True)])
 def test_the_description_comes_from_the_bag_or_its_settings(tmp_path, name, with_topic):
-    robot = RobotModel() if name == 'paper_2dof' else load_robot(name)
+    robot = paper_robot() if name == 'paper_2dof' else load_robot(name)
     urdf = _bag(tmp_path / 'bag', robot, with_topic)
     with bag.BagReader(tmp_path / 'bag') as reader:
         assert (tf.ROBOT_DESCRIPTION_TOPIC in reader.topics) == with_topic
@@ -99,5 +98,5 @@ def test_replay_republishes_robot_description(tmp_path):
     finally:
         listener.close()
     # A transient-local request matches only a transient-local publisher: it is latched.
-    assert received == [paper_description()]
+    assert received == [shipped_text('paper_2dof')]
     assert 'of 2 rollouts' in done.stderr

@@ -8,7 +8,7 @@ without a rollout; the tables are parsed back from the Markdown.
 from types import SimpleNamespace
 
 from mjopd_ros.core.metrics import UNITS
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.report import claims
 from mjopd_ros.report import run as run_report
 from mjopd_ros.report import tables as report

@@ -8,7 +8,7 @@ rule (:func:`mjopd_ros.study.paper.verdict`) gives the expected count without a 
 import re
 
 from mjopd_ros.core.metrics import UNITS
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.report import claims
 from mjopd_ros.report import tables
 from mjopd_ros.study import demo, paper

@@ -12,7 +12,7 @@ from types import SimpleNamespace
 
 from matplotlib.image import imread
 from mjopd_ros.core.metrics import UNITS
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.report import claims
 from mjopd_ros.report import evaluate
 from mjopd_ros.report import figures

@@ -1,18 +1,23 @@
 """
-Unit tests of :mod:`mjopd_ros.core.robot`, the 2-DOF arm of docs/design.md section 3.
+Unit tests of the paper arm's closed form (test/paper_oracle.py, docs/design.md section 3).
 
 The dynamics are checked against independent physics: kinetic energy from the
 links' centre-of-mass velocities, gravity as the gradient of the potential
 energy, the Lagrangian identity for the Coriolis torque, skew symmetry of
 dM/dt - 2C, and conservation of energy without friction and torque. The
-compiled scalar :func:`mjopd_ros.core.rollout.accelerations` is compared with
-the vectorized :func:`mjopd_ros.core.robot.forward_dynamics`.
+package's compiled chain dynamics of robots/paper_2dof.urdf
+(:func:`mjopd_ros.core.chain_rollout.chain_accelerations`) is compared with the
+vectorized closed form, and its integrator conserves the closed form's energy.
 """
 
 import math
 
-from mjopd_ros.core import robot, rollout
+from mjopd_ros.core.chain import make_work
+from mjopd_ros.core.chain_rollout import chain_accelerations
+from mjopd_ros.robots.models import paper_robot
 import numpy as np
+import paper_oracle as robot
+from paper_oracle import chain_hold
 import pytest
 
 
@@ -50,19 +55,6 @@ def test_default_parameters_match_design(model):
     assert model.coulomb == (0.0, 0.0)
     assert model.torque_limits == (150.0, 15.0)
     assert robot.COULOMB_DEFAULT == (7.17, 1.734)
-
-
-def test_pack_layout(model):
-    """Check pack() puts each parameter at its named index."""
-    m = robot.RobotModel(coulomb=(1.5, 0.5), coulomb_velocity=0.02)
-    p = robot.pack(m)
-    assert p.dtype == np.float64 and p.shape == (15,)
-    expected = {robot.L1: m.l1, robot.LC1: m.lc1, robot.LC2: m.lc2, robot.M1: m.m1,
-                robot.M2: m.m2, robot.I1: m.i1, robot.I2: m.i2, robot.G: m.gravity,
-                robot.FV1: 2.288, robot.FV2: 0.175, robot.FC1: 1.5, robot.FC2: 0.5,
-                robot.VC: 0.02, robot.LIM1: 150.0, robot.LIM2: 15.0}
-    for index, value in expected.items():
-        assert p[index] == value
 
 
 def test_mass_matrix_symmetric_positive_definite(model):
@@ -242,15 +234,19 @@ def test_forward_dynamics_batch_equals_per_sample(model):
 
 @pytest.mark.parametrize('friction', ['viscous', 'none', 'both'])
 def test_compiled_accelerations_equal_forward_dynamics(model, friction):
-    """Check rollout.accelerations (compiled, scalar) equals robot.forward_dynamics."""
+    """Check the chain's compiled accelerations of the paper URDF equal the closed form."""
     m = model.with_friction(friction)
-    p = robot.pack(m)
+    arm = paper_robot(friction)
+    assert arm.viscous == m.viscous and arm.coulomb == m.coulomb
     rng = np.random.default_rng(7)
     q, qd, tau = _random_states(rng, (200,))
     expected = robot.forward_dynamics(m, q, qd, tau)
-    got = np.array([rollout.accelerations(p, q[i, 0], q[i, 1], qd[i, 0], qd[i, 1],
-                                          tau[i, 0], tau[i, 1]) for i in range(200)])
-    np.testing.assert_allclose(got, expected, rtol=1e-11, atol=1e-11)
+    got = np.empty(2)
+    work, te = make_work(2), np.empty(2)
+    for i in range(200):
+        chain_accelerations(arm.arrays, np.asarray(arm.viscous), np.asarray(arm.coulomb),
+                            arm.coulomb_velocity, q[i], qd[i], tau[i], got, te, work)
+        np.testing.assert_allclose(got, expected[i], rtol=1e-11, atol=1e-11)
 
 
 def _total_energy(m, x):
@@ -261,13 +257,13 @@ def _total_energy(m, x):
 def test_energy_conserved_without_friction_and_torque():
     """Check energy stays within 1e-6 relative over 2 s with no friction and no torque."""
     m = robot.RobotModel(viscous=(0.0, 0.0))
-    p = robot.pack(m)
+    arm = paper_robot('none')
     x = (1.0, -0.7, 0.5, 2.0)
     e0 = _total_energy(m, x)
     worst = 0.0
     moved = 0.0
     for _ in range(2000):
-        x = rollout.hold_interval(p, *x, 0.0, 0.0, 0.001, 4)
+        x = np.concatenate(chain_hold(arm, x[:2], x[2:], (0.0, 0.0), 0.001, 4))
         worst = max(worst, abs(_total_energy(m, x) - e0) / e0)
         moved = max(moved, abs(x[0] - 1.0))
     assert worst < 1e-6
@@ -276,10 +272,10 @@ def test_energy_conserved_without_friction_and_torque():
 
 def test_viscous_friction_dissipates_energy(model):
     """Check energy decreases monotonically with viscous friction and no torque."""
-    p = robot.pack(model)
+    arm = paper_robot()
     x = (1.0, -0.7, 0.5, 2.0)
     energies = [_total_energy(model, x)]
     for _ in range(500):
-        x = rollout.hold_interval(p, *x, 0.0, 0.0, 0.001, 4)
+        x = np.concatenate(chain_hold(arm, x[:2], x[2:], (0.0, 0.0), 0.001, 4))
         energies.append(_total_energy(model, x))
     assert np.all(np.diff(energies) < 0.0)

@@ -19,9 +19,9 @@ from mjopd_ros.core import robust
 from mjopd_ros.core import tuning as tuning_mod
 from mjopd_ros.core.gains import preset as gains_preset
 from mjopd_ros.core.robust import aggregate, sample_plants, sampled_task
-from mjopd_ros.core.rollout import Task
 from mjopd_ros.core.tuning import TuningSettings
 from mjopd_ros.report import robustness as report
+from mjopd_ros.robots.models import paper_task
 import numpy as np
 import pytest
 
@@ -47,7 +47,7 @@ def _plants_seen(monkeypatch, seed):
 
     monkeypatch.setattr(tuning_mod, 'simulate', spy)
     settings = TuningSettings(population=2, generations=1, robust_samples=3, robust_seed=seed)
-    tuning_mod.tune_inprocess(Task(duration=0.2), settings)
+    tuning_mod.tune_inprocess(paper_task(duration=0.2), settings)
     assert len(seen) % 3 == 0
     return [tuple(s[:2] for s in seen[i:i + 3]) for i in range(0, len(seen), 3)]
 
@@ -57,8 +57,8 @@ def test_the_sampled_plants_are_the_same_for_every_candidate(monkeypatch):
     # The reference (one per plant) and 2 joints x 2 candidates: 5 batches of 3.
     assert len(per_candidate) == 5
     assert len(set(per_candidate)) == 1
-    expected = tuple((tuple(sampled_task(Task(duration=0.2), p).robot.viscous), p.seed)
-                     for p in sample_plants(Task().robot, 3, 7))
+    expected = tuple((tuple(sampled_task(paper_task(duration=0.2), p).robot.viscous), p.seed)
+                     for p in sample_plants(paper_task().robot, 3, 7))
     assert per_candidate[0] == expected
     assert len(set(expected)) == 3  # Three different plants.
 
@@ -67,11 +67,11 @@ def test_the_sampled_plants_differ_with_the_seed(monkeypatch):
     first = _plants_seen(monkeypatch, seed=0)[0]
     second = _plants_seen(monkeypatch, seed=1)[0]
     assert not set(first) & set(second)
-    assert sample_plants(Task().robot, 3, 0) == sample_plants(Task().robot, 3, 0)
+    assert sample_plants(paper_task().robot, 3, 0) == sample_plants(paper_task().robot, 3, 0)
 
 
 def test_evaluation_plants_are_never_a_tuning_seeds():
-    robot = Task().robot
+    robot = paper_task().robot
     evaluation = report.evaluation_plants(robot, 4, 0)
     assert evaluation == sample_plants(robot, 4, 2 ** 32)
     for seed in (0, 1, 2 ** 32 - 1):
@@ -309,7 +309,7 @@ class _Diverging(report.GainsSet):
 
 
 def test_diverged_rollouts_have_infinite_costs_and_json_nulls():
-    task = Task(duration=0.2)
+    task = paper_task(duration=0.2)
     zn = report.GainsSet('zn', *gains_preset('zn-pd-paper'))
     bad = _Diverging('bad', *gains_preset('zn-pd-paper'))
     data, samples = report.evaluate(task, [zn, bad], 3, 0)

@@ -4,7 +4,7 @@ Unit tests of :mod:`mjopd_ros.core.rollout` against docs/design.md section 3.
 The compiled rollout is compared with an independent pure-numpy reference
 written here from the design: ``tau_k = sat(Kp (q_des,k - q_k) + Kd (qd_des,k -
 qd_k))`` held over ``[t_k, t_k+1)`` and ``substeps`` classical RK4 steps of
-:func:`mjopd_ros.core.robot.forward_dynamics` (``numpy.linalg.solve``); the
+:func:`paper_oracle.forward_dynamics` (the closed form, ``numpy.linalg.solve``); the
 desired points are checked against the closed-form rest-to-rest MJ profile.
 
 With the paper's MJ-OPD gains the elbow loop is unstable in the linear range
@@ -15,13 +15,18 @@ limits, so any two implementations that round differently part after about
 compiled states.
 """
 
+from dataclasses import replace
 import math
 
-from mjopd_ros.core import robot, rollout
+from mjopd_ros.core import rollout
+from mjopd_ros.core.chain_rollout import chain_diverged
 from mjopd_ros.core.gains import preset
 from mjopd_ros.core.metrics import metrics
 from mjopd_ros.core.objective import Objective
+from mjopd_ros.robots.models import paper_robot, paper_task
 import numpy as np
+import paper_oracle as robot
+from paper_oracle import chain_hold, oracle_of
 import pytest
 from scipy.integrate import solve_ivp
 
@@ -34,7 +39,7 @@ REF_TOL = 1e-9
 @pytest.fixture(scope='module')
 def task():
     """Return the paper's default task."""
-    return rollout.Task()
+    return paper_task()
 
 
 def _desired(n, dt, start, goal, duration):
@@ -49,6 +54,7 @@ def _desired(n, dt, start, goal, duration):
 
 def _rk4_hold(model, q, v, tau, period, substeps):
     """Integrate one hold interval with classical RK4 on numpy arrays (any batch shape)."""
+    model = oracle_of(model) if hasattr(model, 'arrays') else model
     h = period / substeps
     for _ in range(substeps):
         v1 = v
@@ -92,8 +98,8 @@ def _reference_rollout(task, kp, kd, n=None):
 
 def test_rk4_error_has_order_four():
     """Check halving the RK4 step divides the hold-interval error by about 16."""
-    model = robot.RobotModel()
-    p = robot.pack(model)
+    arm = paper_robot()
+    model = oracle_of(arm)
     x0 = (0.4, -0.3, 1.0, -2.0)
     tau = (20.0, 3.0)
     period = 0.05
@@ -101,27 +107,28 @@ def test_rk4_error_has_order_four():
     def rhs(_, x):
         return np.concatenate([x[2:], robot.forward_dynamics(model, x[:2], x[2:], tau)])
 
+    def hold(n):
+        return np.concatenate(chain_hold(arm, x0[:2], x0[2:], tau, period, n))
+
     exact = solve_ivp(rhs, (0.0, period), x0, method='DOP853', rtol=1e-13,
                       atol=1e-14).y[:, -1]
-    errors = [np.max(np.abs(np.array(rollout.hold_interval(p, *x0, *tau, period, n)) - exact))
-              for n in (1, 2, 4, 8)]
+    errors = [np.max(np.abs(hold(n) - exact)) for n in (1, 2, 4, 8)]
     ratios = [errors[i] / errors[i + 1] for i in range(3)]
     assert all(12.0 <= r <= 20.0 for r in ratios), ratios
-    fine = np.array(rollout.hold_interval(p, *x0, *tau, period, 512))
-    np.testing.assert_allclose(fine, exact, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(hold(512), exact, rtol=0, atol=1e-12)
 
 
 def test_hold_interval_equals_numpy_rk4():
     """Check the compiled hold interval equals the numpy RK4 reference for several substeps."""
-    model = robot.RobotModel().with_friction('both')
-    p = robot.pack(model)
+    arm = paper_robot('both')
+    assert arm.coulomb == (7.17, 1.734)
     q, v = np.array([0.3, 1.1]), np.array([-0.5, 2.5])
     tau = np.array([-40.0, 7.0])
     for substeps in (1, 3, 16):
-        want_q, want_v = _rk4_hold(model, q, v, tau, 0.002, substeps)
-        got = rollout.hold_interval(p, *q, *v, *tau, 0.002, substeps)
-        np.testing.assert_allclose(got, np.concatenate([want_q, want_v]), rtol=1e-12,
-                                   atol=1e-12)
+        want_q, want_v = _rk4_hold(arm, q, v, tau, 0.002, substeps)
+        got = chain_hold(arm, q, v, tau, 0.002, substeps)
+        np.testing.assert_allclose(np.concatenate(got), np.concatenate([want_q, want_v]),
+                                   rtol=1e-12, atol=1e-12)
 
 
 def test_zn_rollout_equals_reference(task):
@@ -194,7 +201,7 @@ def test_recorded_torque_is_saturated(task):
 
 def test_plant_limits_apply_to_both_joints():
     """Check lower torque limits in the model clip the recorded torque of both joints."""
-    task = rollout.Task(robot=robot.RobotModel(torque_limits=(5.0, 0.5)))
+    task = rollout.Task(robot=replace(paper_robot(), torque_limits=(5.0, 0.5)))
     record = rollout.simulate(task, *ZN)
     np.testing.assert_array_equal(np.max(np.abs(record.tau), axis=0), [5.0, 0.5])
     q, qd, tau = _reference_rollout(task, *ZN, n=300)
@@ -203,7 +210,7 @@ def test_plant_limits_apply_to_both_joints():
 
 def test_worst_gains_diverge_without_limits():
     """Check Kp = 1e4, Kd = 1e3 without torque limits ends early as diverged, cost inf."""
-    model = robot.RobotModel(torque_limits=(1e9, 1e9))
+    model = replace(paper_robot(), torque_limits=(1e9, 1e9))
     task = rollout.Task(robot=model)
     record = rollout.simulate(task, *WORST)
     assert record.status == 'diverged' and record.diverged and not record.ok
@@ -213,11 +220,11 @@ def test_worst_gains_diverge_without_limits():
     assert record.q_des.shape == (k, 2)
     # Every recorded sample is finite and within the velocity limit ...
     assert np.all(np.isfinite(record.q)) and np.all(np.isfinite(record.qd))
-    assert np.all(np.abs(record.qd) <= rollout.VELOCITY_LIMIT)
+    assert np.all(np.abs(record.qd) <= 100.0)
     # ... and the next one, from the last state and torque, is not.
-    nxt = rollout.hold_interval(task.packed_robot, *record.q[-1], *record.qd[-1],
-                                *record.tau[-1], task.control_period, task.substeps)
-    assert rollout.is_diverged(*nxt)
+    nxt = chain_hold(task.robot, record.q[-1], record.qd[-1], record.tau[-1],
+                     task.control_period, task.substeps)
+    assert chain_diverged(*nxt)
     reference = rollout.simulate(task, *ZN)
     objective = Objective.from_reference_record(reference)
     for joint in (0, 1):
@@ -228,26 +235,21 @@ def test_worst_gains_diverge_without_limits():
 
 def test_is_diverged_thresholds():
     """Check divergence on non-finite states and |qd| > 100 rad/s only."""
-    assert not rollout.is_diverged(1.0, -1.0, 100.0, -100.0)
-    assert rollout.is_diverged(0.0, 0.0, 100.000001, 0.0)
-    assert rollout.is_diverged(0.0, 0.0, 0.0, -100.000001)
-    assert rollout.is_diverged(float('nan'), 0.0, 0.0, 0.0)
-    assert rollout.is_diverged(0.0, float('inf'), 0.0, 0.0)
-    assert rollout.is_diverged(0.0, 0.0, float('nan'), 0.0)
-    assert not rollout.is_diverged(1e6, -1e6, 0.0, 0.0)
+    def diverged(q1, q2, v1, v2):
+        return chain_diverged(np.array([q1, q2]), np.array([v1, v2]))
 
-
-def test_saturate():
-    """Check saturate clips to [-limit, limit] and passes values inside through."""
-    assert rollout.saturate(20.0, 15.0) == 15.0
-    assert rollout.saturate(-20.0, 15.0) == -15.0
-    assert rollout.saturate(3.25, 15.0) == 3.25
-    assert rollout.saturate(-15.0, 15.0) == -15.0
+    assert not diverged(1.0, -1.0, 100.0, -100.0)
+    assert diverged(0.0, 0.0, 100.000001, 0.0)
+    assert diverged(0.0, 0.0, 0.0, -100.000001)
+    assert diverged(float('nan'), 0.0, 0.0, 0.0)
+    assert diverged(0.0, float('inf'), 0.0, 0.0)
+    assert diverged(0.0, 0.0, float('nan'), 0.0)
+    assert not diverged(1e6, -1e6, 0.0, 0.0)
 
 
 def test_initial_positions_and_repeatability():
     """Check the plant starts at initial_positions at rest and rollouts are repeatable."""
-    task = rollout.Task(initial_positions=(0.1, -0.05))
+    task = paper_task(initial_positions=(0.1, -0.05))
     np.testing.assert_array_equal(task.x0, [0.1, -0.05, 0.0, 0.0])
     first = rollout.simulate(task, *ZN)
     second = rollout.simulate(task, *ZN)
@@ -292,7 +294,7 @@ def test_from_arrays_truncates_trajectory(task):
 def test_task_rejects_bad_settings(kwargs, match):
     """Check Task raises ValueError naming the bad setting."""
     with pytest.raises(ValueError, match=match):
-        rollout.Task(**kwargs)
+        paper_task(**kwargs)
 
 
 @pytest.mark.parametrize('kp, kd, match', [

@@ -12,7 +12,7 @@ import json
 import math
 
 from mjopd_ros.core.joint_margins import task_margins
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.core.rollout import for_robot, simulate
 from mjopd_ros.params.gains import GainsFileError, read_gains_by_joint
 from mjopd_ros.params.ros2_control import check_controller_name, DEFAULT_CONTROLLER

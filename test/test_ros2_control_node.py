@@ -8,7 +8,7 @@ inside the torque limit); what it does not run refused in one line at start, and
 clamps control_toolbox refuses refused by the set-parameters callback with a reason.
 """
 
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.params.ros2_control import DEFAULT_CONTROLLER, jtc_yaml, write_jtc
 import pytest
 import yaml

@@ -17,10 +17,10 @@ from mjopd_ros.cli import main as cli_main
 from mjopd_ros.config.tuner import PARAMETERS, tuner_config, zn_search_bounds
 from mjopd_ros.config.values import ParameterError
 from mjopd_ros.core.bounds import fixed_bounds, zn_bounds
-from mjopd_ros.core.rollout import Task
 from mjopd_ros.core.tuning import tune_inprocess, TuningSettings
 from mjopd_ros.params.files import check_params_file, ParamsFileError
 from mjopd_ros.report import run as run_report
+from mjopd_ros.robots.models import paper_task
 from mjopd_ros.study import demo as study_demo
 from mjopd_ros.study.paper import CLAIMS, PAPER_RATIOS
 import pytest
@@ -124,10 +124,10 @@ def test_tune_zn_bounds_equals_tune_inprocess(capsys):
     assert status == 0
     settings = TuningSettings(population=4, generations=3,
                               bounds=zn_bounds(kd_factors=(0.2, 20.0)))
-    expected = tune_inprocess(Task(duration=0.5), settings).summary()
+    expected = tune_inprocess(paper_task(duration=0.5), settings).summary()
     assert tuning_part(json.loads(captured.out)) == tuning_part(expected)
     assert expected['gains'] != tune_inprocess(
-        Task(duration=0.5), TuningSettings(population=4, generations=3)).summary()['gains']
+        paper_task(duration=0.5), TuningSettings(population=4, generations=3)).summary()['gains']
 
 
 def test_tune_json_lists_the_bound_hits(capsys):
@@ -137,7 +137,7 @@ def test_tune_json_lists_the_bound_hits(capsys):
     assert summary['at_bound'] == [{'joint': 'joint1', 'gain': 'p', 'bound': 'upper'}]
     assert summary['gains']['joint1']['p'] == pytest.approx(17.1)
     assert tuning_part(summary) == tuning_part(
-        tune_inprocess(Task(duration=0.5), TINY_SETTINGS).summary())
+        tune_inprocess(paper_task(duration=0.5), TINY_SETTINGS).summary())
     assert summary['final']['status'] == 'passed'
 
 
@@ -151,7 +151,7 @@ def test_tuner_warns_once_per_bound_hit(capfd):
                               'backend': 'inprocess', 'compare': False, 'bounds': 'zn',
                               'kp_factors': [0.001, 0.002]}, log_level=LoggingSeverity.INFO)
     assert status == 0
-    expected = tune_inprocess(Task(duration=0.5), TINY_SETTINGS)
+    expected = tune_inprocess(paper_task(duration=0.5), TINY_SETTINGS)
     assert node.summary == expected.summary() and node.summary['at_bound']
     err = capfd.readouterr().err
     warnings = [line for line in err.splitlines() if 'of its search interval' in line]

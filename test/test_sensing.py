@@ -5,10 +5,10 @@ import math
 
 from mjopd_ros.core import closed_loop
 from mjopd_ros.core.gains import preset as gains_preset
-from mjopd_ros.core.rollout import for_robot, simulate, Task
+from mjopd_ros.core.rollout import for_robot, simulate
 from mjopd_ros.core.sensing import preset, Sensing
 from mjopd_ros.core.ziegler_nichols import holding_gains
-from mjopd_ros.robots.models import robot_model
+from mjopd_ros.robots.models import paper_task, robot_model
 import numpy as np
 import pytest
 
@@ -112,7 +112,7 @@ def test_everything_off_equals_the_plain_kernel_bit_for_bit(robot):
 
 
 def test_a_sensed_record_keeps_the_true_state_and_what_the_controller_saw():
-    task = Task(sensing=preset('typical'), seed=7, duration=0.5)
+    task = paper_task(sensing=preset('typical'), seed=7, duration=0.5)
     record = simulate(task, *gains_preset('zn-pd-paper'))
     assert record.ok and record.qm is not None and record.command is not None
     step = 2 * math.pi / 2 ** 17
@@ -122,7 +122,7 @@ def test_a_sensed_record_keeps_the_true_state_and_what_the_controller_saw():
 
 
 def test_noise_is_seeded_per_rollout():
-    task = Task(sensing=Sensing(position_noise=1e-4), seed=5, duration=0.2)
+    task = paper_task(sensing=Sensing(position_noise=1e-4), seed=5, duration=0.2)
     a = simulate(task, *gains_preset('zn-pd-paper'))
     b = simulate(task, *gains_preset('zn-pd-paper'))
     c = simulate(replace(task, seed=6), *gains_preset('zn-pd-paper'))
@@ -149,4 +149,4 @@ def test_bad_settings_name_themselves(kwargs, match):
 def test_a_delay_longer_than_the_rollout_is_refused():
     with pytest.raises(ValueError, match=r'command_delay 300 periods is not shorter than the '
                                          r'rollout \(201 samples\)'):
-        Task(duration=0.2, sensing=Sensing(command_delay=300))
+        paper_task(duration=0.2, sensing=Sensing(command_delay=300))

@@ -17,8 +17,9 @@ from mjopd_ros.cli.args import ArgumentParser
 from mjopd_ros.core import bounds
 from mjopd_ros.core.gains import preset
 from mjopd_ros.core.metrics import metrics
-from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.core.rollout import simulate
 from mjopd_ros.core.tuning import tune_inprocess, TuningSettings
+from mjopd_ros.robots.models import paper_task
 from mjopd_ros.study import grid, paper, run
 import numpy as np
 import pytest
@@ -99,7 +100,7 @@ def test_pool_never_forks(monkeypatch):
 
     monkeypatch.setattr(run, 'ProcessPoolExecutor', Pool)
     with pytest.raises(RuntimeError, match='stop here'):
-        run.run_jobs([(Task(**SHORT), None)] * 2, workers=2)
+        run.run_jobs([(paper_task(**SHORT), None)] * 2, workers=2)
     assert seen == ['spawn']
 
 
@@ -118,7 +119,7 @@ def test_every_process_pool_names_its_start_method():
 @pytest.mark.parametrize('workers', [1, 2])
 def test_small_study_equals_direct_runs(workers):
     """Check a two-reading, two-seed study equals the same runs made directly."""
-    task = Task(**SHORT)
+    task = paper_task(**SHORT)
     readings = [grid.Reading(0.001, 4, 'fixed', 'reference'),
                 grid.Reading(0.0005, 2, 'zn', 'none')]
     seeds = (0, 7)
@@ -156,7 +157,7 @@ def test_small_study_equals_direct_runs(workers):
 
 def test_memoized_tune_equals_tune_inprocess():
     """Check the study's GA loop (each gain pair rolled out once) equals tune_inprocess."""
-    task = Task(**SHORT)
+    task = paper_task(**SHORT)
     for seed in (0, 1):
         settings = TuningSettings(seed=seed, population=6, generations=4)
         assert run.tune(task, settings).summary() == \

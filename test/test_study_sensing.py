@@ -13,9 +13,10 @@ from mjopd_ros.cli import study as command
 from mjopd_ros.cli.args import ArgumentParser
 from mjopd_ros.core.gains import preset
 from mjopd_ros.core.metrics import metrics
-from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.core.rollout import simulate
 from mjopd_ros.core.sensing import preset as sensing_preset
 from mjopd_ros.core.tuning import tune_inprocess
+from mjopd_ros.robots.models import paper_task
 from mjopd_ros.study import grid, mechanism, report, run
 import pytest
 
@@ -34,7 +35,7 @@ def test_readings_put_sensing_outermost():
 
 
 def test_task_for_sets_the_preset():
-    base = Task(**SHORT)
+    base = paper_task(**SHORT)
     typical = run.task_for(base, grid.Reading(0.001, 4, 'fixed', 'reference', 'typical'))
     assert typical.sensing == sensing_preset('typical')
     assert typical.sensing.command_delay == 1
@@ -42,7 +43,7 @@ def test_task_for_sets_the_preset():
 
 
 def test_sensed_study_equals_direct_runs():
-    task = Task(**SHORT)
+    task = paper_task(**SHORT)
     readings = grid.readings((0.001,), ('fixed',), ('reference',),
                              sensing=('ideal', 'typical'))
     data, details = run.run_study(task, readings, (3,), workers=1)

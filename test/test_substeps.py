@@ -2,7 +2,6 @@
 
 from dataclasses import replace
 
-from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.rollout import for_robot, simulate
 from mjopd_ros.core.ziegler_nichols import holding_gains
 from mjopd_ros.robots.catalog import SHIPPED
@@ -22,10 +21,9 @@ def position_error(task, substeps, reference):
     return float(np.max(np.abs(record.q - reference.q)))
 
 
-@pytest.mark.parametrize('name', [n for n in SHIPPED if n != 'paper_2dof'])
+@pytest.mark.parametrize('name', [n for n in SHIPPED if n != 'paper_2dof'])  # The paper's 4.
 def test_default_substeps_is_the_fewest_that_converge(name):
     robot = robot_model(name)
-    assert not isinstance(robot, RobotModel)
     task = for_robot(robot)
     reference = simulate(replace(task, substeps=16), *holding_gains(task))
     assert reference.ok

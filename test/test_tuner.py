@@ -28,11 +28,12 @@ from mjopd_ros.config.tuner import PARAMETERS, tuner_config
 from mjopd_ros.config.values import ParameterError
 from mjopd_ros.core import gains
 from mjopd_ros.core import ziegler_nichols
-from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.core.rollout import simulate
 from mjopd_ros.core.tuning import TuningSettings
 from mjopd_ros.core.ziegler_nichols import zn_json
 from mjopd_ros.graph.bringup import child_environment
 from mjopd_ros.params.gains import read_gains
+from mjopd_ros.robots.models import paper_task
 from mjopd_ros.tuner.run import run_tuner
 
 GRAPH_WORKERS = 2
@@ -98,7 +99,7 @@ def test_defaults_are_the_paper_settings():
     config = tuner_config(PARAMETERS)
     assert config.settings == TuningSettings()
     assert config.workers == ('/w0', '/w1')
-    assert Task(start=config.start, goal=config.goal) == Task()
+    assert paper_task(start=config.start, goal=config.goal) == paper_task()
     assert config.values['record'] == 'best' and config.values['backend'] == 'graph'
 
 
@@ -169,7 +170,7 @@ def test_zn_through_the_graph_equals_inprocess(graph):  # noqa: F811
                              log_level=QUIET)
     assert status == 0
     hold = gains.preset('zn-pd-paper')
-    expected = {name: ziegler_nichols.run(Task(), j, simulate, step=0.001, duration=duration,
+    expected = {name: ziegler_nichols.run(paper_task(), j, simulate, step=0.001, duration=duration,
                                           hold_gains=hold)
                 for j, name in enumerate(('joint1', 'joint2'))}
     assert node.zn == zn_json(expected)

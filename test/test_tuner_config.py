@@ -10,8 +10,8 @@ import re
 from mjopd_ros.config import tuner as config
 from mjopd_ros.config.values import ParameterError
 from mjopd_ros.core import gains
-from mjopd_ros.core.rollout import Task
 from mjopd_ros.core.tuning import TuningSettings
+from mjopd_ros.robots.models import paper_task
 import pytest
 
 
@@ -60,7 +60,7 @@ def test_defaults_give_the_paper_settings_and_canonical_values():
     assert cfg.settings == TuningSettings()
     assert cfg.workers == ('/w0', '/w1')
     assert (cfg.start, cfg.goal) == ((0.0, 0.0), (math.pi / 4, math.pi / 8))
-    assert Task(start=cfg.start, goal=cfg.goal, duration=cfg.duration) == Task()
+    assert paper_task(start=cfg.start, goal=cfg.goal, duration=cfg.duration) == paper_task()
     assert cfg.zn_gains is None and cfg.bag == '' and not cfg.resume
     assert list(cfg.values) == list(config.PARAMETERS)  # Every parameter, in schema order.
     # The preset is resolved into the recorded values.

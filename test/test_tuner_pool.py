@@ -6,13 +6,14 @@ probation of a worker that failed in a suspect way, giving up after two
 failures, and the decision that every worker is gone.
 """
 
-from mjopd_ros.core.rollout import FAILED, simulate, Task
+from mjopd_ros.core.rollout import FAILED, simulate
+from mjopd_ros.robots.models import paper_task
 from mjopd_ros.tuner import pool
 import numpy as np
 import pytest
 
-TASK = Task(duration=0.05)
-OTHER_TASK = Task(duration=0.1)
+TASK = paper_task(duration=0.05)
+OTHER_TASK = paper_task(duration=0.1)
 
 
 def workers(*states):

@@ -7,8 +7,9 @@ The ETA counts the rollouts a real in-process tuning still asks for.
 import math
 from types import SimpleNamespace
 
-from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.core.rollout import simulate
 from mjopd_ros.core.tuning import SequentialTuning, TuningSettings
+from mjopd_ros.robots.models import paper_task
 from mjopd_ros.tuner import progress
 import pytest
 
@@ -38,7 +39,7 @@ def test_remaining_rollouts(settings, joint_index, generation, record_best, comp
 @pytest.mark.parametrize('settings, per_candidate', [
     (SMALL, 1), (TuningSettings(population=4, generations=3, robust_samples=3), 3)])
 def test_remaining_rollouts_count_what_a_real_tuning_still_asks(settings, per_candidate):
-    task = Task(duration=0.05)
+    task = paper_task(duration=0.05)
     tuning = SequentialTuning(settings)
     tuning.tell([simulate(task, c.kp, c.kd) for c in tuning.ask()])  # The reference rollout.
     counts = []

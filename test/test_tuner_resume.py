@@ -12,8 +12,9 @@ from types import SimpleNamespace
 
 from mjopd_ros import bag
 from mjopd_ros.config.tuner import PARAMETERS, RESULT_PARAMETERS, tuner_config
-from mjopd_ros.core.rollout import simulate, Task
+from mjopd_ros.core.rollout import simulate
 from mjopd_ros.core.tuning import SequentialTuning
+from mjopd_ros.robots.models import paper_task
 from mjopd_ros.tuner import resume
 from mjopd_ros.tuner.errors import TunerError
 from mjopd_ros.tuner.pool import Window
@@ -22,7 +23,7 @@ import pytest
 
 CONFIG = tuner_config(dict(PARAMETERS, population=4, generations=3, **{'task.duration': 0.05},
                            backend='inprocess'))
-TASK = Task(duration=0.05)
+TASK = paper_task(duration=0.05)
 NS = '/inprocess'
 
 
@@ -167,7 +168,7 @@ def test_check_resumable_names_the_first_difference(tuner_bag):
     with pytest.raises(TunerError, match=f'^resume: {re.escape(str(path))} was recorded on '
                                          'another task or plant'):
         resume.check_resumable(run, path, CONFIG.values,
-                               bag.task_settings(Task(duration=0.06)))
+                               bag.task_settings(paper_task(duration=0.06)))
     run.settings = dict(run.settings, tuner={})
     with pytest.raises(TunerError, match=re.escape(
             f'resume: {path} has no tuner setting joint_order; not a tuner bag?')):

@@ -8,11 +8,13 @@ then joint2's GA, then joint1's, with the other joint on its tuned gains when
 it has them (docs/design.md section 3, GA).
 """
 
+from dataclasses import replace
 import json
 import math
 
-from mjopd_ros.core import robot, rollout, tuning
+from mjopd_ros.core import rollout, tuning
 from mjopd_ros.core.gains import preset
+from mjopd_ros.robots.models import paper_robot, paper_task
 import numpy as np
 import pytest
 
@@ -23,7 +25,7 @@ SMALL = {'population': 4, 'generations': 3}
 @pytest.fixture(scope='module')
 def task():
     """Return the paper's default task."""
-    return rollout.Task()
+    return paper_task()
 
 
 def _run(task, settings):
@@ -133,7 +135,7 @@ def test_checkpoint_of_a_finished_run(task):
 
 def test_diverged_candidates_cost_inf_and_the_run_finishes():
     """Check candidates that diverge (no torque limits) cost inf and never win."""
-    task = rollout.Task(robot=robot.RobotModel(torque_limits=(1e9, 1e9)))
+    task = rollout.Task(robot=replace(paper_robot(), torque_limits=(1e9, 1e9)))
     tun, batches = _run(task, tuning.TuningSettings(seed=0, population=6, generations=2))
     costs = [r.evaluation.cost for batch in batches[1:] for r in batch]
     statuses = [r.evaluation.status for batch in batches[1:] for r in batch]
@@ -145,7 +147,7 @@ def test_diverged_candidates_cost_inf_and_the_run_finishes():
 
 def test_diverged_reference_is_refused():
     """Check initial gains whose reference rollout diverges are refused with advice."""
-    task = rollout.Task(robot=robot.RobotModel(torque_limits=(1e9, 1e9)))
+    task = rollout.Task(robot=replace(paper_robot(), torque_limits=(1e9, 1e9)))
     settings = tuning.TuningSettings(initial_kp=(1e4, 1e4), initial_kd=(1e3, 1e3), **SMALL)
     with pytest.raises(ValueError, match=r'the reference rollout did not complete '
                                          r'\(diverged\)'):

@@ -14,6 +14,7 @@ import math
 
 from mjopd_ros.core import rollout, ziegler_nichols as zn
 from mjopd_ros.core.gains import preset
+from mjopd_ros.robots.models import paper_task
 import numpy as np
 import pytest
 
@@ -97,7 +98,7 @@ def test_period_of_sinusoids():
 def test_bisection_finds_known_threshold():
     """Check Ku is within the tolerance of the fake's threshold 1234 and Tu its period."""
     plant = FakePlant(joint=1)
-    result = zn.run(rollout.Task(), 1, plant)
+    result = zn.run(paper_task(), 1, plant)
     assert abs(result.ku / THRESHOLD - 1.0) < 1e-3
     assert result.tu == pytest.approx(PERIOD, abs=1e-9)
     assert result.kp == pytest.approx(0.8 * result.ku, rel=1e-15)
@@ -114,7 +115,7 @@ def test_bisection_finds_known_threshold():
 
 def test_bracket_halves_from_an_unstable_guess():
     """Check a guess above the threshold is halved until stable, then bisected."""
-    result = zn.run(rollout.Task(), 1, FakePlant(joint=1), kp_guess=1e5, tolerance=1e-4)
+    result = zn.run(paper_task(), 1, FakePlant(joint=1), kp_guess=1e5, tolerance=1e-4)
     kps = [trial[0] for trial in result.trials]
     assert kps[:8] == pytest.approx([1e5 / 2 ** i for i in range(8)])
     assert [trial[2] for trial in result.trials[:8]] == [True] * 7 + [False]
@@ -124,7 +125,7 @@ def test_bracket_halves_from_an_unstable_guess():
 def test_diverged_rollouts_count_as_unstable():
     """Check a diverged rollout is unstable (growth inf) while bracketing."""
     plant = FakePlant(joint=0, diverge_above=1.5 * THRESHOLD)
-    result = zn.run(rollout.Task(), 0, plant, kp_guess=300.0)
+    result = zn.run(paper_task(), 0, plant, kp_guess=300.0)
     assert abs(result.ku / THRESHOLD - 1.0) < 1e-3
     diverged = [trial for trial in result.trials if trial[0] > 1.5 * THRESHOLD]
     assert diverged and all(g == math.inf and u for _, g, u in diverged)
@@ -133,14 +134,14 @@ def test_diverged_rollouts_count_as_unstable():
 def test_experiment_rollouts_use_step_setpoint_and_hold_gains():
     """Check every rollout: constant set point start + step, Kd = 0 on the tested joint."""
     plant = FakePlant(joint=1)
-    base = rollout.Task(start=(0.2, -0.1), goal=(1.0, 1.0))
+    base = paper_task(start=(0.2, -0.1), goal=(1.0, 1.0))
     hold = ((500.0, 50.0), (20.0, 2.0))
     zn.run(base, 1, plant, step=0.002, duration=0.5, hold_gains=hold)
     for task, kp, kd in plant.calls:
         assert task.start == task.goal == pytest.approx((0.2, -0.098))
         assert task.initial_positions == (0.2, -0.1) and task.duration == 0.5
         assert kp[0] == 500.0 and kd == (20.0, 0.0)
-    default = zn.UltimateGainExperiment(rollout.Task(), 0)
+    default = zn.UltimateGainExperiment(paper_task(), 0)
     assert default.gains_for(42.0) == ((42.0, preset('zn-pd-paper')[0][1]),
                                        (0.0, preset('zn-pd-paper')[1][1]))
 
@@ -149,12 +150,12 @@ def test_no_ultimate_gain_raises():
     """Check a plant that never goes unstable stops at max_rollouts with a clear message."""
     with pytest.raises(RuntimeError, match=r'no ultimate gain found for joint2 within 12 '
                                            r'rollouts'):
-        zn.run(rollout.Task(), 1, FakePlant(joint=1, stable=True), max_rollouts=12)
+        zn.run(paper_task(), 1, FakePlant(joint=1, stable=True), max_rollouts=12)
 
 
 def test_no_oscillation_at_ku_raises_and_misuse():
     """Check a flat response at Ku raises, and ask/result misuse is refused."""
-    experiment = zn.UltimateGainExperiment(rollout.Task(), 1)
+    experiment = zn.UltimateGainExperiment(paper_task(), 1)
     with pytest.raises(RuntimeError, match=r'the experiment is not done'):
         experiment.result()
     plant = FakePlant(joint=1)
@@ -180,7 +181,7 @@ def test_invalid_options(kwargs, match):
     options.update(kwargs)
     joint = options.pop('joint')
     with pytest.raises(ValueError, match=match):
-        zn.UltimateGainExperiment(rollout.Task(), joint, **options)
+        zn.UltimateGainExperiment(paper_task(), joint, **options)
 
 
 def _envelope_ratio(experiment, kp):
@@ -195,7 +196,7 @@ def _envelope_ratio(experiment, kp):
 @pytest.mark.parametrize('joint', [1, 0])
 def test_real_run_on_default_task(joint):
     """Check the real experiment: Ku separates decay from growth, Tu is the oscillation period."""
-    result = zn.run(rollout.Task(), joint, rollout.simulate)
+    result = zn.run(paper_task(), joint, rollout.simulate)
     assert result.kp == pytest.approx(0.8 * result.ku, rel=1e-15)
     assert result.kd == pytest.approx(result.kp * result.tu / 8.0, rel=1e-15)
     assert result.ku > 0 and 0 < result.tu < 0.2
@@ -203,7 +204,7 @@ def test_real_run_on_default_task(joint):
     unstable = [kp for kp, _, unstable in result.trials if unstable]
     assert max(stable) < result.ku < min(unstable)
     assert min(unstable) / max(stable) - 1.0 < 1e-3
-    experiment = zn.UltimateGainExperiment(rollout.Task(), joint)
+    experiment = zn.UltimateGainExperiment(paper_task(), joint)
     below, _, _ = _envelope_ratio(experiment, 0.97 * result.ku)
     above, _, _ = _envelope_ratio(experiment, 1.03 * result.ku)
     assert below < 0.97 and above > 1.03
@@ -212,5 +213,5 @@ def test_real_run_on_default_task(joint):
     spectrum = np.abs(np.fft.rfft((error - error.mean()) * np.hanning(n), 16 * n))
     freqs = np.fft.rfftfreq(16 * n, record.dt)
     assert 1.0 / freqs[1 + np.argmax(spectrum[1:])] == pytest.approx(result.tu, rel=0.02)
-    again = zn.run(rollout.Task(), joint, rollout.simulate)
+    again = zn.run(paper_task(), joint, rollout.simulate)
     assert (again.ku, again.tu) == (result.ku, result.tu)

@@ -13,9 +13,9 @@ import time
 
 from rclpy.logging import LoggingSeverity
 
-from mjopd_ros.core.rollout import Task  # noqa: I100
-from mjopd_ros.core.tuning import tune_inprocess, TuningSettings
+from mjopd_ros.core.tuning import tune_inprocess, TuningSettings  # noqa: I100
 from mjopd_ros.graph.bringup import child_environment
+from mjopd_ros.robots.models import paper_task
 
 SMALL = {'population': 4, 'generations': 3, 'task.duration': 0.5}
 """Small settings: 1 reference + 2 x (4 + 2 x 3) = 21 rollouts of 501 samples."""
@@ -26,7 +26,7 @@ QUIET = LoggingSeverity.WARN
 def inprocess_summary(population=4, generations=3, duration=0.5):
     """Return the summary of the core in-process tuning with the same settings."""
     settings = TuningSettings(population=population, generations=generations)
-    return tune_inprocess(Task(duration=duration), settings).summary()
+    return tune_inprocess(paper_task(duration=duration), settings).summary()
 
 
 def alive(pid):

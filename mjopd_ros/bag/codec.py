@@ -12,7 +12,7 @@ import math
 import struct
 
 from mjopd_ros.bag.layout import FLOAT64_ARRAY, STATUS, STRING
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 import numpy as np
 from rosbags.interfaces import Nodetype
 from rosbags.typesys import get_typestore, Stores

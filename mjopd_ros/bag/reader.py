@@ -14,8 +14,8 @@ from mjopd_ros.bag.layout import ROLLOUTS_TOPIC, RUN_TOPICS, SETTINGS_TOPIC, STA
 from mjopd_ros.bag.layout import stream_topic, VALUES_TOPICS
 from mjopd_ros.bag.settings import dt_ns_of, task_from_settings
 from mjopd_ros.core.joints import reorder_joints
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.core.record import build_record
-from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import COMPLETED, Task
 import numpy as np
 from rosbags.rosbag2 import Reader, ReaderError
@@ -419,12 +419,11 @@ class BagReader:
         if status == COMPLETED and count != trajectory.n_samples:
             raise BagError(f'{where}: status completed with {count} of '
                            f'{trajectory.n_samples} samples')
-        paper = tuple(joints) == tuple(JOINT_NAMES)
         executed = data['executed_trajectory'].get(start)
         sensing = self.task.sensing
         if not sensing.ideal:  # joint_states: what the controller saw; the truth: executed.
             entry['record'] = self._sensed(entry, where, executed, q, qd, q_des, qd_des,
-                                           command, status, None if paper else joints)
+                                           command, status, joints)
             record = entry['record']
             limits = np.asarray(self.task.robot.torque_limits, dtype=float)
             gap = 0.0 if record.command is not None else float(np.max(np.abs(
@@ -433,7 +432,7 @@ class BagReader:
                 f'mismatch: executed effort differs from the saturated command by {gap:.3g}'
             return
         record = build_record(trajectory, self.task.robot.torque_limits, q, qd, q_des, qd_des,
-                              command, status, joints=None if paper else joints)
+                              command, status, joints=joints)
         entry['record'] = record
         entry['executed'] = check_executed(executed, q, qd, record.tau, joints)
 

@@ -5,7 +5,7 @@ import dataclasses
 from mjopd_ros import __version__
 from mjopd_ros.bag.codec import json_ready
 from mjopd_ros.bag.layout import LAYOUT, NS_PER_S
-from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
+from mjopd_ros.core.paper import LEGACY_ROBOT_ENTRY
 from mjopd_ros.core.rollout import Task
 from mjopd_ros.core.sensing import Sensing
 
@@ -14,12 +14,9 @@ def robot_settings(robot):
     """
     Return the JSON-ready settings of a robot model.
 
-    The paper arm: its parameters (as before); a URDF robot: its name, URDF text and
-    the per-joint values a plant may change (limits, friction), so that a bag needs no
-    file to be evaluated or replayed.
+    Its name, URDF text and the per-joint values a plant may change (limits, friction),
+    so that a bag needs no file to be evaluated or replayed.
     """
-    if isinstance(robot, RobotModel):
-        return json_ready(robot)
     return {'name': robot.name, 'urdf': robot.urdf, 'joints': list(robot.joints),
             'torque_limits': list(robot.torque_limits), 'viscous': list(robot.viscous),
             'coulomb': list(robot.coulomb), 'coulomb_velocity': robot.coulomb_velocity,
@@ -27,8 +24,16 @@ def robot_settings(robot):
 
 
 def robot_from_settings(entry):
-    """Return the robot model of :func:`robot_settings` (ValueError for a bad entry)."""
+    """
+    Return the robot model of :func:`robot_settings` (ValueError for a bad entry).
+
+    An older bag of the paper's arm holds its closed-form parameters instead
+    (:data:`~mjopd_ros.core.paper.LEGACY_ROBOT_ENTRY`): they give the robot ``paper_2dof``
+    with the entry's friction and limits, if its links are the URDF's.
+    """
     entry = entry or {}
+    if 'urdf' not in entry:
+        entry = _legacy_paper_entry(entry)
     if 'urdf' in entry:
         from mjopd_ros.robots.urdf import load_urdf
 
@@ -38,11 +43,24 @@ def robot_from_settings(entry):
         if 'coulomb_velocity' in entry:
             changes['coulomb_velocity'] = float(entry['coulomb_velocity'])
         return dataclasses.replace(robot, **changes)
-    robot_fields = {f.name for f in dataclasses.fields(RobotModel)}
-    unknown = sorted(set(entry) - robot_fields)
+    raise ValueError('robot settings without a URDF')
+
+
+def _legacy_paper_entry(entry):
+    """Return the settings of the paper arm that an older bag's closed-form entry means."""
+    from mjopd_ros.robots.models import paper_robot
+
+    unknown = sorted(set(entry) - set(LEGACY_ROBOT_ENTRY))
     if unknown:
         raise ValueError(f'unknown robot parameter {unknown[0]!r}')
-    return RobotModel(**{k: tuple(v) if isinstance(v, list) else v for k, v in entry.items()})
+    values = {**LEGACY_ROBOT_ENTRY, **entry}
+    for key, value in values.items():
+        default = LEGACY_ROBOT_ENTRY[key]
+        if isinstance(default, float) and value != default:
+            raise ValueError(f'robot parameter {key} = {value!r} differs from the paper '
+                             f"arm's URDF ({default!r}); only its friction and limits may")
+    return dict(robot_settings(paper_robot()), **{key: values[key] for key in (
+        'torque_limits', 'viscous', 'coulomb', 'coulomb_velocity')})
 
 
 def task_settings(task, joints=None):
@@ -54,7 +72,7 @@ def task_settings(task, joints=None):
     """
     robot = robot_settings(task.robot)
     if joints is None:
-        joints = JOINT_NAMES if isinstance(task.robot, RobotModel) else task.joints
+        joints = task.joints
     out = {'start': list(task.start), 'goal': list(task.goal), 't0': task.t0,
            'duration': task.duration, 'control_period': task.control_period,
            'substeps': task.substeps,

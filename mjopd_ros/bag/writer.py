@@ -16,7 +16,7 @@ from mjopd_ros.bag.layout import FLOAT64_ARRAY, LAYOUT, namespace_name, NS_PER_S
 from mjopd_ros.bag.layout import PROGRESS_KEYS, PROGRESS_TOPIC, ROLLOUTS_TOPIC, ROS_DISTRO
 from mjopd_ros.bag.layout import SETTINGS_TOPIC, STATUS, STATUS_TOPIC, STRING, VALUES_TOPICS
 from mjopd_ros.bag.settings import run_settings
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.core.rollout import COMPLETED, DIVERGED, FAILED
 from mjopd_ros.interface.names import ABORTED
 from rosbags.rosbag2 import storage_mcap

@@ -21,9 +21,8 @@ import time
 
 from mjopd_ros.core import ziegler_nichols
 from mjopd_ros.core.bounds import zn_bounds, zn_gains_of
-from mjopd_ros.core.gains import preset
 from mjopd_ros.core.joint_margins import task_margins
-from mjopd_ros.core.robot import RobotModel
+from mjopd_ros.core.paper import traits
 from mjopd_ros.core.rollout import for_robot, simulate
 from mjopd_ros.core.tuning import tune_inprocess, TuningSettings
 from mjopd_ros.robots.catalog import SHIPPED
@@ -56,8 +55,8 @@ def time_margins(task, kp, kd, runs):
 
 
 def tuning_settings(task):
-    """Return the GA settings of the benchmark: the paper's, or ZN-based for a URDF robot."""
-    if isinstance(task.robot, RobotModel):
+    """Return the GA settings of the benchmark: the paper's on its arm, else ZN-based."""
+    if traits(task.robot).reference_preset is not None:
         return TuningSettings()
     results = {name: ziegler_nichols.run(task, j, simulate)
                for j, name in enumerate(task.joints)}
@@ -108,10 +107,7 @@ def bench_main(argv=None):
                              'with --ga-runs 0)')
     args = parser.parse_args(argv)
     task = for_robot(_robot(parser, args))
-    if isinstance(task.robot, RobotModel):
-        kp, kd = preset('zn-pd-paper')
-    else:
-        kp, kd = ziegler_nichols.holding_gains(task)
+    kp, kd = ziegler_nichols.holding_gains(task)
     start = time.perf_counter()
     simulate(task, kp, kd)
     compile_s = time.perf_counter() - start

@@ -204,18 +204,18 @@ def measure_arm(context, args, robot=None):
     robot's name runs its default task with its holding gains.
     """
     from mjopd_ros.client.worker import WorkerClient
-    from mjopd_ros.core.rollout import for_robot, Task
+    from mjopd_ros.core.rollout import for_robot
     from mjopd_ros.core.ziegler_nichols import holding_gains
-    from mjopd_ros.robots.models import robot_model
+    from mjopd_ros.robots.models import paper_task, robot_model
 
     if robot is None:
-        task, gains, node_parameters = Task(), (None, None), None
+        task, gains, node_parameters = paper_task(), (None, None), None
     else:
         task = for_robot(robot_model(robot))
         gains, node_parameters = holding_gains(task), {'robot': robot}
     steps = task.trajectory.n_samples
     figures = {'joints': len(task.start), 'inprocess_step': inprocess_step(
-        task, *(holding_gains(task) if robot is not None else holding_gains(Task())))}
+        task, *holding_gains(task))}
     rates = {}
     step_times = {}
     for workers in (1, 2):

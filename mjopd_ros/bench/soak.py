@@ -238,12 +238,13 @@ def soak(rollouts=300, duration=None, *, baseline=20, gain_sets=None, timeout=60
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from mjopd_ros.core.rollout import simulate, Task
+    from mjopd_ros.core.rollout import simulate
+    from mjopd_ros.robots.models import paper_task
     from mjopd_ros.ros.runner import rclpy_init
 
     gain_sets = dict(GAIN_SETS if gain_sets is None else gain_sets)
     baseline = max(1, min(int(baseline), int(rollouts)))
-    task = Task() if duration is None else Task(duration=float(duration))
+    task = paper_task() if duration is None else paper_task(duration=float(duration))
     references = {name: simulate(task, *gain_sets[name]) for name in gain_sets}
     result = {'rollouts': int(rollouts), 'duration': task.duration, 'baseline': baseline,
               'compose': bool(compose),

@@ -51,8 +51,8 @@ def add_arguments(parser):
     add_task_arguments(p)
 
 
-def is_paper(task):
-    """Return whether the task is on the paper's arm (its joints and its robot)."""
+def paper_presets(task):
+    """Return whether the paper's gains (Table I) and numbers apply to the task's robot."""
     return paper_arm(task.joints, task.robot.name)
 
 
@@ -82,7 +82,7 @@ def comparison_columns(task, zn_results, mj_gains, pid=False):
     i_clamp_max, i_clamp_min}}}`` of the columns with an integral term.
     """
     joints = task.joints
-    paper = is_paper(task)
+    paper = paper_presets(task)
     mj_integral = mj_gains[2] if len(mj_gains) > 2 else None
     controllers = [('zn-pd', *zn_controller(task, zn_results, pid)),
                    ('mj-opd', mj_gains[0], mj_gains[1], mj_integral)]
@@ -138,7 +138,7 @@ def tuned_controller(task, args, zn_results):
     """Run the GA as ``mjopd tune`` does; return ``((kp, kd[, integral]), source text)``."""
     from mjopd_ros.cli.tune import initial_settings
 
-    paper = is_paper(task)
+    paper = paper_presets(task)
     pid = args.controller == 'pid'
     constraint = constraint_from_args(args, task)
     if constraint is not None and not paper:
@@ -181,7 +181,7 @@ def main(args):
     from mjopd_ros.report.evaluate import tables_json
 
     task = task_from_args(args)
-    paper = is_paper(task)
+    paper = paper_presets(task)
     pid = args.controller == 'pid'
     check_integral_flags(args)
     hold = gains_from_args(args, 'hold_gains', task=None if paper else task)

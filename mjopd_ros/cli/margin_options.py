@@ -12,7 +12,7 @@ final check of all joints together passes.
 from mjopd_ros.cli.args import bad, UsageError
 from mjopd_ros.config.schema import add_arguments, MARGINS
 from mjopd_ros.core.constraint import DEFAULT_MIN_GM_DB, DEFAULT_MIN_PM_DEG, MarginConstraint
-from mjopd_ros.core.robot import RobotModel
+from mjopd_ros.core.paper import traits
 
 MAX_SWEEPS = 5
 DEFAULT_SWEEPS = 2
@@ -48,14 +48,16 @@ def margin_limits(args, task):
     """
     Return ``(min_pm_deg, min_gm_db)`` of the flags, or None for no constraint.
 
-    None only for the paper's arm without either flag. A limit of ``none`` is None.
+    None only for a robot without a default constraint (the paper's arm,
+    :attr:`~mjopd_ros.core.paper.RobotTraits.margin_constraint`) and without either flag.
+    A limit of ``none`` is None.
     """
     pm, gm = getattr(args, 'min_phase_margin', None), getattr(args, 'min_gain_margin', None)
-    if isinstance(task.robot, RobotModel) and pm is None and gm is None:
+    by_default = traits(task.robot).margin_constraint
+    if not by_default and pm is None and gm is None:
         return None
-    paper = isinstance(task.robot, RobotModel)
-    pm = (None if paper else DEFAULT_MIN_PM_DEG) if pm is None else pm
-    gm = (None if paper else DEFAULT_MIN_GM_DB) if gm is None else gm
+    pm = (DEFAULT_MIN_PM_DEG if by_default else None) if pm is None else pm
+    gm = (DEFAULT_MIN_GM_DB if by_default else None) if gm is None else gm
     return tuple(None if v == 'none' else float(v) for v in (pm, gm))
 
 

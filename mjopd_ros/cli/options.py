@@ -24,13 +24,13 @@ from mjopd_ros.config.schema import MAX_TIMEOUT, SEARCH, TASK
 from mjopd_ros.config.schema import zn_source_error
 from mjopd_ros.core import gains as gains_mod
 from mjopd_ros.core.bounds import fixed_bounds, FIXED_KI, zn_bounds
-from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
+from mjopd_ros.core.paper import JOINT_NAMES, traits
 from mjopd_ros.core.rollout import check_position_limits, for_robot, Task
 from mjopd_ros.core.trajectory import sample_count
 from mjopd_ros.core.tuning import TuningSettings
 from mjopd_ros.core.ziegler_nichols import holding_gains
 from mjopd_ros.robots.catalog import SHIPPED
-from mjopd_ros.robots.models import PAPER, robot_model
+from mjopd_ros.robots.models import PAPER, paper_task, robot_model
 
 MAX_WORKERS = 32
 """Upper bound of ``--workers`` (each worker graph is three processes)."""
@@ -184,12 +184,12 @@ def gains_from_args(args, alias=None, task=None):
     """
     Return ``(kp, kd)`` from ``--gains PRESET`` (or its hidden ``alias``) or ``--kp/--kd``.
 
-    The default is the preset of :func:`add_gains_arguments`. With ``task`` (a URDF
-    robot's), ``--kp/--kd`` need one value per joint, the paper's presets are refused
-    and the default is the robot's holding gains
-    (:func:`~mjopd_ros.core.ziegler_nichols.holding_gains`).
+    The default is the preset of :func:`add_gains_arguments`. With ``task`` (of a robot
+    without the paper's presets, :attr:`~mjopd_ros.core.paper.RobotTraits.reference_preset`),
+    ``--kp/--kd`` need one value per joint, the paper's presets are refused and the default
+    is the robot's holding gains (:func:`~mjopd_ros.core.ziegler_nichols.holding_gains`).
     """
-    paper = task is None or isinstance(task.robot, RobotModel)
+    paper = task is None or traits(task.robot).reference_preset is not None
     preset = getattr(args, alias, None) if alias else None
     preset = args.gains if preset is None else preset
     if preset is not None:
@@ -226,8 +226,8 @@ def settings_from_args(args, initial=None, zn_gains=None, task=None, zn_ki=None,
     ``task`` the task (None: the paper arm's default); ``constraint`` the margin
     constraint, whose region is a URDF robot's default search intervals.
     """
-    task = Task() if task is None else task
-    paper = isinstance(task.robot, RobotModel)
+    task = paper_task() if task is None else task
+    paper = traits(task.robot).reference_preset is not None
     joints = task.joints
     extras = tuning_extras(args, task)
     pid = extras['controller'] == 'pid'

@@ -22,7 +22,7 @@ from mjopd_ros.cli.options import add_task_arguments, preset_name, PRESETS_TEXT
 from mjopd_ros.cli.options import task_from_args
 from mjopd_ros.cli.rollout import gains_of_file
 from mjopd_ros.core import gains as gains_mod
-from mjopd_ros.core.robot import RobotModel
+from mjopd_ros.core.paper import traits
 from mjopd_ros.core.robust import MAX_SAMPLES
 from mjopd_ros.core.ziegler_nichols import holding_gains
 from mjopd_ros.params.gains import GainsFileError, read_gains_by_joint
@@ -92,7 +92,7 @@ def _file_set(path, task):
 def gain_sets(args, task):
     """Return the :class:`~mjopd_ros.report.robustness.GainsSet` list of the flags."""
     given = args.gain_sets or []
-    paper = isinstance(task.robot, RobotModel)
+    paper = traits(task.robot).reference_preset is not None  # The paper's presets apply.
     kinds = [kind for kind, _ in given]
     for flag in ('kp', 'kd'):
         if kinds.count(flag) > 1:

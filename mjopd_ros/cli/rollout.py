@@ -11,9 +11,10 @@ from mjopd_ros.cli.task_goal import add_task_goal_argument, write_task_goal_file
 from mjopd_ros.core.final_check import torque_flags
 from mjopd_ros.core.metrics import metrics, UNITS
 from mjopd_ros.core.objective import TERM_UNITS, TERMS
-from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.core.rollout import simulate
 from mjopd_ros.params.gains import GainsFileError, read_gains_by_joint
+from mjopd_ros.robots.models import paper_robot
 import numpy as np
 
 HELP = 'one in-process rollout of the task'
@@ -85,7 +86,7 @@ def controller_or_file(args, task=None):
         raise UsageError('argument --gains-file: not allowed with --gains/--kp/--kd; '
                          'expected one source of gains')
     joints = JOINT_NAMES if task is None else task.joints
-    limits = RobotModel().torque_limits if task is None else task.robot.torque_limits
+    limits = (paper_robot() if task is None else task.robot).torque_limits
     kp, kd, integral = controller_of_file(args.gains_file, joints, limits)
     if integral is None:
         return kp, kd, integral_from_args(args, task) if task is not None else None

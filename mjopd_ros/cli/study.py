@@ -17,9 +17,9 @@ from mjopd_ros.cli.args import integer
 from mjopd_ros.cli.options import add_task_arguments, factors, MAX_FACTOR, MAX_SEED
 from mjopd_ros.cli.sensing_options import FLAGS as SENSING_FLAGS
 from mjopd_ros.core.bounds import ZN_KD_FACTORS, ZN_KP_FACTORS
-from mjopd_ros.core.robot import RobotModel
-from mjopd_ros.core.rollout import Task
-from mjopd_ros.robots.models import PAPER
+from mjopd_ros.core.paper import traits
+from mjopd_ros.core.rollout import for_robot
+from mjopd_ros.robots.models import PAPER, paper_robot
 from mjopd_ros.study import grid as grid_mod
 from mjopd_ros.study import mechanism, report
 from mjopd_ros.study.run import run_study
@@ -149,7 +149,7 @@ def plan(args):
     if args.substeps is not None and args.substeps > grid_mod.MAX_SUBSTEPS:
         raise StudyUsageError(f'argument --substeps: at most {grid_mod.MAX_SUBSTEPS}, got '
                               f'{args.substeps}')
-    if args.urdf is not None or args.robot not in (None, PAPER):
+    if args.urdf is not None or not traits(args.robot or PAPER).paper_tables:
         raise StudyUsageError(f'argument --robot: mjopd study reproduces the paper on its arm; '
                               f'expected {PAPER} (tune another robot with mjopd tune)')
     for flag, values in (('--start', args.start), ('--goal', args.goal)):
@@ -157,16 +157,17 @@ def plan(args):
             raise StudyUsageError(f'argument {flag}: {len(values)} values given; expected 2 '
                                   '(joint1, joint2)')
     grid = grid_mod.readings(periods, bounds, normalizations, args.substeps, sensing)
-    duration = Task().duration if args.duration is None else args.duration
+    robot = paper_robot(args.friction)
+    paper = for_robot(robot)
+    duration = paper.duration if args.duration is None else args.duration
     _flag('--seeds/--control-periods', grid_mod.check_grid, grid, seeds, duration)
     try:
-        robot = RobotModel().with_friction(args.friction or 'viscous')
-        start = Task().start if args.start is None else tuple(args.start)
-        goal = Task().goal if args.goal is None else tuple(args.goal)
-        task = Task(start=start, goal=goal, duration=duration, robot=robot)
+        start = paper.start if args.start is None else tuple(args.start)
+        goal = paper.goal if args.goal is None else tuple(args.goal)
+        task = for_robot(robot, start=start, goal=goal, duration=duration)
         for r in grid:  # Every period must fit the duration (the trajectory's check).
-            Task(duration=duration, control_period=r.control_period,
-                 substeps=r.substeps, robot=robot).trajectory
+            for_robot(robot, duration=duration, control_period=r.control_period,
+                      substeps=r.substeps).trajectory
     except ValueError as exc:
         raise StudyUsageError(f'argument --duration/--control-periods: {exc}') from None
     if args.out:

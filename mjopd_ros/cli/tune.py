@@ -32,8 +32,8 @@ from mjopd_ros.config.tuner_margins import margin_parameters
 from mjopd_ros.core.bounds import zn_gains_of
 from mjopd_ros.core.constraint import INFEASIBLE_COST
 from mjopd_ros.core.final_check import final_fields, gain_set, next_sweep, tuning_check
+from mjopd_ros.core.paper import traits
 from mjopd_ros.core.parallel import auto_jobs, MAX_JOBS
-from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.tuning import tune_inprocess
 from mjopd_ros.core.ziegler_nichols import zn_pid_gains
 from mjopd_ros.params.files import worker_params_file
@@ -159,14 +159,14 @@ def print_gains(summary, warnings=True):
 def tuner_parameters(args, task=None):
     """Return the tuner node parameters of the ``tune`` flags and their ``task``."""
     task = task_from_args(args) if task is None else task
-    paper = isinstance(task.robot, RobotModel)
+    paper = traits(task.robot).reference_preset is not None  # The paper's presets apply.
     limits = margin_limits(args, task)
     ga = [p for p in schema.GA if p.name != 'joint_order']  # the robot's (below)
     parameters = {**schema.flag_values(ga, args),
                   'task.start_positions': list(task.start),
                   'task.goal_positions': list(task.goal), 'task.duration': task.duration,
                   'task.control_period': task.control_period, 'task.substeps': task.substeps,
-                  'task.friction': args.friction or ('viscous' if paper else ''),
+                  'task.friction': args.friction or '',  # '': the robot's own model
                   'mode': args.mode, **bounds_parameters(args, paper, limits is not None),
                   **margin_parameters(limits),
                   **{f'sensing.{name}': value for name, value in task.sensing.as_dict().items()},
@@ -239,7 +239,7 @@ def node_parameters(args):
         parameters.update(bag=args.resume, resume=True)
     else:
         task = task_from_args(args)  # Usage errors first.
-        if isinstance(task.robot, RobotModel):
+        if traits(task.robot).reference_preset is not None:
             check_zn_source(args)
         if (args.sweeps or 1) > 1:
             raise UsageError(f'argument --sweeps: the tuner node runs one sweep; expected '
@@ -387,7 +387,7 @@ def main(args):
         raise UsageError(f'argument --mode: {args.mode} needs the tuner node; expected --mode '
                          'ga in-process, or --bag DIR / --backend graph (or mjopd zn)')
     task = task_from_args(args)
-    if isinstance(task.robot, RobotModel):
+    if traits(task.robot).reference_preset is not None:
         check_zn_source(args)
     constraint = constraint_from_args(args, task)
     settings, reference = initial_settings(args, task, constraint)
@@ -420,7 +420,7 @@ def initial_settings(args, task, constraint):
     """Return ``(TuningSettings, ReferenceGains or None)``: the reference and the intervals."""
     zn_gains = zn_ki = reference = None
     pid = args.controller == 'pid'
-    paper = isinstance(task.robot, RobotModel)
+    paper = traits(task.robot).reference_preset is not None  # The paper's presets apply.
     if constraint is not None and not paper and args.kp is None:
         results = lenient_zn(task, args)
         reference = reference_of(task, args, constraint, results)

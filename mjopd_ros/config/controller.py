@@ -274,11 +274,8 @@ def known_parameters(values):
 
 
 def joint_torque_limits(model, joints):
-    """Return the torque limits (N m) of ``joints`` of a robot model (the paper arm's in order)."""
-    if robot_config.is_paper(model):
-        return [float(v) for v in model.torque_limits]
-    limits = dict(zip(model.joints, model.torque_limits))
-    return [float(limits[j]) for j in joints]
+    """Return the torque limits (N m) of ``joints`` of a robot model."""
+    return robot_config.joint_values(model, joints, model.torque_limits)
 
 
 def _file_torque_limits(values, joints):

@@ -2,27 +2,25 @@
 The plant's parameters (no rclpy).
 
 :data:`PARAMETERS` are the run-time ones and their defaults (the paper arm's);
-:func:`robot_defaults` those of another robot; :func:`plant_config` validates
+:func:`robot_defaults` those of the node's robot; :func:`plant_config` validates
 them into a :class:`PlantConfig`. The robot comes from the read-only ``robot``
-and ``robot_description`` parameters (:mod:`mjopd_ros.config.robot`): the ``link.*``
-and ``gravity`` parameters are the paper arm's; ``friction.*``, ``torque_limits`` and
-``initial_positions`` hold one value per joint of any robot. ``payload_kg`` is a point
-mass at a URDF robot's tool point (the robust objective's sampled plants, docs/design.md
-section 8; the paper arm has none, so only 0).
+and ``robot_description`` parameters (:mod:`mjopd_ros.config.robot`): ``friction.*``,
+``torque_limits`` and ``initial_positions`` hold one value per joint. ``payload_kg`` is a
+point mass at the robot's tool point (the robust objective's sampled plants,
+docs/design.md section 8).
 """
 
 from dataclasses import dataclass, replace
 
-from mjopd_ros.config.robot import check_joints, is_paper, node_robot, ROBOT_PARAMETERS
+from mjopd_ros.config.robot import check_joints, node_robot, ROBOT_PARAMETERS
 from mjopd_ros.config.schema import check, PLANT, SENSING, SENSING_DEFAULTS
 from mjopd_ros.config.values import ParameterError
 from mjopd_ros.config.values import to_bool
 from mjopd_ros.config.values import to_joints
-from mjopd_ros.core import robot as robot_model
+from mjopd_ros.core.paper import traits
 from mjopd_ros.core.sensing import Sensing
 from mjopd_ros.interface.names import DEFAULT_JOINTS
 from mjopd_ros.interface.names import NS_PER_S
-import numpy as np
 
 SENSING_PARAMETERS = SENSING_DEFAULTS
 """Sensing and actuation (docs/design.md sections 7 and 10; all off: the ideal plant), the noise
@@ -36,7 +34,7 @@ PARAMETERS = {**{p.name: list(p.default) if isinstance(p.default, list) else p.d
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """Validated plant settings (``packed`` only for the paper arm)."""
+    """Validated plant settings."""
 
     joints: tuple
     initial_positions: tuple
@@ -45,20 +43,12 @@ class PlantConfig:
     substeps: int
     clock_period_ns: int
     robot: object
-    packed: np.ndarray
     sensing: Sensing = Sensing()
     seed: int = 0
-
-    @property
-    def paper(self):
-        """Return True for the paper arm (closed-form integrator)."""
-        return is_paper(self.robot)
 
 
 def robot_defaults(model):
     """Return the defaults of :data:`PARAMETERS` that depend on the robot ``model``."""
-    if is_paper(model):
-        return dict(PARAMETERS)
     return dict(PARAMETERS, initial_positions=[float(v) for v in model.default_start],
                 **{'friction.viscous': [float(v) for v in model.viscous],
                    'friction.coulomb': [float(v) for v in model.coulomb],
@@ -90,9 +80,9 @@ def plant_config(values):
 
     """
     model = node_robot(values.get('robot', ''), values.get('robot_description', ''))
-    n = 2 if is_paper(model) else model.n_joints
+    n = model.n_joints
     joints = tuple(check_joints(to_joints(values['joints'], size=n), model, 'the plant'))
-    if not is_paper(model):
+    if not traits(model).renamable_joints:
         joints = tuple(model.joints)  # Chain order (the integrator's), whatever was listed.
     values = {**SENSING_PARAMETERS, 'payload_kg': 0.0, **values}
     floats = {p.name: check(p, values[p.name], size=n) for p in PLANT}
@@ -107,40 +97,21 @@ def plant_config(values):
         raise ParameterError(
             f'control_period must be at least 1 ns, got {floats["control_period"]}')
     clock_ns = max(1, int(round(floats['clock_period'] * NS_PER_S)))
-    payload = floats['payload_kg']
-    if is_paper(model) and payload != 0.0:
-        raise ParameterError(f'payload_kg must be 0.0 for the paper arm (it has no payload '
-                             f'model), got {payload}')
-    if not is_paper(model):
-        robot = replace(model, viscous=viscous, coulomb=coulomb, torque_limits=limits,
-                        coulomb_velocity=floats['friction.coulomb_velocity'])
-        try:
-            robot = robot.with_payload(payload)
-        except ValueError as error:
-            raise ParameterError(f'payload_kg: {error}') from None
-        return PlantConfig(joints=joints, initial_positions=initial,
-                           control_period=floats['control_period'], dt_ns=dt_ns,
-                           substeps=substeps, clock_period_ns=clock_ns, robot=robot,
-                           packed=np.zeros(0), sensing=sensing, seed=seed)
+    robot = replace(model, viscous=viscous, coulomb=coulomb, torque_limits=limits,
+                    coulomb_velocity=floats['friction.coulomb_velocity'])
     try:
-        robot = robot_model.RobotModel(
-            l1=floats['link.l1'], lc1=floats['link.lc1'], lc2=floats['link.lc2'],
-            m1=floats['link.m1'], m2=floats['link.m2'], i1=floats['link.i1'],
-            i2=floats['link.i2'], gravity=floats['gravity'], viscous=viscous, coulomb=coulomb,
-            coulomb_velocity=floats['friction.coulomb_velocity'], torque_limits=limits)
+        robot = robot.with_payload(floats['payload_kg'])
     except ValueError as error:
-        raise ParameterError(f'robot model: {error}') from None
+        raise ParameterError(f'payload_kg: {error}') from None
     return PlantConfig(joints=joints, initial_positions=initial,
                        control_period=floats['control_period'], dt_ns=dt_ns,
                        substeps=substeps, clock_period_ns=clock_ns, robot=robot,
-                       packed=robot_model.pack(robot), sensing=sensing, seed=seed)
+                       sensing=sensing, seed=seed)
 
 
 def robot_signature(config):
     """Return what identifies a plant's robot (compared between workers)."""
     robot = config.robot
-    if config.paper:
-        return ('paper_2dof', robot)
     return (robot.name, tuple(robot.joints), robot.urdf, tuple(robot.torque_limits),
             tuple(robot.viscous), tuple(robot.coulomb), float(robot.coulomb_velocity))
 

@@ -3,29 +3,18 @@ The robot of a worker graph's nodes: ``robot`` (a shipped name) or ``robot_descr
 
 Every node of a worker (plant, pd_controller, trajectory_publisher) declares the two
 read-only parameters; :func:`node_robot` turns them into the model the core integrates
-(the paper arm's closed form for ``paper_2dof``, its shipped URDF text included, else a
-URDF chain), loaded once per process (the composed worker's three nodes share it).
+(a URDF chain: ``paper_2dof``, the default, or the shipped URDF text of a robot loads
+that robot), loaded once per process (the composed worker's three nodes share it).
 :func:`check_joints` holds a ``joints`` parameter to the robot's joints.
 """
 
 from mjopd_ros.config.values import ParameterError
-from mjopd_ros.core.robot import RobotModel
-from mjopd_ros.robots.models import PAPER
+from mjopd_ros.core.paper import PAPER, traits
 
 ROBOT_PARAMETERS = {'robot': '', 'robot_description': ''}
 """The read-only robot parameters of every worker node ('' and '': the paper arm)."""
 
 _CACHE = {}
-
-
-def paper_description():
-    """Return the paper arm's URDF text (robots/paper_2dof.urdf)."""
-    from mjopd_ros.robots.catalog import robot_path
-
-    key = ('description', PAPER)
-    if key not in _CACHE:
-        _CACHE[key] = robot_path(PAPER).read_text()
-    return _CACHE[key]
 
 
 def node_robot(robot='', description=''):
@@ -38,7 +27,7 @@ def node_robot(robot='', description=''):
         A shipped robot's name ('' = the paper arm); with a description, its name.
     description : str
         URDF text ('' = the shipped robot ``robot``). The paper arm's own URDF text
-        gives the paper arm's closed-form model.
+        gives the robot ``paper_2dof`` (its friction model, :mod:`mjopd_ros.core.paper`).
 
     Raises
     ------
@@ -56,9 +45,7 @@ def node_robot(robot='', description=''):
     from mjopd_ros.robots.catalog import SHIPPED
     from mjopd_ros.robots.models import robot_model
 
-    if description and description.strip() == paper_description().strip():
-        model = RobotModel()
-    elif description:
+    if description:
         try:
             model = robot_model(urdf=description, urdf_name=robot or 'urdf')
         except ValueError as error:
@@ -75,30 +62,26 @@ def node_robot(robot='', description=''):
     return model
 
 
-def is_paper(model):
-    """Return True for the paper arm's closed-form model."""
-    return isinstance(model, RobotModel)
-
-
 def description_of(model):
-    """Return the URDF text of a robot model (the paper arm's shipped URDF)."""
-    return paper_description() if is_paper(model) else model.urdf
+    """Return the URDF text of a robot model."""
+    return model.urdf
 
 
 def robot_name(model):
     """Return the name of a robot model."""
-    return PAPER if is_paper(model) else model.name
+    return model.name
 
 
 def check_joints(given, model, node):
     """
     Return the joints a node uses: ``given`` if it names the robot's joints, else raise.
 
-    The paper arm keeps any two names (its joints have always been renamable); a URDF
-    robot's nodes must name exactly its joints (in any order).
+    A robot with :attr:`~mjopd_ros.core.paper.RobotTraits.renamable_joints` (the paper
+    arm) keeps any names, one per joint; another robot's nodes must name exactly its
+    joints (in any order).
     """
     joints = list(given)
-    if is_paper(model):
+    if traits(model).renamable_joints:
         return joints
     expected = list(model.joints)
     if sorted(joints) != sorted(expected):
@@ -112,3 +95,16 @@ def check_joints(given, model, node):
         raise ParameterError(f'joints {joints} of {node} {"; ".join(parts)}: the robot '
                              f'{robot_name(model)} has joints {expected}')
     return joints
+
+
+def joint_values(model, joints, values):
+    """
+    Return the per-joint ``values`` of ``model`` (chain order) in the order of ``joints``.
+
+    By name when ``joints`` are the robot's; in chain order when a robot with
+    renamable joints (:func:`check_joints`) was given names of its own.
+    """
+    if sorted(joints) != sorted(model.joints):
+        return [float(v) for v in values]
+    by_name = dict(zip(model.joints, values))
+    return [float(by_name[j]) for j in joints]

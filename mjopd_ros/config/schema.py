@@ -27,10 +27,10 @@ from mjopd_ros.core import sensing as sensing_mod
 from mjopd_ros.core.bounds import KINDS, ZN_KD_FACTORS, ZN_KP_FACTORS
 from mjopd_ros.core.constraint import DEFAULT_MIN_GM_DB, DEFAULT_MIN_PM_DEG
 from mjopd_ros.core.objective import NORMALIZATIONS
-from mjopd_ros.core.robot import FRICTION_MODES, RobotModel
 from mjopd_ros.core.robust import AGGREGATES
 from mjopd_ros.core.robust import MAX_SAMPLES as MAX_ROBUST_SAMPLES
 from mjopd_ros.core.tuning_settings import CONTROLLERS
+from mjopd_ros.robots.models import FRICTION_MODES
 
 ZN_SOURCES = ('paper', 'ours')
 """Where the ZN gains of ``bounds: zn`` come from: the paper's ZN-PD gains or our ZN phase."""
@@ -419,14 +419,13 @@ def for_joint(param, joint):
     return replace(param, name=param.name.replace(JOINT, joint))
 
 
-_ARM = RobotModel()
+PAPER_ARM_DEFAULTS = {'friction.viscous': [2.288, 0.175], 'friction.coulomb': [0.0, 0.0],
+                      'friction.coulomb_velocity': 0.01, 'torque_limits': [150.0, 15.0]}
+"""The plant's defaults of the paper arm, the default robot (robots/paper_2dof.urdf with its
+friction model; test/test_schema.py holds them equal): every robot's own come from its URDF
+(:func:`mjopd_ros.config.plant.robot_defaults`)."""
 MAX_PERIOD = 3600.0
 """The longest control and clock period of the plant (s): sim time counts in int64 ns."""
-
-
-def _link(name, unit, what, positive=True):
-    return Param(f'link.{name}', 'double', getattr(_ARM, name), f"the paper arm's {what}",
-                 unit=unit, low=0.0, low_open=positive)
 
 
 PLANT = (
@@ -435,30 +434,23 @@ PLANT = (
     Param('control_period', 'double', 0.001, 'control period dt', unit='s', low=0.0,
           low_open=True, high=MAX_PERIOD, high_rule=f'at most {MAX_PERIOD:g} s'),
     Param('substeps', 'integer', 4, 'RK4 steps per control period', low=1),
-    _link('l1', 'm', 'link 1 length'),
-    _link('lc1', 'm', 'link 1 centre of mass distance', positive=False),
-    _link('lc2', 'm', 'link 2 centre of mass distance', positive=False),
-    _link('m1', 'kg', 'link 1 mass'),
-    _link('m2', 'kg', 'link 2 mass'),
-    _link('i1', 'kg m^2', 'link 1 inertia'),
-    _link('i2', 'kg m^2', 'link 2 inertia'),
-    Param('gravity', 'double', _ARM.gravity, "the paper arm's gravity", unit='m/s^2'),
-    Param('friction.viscous', 'double_array', list(_ARM.viscous),
+    Param('friction.viscous', 'double_array', PAPER_ARM_DEFAULTS['friction.viscous'],
           'viscous friction, one per joint', unit='N m s/rad', low=0.0),
-    Param('friction.coulomb', 'double_array', list(_ARM.coulomb),
+    Param('friction.coulomb', 'double_array', PAPER_ARM_DEFAULTS['friction.coulomb'],
           'Coulomb friction, one per joint', unit='N m', low=0.0),
-    Param('friction.coulomb_velocity', 'double', _ARM.coulomb_velocity,
+    Param('friction.coulomb_velocity', 'double',
+          PAPER_ARM_DEFAULTS['friction.coulomb_velocity'],
           'velocity of the smoothed Coulomb step', unit='rad/s', low=0.0, low_open=True),
-    Param('torque_limits', 'double_array', list(_ARM.torque_limits),
+    Param('torque_limits', 'double_array', PAPER_ARM_DEFAULTS['torque_limits'],
           'saturation of the applied torque, one per joint', unit='N m', low=0.0),
     Param('clock_period', 'double', 0.01, 'sim time between two clock messages', unit='s',
           low=0.0, low_open=True, high=MAX_PERIOD, high_rule=f'at most {MAX_PERIOD:g} s'),
     Param('payload_kg', 'double', 0.0,
-          "a point mass at a URDF robot's tool point (the paper arm: 0 only)", unit='kg',
+          "a point mass at the robot's tool point", unit='kg',
           low=0.0),
 )
-"""The plant's run-time parameters (docs/design.md section 2; the paper arm's defaults, a
-URDF robot's friction, limits, start and substeps on another arm), besides ``sensing.*``."""
+"""The plant's run-time parameters (docs/design.md section 2; the paper arm's defaults, the
+robot's friction, limits, start and substeps on another arm), besides ``sensing.*``."""
 
 LOCKSTEP = Param('lockstep', 'bool', True,
                  'lock-step (the plant owns time) or free-running on a wall timer')

@@ -21,7 +21,7 @@ from mjopd_ros.config.values import to_joints
 from mjopd_ros.core import gains as core_gains
 from mjopd_ros.core.bounds import check_factors, fixed_bounds, FIXED_KI, zn_bounds
 from mjopd_ros.core.objective import Weights
-from mjopd_ros.core.robot import JOINT_NAMES, RobotModel
+from mjopd_ros.core.paper import traits
 from mjopd_ros.core.rollout import Task
 from mjopd_ros.core.tuning import TuningSettings
 from mjopd_ros.interface.names import namespace_name
@@ -240,9 +240,9 @@ class TunerConfig:
         return tuple(self.settings.joints)
 
     @property
-    def paper(self):
-        """Return True for the paper arm."""
-        return self.robot is None or isinstance(self.robot, RobotModel)
+    def paper_presets(self):
+        """Return True when the paper's gains and settings apply (:mod:`mjopd_ros.core.paper`)."""
+        return traits(self.robot).reference_preset is not None
 
 
 def _bounds(value, name):
@@ -344,13 +344,13 @@ def tuner_config(values, described=None):
     c.update(_robot_values(v, described))
     c.update(_ga_values(v))
     c.update(_search_values(v))
-    c.update(_initial_values(v, c['robot'], c['paper'], len(c['joints'])))
+    c.update(_initial_values(v, c['robot'], c['paper_presets'], len(c['joints'])))
     c.update(_task_values(v, c['robot']))
     c.update(_zn_values(v, c['control_period'], len(c['joints'])))
     c.update(_run_values(v))
     _check_together(c)
-    c['margin_limits'] = margin_limits_of(v, c['paper'], c['bounds'])
-    c['zn_first'] = (c['pid'] or not c['paper']) and c['mode'] == 'ga' and (
+    c['margin_limits'] = margin_limits_of(v, traits(c['robot']).margin_constraint, c['bounds'])
+    c['zn_first'] = (c['pid'] or not c['paper_presets']) and c['mode'] == 'ga' and (
         c['initial_from_zn'] or c['bounds'] in ('zn', 'margins'))
     if c['bounds'] == 'zn' and c['zn_source'] == 'ours' and c['mode'] != 'zn+ga' \
             and not c['zn_first']:
@@ -377,16 +377,16 @@ def _robot_values(v, described):
     """Return the robot, its joints and the joint order of the parameters."""
     friction = check(FRICTION, v['task.friction'])
     robot = tuner_robot(v['robot'], v['urdf'], friction or None, described)
-    paper = isinstance(robot, RobotModel)
-    joints = JOINT_NAMES if paper else tuple(robot.joints)
+    paper = traits(robot).reference_preset is not None
+    joints = tuple(robot.joints)
     order = v['joint_order']
-    if not paper and list(order) == PARAMETERS['joint_order']:
+    if list(order) == PARAMETERS['joint_order']:
         order = list(joints[::-1])  # The default: from the tip to the base.
     joint_order = tuple(to_joints(order, 'joint_order', size=len(joints)))
     if sorted(joint_order) != sorted(joints):
         raise ParameterError(f'joint_order must name each of {list(joints)} once, '
                              f'got {list(joint_order)}')
-    return {'friction': friction, 'robot': robot, 'paper': paper, 'joints': joints,
+    return {'friction': friction, 'robot': robot, 'paper_presets': paper, 'joints': joints,
             'joint_order': joint_order}
 
 
@@ -466,7 +466,8 @@ def _check_together(c):
         raise ParameterError('resume: true needs the bag to resume from (parameter bag)')
     if c['backend'] == 'graph' and not c['workers'] and not c['auto']:
         raise ParameterError('workers: the graph backend needs at least one namespace')
-    error = zn_source_error(c['zn_source'], c['pid'], None if c['paper'] else c['robot'].name)
+    error = zn_source_error(c['zn_source'], c['pid'],
+                            None if c['paper_presets'] else c['robot'].name)
     if c['bounds'] == 'zn' and error is not None:
         raise ParameterError(f'zn_source: {error}')
 
@@ -475,7 +476,7 @@ def _settings(c):
     """Return the :class:`TuningSettings` of the checked values ``c``."""
     pid, joints = c['pid'], c['joints']
     try:
-        search = None if c['paper'] and not pid else fixed_bounds(
+        search = None if c['paper_presets'] and not pid else fixed_bounds(
             c['kp_bounds'], c['kd_bounds'], joints=joints, ki_bounds=FIXED_KI if pid else None)
         if c['bounds'] == 'zn' and c['zn_source'] == 'paper':
             search = zn_bounds(kp_factors=c['kp_factors'], kd_factors=c['kd_factors'])

@@ -62,13 +62,16 @@ def limit_flag(name):
     return parse
 
 
-def margin_limits_of(values, paper, bounds='fixed'):
+def margin_limits_of(values, by_default, bounds='fixed'):
     """
     Return ``(min_pm_deg, min_gm_db)`` of the parameters, or None for no constraint.
 
-    ``values`` holds both parameters; ``paper`` says the robot is the paper's arm;
-    ``bounds`` the ``bounds`` parameter (``margins`` needs a constraint).
+    ``values`` holds both parameters; ``by_default`` says the robot has a margin
+    constraint unless told otherwise (:attr:`mjopd_ros.core.paper.RobotTraits.
+    margin_constraint`); ``bounds`` the ``bounds`` parameter (``margins`` needs a
+    constraint).
     """
+    paper = not by_default
     given = {name: _limit(values[name], name) for name in MARGIN_PARAMETERS}
     if paper and not any(g for g, _ in given.values()):
         if bounds == 'margins':

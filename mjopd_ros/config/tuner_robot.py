@@ -1,7 +1,7 @@
 """
 The tuner's robot: the ``robot`` (a shipped name) and ``urdf`` (a file) parameters (no rclpy).
 
-The paper arm by default; a URDF robot's task positions default to its own task
+The paper arm by default; another robot's task positions default to its own task
 (:func:`mjopd_ros.core.rollout.for_robot`) when the parameters hold the paper arm's.
 """
 
@@ -9,7 +9,6 @@ import math
 import pathlib
 
 from mjopd_ros.config.values import ParameterError, to_float_list, to_string
-from mjopd_ros.core.robot import RobotModel
 
 _PAPER_POSITIONS = {'task.start_positions': [0.0, 0.0],
                     'task.goal_positions': [math.pi / 4, math.pi / 8]}
@@ -65,8 +64,6 @@ def tuner_robot(robot, urdf, friction=None, described=None):
 def robot_task_positions(values, robot, name):
     """Return the task positions ``values[name]`` (the robot's own when they are the paper's)."""
     value = values[name]
-    if isinstance(robot, RobotModel):
-        return tuple(to_float_list(value, name, 2))
     if list(value) == _PAPER_POSITIONS[name] if isinstance(value, (list, tuple)) else False:
         default = robot.default_start if name == 'task.start_positions' else robot.default_goal
         return tuple(float(v) for v in default)

@@ -32,7 +32,7 @@ import math
 import numbers
 
 from mjopd_ros.core.gains import preset
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 
 FIXED_KP = (0.0, 1e4)
 """The paper's Kp interval (Eq. 15)."""

@@ -1,11 +1,11 @@
 """
 The closed loop with sensing, actuation and PID (docs/design.md sections 7 and 9).
 
-:func:`closed_loop_kernel` runs a whole rollout of either robot kind (the paper
-arm's closed form or a URDF chain) with every stage of section 7 and the PID law
+:func:`closed_loop_kernel` runs a whole rollout of a robot (a URDF chain,
+:mod:`mjopd_ros.core.chain`) with every stage of section 7 and the PID law
 of section 9. With every stage off and no integral term it computes exactly what
-the plain kernels of :mod:`mjopd_ros.core.rollout` compute (a test holds them
-equal), which stay as the fast path of the ideal PD loop.
+the plain kernel of :mod:`mjopd_ros.core.chain_rollout` computes (a test holds them
+equal), which stays as the fast path of the ideal PD loop.
 
 The per-step stages are separate compiled functions that the plant and the
 controller nodes call too (:func:`measure`, :func:`actuate`, :func:`controller_command`),
@@ -18,21 +18,15 @@ compensation ``u_{-1} = g(q_start)`` and every command before the first one arri
 ``sat(u_k + g(q_k))`` (:func:`gravity`, of the true state).
 """
 
-import functools
 
 from mjopd_ros.core import control_law
 from mjopd_ros.core.chain import make_work, rnea_gravity
 from mjopd_ros.core.chain_rollout import chain_diverged, chain_hold_interval, scratch
 from mjopd_ros.core.control_law import command_compiled
-from mjopd_ros.core.rollout_kernels import hold_interval
 from numba import njit
 import numpy as np
 
 
-PAPER_KIND = 0
-"""Robot kind of the paper arm (packed closed-form parameters)."""
-CHAIN_KIND = 1
-"""Robot kind of a URDF chain (ChainArrays)."""
 EXACT_VELOCITY = 0
 DIFFERENCE_VELOCITY = 1
 
@@ -56,25 +50,12 @@ def state(n_joints, delay, hold=None):
 
 
 @njit(cache=True)
-def paper_gravity(packed, q1, q2):
-    """Return the paper arm's gravity torques ``(g1, g2)`` (docs/design.md section 3)."""
-    lc2 = packed[2]
-    m2 = packed[4]
-    g = packed[7]
-    g2 = m2 * lc2 * g * np.sin(q1 + q2)
-    return (packed[3] * packed[1] + m2 * packed[0]) * g * np.sin(q1) + g2, g2
+def gravity(arrays, q, out, work):
+    """Write the gravity torques ``g(q)`` of the chain into ``out``."""
+    rnea_gravity(arrays, q, out, work)
 
 
-@njit(cache=True)
-def gravity(kind, packed, arrays, q, out, work):
-    """Write the gravity torques ``g(q)`` of either robot kind into ``out``."""
-    if kind == PAPER_KIND:
-        out[0], out[1] = paper_gravity(packed, q[0], q[1])
-    else:
-        rnea_gravity(arrays, q, out, work)
-
-
-def hold_torque(kind, packed, arrays, q_start, compensated):
+def hold_torque(arrays, q_start, compensated):
     """
     Return the torque that holds the arm at ``q_start`` before the first command.
 
@@ -84,7 +65,7 @@ def hold_torque(kind, packed, arrays, q_start, compensated):
     q = np.asarray(q_start, dtype=float)
     out = np.zeros(q.shape[0])
     if not compensated:
-        gravity(kind, packed, arrays, q, out, make_work(q.shape[0]))
+        gravity(arrays, q, out, make_work(q.shape[0]))
     return out
 
 
@@ -174,7 +155,7 @@ def actuate(k, command, limits, rate_step, delay, history, joint_state, applied,
 
 
 @njit(cache=True)
-def closed_loop_kernel(kind, packed, arrays, damping, friction, friction_velocity, limits,
+def closed_loop_kernel(arrays, damping, friction, friction_velocity, limits,
                        q_des, qd_des, gains, code, noise, step, alpha, velocity_mode,
                        rate_step, delay, q0, period, substeps, q_out, qd_out, tau_out, qm_out,
                        vm_out, command_out, buf, work, hold, compensated):
@@ -201,7 +182,7 @@ def closed_loop_kernel(kind, packed, arrays, damping, friction, friction_velocit
         controller_command(code, gains, q_des[k], qd_des[k], qm, vm, period, joint_state,
                            command)
         if compensated:
-            gravity(kind, packed, arrays, q, compensation, work)
+            gravity(arrays, q, compensation, work)
         actuate(k, command, limits, rate_step, delay, history, joint_state, applied, hold,
                 compensation)
         for j in range(n):
@@ -212,13 +193,8 @@ def closed_loop_kernel(kind, packed, arrays, damping, friction, friction_velocit
             command_out[k, j] = command[j]
             tau_out[k, j] = applied[j]
         if k + 1 < n_samples:
-            if kind == PAPER_KIND:
-                q[0], q[1], v[0], v[1] = hold_interval(packed, q[0], q[1], v[0], v[1],
-                                                       applied[0], applied[1], period,
-                                                       substeps)
-            else:
-                chain_hold_interval(arrays, damping, friction, friction_velocity, q, v,
-                                    applied, period, substeps, buf, work)
+            chain_hold_interval(arrays, damping, friction, friction_velocity, q, v,
+                                applied, period, substeps, buf, work)
     return n_samples
 
 
@@ -233,15 +209,6 @@ def noise_of(task):
     if sigma == 0:
         return np.zeros(shape)
     return np.random.default_rng(task.seed).normal(0.0, sigma, size=shape)
-
-
-@functools.lru_cache(maxsize=None)
-def dummy_chain(n):
-    """Return ChainArrays of zeros (the unused argument of the paper arm's kernel), once per n."""
-    from mjopd_ros.core.chain import make_arrays
-    return make_arrays(np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 3)),
-                       np.tile([0.0, 0.0, 1.0], (n, 1)), np.ones(n), np.zeros((n, 3)),
-                       np.tile(np.eye(3), (n, 1, 1)))
 
 
 def run_closed_loop(task, gains, controller):
@@ -262,22 +229,15 @@ def run_closed_loop(task, gains, controller):
     sensing = task.sensing
     n_samples = traj.n_samples
     n = len(task.start)
-    robot = task.robot
-    if hasattr(robot, 'arrays'):
-        kind, packed = CHAIN_KIND, np.zeros(15)
-        arrays, damping, friction, velocity, limits = task.chain_parameters
-    else:
-        kind, packed = PAPER_KIND, task.packed_robot
-        arrays, damping, friction, velocity = dummy_chain(n), np.zeros(n), np.zeros(n), 0.01
-        limits = np.asarray(robot.torque_limits, dtype=float)
+    arrays, damping, friction, velocity, limits = task.chain_parameters
     out = [np.empty((n_samples, n)) for _ in range(6)]
     mode = DIFFERENCE_VELOCITY if sensing.velocity_estimate == 'difference' \
         else EXACT_VELOCITY
     compensated = sensing.gravity_compensation
-    hold = hold_torque(kind, packed, arrays, task.x0[:n], compensated)
+    hold = hold_torque(arrays, task.x0[:n], compensated)
     code = _controller(controller).code
     count = closed_loop_kernel(
-        kind, packed, arrays, damping, friction, velocity, limits, traj.position,
+        arrays, damping, friction, velocity, limits, traj.position,
         traj.velocity, gains, code, noise_of(task), sensing.encoder_step(),
         sensing.filter_coefficient(task.control_period), mode,
         sensing.torque_rate_limit * task.control_period, sensing.command_delay,

@@ -116,11 +116,8 @@ class CoupledLoops:
 def mass_matrices(robot, positions, payload=0.0):
     """Return ``M(q)`` of each row of ``positions``, shape (configurations, n, n)."""
     from mjopd_ros.core.chain_rollout import mass_matrix as chain_mass_matrix
-    from mjopd_ros.core.robot import mass_matrix as paper_mass_matrix, RobotModel
 
     positions = np.asarray(positions, dtype=float)
-    if isinstance(robot, RobotModel):
-        return np.asarray(paper_mass_matrix(robot, positions), dtype=float)
     loaded = robot.with_payload(payload)
     return np.array([chain_mass_matrix(loaded, q) for q in positions])
 

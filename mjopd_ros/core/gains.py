@@ -1,17 +1,14 @@
 """
 Gain presets and parsing (joint1 = base, joint2 = elbow).
 
-Presets: the paper's Table I, ``zn-pd-paper`` (Ziegler-Nichols) and
-``mj-opd-paper`` (the paper's GA result).
+Presets: the paper's Table I (:data:`mjopd_ros.core.paper.PRESETS`), ``zn-pd-paper``
+(Ziegler-Nichols) and ``mj-opd-paper`` (the paper's GA result).
 """
 
 import math
 import numbers
 
-PRESETS = {
-    'zn-pd-paper': {'kp': (8550.0, 160.0), 'kd': (415.0, 15.0)},
-    'mj-opd-paper': {'kp': (5611.43, 1495.46), 'kd': (969.85, 424.93)},
-}
+from mjopd_ros.core.paper import PRESETS
 
 
 def preset(name):

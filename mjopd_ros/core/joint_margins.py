@@ -24,7 +24,6 @@ import math
 
 from mjopd_ros.core.chain_rollout import mass_matrix as chain_mass_matrix
 from mjopd_ros.core.margins import batch_margins, Controller
-from mjopd_ros.core.robot import mass_matrix as paper_mass_matrix, RobotModel
 import numpy as np
 
 CONFIGURATIONS = 20
@@ -48,8 +47,6 @@ def task_payloads(robot, payload=None):
         payload = float(payload)
         if not (math.isfinite(payload) and payload >= 0):
             raise ValueError(f'payload must be finite and >= 0 kg, got {payload!r}')
-        if payload > 0 and isinstance(robot, RobotModel):
-            raise ValueError(f'{robot.name} has no tool point for a payload; expected 0 kg')
         return (payload,)
     rated = float(robot.payload_kg)
     return (0.0, rated) if rated > 0 else (0.0,)
@@ -58,8 +55,6 @@ def task_payloads(robot, payload=None):
 def mass_diagonals(robot, positions, payload=0.0):
     """Return ``M(q)_jj`` of each row of ``positions``, shape (configurations, joints)."""
     positions = np.asarray(positions, dtype=float)
-    if isinstance(robot, RobotModel):
-        return np.diagonal(paper_mass_matrix(robot, positions), axis1=-2, axis2=-1).copy()
     loaded = robot.with_payload(payload)
     return np.array([np.diag(chain_mass_matrix(loaded, q)) for q in positions])
 

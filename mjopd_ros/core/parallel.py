@@ -18,7 +18,6 @@ import threading
 import time
 
 from mjopd_ros.core.objective import cost_terms
-from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.rollout import COMPLETED, RolloutRecord, simulate
 
 MAX_JOBS = 32
@@ -144,7 +143,7 @@ class RolloutPool:
                 _rollout, jobs, chunksize=chunk)):
             task = self.tasks[index]
             q, qd, tau, status, qm, qdm, command, seed = arrays
-            joints = None if isinstance(task.robot, RobotModel) else task.joints
+            joints = task.joints
             record = RolloutRecord.from_arrays(task.trajectory, q, qd, tau, status=status,
                                                joints=joints)
             records.append(replace(record, qm=qm, qdm=qdm, command=command, seed=seed))

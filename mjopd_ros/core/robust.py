@@ -16,7 +16,6 @@ every aggregate that includes it.
 from dataclasses import dataclass, replace
 import math
 
-from mjopd_ros.core.robot import RobotModel
 import numpy as np
 
 AGGREGATES = ('mean', 'cvar', 'worst')
@@ -75,10 +74,6 @@ def sample_plants(robot, count, seed):
 
 def sampled_robot(robot, sample):
     """Return ``robot`` with the sample's payload and friction scales."""
-    if isinstance(robot, RobotModel):  # No payload: the paper publishes none.
-        return replace(robot,
-                       viscous=tuple(v * s for v, s in zip(robot.viscous, sample.viscous_scale)),
-                       coulomb=tuple(c * s for c, s in zip(robot.coulomb, sample.coulomb_scale)))
     return robot.with_payload(sample.payload_kg).with_friction_scale(
         sample.viscous_scale, sample.coulomb_scale)
 

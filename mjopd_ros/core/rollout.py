@@ -7,23 +7,18 @@ the desired point at ``t_k``, saturated, recorded, and (for ``k < N``) held over
 ``[t_k, t_k+1)`` while ``substeps`` classical RK4 steps integrate the arm.
 ``tau_N`` is recorded but not applied.
 
-The hot loops are compiled with numba (:mod:`~mjopd_ros.core.rollout_kernels` for
-the paper arm, :mod:`~mjopd_ros.core.chain_rollout` for a URDF chain, and
-:mod:`~mjopd_ros.core.closed_loop` when sensing or the integral term is on).
+The hot loops are compiled with numba (:mod:`~mjopd_ros.core.chain_rollout` for every
+robot, the paper's arm included, and :mod:`~mjopd_ros.core.closed_loop` when sensing or
+the integral term is on).
 """
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from functools import cached_property
 import math
 
-from mjopd_ros.core import robot as robot_model
 from mjopd_ros.core.chain import make_work
 from mjopd_ros.core.chain_rollout import chain_rollout_kernel, scratch
 from mjopd_ros.core.closed_loop import run_closed_loop
-from mjopd_ros.core.rollout_kernels import _rollout_kernel
-from mjopd_ros.core.rollout_kernels import accelerations, hold_interval  # noqa: F401
-from mjopd_ros.core.rollout_kernels import is_diverged, saturate  # noqa: F401
-from mjopd_ros.core.rollout_kernels import VELOCITY_LIMIT  # noqa: F401
 from mjopd_ros.core.sensing import Sensing
 from mjopd_ros.core.trajectory import plan
 import numpy as np
@@ -41,8 +36,9 @@ class Task:
     """
     A tracking task: the MJ trajectory, the arm and the integration settings.
 
-    The default is the paper's: q0 = (0, 0), qf = (pi/4, pi/8) rad, t0 = 0,
-    duration 2 s, dt = 1 ms, 4 RK4 substeps, viscous friction.
+    The defaults are the paper's task: q0 = (0, 0), qf = (pi/4, pi/8) rad, t0 = 0,
+    duration 2 s, dt = 1 ms, 4 RK4 substeps; the robot has none
+    (:func:`mjopd_ros.robots.models.paper_task` gives the paper's task on its arm).
 
     Attributes
     ----------
@@ -54,9 +50,9 @@ class Task:
         RK4 steps per control period.
     initial_positions : tuple of float or None
         Plant state at t0 (``start`` when None); velocities start at zero.
-    robot : RobotModel or ChainRobot
-        The arm: the paper's (closed-form dynamics, :mod:`mjopd_ros.core.robot`) or a
-        URDF chain (:mod:`mjopd_ros.core.chain`); :func:`for_robot` gives its default task.
+    robot : ChainRobot
+        The arm, loaded from its URDF (:mod:`mjopd_ros.core.chain`); :func:`for_robot`
+        gives its default task.
     sensing : Sensing
         Encoder, velocity estimate, delay and torque-rate limit (docs/design.md section 7;
         default all off, the paper's ideal plant).
@@ -72,12 +68,15 @@ class Task:
     control_period: float = 0.001
     substeps: int = 4
     initial_positions: tuple = None
-    robot: robot_model.RobotModel = field(default_factory=robot_model.RobotModel)
-    sensing: Sensing = field(default_factory=Sensing)
+    robot: object = None
+    sensing: Sensing = Sensing()
     seed: int = 0
 
     def __post_init__(self):
         """Validate the settings (ValueError naming the bad one)."""
+        if not hasattr(self.robot, 'arrays'):
+            raise ValueError(f'robot must be a ChainRobot (mjopd_ros.robots.models.robot_model), '
+                             f'got {type(self.robot).__name__}')
         if not isinstance(self.sensing, Sensing):
             raise ValueError(f'sensing must be a Sensing, got {type(self.sensing).__name__}')
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) \
@@ -103,11 +102,6 @@ class Task:
         return plan(self.start, self.goal, t0=self.t0, duration=self.duration,
                     dt=self.control_period)
 
-    @cached_property
-    def packed_robot(self):
-        """Return the packed model array for the compiled integrator."""
-        return robot_model.pack(self.robot)
-
     @property
     def joints(self):
         """Return the robot's joint names, base to tip."""
@@ -121,7 +115,7 @@ class Task:
 
     @cached_property
     def chain_parameters(self):
-        """Return the arrays the chain kernel reads (a URDF robot only)."""
+        """Return the arrays the chain kernel reads."""
         r = self.robot
         return (r.arrays, np.asarray(r.viscous, dtype=float),
                 np.asarray(r.coulomb, dtype=float), float(r.coulomb_velocity),
@@ -132,7 +126,7 @@ def check_position_limits(robot, values, what):
     """
     Raise ValueError if a position of ``values`` lies outside its joint's limits.
 
-    The paper arm has no position limits; a URDF robot's come from ``<limit>``.
+    A joint's limits come from its URDF ``<limit>`` (a continuous joint has none).
     """
     limits = getattr(robot, 'position_limits', None)
     if limits is None:
@@ -144,13 +138,7 @@ def check_position_limits(robot, values, what):
 
 
 def for_robot(robot, **overrides):
-    """
-    Return the default :class:`Task` of ``robot`` (its URDF's task), with ``overrides``.
-
-    The paper arm's default task is :class:`Task`'s own defaults.
-    """
-    if isinstance(robot, robot_model.RobotModel):
-        return Task(robot=robot, **overrides)
+    """Return the default :class:`Task` of ``robot`` (its URDF's task), with ``overrides``."""
     values = {'start': tuple(robot.default_start), 'goal': tuple(robot.default_goal),
               'duration': float(robot.default_duration),
               'substeps': int(getattr(robot, 'default_substeps', CHAIN_SUBSTEPS))}
@@ -182,8 +170,7 @@ class RolloutRecord:
     reason : str
         Why a rollout failed (empty otherwise).
     joints : tuple of str or None
-        The joint of each column (None: the paper arm's ``joint1, joint2``, or
-        ``joint<i>`` for another count; see :attr:`joint_names`).
+        The joint of each column (None: ``joint<i>``, i from 1; see :attr:`joint_names`).
     qm, qdm : numpy.ndarray or None
         What the controller saw (measured position, estimated velocity), when
         sensing is on (None: the true state).
@@ -218,8 +205,7 @@ class RolloutRecord:
         """Return the joint of each column, in chain order."""
         if self.joints is not None:
             return tuple(self.joints)
-        n = self.q.shape[1]
-        return robot_model.JOINT_NAMES if n == 2 else tuple(f'joint{i + 1}' for i in range(n))
+        return tuple(f'joint{i + 1}' for i in range(self.q.shape[1]))
 
     @property
     def diverged(self):
@@ -236,10 +222,9 @@ class RolloutRecord:
         """Build the record of :func:`~mjopd_ros.core.closed_loop.run_closed_loop`."""
         traj = task.trajectory
         sensing = task.sensing
-        paper = isinstance(task.robot, robot_model.RobotModel)
         status = COMPLETED if count == traj.n_samples else DIVERGED
         record = cls.from_arrays(traj, q[:count], qd[:count], tau[:count], status=status,
-                                 joints=None if paper else task.joints)
+                                 joints=task.joints)
         sensed = not sensing.ideal
         actuated = sensing.command_delay > 0 or sensing.torque_rate_limit > 0
         return replace(record, qm=qm[:count] if sensed else None,
@@ -315,24 +300,18 @@ def simulate(task, kp, kd, ki=None, i_clamp_min=None, i_clamp_max=None):
         gains = pid_gains(task, kp, kd, ki, i_clamp_min, i_clamp_max)
         return RolloutRecord.from_closed_loop(task, *run_closed_loop(task, gains, ki is not None))
     traj = task.trajectory
-    paper = isinstance(task.robot, robot_model.RobotModel)
     n = traj.n_samples
     q = np.empty((n, len(joints)))
     qd = np.empty((n, len(joints)))
     tau = np.empty((n, len(joints)))
-    if paper:
-        k = _rollout_kernel(task.packed_robot, traj.position, traj.velocity, kp[0], kp[1],
-                            kd[0], kd[1], task.x0, task.control_period, task.substeps,
-                            q, qd, tau)
-    else:
-        arrays, damping, friction, velocity, limits = task.chain_parameters
-        k = chain_rollout_kernel(arrays, damping, friction, velocity, limits, traj.position,
-                                 traj.velocity, kp, kd, task.x0[:len(joints)],
-                                 task.control_period, task.substeps, q, qd, tau,
-                                 scratch(len(joints)), make_work(len(joints)))
+    arrays, damping, friction, velocity, limits = task.chain_parameters
+    k = chain_rollout_kernel(arrays, damping, friction, velocity, limits, traj.position,
+                             traj.velocity, kp, kd, task.x0[:len(joints)],
+                             task.control_period, task.substeps, q, qd, tau,
+                             scratch(len(joints)), make_work(len(joints)))
     status = COMPLETED if k == n else DIVERGED
     return RolloutRecord.from_arrays(traj, q[:k], qd[:k], tau[:k], status=status,
-                                     joints=None if paper else joints)
+                                     joints=joints)
 
 
 def pid_gains(task, kp, kd, ki, i_clamp_min, i_clamp_max):

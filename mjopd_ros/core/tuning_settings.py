@@ -12,7 +12,7 @@ from mjopd_ros.core.bounds import fixed_bounds, FIXED_KI, SearchBounds
 from mjopd_ros.core.ga import GeneticSolver
 from mjopd_ros.core.gains import preset
 from mjopd_ros.core.objective import Objective, Weights
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.core.robust import AGGREGATES, MAX_SAMPLES
 import numpy as np
 

@@ -50,7 +50,7 @@ import math
 
 from mjopd_ros.core.chain_rollout import mass_matrix
 from mjopd_ros.core.gains import preset
-from mjopd_ros.core.robot import RobotModel
+from mjopd_ros.core.paper import traits
 import numpy as np
 
 HOLD_FREQUENCY = 10.0
@@ -67,15 +67,17 @@ def holding_gains(task):
     """
     Return ``(kp, kd)`` tuples that hold the robot's joints during the experiment.
 
-    The paper arm: the paper's ZN-PD preset. A URDF robot: per joint
+    A robot with a reference preset (:mod:`mjopd_ros.core.paper`: the paper's arm) holds
+    its joints with it (the paper's ZN-PD gains). Any other robot: per joint
     ``Kp = M_jj w^2`` and ``Kd = 2 zeta M_jj w`` with ``M_jj`` the diagonal of the
     mass matrix at the task's start, ``w = 2 pi`` :data:`HOLD_FREQUENCY` and
     ``zeta =`` :data:`HOLD_DAMPING_RATIO`: each joint alone a critically damped
     10 Hz loop, far from the sampled loop's stability limit (``Kd dt / M_jj`` is
     0.13 at 1 ms, against about 2).
     """
-    if isinstance(task.robot, RobotModel):
-        return preset('zn-pd-paper')
+    reference = traits(task.robot).reference_preset
+    if reference is not None:
+        return preset(reference)
     q0 = task.start if task.initial_positions is None else task.initial_positions
     diagonal = np.diag(mass_matrix(task.robot, q0))
     w = 2.0 * math.pi * HOLD_FREQUENCY
@@ -195,7 +197,7 @@ class UltimateGainExperiment:
         self.name = task.robot.joints[joint]
         held = hold_gains if hold_gains is not None else holding_gains(task)
         if kp_guess is None:
-            kp_guess = 1000.0 if isinstance(task.robot, RobotModel) else held[0][joint]
+            kp_guess = traits(task.robot).zn_kp_guess or held[0][joint]
         if not (step > 0 and math.isfinite(step)):
             raise ValueError(f'step must be positive, got {step}')
         if not (kp_guess > 0 and math.isfinite(kp_guess)):
@@ -258,7 +260,7 @@ class UltimateGainExperiment:
         if not record.ok:
             return math.inf, True
         limit = self.task.robot.torque_limits[self.joint]
-        if not isinstance(self.task.robot, RobotModel) \
+        if traits(self.task.robot).zn_limits \
                 and np.max(np.abs(record.tau[:, self.joint])) >= limit:
             return math.inf, True
         growth, _ = oscillation_growth(record.t, self.error(record))
@@ -300,7 +302,7 @@ class UltimateGainExperiment:
     def _can_hold_derivative(self):
         """Return True if the experiment may still restart with the holding Kd."""
         return self.experiment_kd == 0 and self.hold_kd[self.joint] > 0 \
-            and not isinstance(self.task.robot, RobotModel)
+            and traits(self.task.robot).zn_limits
 
     def _hold_derivative(self):
         """Start again with the tested joint's holding Kd (the P loop has no Ku)."""

@@ -10,10 +10,10 @@ history depth of one rollout burst and the integer-nanosecond stamp helpers.
 
 import re
 
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 
 DEFAULT_JOINTS = JOINT_NAMES
-"""Joint names (base, elbow): the core's :data:`~mjopd_ros.core.robot.JOINT_NAMES`."""
+"""Joint names (base, elbow): the core's :data:`~mjopd_ros.core.paper.JOINT_NAMES`."""
 
 # -- nodes, topics and services of one worker graph ----------------------------------------
 PLANT = 'plant'

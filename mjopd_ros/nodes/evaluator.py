@@ -55,7 +55,6 @@ from mjopd_ros.config.values import ParameterError
 from mjopd_ros.core.joints import reorder_joints
 from mjopd_ros.core.metrics import metrics
 from mjopd_ros.core.record import build_record
-from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
@@ -81,14 +80,6 @@ period (3 s): samples a slow reader dropped are re-sent only after the next hear
 
 PLAN_TOLERANCE = 1e-9
 """Largest |planned - parameter plan| position difference (rad) accepted silently."""
-
-
-def robot_limits(model, joints):
-    """Return the torque limits of the robot ``model`` in the order of ``joints``."""
-    if robot_config.is_paper(model):  # Any two names: the paper arm's own order.
-        return [float(v) for v in model.torque_limits]
-    limits = dict(zip(model.joints, model.torque_limits))
-    return [float(limits[joint]) for joint in joints]
 
 
 class Pending:
@@ -135,7 +126,7 @@ class Evaluator(Node):
         model, self.joints = declare_robot(self, self.NODE_NAME)
         self.robot = robot_config.robot_name(model)
         # The record's joint names, as the bag reader gives them (None: the paper arm's).
-        self._record_joints = None if tuple(self.joints) == JOINT_NAMES else tuple(self.joints)
+        self._record_joints = tuple(self.joints)
         defaults = task.robot_defaults(model, self.joints)
         values = {p.name: declare(self, p, defaults[p.name], check=self._check)
                   for p in TRAJECTORY}
@@ -144,8 +135,8 @@ class Evaluator(Node):
         except ValueError as error:
             raise ParameterError(str(error)) from None
         self.dt_ns = int(round(self.trajectory.dt * names.NS_PER_S))
-        self.limits = tuple(declare(self, own['torque_limits'],
-                                    robot_limits(model, self.joints), check=self._check))
+        limits = robot_config.joint_values(model, self.joints, model.torque_limits)
+        self.limits = tuple(declare(self, own['torque_limits'], limits, check=self._check))
         for param in SENSING:
             declare(self, param)
         sensing_of(self._sensing_values())  # ParameterError naming a bad one

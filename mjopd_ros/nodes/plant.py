@@ -1,7 +1,7 @@
 """
 Simulated arm node: owns sim time, integrates the arm, records rollouts.
 
-The arm is the paper's 2-DOF arm or any URDF chain (read-only parameters ``robot``,
+The arm is any URDF chain, the paper's 2-DOF arm the default (read-only parameters ``robot``,
 a shipped name, or ``robot_description``, the URDF text; published on the latched
 ``robot_description`` topic, as robot_state_publisher does). With sensing on
 (``sensing.*``, docs/design.md section 7) ``joint_states`` carries what a driver would
@@ -12,7 +12,7 @@ delayed, rate-limited and saturated by the core's compiled stages
 Lock-step (default): a ``planned_trajectory`` stamped T starts a rollout of
 N+1 samples at T + k dt. The plant publishes ``joint_states`` at t_k, waits for
 the ``joint_commands`` stamped t_k, saturates and records it, integrates the
-hold interval with the compiled :func:`mjopd_ros.core.rollout.hold_interval`
+hold interval with the compiled :func:`mjopd_ros.core.chain_rollout.chain_hold_interval`
 (the same function the in-process rollout uses) and publishes t_k+1. At the
 end it publishes the whole rollout once on ``executed_trajectory``. Its state
 machine is reported on ``rollout_status`` (idle, armed, running, completed,
@@ -41,7 +41,6 @@ from mjopd_ros.config import robot as robot_config
 from mjopd_ros.config.plant import PARAMETERS, plant_config, robot_defaults
 from mjopd_ros.config.schema import check as schema_check
 from mjopd_ros.config.schema import LOCKSTEP, PLANT, SENSING
-from mjopd_ros.core.rollout_kernels import plant_sample
 from mjopd_ros.interface import cdr
 from mjopd_ros.interface import names
 from mjopd_ros.interface import qos
@@ -107,8 +106,7 @@ class Plant(RolloutRecording, SimulatedArm, Node):
         model = robot_config.node_robot(**{'robot': self._robot_values['robot'],
                                            'description':
                                            self._robot_values['robot_description']})
-        joints = list(names.DEFAULT_JOINTS) if robot_config.is_paper(model) \
-            else list(model.joints)
+        joints = list(model.joints)
         parameters.declare(self, 'joints', joints, read_only=True)
         self.lockstep = declare(self, LOCKSTEP, read_only=True)
         size = len(joints)
@@ -159,7 +157,6 @@ class Plant(RolloutRecording, SimulatedArm, Node):
         command_sub = self.create_subscription(JointState, names.JOINT_COMMANDS,
                                                self.command_callback, qos.step(), raw=True)
         self._inline = InlineServer(self, [command_sub])
-        self._fast = False  # a lock-step rollout of the paper arm without sensing: plant_sample
         self._inline.enabled = self.lockstep
         self.create_service(Trigger, f'~/{names.RESET}', self.reset_callback)
 
@@ -251,11 +248,6 @@ class Plant(RolloutRecording, SimulatedArm, Node):
         command = self._command.read(data)  # Our joints in our order, efforts only: no decoding.
         if command is not None:
             t, torques = command
-            if self._fast and t == self._time_ns and self._running:
-                e1, e2 = torques
-                if e1 - e1 == 0.0 and e2 - e2 == 0.0:  # False for NaN and infinities.
-                    self._paper_sample(t, e1, e2)
-                    return
             total = sum(torques)  # Finite if every effort is (an overflow: checked one by one).
             if total - total != 0.0 and not all(e - e == 0.0 for e in torques):
                 torques = f'non-finite effort {list(torques)}'
@@ -287,21 +279,12 @@ class Plant(RolloutRecording, SimulatedArm, Node):
 
     def _step(self, t, torques):
         """Apply the command (finite efforts) stamped at the current sample; publish the next."""
-        if self._paper:
-            tau = self._actuate(torques)
-            self._record(tau)
-            if self._k == self._last:
-                self._finish(COMPLETED)
-                return
-            self._integrate(tau)
-            diverged = self._diverged()
-        else:  # A URDF chain: actuate, record, integrate and check in one compiled call.
-            last = self._k == self._last
-            diverged = self._chain_command(torques, not last)
-            if last:
-                self._finish(COMPLETED)
-                return
-            tau = self._tau
+        last = self._k == self._last  # Actuate, record, integrate, check: one compiled call.
+        diverged = self._chain_command(torques, not last)
+        if last:
+            self._finish(COMPLETED)
+            return
+        tau = self._tau
         self._k += 1
         self._time_ns = t + self._dt_ns
         if diverged:
@@ -309,32 +292,6 @@ class Plant(RolloutRecording, SimulatedArm, Node):
             return
         self._publish_state(tau)
         if self._time_ns >= self._next_clock_ns:
-            self._publish_clock()
-            self._next_clock_ns += self.config.clock_period_ns
-        self._inline.serve()
-
-    def _paper_sample(self, t, e1, e2):
-        """Step the paper arm's lock-step rollout by the finite command (e1, e2) stamped t."""
-        k = self._k
-        last = k == self._last
-        q1, q2, v1, v2, tau1, tau2, diverged = plant_sample(
-            self._p, self._q1, self._q2, self._v1, self._v2, e1, e2, self._records, k,
-            not last, self._period, self._substeps)
-        self._recorded = k + 1
-        if last:
-            self._finish(COMPLETED)
-            return
-        self._q1 = q1
-        self._q2 = q2
-        self._v1 = v1
-        self._v2 = v2
-        self._k = k + 1
-        time_ns = self._time_ns = t + self._dt_ns
-        if diverged:
-            self._finish(DIVERGED, f'state diverged at t={names.format_ns(time_ns)} s')
-            return
-        self._publish_bytes(self._state.pack_values(time_ns, (q1, q2), (v1, v2), (tau1, tau2)))
-        if time_ns >= self._next_clock_ns:
             self._publish_clock()
             self._next_clock_ns += self.config.clock_period_ns
         self._inline.serve()

@@ -29,7 +29,7 @@ import math
 
 from mjopd_ros.config.controller import check_integral_clamp, check_output_clamp
 from mjopd_ros.config.controller import PARAMETER_DOUBLE
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.params.rcl_yaml import node_names
 from mjopd_ros.params.rcl_yaml import ParamsFileError
 from mjopd_ros.params.rcl_yaml import parse_params_text

@@ -27,7 +27,7 @@ import math
 import textwrap
 
 from mjopd_ros.core.objective import measured_acceleration_and_jerk
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.report.landscape import LANDSCAPE_FIGURE, landscape_figure
 from mjopd_ros.report.style import compact_rows, DPI, figure_grid, message, STYLES
 from mjopd_ros.report.tables import joints_of

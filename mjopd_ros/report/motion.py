@@ -202,16 +202,14 @@ def motion_source(robot, joints):
     """
     Return ``(Kinematics, tool link, None)`` for a robot model, or ``(None, None, why)``.
 
-    The paper arm: its shipped URDF (whatever its joints are called); a URDF robot: the
-    URDF text its settings hold, ``joints`` in chain order.
+    The URDF text its settings hold, ``joints`` in chain order (the URDF's own joints when
+    a robot with renamable joints was given names of its own).
     """
-    from mjopd_ros.config.robot import description_of, is_paper
-    from mjopd_ros.core.robot import JOINT_NAMES
     from mjopd_ros.robots.kinematics import Kinematics
 
-    paper = is_paper(robot)
-    joints = JOINT_NAMES if paper else joints  # The shipped URDF's names, in chain order.
-    urdf = description_of(robot) if paper else getattr(robot, 'urdf', None)
+    urdf = getattr(robot, 'urdf', None)
+    if sorted(joints) != sorted(getattr(robot, 'joints', ())):
+        joints = tuple(getattr(robot, 'joints', joints))  # Renamed: the URDF's, chain order.
     if not urdf:
         return None, None, ("no motion figure: the bag's settings hold no URDF of the robot "
                             '(a bag from before URDFs were recorded)')
@@ -219,5 +217,5 @@ def motion_source(robot, joints):
         kinematics = Kinematics(urdf, joints)
     except (RuntimeError, ValueError, KeyError, IndexError) as error:
         return None, None, f'no motion figure: the URDF gives no kinematics ({error})'
-    tool = None if paper else getattr(robot, 'tool_link', None)
+    tool = getattr(robot, 'tool_link', None)
     return kinematics, tool, None

@@ -18,7 +18,7 @@ import math
 
 from mjopd_ros.core.bounds import zn_bounds
 from mjopd_ros.core.objective import TERM_UNITS, TERMS
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.report.claims import changes_markdown
 from mjopd_ros.report.tables import (entry_gains, fmt_column, fmt_number, pair, paper_arm,
                                      per_joint, percent, robot_name, value, WHY_VALUES_DIFFER)

@@ -5,7 +5,7 @@ The paper draws the classical controller dashed red; every figure draws each
 comparison rollout (and its gains on the cost landscape) the same way.
 """
 
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.report.tables import LABELS
 
 DPI = 100

@@ -23,20 +23,11 @@ import io
 import math
 
 from mjopd_ros.core.metrics import UNITS
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES, PAPER as PAPER_NAME, PAPER_TABLES
+from mjopd_ros.core.paper import paper_numbers_apply
 from mjopd_ros.study.paper import HIGH, LOW
 
-# The paper's published numbers (ZN-PD, MJ-OPD) per joint.
-PAPER = {
-    'kp': {'joint1': (8550.00, 5611.43), 'joint2': (160.00, 1495.46)},
-    'kd': {'joint1': (415.00, 969.85), 'joint2': (15.00, 424.93)},
-    'accel_sq_error': {'joint1': (0.0136, 0.0092), 'joint2': (0.0247, 0.0091)},
-    'jerk_max': {'joint1': (22.19, 17.51), 'joint2': (26.34, 9.19)},
-    'jerk_total': {'joint1': (80.55, 76.21), 'joint2': (131.14, 118.16)},
-    'jerk_sq_error': {'joint1': (9.9152, 4.63), 'joint2': (19.2416, 6.68)},
-    'torque_max': {'joint1': (29.37, 29.38), 'joint2': (0.83, 0.82)},
-    'torque_total': {'joint1': (1022.86, 1023.11), 'joint2': (16.98, 16.95)},
-}
+PAPER = PAPER_TABLES
 
 LABELS = {
     'zn-pd-paper': 'ours: paper ZN-PD gains',
@@ -92,23 +83,11 @@ WHY_VALUES_DIFFER = (
 """The one sentence on why our absolute values differ from the paper's."""
 
 
-PAPER_ROBOT = 'paper_2dof'
+PAPER_ROBOT = PAPER_NAME
 """The shipped name of the paper's arm (a bag without a robot name is the paper's)."""
 
-
-def paper_arm(joints, robot=None):
-    """
-    Return whether the paper's numbers apply: the paper's joints on the paper's arm.
-
-    Parameters
-    ----------
-    joints : sequence of str
-        The joint names, in chain order.
-    robot : str, optional
-        The robot's name (None: not recorded, an older bag of the paper's arm).
-
-    """
-    return tuple(joints) == tuple(JOINT_NAMES) and robot in (None, PAPER_ROBOT)
+paper_arm = paper_numbers_apply
+"""Whether the paper's numbers apply (:func:`mjopd_ros.core.paper.paper_numbers_apply`)."""
 
 
 def joints_of(joints=None, chain=(), tip_first=()):

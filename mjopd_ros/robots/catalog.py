@@ -4,6 +4,7 @@ The shipped robots: ``robots/<name>.urdf`` (installed to ``share/mjopd_ros/robot
 :func:`describe` gives the entry ``mjopd robots --json`` prints for one robot.
 """
 
+import functools
 import pathlib
 import sys
 
@@ -59,9 +60,16 @@ def maker_gains_path(name):
     return path if path.is_file() else None
 
 
+@functools.lru_cache(maxsize=None)
+def shipped_text(name):
+    """Return the URDF text of a shipped robot (read once)."""
+    return robot_path(name).read_text()
+
+
+@functools.lru_cache(maxsize=None)
 def load_robot(name):
-    """Return the :class:`~mjopd_ros.core.chain.ChainRobot` of a shipped robot."""
-    return load_urdf(robot_path(name).read_text(), name=name)
+    """Return the :class:`~mjopd_ros.core.chain.ChainRobot` of a shipped robot (parsed once)."""
+    return load_urdf(shipped_text(name), name=name)
 
 
 def describe(name):

@@ -1,17 +1,19 @@
 """
 The one way from a robot's name or URDF text to the model the core integrates.
 
-``paper_2dof`` (the default) is the paper's arm on the closed-form equations of
-docs/design.md section 3 (:class:`~mjopd_ros.core.robot.RobotModel`), so its results
-stay bit-identical to the reproduction; its shipped URDF gives the same M, C and
-g to 1e-12 (test/test_urdf.py). Every other robot is a
-:class:`~mjopd_ros.core.chain.ChainRobot` loaded from its URDF with Pinocchio.
+Every robot, the paper's arm (``paper_2dof``, the default) included, is a
+:class:`~mjopd_ros.core.chain.ChainRobot` loaded from its URDF with Pinocchio; the
+paper arm's shipped URDF gives the closed-form M, C and g of docs/design.md section 3
+to 1e-12 (test/test_urdf.py). Its friction model is the robot's
+(:attr:`mjopd_ros.core.paper.RobotTraits.friction`) unless a mode is asked for.
 """
 
-from mjopd_ros.core.robot import FRICTION_MODES, RobotModel
+import functools
 
-PAPER = 'paper_2dof'
-"""The name of the paper's arm, the default robot."""
+from mjopd_ros.core.paper import PAPER, traits
+
+FRICTION_MODES = ('viscous', 'none', 'coulomb', 'both')
+"""The friction modes: which of a URDF's ``<dynamics damping friction>`` terms stay on."""
 
 
 def robot_model(name=None, urdf=None, friction=None, urdf_name=None):
@@ -25,12 +27,12 @@ def robot_model(name=None, urdf=None, friction=None, urdf_name=None):
     urdf : str or None
         URDF text instead of a name.
     friction : str or None
-        One of :data:`~mjopd_ros.core.robot.FRICTION_MODES`: for the paper arm the model
-        of :meth:`RobotModel.with_friction` (None: viscous); for a URDF robot which of
-        its ``<dynamics>`` terms stay on (``viscous``: damping only, ``coulomb``:
-        friction only, ``none``, ``both``; None: both, as the URDF says).
+        One of :data:`FRICTION_MODES`: which of the URDF's ``<dynamics>`` terms stay on
+        (``viscous``: damping only, ``coulomb``: friction only, ``none``, ``both``; None:
+        the robot's own model, :attr:`~mjopd_ros.core.paper.RobotTraits.friction`).
     urdf_name : str or None
-        The name given to a robot loaded from ``urdf`` (default ``urdf``).
+        The name given to a robot loaded from ``urdf`` (default ``urdf``). The paper arm's
+        shipped URDF text gives the robot ``paper_2dof``, its traits included.
 
     Raises
     ------
@@ -41,17 +43,35 @@ def robot_model(name=None, urdf=None, friction=None, urdf_name=None):
     """
     if friction is not None and friction not in FRICTION_MODES:
         raise ValueError(f'friction must be one of {list(FRICTION_MODES)}, got {friction!r}')
-    if urdf is None and name in (None, PAPER):
-        return RobotModel().with_friction(friction or 'viscous')
+    from mjopd_ros.robots.catalog import load_robot, shipped_text
+
+    if urdf is not None and urdf.strip() == shipped_text(PAPER).strip():
+        urdf, name = None, PAPER
     if urdf is not None:
         from mjopd_ros.robots.urdf import load_urdf
         robot = load_urdf(urdf, name=urdf_name or 'urdf')
     else:
-        from mjopd_ros.robots.catalog import load_robot
-        robot = load_robot(name)
-    if friction in (None, 'both'):
+        robot = load_robot(name or PAPER)
+    return with_friction(robot, friction or traits(robot).friction)
+
+
+def with_friction(robot, mode):
+    """Return ``robot`` with the friction terms of ``mode`` (:data:`FRICTION_MODES`) kept."""
+    if mode == 'both':
         return robot
     n = robot.n_joints
-    keep_viscous = 1.0 if friction == 'viscous' else 0.0
-    keep_coulomb = 1.0 if friction == 'coulomb' else 0.0
+    keep_viscous = 1.0 if mode in ('viscous', 'both') else 0.0
+    keep_coulomb = 1.0 if mode == 'coulomb' else 0.0
     return robot.with_friction_scale((keep_viscous,) * n, (keep_coulomb,) * n)
+
+
+@functools.lru_cache(maxsize=None)
+def paper_robot(friction=None):
+    """Return the paper's arm (``robots/paper_2dof.urdf``) with its friction model (once)."""
+    return robot_model(PAPER, friction=friction)
+
+
+def paper_task(**overrides):
+    """Return the paper's task on its arm (:func:`mjopd_ros.core.rollout.for_robot`)."""
+    from mjopd_ros.core.rollout import for_robot
+    return for_robot(overrides.pop('robot', None) or paper_robot(), **overrides)

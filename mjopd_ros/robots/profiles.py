@@ -11,8 +11,6 @@ from mjopd_ros.core import hardware_profile as profile_mod
 from mjopd_ros.robots.catalog import robot_path, SHIPPED
 import yaml
 
-PAPER = 'paper_2dof'
-
 
 class ProfileError(ValueError):
     """A profile file that cannot be used; the message says why."""
@@ -57,14 +55,14 @@ def robot_profile(name):
     """
     Return the profile of the robot called ``name``.
 
-    A shipped robot's file; the paper arm's ideal plant; any other name (a user's
-    URDF) the ``typical`` profile at 1 kHz.
+    A shipped robot's file (the paper arm's: its ideal plant); any other name (a user's
+    URDF), or a shipped robot without its file, the ``typical`` profile at 1 kHz.
     """
     if name not in SHIPPED:
         return profile_mod.typical()
     path = robot_path(name).with_name(f'{name}.profile.yaml')
     if not path.is_file():
-        return profile_mod.ideal() if name == PAPER else profile_mod.typical()
+        return profile_mod.typical()
     profile = load_profile_file(path)
     return profile_mod.Profile(control_period=profile.control_period, sensing=profile.sensing,
                                name=name, source=profile.source)

@@ -1,9 +1,8 @@
 """
 The simulated arm of the plant node: its state, commands, integrator, divergence, sensing.
 
-A mixin of :class:`mjopd_ros.nodes.plant.Plant` (no rclpy here): the paper arm keeps
-plain floats and the compiled :func:`mjopd_ros.core.rollout.hold_interval`; a URDF chain
-integrates numpy arrays in place with
+A mixin of :class:`mjopd_ros.nodes.plant.Plant` (no rclpy here): the arm (a URDF chain,
+the paper's included) keeps one state, numpy arrays integrated in place with
 :func:`mjopd_ros.core.chain_rollout.chain_hold_interval`; with sensing on, the stages
 of :mod:`mjopd_ros.core.closed_loop` measure the state and actuate the command, as
 the in-process rollout does.
@@ -18,14 +17,13 @@ and the command history start at zero there, and the noise of sample k is draw k
 the start: row k of the lock-step rollout's ``(N + 1, n)`` noise, bit for bit (numpy
 fills the array row by row; ``test/test_free_running_sensing.py`` holds it).
 
-A URDF chain's control step (saturate or take the actuated command, record the sample,
+The control step (saturate or take the actuated command, record the sample,
 integrate, check divergence) is one compiled call, :func:`chain_step`, on arrays
 allocated once per rollout: calling the chain's kernels one by one from Python cost
 more in dispatch and small-array handling than the integration itself (issue 18).
 """
 
 from mjopd_ros.core import closed_loop
-from mjopd_ros.core import rollout
 from mjopd_ros.core.chain import ChainArrays, make_work
 from mjopd_ros.core.chain_rollout import chain_diverged, chain_hold_interval, scratch
 from numba import njit
@@ -89,17 +87,14 @@ class SimulatedArm:
     def _use_config(self, config):
         """Take a validated :class:`~mjopd_ros.config.plant.PlantConfig` into attributes."""
         self.config = config
-        self._paper = config.paper
-        self._p = config.packed
         self._period = config.control_period
         self._substeps = config.substeps
         self._dt_ns = config.dt_ns
         self._limits = [float(v) for v in config.robot.torque_limits]
         self._limits_array = np.asarray(self._limits, dtype=float)
-        if not self._paper:  # (The paper arm's limits are config.packed[13:15] too.)
-            r = config.robot
-            self._chain = (r.arrays, np.asarray(r.viscous, dtype=float),
-                           np.asarray(r.coulomb, dtype=float), float(r.coulomb_velocity))
+        r = config.robot
+        self._chain = (r.arrays, np.asarray(r.viscous, dtype=float),
+                       np.asarray(r.coulomb, dtype=float), float(r.coulomb_velocity))
         sensing = config.sensing
         self._sensed = not sensing.ideal
         self._encoder_step = sensing.encoder_step()
@@ -109,46 +104,31 @@ class SimulatedArm:
         self._rate_step = sensing.torque_rate_limit * config.control_period
         self._delay = sensing.command_delay
         self._compensated = sensing.gravity_compensation
-        if self._paper:
-            self._gravity_of = (closed_loop.PAPER_KIND, self._p,
-                                closed_loop.dummy_chain(2))
-        else:
-            self._gravity_of = (closed_loop.CHAIN_KIND, np.zeros(15), self._chain[0])
 
     def _set_initial_state(self):
         """Put the arm at its initial positions, at rest."""
         initial = self.config.initial_positions
-        if self._paper:
-            self._q1, self._q2 = initial
-            self._v1 = 0.0
-            self._v2 = 0.0
-        else:
-            self._qa[:] = initial
-            self._va[:] = 0.0
+        self._qa[:] = initial
+        self._va[:] = 0.0
 
     # -- the arm -----------------------------------------------------------------------
 
     def _positions(self):
-        return (self._q1, self._q2) if self._paper else self._qa
+        return self._qa
 
     def _velocities(self):
-        return (self._v1, self._v2) if self._paper else self._va
+        return self._va
 
     def _integrate(self, tau):
         """Integrate one hold interval with the applied torques ``tau``."""
-        if self._paper:
-            self._q1, self._q2, self._v1, self._v2 = rollout.hold_interval(
-                self._p, self._q1, self._q2, self._v1, self._v2, tau[0], tau[1],
-                self._period, self._substeps)
-        else:
-            arrays, damping, friction, velocity = self._chain
-            chain_hold_interval(arrays, damping, friction, velocity, self._qa, self._va,
-                                np.asarray(tau, dtype=float), self._period, self._substeps,
-                                self._buf, self._work)
+        arrays, damping, friction, velocity = self._chain
+        chain_hold_interval(arrays, damping, friction, velocity, self._qa, self._va,
+                            np.asarray(tau, dtype=float), self._period, self._substeps,
+                            self._buf, self._work)
 
     def _chain_command(self, torques, integrate):
         """
-        Take a URDF chain's command ``torques`` at the current sample in one compiled call.
+        Take the command ``torques`` at the current sample in one compiled call.
 
         Saturates (ideal) or actuates (sensing on) the command, records the sample and,
         with ``integrate``, integrates the hold interval; returns True if the new state
@@ -197,8 +177,6 @@ class SimulatedArm:
         return torques
 
     def _diverged(self):
-        if self._paper:
-            return rollout.is_diverged(self._q1, self._q2, self._v1, self._v2)
         return chain_diverged(self._qa, self._va)
 
     def _saturate(self, torques):
@@ -210,9 +188,8 @@ class SimulatedArm:
     def _compensation_now(self):
         """Return the robot's own gravity compensation g(q_k) of the true state (or zeros)."""
         if self._compensated:
-            kind, packed, arrays = self._gravity_of
-            closed_loop.gravity(kind, packed, arrays, np.asarray(self._positions(), dtype=float),
-                                self._compensation, self._gravity_work)
+            closed_loop.gravity(self._chain[0], self._qa, self._compensation,
+                                self._gravity_work)
         return self._compensation
 
     def _zero_sensing(self):
@@ -224,10 +201,7 @@ class SimulatedArm:
         (:func:`~mjopd_ros.core.closed_loop.hold_torque`); the stage buffers are allocated.
         """
         n = self._n
-        kind, packed, arrays = self._gravity_of
-        self._hold = closed_loop.hold_torque(kind, packed, arrays,
-                                             np.asarray(self._positions(), dtype=float),
-                                             self._compensated)
+        self._hold = closed_loop.hold_torque(self._chain[0], self._qa.copy(), self._compensated)
         self._sense_state, self._history = closed_loop.state(n, self._delay, self._hold)
         self._compensation = np.zeros(n)
         self._gravity_work = make_work(n)

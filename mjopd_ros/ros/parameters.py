@@ -14,7 +14,6 @@ from mjopd_ros.config.values import ParameterError
 from mjopd_ros.config.values import QOS_OVERRIDES_PREFIX
 from mjopd_ros.config.values import ROS_BUILTIN_PARAMETERS
 from mjopd_ros.config.values import to_joints
-from mjopd_ros.interface import names
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 
@@ -47,7 +46,7 @@ def declare_robot(node, who):
     """
     Declare the read-only ``robot``, ``robot_description`` and ``joints``; return the robot.
 
-    The joints default to the robot's (the paper arm: ``joint1``, ``joint2``); given
+    The joints default to the robot's (the paper arm: ``joint1``, ``joint2``, renamable); given
     ones must be the URDF's (:func:`mjopd_ros.config.robot.check_joints`, naming ``who``).
 
     Returns
@@ -59,10 +58,9 @@ def declare_robot(node, who):
     values = {name: declare(node, name, default, read_only=True)
               for name, default in robot_config.ROBOT_PARAMETERS.items()}
     model = robot_config.node_robot(values['robot'], values['robot_description'])
-    paper = robot_config.is_paper(model)
-    default_joints = list(names.DEFAULT_JOINTS) if paper else list(model.joints)
-    given = declare(node, 'joints', default_joints, read_only=True)
-    size = len(given) if isinstance(given, (list, tuple)) and not paper else 2
+    given = declare(node, 'joints', list(model.joints), read_only=True)
+    size = model.n_joints if robot_config.traits(model).renamable_joints \
+        else len(given) if isinstance(given, (list, tuple)) else model.n_joints
     return model, robot_config.check_joints(to_joints(given, size=size), model, who)
 
 

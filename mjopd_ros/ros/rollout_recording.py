@@ -50,12 +50,11 @@ class RolloutRecording:
         self._k = 0
         self._recorded = 0
         n = self._n
-        # One array (q, qd, tau rows): one argument to the compiled plant_sample.
+        # One array (q, qd, tau rows), three views.
         self._records = np.empty((3, samples, n))
         self._record_q, self._record_qd, self._record_tau = self._records
         if self._sensed and self.lockstep:  # Free-running: the stream goes on.
             self._begin_sensing()
-        self._fast = self.lockstep and self._paper and not self._sensed
         self._running = True
         self._status = RUNNING
         self._reason = ''
@@ -78,16 +77,8 @@ class RolloutRecording:
 
     def _record(self, tau):
         k = self._recorded
-        if self._paper:
-            q = self._record_q
-            qd = self._record_qd
-            q[k, 0] = self._q1
-            q[k, 1] = self._q2
-            qd[k, 0] = self._v1
-            qd[k, 1] = self._v2
-        else:
-            self._record_q[k] = self._qa
-            self._record_qd[k] = self._va
+        self._record_q[k] = self._qa
+        self._record_qd[k] = self._va
         self._record_tau[k] = tau
         self._recorded = k + 1
 

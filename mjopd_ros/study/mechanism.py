@@ -29,10 +29,11 @@ dedicated analysis.
 from dataclasses import replace
 import math
 
+from mjopd_ros.core.chain_rollout import mass_matrix
 from mjopd_ros.core.gains import preset
 from mjopd_ros.core.metrics import metrics
 from mjopd_ros.core.objective import Objective
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.core.rollout import simulate
 from mjopd_ros.core.sensing import preset as sensing_preset
 from mjopd_ros.study.paper import CLAIMS, PAPER_RATIOS, PAPER_VALUES
@@ -129,7 +130,7 @@ def explain(base_task, data, details, index=None):
     kp_ga = float(np.median(gains))
     kp_paper = preset('mj-opd-paper')[0][1]
     kp2 = sorted({kp_ga, kp_paper})
-    m22 = base_task.robot.m2 * base_task.robot.lc2 ** 2 + base_task.robot.i2
+    m22 = float(mass_matrix(base_task.robot, base_task.start)[1, 1])  # M22: constant here
     periods = []
     sensing = reading.get('sensing', 'ideal')
     zn = {key[:2]: value for key, value in details['zn'].items()

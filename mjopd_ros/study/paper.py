@@ -16,7 +16,7 @@ A non-finite ratio never holds.
 
 import math
 
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES, PAPER_TABLES
 
 METRICS = ('accel_sq_error', 'jerk_max', 'jerk_sq_error', 'torque_max')
 """The metrics of the paper's claims, in table order."""
@@ -25,17 +25,8 @@ CLAIMS = tuple(f'{metric}.{joint}' for metric in METRICS for joint in JOINT_NAME
 LOW, HIGH = 0.95, 1.05
 """Ratios within [LOW, HIGH] count as 'no change'."""
 
-PAPER_VALUES = {
-    # Table II, "Acceleration Squared Errors" ((rad/s^2)^2): ZN-PD, MJ-OPD.
-    'accel_sq_error': {'joint1': (0.0136, 0.0092), 'joint2': (0.0247, 0.0091)},
-    # Table III, "Comparison of the produced jerk values", rows Maximum (rad/s^3).
-    'jerk_max': {'joint1': (22.19, 17.51), 'joint2': (26.34, 9.19)},
-    # Table IV, "Squared error values for the jerk trajectories" ((rad/s^3)^2).
-    'jerk_sq_error': {'joint1': (9.9152, 4.63), 'joint2': (19.2416, 6.68)},
-    # Table V, "Comparison of the produced torque values", rows Maximum (N m).
-    'torque_max': {'joint1': (29.37, 29.38), 'joint2': (0.83, 0.82)},
-}
-"""(ZN-PD, MJ-OPD) values of each claim in the paper's tables."""
+PAPER_VALUES = {metric: PAPER_TABLES[metric] for metric in METRICS}
+"""(ZN-PD, MJ-OPD) values of each claim in the paper's Tables II-V (core.paper)."""
 
 PAPER_RATIOS = {f'{metric}.{joint}': PAPER_VALUES[metric][joint][1]
                 / PAPER_VALUES[metric][joint][0]

@@ -9,7 +9,7 @@ x readings, colour = log10 of the median ratio (blue: MJ-OPD lower).
 
 import math
 
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.study.paper import CLAIMS, PAPER_RATIOS
 
 HOLDS, FAILS = '✓', '✗'

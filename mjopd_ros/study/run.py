@@ -29,8 +29,8 @@ import os
 from mjopd_ros.core.bounds import zn_bounds, ZN_KD_FACTORS, ZN_KP_FACTORS
 from mjopd_ros.core.gains import preset
 from mjopd_ros.core.metrics import metrics
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.core.parallel import end_with_parent
-from mjopd_ros.core.robot import JOINT_NAMES
 from mjopd_ros.core.rollout import simulate
 from mjopd_ros.core.sensing import preset as sensing_preset
 from mjopd_ros.core.tuning import SequentialTuning, TuningSettings

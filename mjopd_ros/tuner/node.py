@@ -27,7 +27,6 @@ from mjopd_ros.core.bounds import zn_bounds
 from mjopd_ros.core.constraint import MarginConstraint
 from mjopd_ros.core.final_check import final_fields, gain_set, tuning_check
 from mjopd_ros.core.reference import NoReferenceError, reference_gains
-from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.core.robust import sample_plants, sampled_task
 from mjopd_ros.core.rollout import Task
 from mjopd_ros.core.tuning import SequentialTuning
@@ -229,9 +228,6 @@ class Tuner(Node):
         config = self.config
         if self.runner.inprocess:
             robot = config.robot
-            if isinstance(robot, RobotModel):
-                robot = RobotModel().with_friction(config.friction) if config.friction \
-                    else RobotModel()
             substeps = config.substeps
         else:
             robot, substeps = await graphs.setup_workers(self.runner, self._raw_values)

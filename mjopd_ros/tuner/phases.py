@@ -49,13 +49,13 @@ def comparisons(config, zn, tuning):
         zn_gains = (kp, kd)
     if zn_gains is None and zn is not None:
         zn_gains = zn_gains_of(zn, joints)
-    if zn_gains is None and config.paper:
+    if zn_gains is None and config.paper_presets:
         zn_gains = core_gains.preset('zn-pd-paper')
     out = [] if zn_gains is None else [('zn-pd', zn_gains, zn_ki)]
     if config.mode != 'zn':
         kp, ki, kd = tuning.pid_gains()
         out.append(('mj-opd', (kp, kd), ki if pid else None))
-    if config.paper:  # The paper's gains are its arm's.
+    if config.paper_presets:  # The paper's gains are its arm's.
         out += [('zn-pd-paper', core_gains.preset('zn-pd-paper'), None),
                 ('mj-opd-paper', core_gains.preset('mj-opd-paper'), None)]
     maker = maker_gains(config.robot, joints)

@@ -10,7 +10,7 @@ import struct
 
 from builtin_interfaces.msg import Duration
 from mjopd_ros.config.tuner import CLOCK_PERIOD_NS
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.interface import names
 from mjopd_ros.interface.messages import STREAM_CLASSES
 from mjopd_ros.interface.qos import reliable

@@ -15,7 +15,6 @@ from mjopd_ros.config import plant as plant_config_mod
 from mjopd_ros.config.robot import robot_name
 from mjopd_ros.config.tuner import SERVICE_TIMEOUT, tuner_config, WORKER_GRACE
 from mjopd_ros.config.values import ParameterError
-from mjopd_ros.core.robot import RobotModel
 from mjopd_ros.tuner import pool
 from mjopd_ros.tuner.errors import TunerError
 import numpy as np
@@ -26,13 +25,11 @@ from rclpy.parameter import Parameter
 def _signature(robot):
     """Return what identifies a plant's robot model (a URDF chain has no equality)."""
     return plant_config_mod.robot_signature(plant_config_mod.PlantConfig(
-        (), (), 0.0, 0, 1, 1, robot, None))
+        (), (), 0.0, 0, 1, 1, robot))
 
 
 def _describe(robot):
     """Return a robot model in a few words for a message."""
-    if isinstance(robot, RobotModel):
-        return str(robot)
     return (f'{robot.name} joints {list(robot.joints)} limits {list(robot.torque_limits)} '
             f'damping {list(robot.viscous)} friction {list(robot.coulomb)}')
 
@@ -176,9 +173,8 @@ def _plant_updates(runner):
                 for name in plant_config_mod.SENSING_PARAMETERS]
     robot = runner.robot
     if config.friction and robot is None:
-        robot = RobotModel().with_friction(config.friction) if config.paper \
-            else config.robot
-    if config.settings.robust_samples and not config.paper:
+        robot = config.robot
+    if config.settings.robust_samples:
         updates.append(Parameter('payload_kg', Parameter.Type.DOUBLE, 0.0))
     if robot is not None and (config.friction or config.settings.robust_samples):
         # The nominal friction (a plant may still hold a sampled plant's).
@@ -206,8 +202,7 @@ async def check_plant(runner, worker):
         plant = plant_config_mod.plant_config(values)
     except ParameterError as error:
         raise RolloutError(f'{worker.name}/plant: {error}') from None
-    if plant.paper != config.paper or (not config.paper and _signature(
-            plant.robot)[:3] != _signature(config.robot)[:3]):
+    if _signature(plant.robot)[:3] != _signature(config.robot)[:3]:
         worker.state = 'down'
         raise TunerError(f'{worker.name}/plant simulates the robot '
                          f'{robot_name(plant.robot)} (joints {list(plant.joints)}), the '
@@ -228,9 +223,7 @@ def plant_values(runner, plant):
     values = {'friction.viscous': [float(v) for v in robot.viscous],
               'friction.coulomb': [float(v) for v in robot.coulomb],
               'sensing.seed': int(task.seed)}
-    if not runner.config.paper:
-        values['payload_kg'] = 0.0 if plant is None else float(
-            runner.plants[plant].payload_kg)
+    values['payload_kg'] = 0.0 if plant is None else float(runner.plants[plant].payload_kg)
     return values
 
 

@@ -11,7 +11,7 @@ graphs, one after the other in process), and returns the results in the form of
 from mjopd_ros.client.futures import spawn
 from mjopd_ros.core import gains as core_gains
 from mjopd_ros.core import ziegler_nichols
-from mjopd_ros.core.robot import JOINT_NAMES
+from mjopd_ros.core.paper import JOINT_NAMES
 from mjopd_ros.core.rollout import FAILED
 from mjopd_ros.tuner.errors import Interrupted, TunerError
 from mjopd_ros.tuner.pool import Job
@@ -25,7 +25,7 @@ def zn_gains_of(zn, joints=JOINT_NAMES):
 
 def holding_gains(config, task):
     """Return the ``(kp, kd)`` that hold the other joints during a joint's experiment."""
-    if config.paper and (config.initial_from_zn or not config.settings.pid):
+    if config.paper_presets and (config.initial_from_zn or not config.settings.pid):
         return core_gains.preset(config.zn_hold_gains)
     if not config.initial_from_zn:  # As mjopd tune: the given initial gains hold.
         return config.settings.initial_kp, config.settings.initial_kd
@@ -59,7 +59,7 @@ async def zn_phase(runner, task, log):
     experiments = [ziegler_nichols.UltimateGainExperiment(
         task, j, step=config.zn_step, duration=config.zn_duration, hold_gains=hold)
         for j in range(len(joints))]
-    held = (f'the other joint held by {config.zn_hold_gains}' if config.paper
+    held = (f'the other joint held by {config.zn_hold_gains}' if config.paper_presets
             and (config.initial_from_zn or not config.settings.pid)
             else 'the other joints held by their holding gains' if config.initial_from_zn
             else 'the other joints held by the initial gains')

@@ -1,10 +1,14 @@
 """
-The paper's 2-DOF direct-drive arm (ref. [18], Kelly et al.'s prototype).
+The test oracle of the paper's arm: its closed-form equations (docs/design.md section 3).
+
+The package integrates the paper's arm as every robot, from robots/paper_2dof.urdf
+(:mod:`mjopd_ros.core.chain`); these are the equations the tests hold it to
+(:func:`oracle_of` gives the oracle of a chain model of the arm). The paper's 2-DOF
+direct-drive arm is ref. [18], Kelly et al.'s prototype.
 
 ``M(q) qdd + C(q, qd) qd + g(q) + f(qd) = tau`` with ``q = 0`` hanging straight
 down. The vectorized functions take arrays of shape (..., 2) and broadcast
-over any batch of states. :func:`pack` turns a :class:`RobotModel` into the
-flat float array used by the compiled integrator in :mod:`rollout`.
+over any batch of states.
 
 Coulomb friction, off by default, is smoothed as
 ``fc * tanh(qd / coulomb_velocity)`` (``coulomb_velocity`` = 0.01 rad/s by
@@ -19,9 +23,6 @@ JOINT_NAMES = ('joint1', 'joint2')
 
 #: The friction models of :meth:`RobotModel.with_friction`, the default first.
 FRICTION_MODES = ('viscous', 'none', 'coulomb', 'both')
-
-# Indices of the packed parameter array (see pack()).
-L1, LC1, LC2, M1, M2, I1, I2, G, FV1, FV2, FC1, FC2, VC, LIM1, LIM2 = range(15)
 
 
 @dataclass(frozen=True)
@@ -120,12 +121,27 @@ class RobotModel:
 COULOMB_DEFAULT = (7.17, 1.734)
 
 
-def pack(model):
-    """Return the model as the flat float64 array the compiled integrator reads."""
-    return np.array([model.l1, model.lc1, model.lc2, model.m1, model.m2, model.i1,
-                     model.i2, model.gravity, model.viscous[0], model.viscous[1],
-                     model.coulomb[0], model.coulomb[1], model.coulomb_velocity,
-                     model.torque_limits[0], model.torque_limits[1]], dtype=float)
+def oracle_of(robot):
+    """Return the closed-form model of a chain model of the paper's arm (its friction, limits)."""
+    assert robot.name == 'paper_2dof', robot.name
+    return RobotModel(viscous=tuple(robot.viscous), coulomb=tuple(robot.coulomb),
+                      coulomb_velocity=float(robot.coulomb_velocity),
+                      torque_limits=tuple(robot.torque_limits))
+
+
+def chain_hold(robot, q, v, tau, period, substeps):
+    """Return ``(q, v)`` after one hold interval of the package's compiled chain integrator."""
+    from mjopd_ros.core.chain import make_work
+    from mjopd_ros.core.chain_rollout import chain_hold_interval, scratch
+
+    q = np.array(q, dtype=float)
+    v = np.array(v, dtype=float)
+    n = q.shape[0]
+    chain_hold_interval(robot.arrays, np.asarray(robot.viscous, dtype=float),
+                        np.asarray(robot.coulomb, dtype=float), float(robot.coulomb_velocity),
+                        q, v, np.asarray(tau, dtype=float), period, substeps, scratch(n),
+                        make_work(n))
+    return q, v
 
 
 def mass_matrix(model, q):
