@@ -10,13 +10,11 @@ from mjopd_ros.core.chain_rollout import (chain_accelerations, chain_hold_interv
 from mjopd_ros.robots.catalog import load_robot, SHIPPED
 from mjopd_ros.robots.urdf import load_urdf
 import numpy as np
+# The closed form of the paper's arm, docs/design.md section 3 (the tests' oracle).
+from paper_oracle import forward_dynamics as paper_forward_dynamics, RobotModel
 import pinocchio
 import pytest
-
-try:  # the closed form of the paper's arm, docs/design.md section 3
-    from paper_oracle import forward_dynamics as paper_forward_dynamics, RobotModel
-except ImportError:
-    from mjopd_ros.core.robot import forward_dynamics as paper_forward_dynamics, RobotModel
+from test_chain import pin_q
 
 
 def rpy_matrix(r, p, y):
@@ -92,14 +90,6 @@ def pin_model(robot, gravity):
     model = pinocchio.buildModelFromXML(robot.urdf)
     model.gravity.linear = np.asarray(gravity, dtype=float)
     return model, model.createData()
-
-
-def pin_q(model, q):
-    """Return Pinocchio's configuration of angles q (cos, sin for continuous joints)."""
-    out = []
-    for joint, angle in zip(model.joints[1:], q):
-        out.extend((math.cos(angle), math.sin(angle)) if joint.nq == 2 else (angle,))
-    return np.array(out)
 
 
 def random_gravity(rng, robot):
